@@ -1,0 +1,94 @@
+"""The project's in-memory demonstration type.
+
+A :class:`Demonstration` is one episode: what the robot did (joint positions, gripper), what
+it saw at the start (object poses), and evaluation-only ground truth that learning must never
+read (true phase labels, true object poses). The same type comes out of the simulator's
+demonstrator, the conversion tools and :func:`lfud.dataset.load_demonstrations`.
+
+Conventions: positions in metres, angles in radians, quaternions ``(x, y, z, w)``, every pose a
+7-vector ``(x, y, z, qx, qy, qz, qw)`` expressed in the robot's torso frame
+(``torso_lift_link``), time in seconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Demonstration:
+    """One demonstration (one LeRobot episode).
+
+    Attributes:
+        joint_positions: ``(T, 7)`` arm joint angles (rad), in :data:`lfud.kinematics.ARM_JOINTS` order.
+        gripper: ``(T,)`` gripper opening in ``[0, 1]`` (0 closed, 1 open).
+        fps: sampling rate of the arrays (Hz).
+        object_poses: perceived pose ``(7,)`` of every tagged object at the episode start, by object name.
+        ee_pose: ``(T, 7)`` tool pose from forward kinematics, or ``None`` (then computed on demand).
+        action: ``(T, 8)`` commanded joint positions + gripper, or ``None`` (then taken equal to the state).
+        task: the natural-language task string.
+        config_name: name of the task configuration the episode was recorded in ("" if unknown).
+        episode_index: index of the episode in its dataset (-1 if not from a dataset).
+        true_phase: ``(T,)`` int ground-truth phase index, evaluation only, or ``None``.
+        phase_names: names of the phase indices used by ``true_phase``.
+        true_object_poses: ground-truth object poses ``(7,)`` at the start, evaluation only.
+        camera: first-frame head camera data (``rgb`` ``(H, W, 3)`` uint8, ``depth`` ``(H, W)``
+            float32 metres, ``intrinsics`` ``(3, 3)``, ``pose`` ``(7,)`` camera pose in the torso
+            frame, OpenCV optical convention), or empty.
+    """
+
+    joint_positions: np.ndarray
+    gripper: np.ndarray
+    fps: float
+    object_poses: dict[str, np.ndarray] = field(default_factory=dict)
+    ee_pose: np.ndarray | None = None
+    action: np.ndarray | None = None
+    task: str = ""
+    config_name: str = ""
+    episode_index: int = -1
+    true_phase: np.ndarray | None = None
+    phase_names: list[str] = field(default_factory=list)
+    true_object_poses: dict[str, np.ndarray] = field(default_factory=dict)
+    camera: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.joint_positions = np.asarray(self.joint_positions, dtype=np.float64)
+        self.gripper = np.asarray(self.gripper, dtype=np.float64).reshape(-1)
+        if self.joint_positions.ndim != 2:
+            raise ValueError(f"joint_positions must be (T, J), got shape {self.joint_positions.shape}")
+        T = self.joint_positions.shape[0]
+        if self.gripper.shape != (T,):
+            raise ValueError(f"gripper must have shape ({T},), got {self.gripper.shape}")
+        for name, arr, width in (("ee_pose", self.ee_pose, 7), ("action", self.action, self.joint_positions.shape[1] + 1)):
+            if arr is not None:
+                arr = np.asarray(arr, dtype=np.float64)
+                if arr.shape != (T, width):
+                    raise ValueError(f"{name} must have shape ({T}, {width}), got {arr.shape}")
+                setattr(self, name, arr)
+        if self.true_phase is not None:
+            self.true_phase = np.asarray(self.true_phase, dtype=np.int64).reshape(-1)
+            if self.true_phase.shape != (T,):
+                raise ValueError(f"true_phase must have shape ({T},), got {self.true_phase.shape}")
+        self.object_poses = {k: np.asarray(v, dtype=np.float64).reshape(7) for k, v in self.object_poses.items()}
+        self.true_object_poses = {k: np.asarray(v, dtype=np.float64).reshape(7) for k, v in self.true_object_poses.items()}
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.joint_positions.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Length in seconds, ``(T - 1) / fps``."""
+        return (self.num_steps - 1) / self.fps
+
+    @property
+    def timestamps(self) -> np.ndarray:
+        """``(T,)`` seconds from the episode start."""
+        return np.arange(self.num_steps) / self.fps
+
+    @property
+    def state(self) -> np.ndarray:
+        """``(T, 8)``: joint positions followed by the gripper."""
+        return np.column_stack([self.joint_positions, self.gripper])

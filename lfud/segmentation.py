@@ -1,0 +1,122 @@
+"""Segmentation: the one result type every segmenter returns, and the segmenter interface.
+
+A segmenter takes a list of ``(T_i, D)`` float arrays (one per demonstration, already
+preprocessed) and returns a :class:`Segmentation`. Labels are shared across sequences:
+label ``k`` means the same skill in every demonstration. Later stages (frame inference,
+skill library, replay) consume nothing else from the segmenter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One maximal run of a single label in one sequence.
+
+    ``start`` is inclusive, ``end`` exclusive, both in time steps of that sequence, so the
+    segment covers ``labels[sequence][start:end]``.
+    """
+
+    sequence: int
+    start: int
+    end: int
+    label: int
+
+    @property
+    def length(self) -> int:
+        return self.end - self.start
+
+
+def segments_from_labels(labels: Sequence[np.ndarray]) -> list[Segment]:
+    """Cut each label sequence at its label changes.
+
+    Args:
+        labels: per sequence an int array of shape ``(T_i,)``.
+    Returns:
+        All segments, ordered by sequence then time.
+    """
+    segments: list[Segment] = []
+    for i, lab in enumerate(labels):
+        lab = np.asarray(lab)
+        if lab.size == 0:
+            continue
+        cuts = np.flatnonzero(np.diff(lab)) + 1
+        starts = np.concatenate([[0], cuts])
+        ends = np.concatenate([cuts, [lab.size]])
+        segments.extend(Segment(i, int(s), int(e), int(lab[s])) for s, e in zip(starts, ends))
+    return segments
+
+
+@dataclass
+class Segmentation:
+    """Result of segmenting a set of sequences.
+
+    Attributes:
+        labels: per sequence an int64 array of shape ``(T_i,)``: the skill label of every time
+            step. Labels are shared across sequences and compact (``0 .. num_labels-1``).
+        log_likelihood: the model's own log-likelihood of the data under the chosen sample
+            (nats). This, never a score against ground truth, is how chains are chosen.
+        diagnostics: free-form extras (per-chain traces, the feature matrix, timings, the
+            chosen chain's index, hyperparameter values ...). Keys are documented by each
+            segmenter.
+    """
+
+    labels: list[np.ndarray]
+    log_likelihood: float = float("nan")
+    diagnostics: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.labels = [np.asarray(lab, dtype=np.int64) for lab in self.labels]
+        for i, lab in enumerate(self.labels):
+            if lab.ndim != 1:
+                raise ValueError(f"labels[{i}] must be 1-D, got shape {lab.shape}")
+
+    @property
+    def num_sequences(self) -> int:
+        return len(self.labels)
+
+    @property
+    def label_set(self) -> np.ndarray:
+        """Sorted array of the distinct labels used anywhere."""
+        if not self.labels:
+            return np.zeros(0, dtype=np.int64)
+        return np.unique(np.concatenate(self.labels))
+
+    @property
+    def num_labels(self) -> int:
+        return int(self.label_set.size)
+
+    @property
+    def segments(self) -> list[Segment]:
+        """Maximal constant-label runs, ordered by sequence then time."""
+        return segments_from_labels(self.labels)
+
+    def labels_used(self) -> list[np.ndarray]:
+        """Per sequence, the sorted distinct labels it uses (its row of the feature matrix)."""
+        return [np.unique(lab) for lab in self.labels]
+
+    def usage_matrix(self) -> np.ndarray:
+        """Binary ``(num_sequences, num_labels)`` matrix: does sequence i use label k."""
+        label_set = self.label_set
+        out = np.zeros((self.num_sequences, label_set.size), dtype=bool)
+        for i, lab in enumerate(self.labels):
+            out[i, np.searchsorted(label_set, np.unique(lab))] = True
+        return out
+
+
+@runtime_checkable
+class Segmenter(Protocol):
+    """A segmenter plugin (``conf/segmenter/<name>.yaml``).
+
+    Constructor arguments are hyperparameters only (``seed``, ``num_chains``,
+    ``num_iterations``, ...); ``segment`` does the work and is deterministic for a given seed.
+    """
+
+    def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
+        """Segment ``sequences`` (each ``(T_i, D)`` float) into shared skill labels."""
+        ...
