@@ -22,7 +22,7 @@ class Demonstration:
     """One demonstration (one LeRobot episode).
 
     Attributes:
-        joint_positions: ``(T, 7)`` arm joint angles (rad), in :data:`lfud.kinematics.ARM_JOINTS` order.
+        joint_positions: ``(T, 7)`` arm joint angles (rad), in :data:`lfud.pr2.ARM_JOINTS` order.
         gripper: ``(T,)`` gripper opening in ``[0, 1]`` (0 closed, 1 open).
         fps: sampling rate of the arrays (Hz).
         object_poses: perceived pose ``(7,)`` of every tagged object at the episode start, by object name.

@@ -16,6 +16,17 @@ _PACKAGE_PREFIX = "package://example-robot-data/robots/"
 
 #: The frame every pose in the project is expressed in.
 BASE_LINK = "torso_lift_link"
+#: The arm the project uses, and its joints in the order used everywhere (state vectors, IK).
+ARM_JOINTS = (
+    "l_shoulder_pan_joint",
+    "l_shoulder_lift_joint",
+    "l_upper_arm_roll_joint",
+    "l_elbow_flex_joint",
+    "l_forearm_roll_joint",
+    "l_wrist_flex_joint",
+    "l_wrist_roll_joint",
+)
+TOOL_FRAME = "l_gripper_tool_frame"
 
 
 @functools.cache

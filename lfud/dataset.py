@@ -1,0 +1,412 @@
+"""Demonstrations as LeRobot v3.0 datasets, written and read with lerobot's own ``LeRobotDataset``.
+
+The feature schema is defined once, here (:func:`dataset_features`). Per frame, every vector is
+flat float32 with a name for each element:
+
+================================  =========  ================================================
+feature                           shape      content
+================================  =========  ================================================
+``observation.state``             (8,)       7 arm joint positions (rad) + gripper opening [0, 1]
+``observation.ee_pose``           (7,)       tool pose by FK: x y z (m), qx qy qz qw
+``observation.object_poses``      (7·N,)     perceived pose of each tagged object at the episode
+                                             start (tagged objects do not move within an episode),
+                                             named ``<object>.x`` ... ``<object>.qw``
+``action``                        (8,)       commanded joint positions + gripper
+``episode.config_name``           (1,) str   task configuration the episode was recorded in
+``eval.phase``                    (1,) int   true phase index (evaluation only, never learned from)
+``eval.object_poses``             (7·N,)     true object poses at the start (evaluation only)
+================================  =========  ================================================
+
+Per-episode facts (object poses at the start, configuration name) are per-frame features that
+are constant within an episode, so they survive lerobot's own tools (``delete_episodes``,
+``split_dataset``, ``merge_datasets``, ``add_features``), which rebuild episode metadata and drop
+anything else. Dataset-level names that do not fit a feature (the phase names) and the
+first-frame head camera images live in a sidecar under ``meta/lfud/``; lerobot ignores it,
+and a dataset without it still loads (phases are then named ``phase_<k>``).
+
+Writing never clobbers: it refuses an existing destination unless ``overwrite=True``, builds
+the dataset in a temporary sibling folder and renames it into place only once complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Iterable, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from lfud.demonstration import Demonstration
+from lfud.pr2 import ARM_JOINTS
+
+CODEBASE_VERSION = "v3.0"
+SCHEMA_VERSION = 1
+SIDECAR_DIR = "meta/lfud"
+SIDECAR_FILE = "meta/lfud/dataset.json"
+POSE_ELEMENTS = ("x", "y", "z", "qx", "qy", "qz", "qw")
+STATE_NAMES = (*ARM_JOINTS, "gripper")
+DEFAULT_REPO_ID = "lfud/demonstrations"
+
+#: Features every lfud dataset must have: name -> (dtype, shape or None when it depends on N objects).
+REQUIRED_FEATURES: dict[str, tuple[str, tuple[int, ...] | None]] = {
+    "observation.state": ("float32", (len(STATE_NAMES),)),
+    "observation.object_poses": ("float32", None),
+}
+
+
+class DatasetError(ValueError):
+    """A dataset is missing, is not a LeRobot v3.0 dataset, or does not have the lfud schema."""
+
+
+def object_pose_names(object_names: Sequence[str]) -> list[str]:
+    """Element names of a flat ``(7·N,)`` object-pose vector: ``<object>.x`` ... ``<object>.qw``."""
+    return [f"{obj}.{e}" for obj in object_names for e in POSE_ELEMENTS]
+
+
+def object_names_from_pose_names(names: Sequence[str]) -> list[str]:
+    """Inverse of :func:`object_pose_names`; raises ``ValueError`` on a malformed list."""
+    names = list(names)
+    if len(names) % 7:
+        raise ValueError(f"expected 7 names per object, got {len(names)} names")
+    objects = []
+    for k in range(0, len(names), 7):
+        obj = names[k].rsplit(".", 1)[0]
+        if names[k : k + 7] != object_pose_names([obj]):
+            raise ValueError(f"names {names[k:k + 7]} are not {object_pose_names([obj])}")
+        objects.append(obj)
+    return objects
+
+
+def dataset_features(object_names: Sequence[str], *, with_ground_truth: bool = True) -> dict:
+    """The LeRobot feature dict of an lfud dataset with the given tagged objects."""
+    n = len(object_names)
+    features = {
+        "observation.state": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)},
+        "observation.ee_pose": {"dtype": "float32", "shape": (7,), "names": list(POSE_ELEMENTS)},
+        "observation.object_poses": {"dtype": "float32", "shape": (7 * n,), "names": object_pose_names(object_names)},
+        "action": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)},
+        "episode.config_name": {"dtype": "string", "shape": (1,), "names": None},
+    }
+    if with_ground_truth:
+        features["eval.phase"] = {"dtype": "int64", "shape": (1,), "names": None}
+        features["eval.object_poses"] = {"dtype": "float32", "shape": (7 * n,), "names": object_pose_names(object_names)}
+    return features
+
+
+def _quiet_lerobot() -> None:
+    """Silence the per-episode ``Map:`` progress bars of HF datasets inside lerobot."""
+    import datasets
+
+    datasets.disable_progress_bars()
+
+
+def _fps_as_int(demos: Sequence[Demonstration]) -> int:
+    rates = {float(d.fps) for d in demos}
+    if len(rates) != 1:
+        raise ValueError(f"all demonstrations must share one rate to go into one dataset, got {sorted(rates)} Hz")
+    fps = rates.pop()
+    if abs(fps - round(fps)) > 1e-9 or fps <= 0:
+        raise ValueError(f"LeRobot datasets need a positive integer fps, got {fps}")
+    return int(round(fps))
+
+
+def _flat_poses(poses: dict[str, np.ndarray], object_names: Sequence[str], what: str, episode: int) -> np.ndarray:
+    missing = [o for o in object_names if o not in poses]
+    if missing:
+        raise ValueError(f"demonstration {episode}: {what} lacks objects {missing} (has {sorted(poses)})")
+    return np.concatenate([np.asarray(poses[o], dtype=np.float64).reshape(7) for o in object_names]).astype(np.float32)
+
+
+def _episode_frames(demo: Demonstration, object_names: Sequence[str], k: int, with_ground_truth: bool) -> Iterable[dict]:
+    """Yield the ``add_frame`` dicts of one demonstration."""
+    from lfud.kinematics import default_arm
+
+    ee = demo.ee_pose if demo.ee_pose is not None else default_arm().forward(demo.joint_positions)
+    action = demo.action if demo.action is not None else demo.state
+    state = demo.state.astype(np.float32)
+    ee = np.asarray(ee, dtype=np.float32)
+    action = np.asarray(action, dtype=np.float32)
+    objects = _flat_poses(demo.object_poses, object_names, "object_poses", k)
+    if with_ground_truth:
+        true_objects = _flat_poses(demo.true_object_poses or demo.object_poses, object_names, "true_object_poses", k)
+        phase = demo.true_phase if demo.true_phase is not None else np.full(demo.num_steps, -1)
+    for t in range(demo.num_steps):
+        frame = {
+            "observation.state": state[t],
+            "observation.ee_pose": ee[t],
+            "observation.object_poses": objects,
+            "action": action[t],
+            "episode.config_name": demo.config_name,
+            "task": demo.task or "demonstration",
+        }
+        if with_ground_truth:
+            frame["eval.phase"] = np.array([phase[t]], dtype=np.int64)
+            frame["eval.object_poses"] = true_objects
+        yield frame
+
+
+def save_demonstrations(
+    demos: Sequence[Demonstration],
+    root: str | os.PathLike,
+    *,
+    repo_id: str = DEFAULT_REPO_ID,
+    robot_type: str = "pr2",
+    overwrite: bool = False,
+    progress: bool = False,
+) -> Path:
+    """Write demonstrations as a new LeRobot v3.0 dataset at ``root``.
+
+    Args:
+        demos: at least one demonstration, all at the same integer rate and with the same objects.
+        root: destination folder; must not exist unless ``overwrite``.
+        repo_id: the dataset's repository id (stored in the metadata; nothing is uploaded).
+        robot_type: stored in ``info.json``.
+        overwrite: replace an existing dataset at ``root`` (the old one is removed only after
+            the new one is complete).
+        progress: show a progress bar over episodes.
+    Returns:
+        The absolute dataset path.
+    Raises:
+        FileExistsError: ``root`` exists and ``overwrite`` is False.
+        ValueError: inconsistent demonstrations.
+    """
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = Path(root).absolute()
+    if not demos:
+        raise ValueError("no demonstrations to write")
+    if root.exists() and not overwrite:
+        raise FileExistsError(f"{root} already exists; refusing to overwrite it (pass overwrite=True to replace it)")
+    fps = _fps_as_int(demos)
+    object_names = list(demos[0].object_poses)
+    for k, d in enumerate(demos):
+        if list(d.object_poses) != object_names:
+            raise ValueError(f"demonstration {k} has objects {list(d.object_poses)}, demonstration 0 has {object_names}")
+    with_ground_truth = any(d.true_phase is not None or d.true_object_poses for d in demos)
+    phase_names = next((d.phase_names for d in demos if d.phase_names), [])
+    _quiet_lerobot()
+
+    root.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{root.name}.partial-", dir=root.parent))
+    tmp_root = staging / "dataset"
+    try:
+        ds = LeRobotDataset.create(
+            repo_id, fps=fps, features=dataset_features(object_names, with_ground_truth=with_ground_truth),
+            root=tmp_root, robot_type=robot_type, use_videos=False, video_backend="pyav",
+        )
+        try:
+            episodes = enumerate(demos)
+            if progress:
+                from tqdm import tqdm
+
+                episodes = tqdm(episodes, total=len(demos), desc="writing episodes", unit="ep")
+            for k, demo in episodes:
+                for frame in _episode_frames(demo, object_names, k, with_ground_truth):
+                    ds.add_frame(frame)
+                ds.save_episode()
+        finally:
+            ds.finalize()
+        _write_sidecar(tmp_root, demos, object_names, phase_names)
+        _install(tmp_root, root, overwrite)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return root
+
+
+def _write_sidecar(root: Path, demos: Sequence[Demonstration], object_names: list[str], phase_names: list[str]) -> None:
+    side = root / SIDECAR_DIR
+    side.mkdir(parents=True, exist_ok=True)
+    cameras = {}
+    for k, d in enumerate(demos):
+        if d.camera:
+            rel = f"{SIDECAR_DIR}/camera/episode_{k:06d}.npz"
+            (root / rel).parent.mkdir(parents=True, exist_ok=True)
+            np.savez_compressed(root / rel, **{key: np.asarray(v) for key, v in d.camera.items()})
+            cameras[str(k)] = rel
+    meta = {
+        "schema_version": SCHEMA_VERSION,
+        "object_names": object_names,
+        "phase_names": list(phase_names),
+        "joint_names": list(ARM_JOINTS),
+        "camera_files": cameras,
+    }
+    (root / SIDECAR_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+
+
+def _install(tmp_root: Path, root: Path, overwrite: bool) -> None:
+    """Move a complete dataset into place; an existing one is removed only after the move."""
+    if root.exists():
+        if not overwrite:
+            raise FileExistsError(f"{root} appeared while writing; refusing to overwrite it")
+        trash = Path(tempfile.mkdtemp(prefix=f".{root.name}.old-", dir=root.parent))
+        os.rename(root, trash / "dataset")
+        try:
+            os.rename(tmp_root, root)
+        except BaseException:
+            os.rename(trash / "dataset", root)
+            raise
+        finally:
+            shutil.rmtree(trash, ignore_errors=True)
+    else:
+        os.rename(tmp_root, root)
+
+
+def read_info(root: str | os.PathLike) -> dict:
+    """Check that ``root`` is a LeRobot v3.0 dataset with the lfud schema; return its ``info.json``.
+
+    Raises:
+        DatasetError: naming the dataset, the feature (if any) and what was expected.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise DatasetError(f"dataset {root}: not found (no such directory)")
+    info_path = root / "meta" / "info.json"
+    if not info_path.is_file():
+        raise DatasetError(f"dataset {root}: not a LeRobot dataset (no meta/info.json)")
+    try:
+        info = json.loads(info_path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise DatasetError(f"dataset {root}: meta/info.json is not valid JSON ({err})") from err
+    version = info.get("codebase_version")
+    if version != CODEBASE_VERSION:
+        raise DatasetError(
+            f"dataset {root}: LeRobot codebase_version is {version!r}, expected {CODEBASE_VERSION!r}"
+            + (" (convert it with python -m lerobot.scripts.convert_dataset_v21_to_v30)" if str(version).startswith("v2") else "")
+        )
+    features = info.get("features")
+    if not isinstance(features, dict):
+        raise DatasetError(f"dataset {root}: meta/info.json has no 'features' table")
+    for name, (dtype, shape) in REQUIRED_FEATURES.items():
+        if name not in features:
+            raise DatasetError(f"dataset {root}: required feature '{name}' is missing (expected {dtype} of shape {shape or '(7*N,)'}); has {sorted(features)}")
+        feat = features[name]
+        got_shape = tuple(feat.get("shape", ()))
+        if feat.get("dtype") != dtype or (shape is not None and got_shape != shape) or (shape is None and (len(got_shape) != 1 or got_shape[0] % 7)):
+            raise DatasetError(
+                f"dataset {root}: feature '{name}' is {feat.get('dtype')} of shape {got_shape}, expected {dtype} of shape {shape or '(7*N,)'}"
+            )
+    try:
+        object_names_from_pose_names(features["observation.object_poses"].get("names") or [])
+    except ValueError as err:
+        raise DatasetError(f"dataset {root}: feature 'observation.object_poses' has bad element names: {err}") from err
+    for data_file in ("meta/tasks.parquet",):
+        if not (root / data_file).is_file():
+            raise DatasetError(f"dataset {root}: {data_file} is missing (incomplete or corrupt dataset)")
+    if not list((root / "data").glob("chunk-*/file-*.parquet")):
+        raise DatasetError(f"dataset {root}: no data files under data/ (incomplete or corrupt dataset)")
+    return info
+
+
+def open_lerobot_dataset(root: str | os.PathLike, *, episodes: Sequence[int] | None = None, repo_id: str | None = None):
+    """Open ``root`` with ``lerobot``'s ``LeRobotDataset`` after checking it (offline, PyAV video)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = Path(root).absolute()
+    read_info(root)
+    try:
+        return LeRobotDataset(repo_id or DEFAULT_REPO_ID, root=root, episodes=list(episodes) if episodes is not None else None, video_backend="pyav")
+    except Exception as err:  # lerobot/pyarrow raise many types; give one clear message
+        raise DatasetError(f"dataset {root}: lerobot could not open it: {type(err).__name__}: {err}") from err
+
+
+def load_demonstrations(root: str | os.PathLike, *, episodes: Sequence[int] | None = None) -> list[Demonstration]:
+    """Read an lfud LeRobot dataset into :class:`Demonstration` objects, one per episode.
+
+    Args:
+        root: the dataset folder.
+        episodes: episode indices to load (default: all), in the order given.
+    Raises:
+        DatasetError: the dataset is missing, not LeRobot v3.0, or lacks a required feature.
+    """
+    root = Path(root).absolute()
+    info = read_info(root)
+    features = info["features"]
+    ds = open_lerobot_dataset(root)
+    num_episodes = ds.meta.total_episodes
+    wanted = list(range(num_episodes)) if episodes is None else [int(e) for e in episodes]
+    bad = [e for e in wanted if not 0 <= e < num_episodes]
+    if bad:
+        raise DatasetError(f"dataset {root}: episodes {bad} do not exist (it has {num_episodes}: 0..{num_episodes - 1})")
+    sidecar = _read_sidecar(root)
+    object_names = object_names_from_pose_names(features["observation.object_poses"]["names"])
+    table = ds.hf_dataset.with_format("numpy")
+    columns = [c for c in features if c in table.column_names and features[c]["dtype"] not in ("image", "video")]
+    data = table[:]  # one columnar read; lfud datasets are small low-dimensional series
+    episode_index = np.asarray(data["episode_index"]).reshape(-1)
+    task_index = np.asarray(data["task_index"]).reshape(-1)
+    tasks = {int(i): str(t) for t, i in zip(ds.meta.tasks.index, ds.meta.tasks["task_index"])}
+    demos = []
+    for e in wanted:
+        rows = np.flatnonzero(episode_index == e)
+        if rows.size == 0:
+            raise DatasetError(f"dataset {root}: episode {e} has no frames")
+        col = {c: np.asarray(data[c])[rows] for c in columns}
+        state = col["observation.state"].astype(np.float64)
+        poses0 = col["observation.object_poses"][0].astype(np.float64).reshape(-1, 7)
+        demo = Demonstration(
+            joint_positions=state[:, :-1],
+            gripper=state[:, -1],
+            fps=float(info["fps"]),
+            object_poses={o: poses0[j] for j, o in enumerate(object_names)},
+            ee_pose=col["observation.ee_pose"].astype(np.float64) if "observation.ee_pose" in col else None,
+            action=col["action"].astype(np.float64) if "action" in col else None,
+            task=tasks.get(int(task_index[rows[0]]), ""),
+            config_name=str(np.asarray(col["episode.config_name"]).reshape(-1)[0]) if "episode.config_name" in col else "",
+            episode_index=e,
+        )
+        if "eval.phase" in col:
+            phase = col["eval.phase"].reshape(-1).astype(np.int64)
+            if np.all(phase >= 0):
+                demo.true_phase = phase
+                names = sidecar.get("phase_names") or []
+                demo.phase_names = list(names) if len(names) > phase.max() else [f"phase_{k}" for k in range(phase.max() + 1)]
+        if "eval.object_poses" in col:
+            true0 = col["eval.object_poses"][0].astype(np.float64).reshape(-1, 7)
+            demo.true_object_poses = {o: true0[j] for j, o in enumerate(object_names)}
+        camera_file = sidecar.get("camera_files", {}).get(str(e))
+        if camera_file and (root / camera_file).is_file():
+            with np.load(root / camera_file) as npz:
+                demo.camera = {k: npz[k] for k in npz.files}
+        demos.append(demo)
+    return demos
+
+
+def _read_sidecar(root: Path) -> dict:
+    path = root / SIDECAR_FILE
+    if not path.is_file():
+        return {}
+    try:
+        meta = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise DatasetError(f"dataset {root}: {SIDECAR_FILE} is not valid JSON ({err})") from err
+    if meta.get("schema_version", 0) > SCHEMA_VERSION:
+        raise DatasetError(f"dataset {root}: written by a newer lfud (schema {meta['schema_version']}, this lfud reads up to {SCHEMA_VERSION})")
+    return meta
+
+
+def summarize(demos: Sequence[Demonstration]) -> str:
+    """A human-readable table of demonstrations: length, duration, configuration, phases."""
+    lines = [f"{'episode':>7}  {'steps':>6}  {'seconds':>7}  {'config':<10}  phases"]
+    for d in demos:
+        if d.true_phase is not None and d.phase_names:
+            changes = np.flatnonzero(np.diff(d.true_phase)) + 1
+            order = [d.phase_names[p] for p in d.true_phase[np.concatenate([[0], changes])]]
+            phases = " > ".join(order)
+        else:
+            phases = "-"
+        lines.append(f"{d.episode_index:>7}  {d.num_steps:>6}  {d.duration:>7.2f}  {d.config_name or '-':<10}  {phases}")
+    total = sum(d.num_steps for d in demos)
+    lines.append(f"{len(demos)} demonstrations, {total} steps, {sum(d.duration for d in demos):.1f} s in all")
+    return "\n".join(lines)
+
+
+@runtime_checkable
+class DemonstrationSource(Protocol):
+    """A dataset plugin (``conf/dataset/<name>.yaml``): where demonstrations come from."""
+
+    def load(self) -> list[Demonstration]:
+        """Return the demonstrations, one per episode."""
+        ...

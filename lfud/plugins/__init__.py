@@ -1,0 +1,90 @@
+"""Plugin implementations, one subpackage per kind, and discovery of third-party plugins.
+
+Each kind is a Hydra config group (``conf/<group>/``) and an entry-point group:
+
+==============  =====================  ==================================
+config group    entry-point group      protocol
+==============  =====================  ==================================
+``segmenter``   ``lfud.segmenters``    :class:`lfud.segmentation.Segmenter`
+``frames``      ``lfud.frames``        :class:`lfud.frames.FrameInferer`
+``policy``      ``lfud.policies``      :class:`lfud.policy.Policy`
+``robot``       ``lfud.robots``        :class:`lfud.robot.RobotBackend`
+``perception``  ``lfud.perception``    :class:`lfud.perception.Perception`
+``dataset``     ``lfud.datasets``      :class:`lfud.dataset.DemonstrationSource`
+==============  =====================  ==================================
+
+A third-party package adds an option without touching lfud by declaring, in its pyproject::
+
+    [project.entry-points."lfud.segmenters"]
+    hsmm = "my_package.segmenter:HSMMSegmenter"      # a class: becomes segmenter=hsmm
+    # or
+    hsmm = "my_package.segmenter:register"           # a function that stores its own config
+
+An entry point naming a class is registered as ``{_target_: <class path>}`` (constructor
+defaults apply; override any argument on the command line with ``segmenter.<arg>=...``). An
+entry point naming a function is called with no arguments and is expected to store its
+config(s) in Hydra's ``ConfigStore`` itself (e.g. a dataclass with ``_target_``). Discovery
+runs once per process before any Hydra app composes its config; a plugin that fails to load
+produces a warning and is skipped, so one broken plugin cannot break the command line.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import inspect
+import warnings
+from dataclasses import dataclass
+
+#: config group -> entry-point group
+PLUGIN_GROUPS: dict[str, str] = {
+    "segmenter": "lfud.segmenters",
+    "frames": "lfud.frames",
+    "policy": "lfud.policies",
+    "robot": "lfud.robots",
+    "perception": "lfud.perception",
+    "dataset": "lfud.datasets",
+}
+
+
+@dataclass(frozen=True)
+class DiscoveredPlugin:
+    """One third-party plugin found through an entry point."""
+
+    group: str  #: Hydra config group, e.g. "segmenter"
+    name: str  #: option name, e.g. "hsmm"
+    value: str  #: "module:attribute" the entry point names
+    distribution: str | None  #: the installed distribution that declares it
+
+
+_registered: dict[tuple[str, str], DiscoveredPlugin] | None = None
+
+
+def register_entry_point_plugins(*, refresh: bool = False) -> list[DiscoveredPlugin]:
+    """Find every installed lfud plugin and register its config with Hydra's ConfigStore.
+
+    Idempotent: later calls return the plugins found by the first (``refresh=True`` looks again).
+    """
+    global _registered
+    if _registered is not None and not refresh:
+        return list(_registered.values())
+    from hydra.core.config_store import ConfigStore
+
+    store = ConfigStore.instance()
+    found: dict[tuple[str, str], DiscoveredPlugin] = {}
+    for group, ep_group in PLUGIN_GROUPS.items():
+        for ep in importlib.metadata.entry_points(group=ep_group):
+            dist = ep.dist.name if ep.dist is not None else None
+            try:
+                obj = ep.load()
+                if inspect.isclass(obj):
+                    store.store(group=group, name=ep.name, node={"_target_": f"{obj.__module__}.{obj.__qualname__}"}, provider=dist)
+                elif callable(obj):
+                    obj()
+                else:
+                    raise TypeError(f"{ep.value} is neither a class nor a registration function")
+            except Exception as err:  # a broken plugin must not break every app
+                warnings.warn(f"lfud: skipping plugin '{ep.name}' of group '{ep_group}' ({ep.value}, from {dist}): {type(err).__name__}: {err}", stacklevel=2)
+                continue
+            found[(group, ep.name)] = DiscoveredPlugin(group, ep.name, ep.value, dist)
+    _registered = found
+    return list(found.values())

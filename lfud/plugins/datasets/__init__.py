@@ -1,0 +1,1 @@
+"""Dataset plugins: sources of demonstrations."""

@@ -1,0 +1,25 @@
+"""``dataset=<name>``: demonstrations stored as an lfud LeRobot v3.0 dataset on disk."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+from lfud.dataset import load_demonstrations
+from lfud.demonstration import Demonstration
+
+
+class LeRobotDemonstrations:
+    """Demonstrations read from a local LeRobot dataset with the lfud schema.
+
+    Args:
+        root: the dataset folder (absolute, or relative to the current directory).
+        episodes: episode indices to use (default: all).
+    """
+
+    def __init__(self, root: str | Path, episodes: Sequence[int] | None = None) -> None:
+        self.root = root
+        self.episodes = episodes
+
+    def load(self) -> list[Demonstration]:
+        return load_demonstrations(self.root, episodes=None if self.episodes is None else list(self.episodes))

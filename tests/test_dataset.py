@@ -1,0 +1,221 @@
+"""LeRobot dataset I/O: round trip, lerobot's own loader and tools, bad input, no clobbering."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lfud.dataset import DatasetError, dataset_features, load_demonstrations, save_demonstrations, summarize
+from lfud.demonstration import Demonstration
+
+OBJECTS = ("robot_box", "male_box", "female_box", "marker_holder")
+
+
+def _random_pose(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    return np.concatenate([rng.uniform(-1, 1, 3), q / np.linalg.norm(q)])
+
+
+def make_demo(rng: np.random.Generator, T: int, config: str, camera: bool = False) -> Demonstration:
+    q = np.cumsum(rng.normal(scale=0.01, size=(T, 7)), axis=0)
+    ee = np.stack([_random_pose(rng) for _ in range(T)])
+    return Demonstration(
+        joint_positions=q,
+        gripper=np.clip(np.linspace(1, 0, T) + rng.normal(scale=0.01, size=T), 0, 1),
+        fps=100.0,
+        object_poses={o: _random_pose(rng) for o in OBJECTS},
+        true_object_poses={o: _random_pose(rng) for o in OBJECTS},
+        ee_pose=ee,
+        action=np.column_stack([q + 0.001, np.ones(T)]),
+        task="fill out the survey",
+        config_name=config,
+        true_phase=np.repeat(np.arange(3), [T // 3, T // 3, T - 2 * (T // 3)]),
+        phase_names=["reach", "grasp", "draw"],
+        camera={"rgb": rng.integers(0, 255, (6, 8, 3), dtype=np.uint8), "depth": rng.random((6, 8), dtype=np.float32)} if camera else {},
+    )
+
+
+@pytest.fixture(scope="module")
+def demos() -> list[Demonstration]:
+    rng = np.random.default_rng(0)
+    return [make_demo(rng, 40, "config_a", camera=True), make_demo(rng, 55, "config_b"), make_demo(rng, 31, "config_a")]
+
+
+@pytest.fixture(scope="module")
+def written(demos, tmp_path_factory) -> Path:
+    return save_demonstrations(demos, tmp_path_factory.mktemp("ds") / "whiteboard")
+
+
+def test_round_trip_gives_same_arrays_and_episode_facts(demos, written):
+    back = load_demonstrations(written)
+    assert len(back) == len(demos)
+    for k, (a, b) in enumerate(zip(demos, back)):
+        assert b.episode_index == k
+        assert b.fps == a.fps and b.task == a.task and b.config_name == a.config_name
+        f32 = lambda x: np.asarray(x, np.float32).astype(np.float64)  # noqa: E731 - stored as float32
+        np.testing.assert_array_equal(b.joint_positions, f32(a.joint_positions))
+        np.testing.assert_array_equal(b.gripper, f32(a.gripper))
+        np.testing.assert_array_equal(b.ee_pose, f32(a.ee_pose))
+        np.testing.assert_array_equal(b.action, f32(a.action))
+        np.testing.assert_array_equal(b.true_phase, a.true_phase)
+        assert b.phase_names == a.phase_names
+        assert list(b.object_poses) == list(OBJECTS)
+        for o in OBJECTS:
+            np.testing.assert_array_equal(b.object_poses[o], f32(a.object_poses[o]))
+            np.testing.assert_array_equal(b.true_object_poses[o], f32(a.true_object_poses[o]))
+    np.testing.assert_array_equal(back[0].camera["rgb"], demos[0].camera["rgb"])
+    np.testing.assert_array_equal(back[0].camera["depth"], demos[0].camera["depth"])
+    assert back[1].camera == {}
+
+
+def test_episode_subset(written, demos):
+    back = load_demonstrations(written, episodes=[2, 0])
+    assert [d.episode_index for d in back] == [2, 0]
+    assert back[0].num_steps == demos[2].num_steps
+    with pytest.raises(DatasetError, match=r"episodes \[7\] do not exist"):
+        load_demonstrations(written, episodes=[7])
+
+
+def test_lerobot_own_loader_opens_it(written, demos):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("lfud/test", root=written, video_backend="pyav")
+    assert ds.num_episodes == 3 and ds.num_frames == sum(d.num_steps for d in demos)
+    item = ds[41]  # second frame of episode 1
+    assert int(item["episode_index"]) == 1 and int(item["frame_index"]) == 1
+    np.testing.assert_allclose(item["observation.state"].numpy()[:7], demos[1].joint_positions[1], atol=1e-6)
+    assert item["task"] == "fill out the survey"
+    assert ds.meta.features["observation.object_poses"]["names"][:2] == ["robot_box.x", "robot_box.y"]
+
+
+def test_facts_survive_lerobot_delete_episodes(written, demos, tmp_path):
+    from lerobot.datasets.dataset_tools import delete_episodes
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("lfud/test", root=written, video_backend="pyav")
+    delete_episodes(ds, episode_indices=[0], output_dir=tmp_path / "pruned", repo_id="lfud/pruned")
+    back = load_demonstrations(tmp_path / "pruned")
+    assert [d.config_name for d in back] == ["config_b", "config_a"]
+    np.testing.assert_allclose(back[0].object_poses["male_box"], demos[1].object_poses["male_box"], atol=1e-6)
+    np.testing.assert_array_equal(back[1].true_phase, demos[2].true_phase)
+
+
+def test_lerobot_rerun_visualiser_accepts_it(written, tmp_path, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)  # conftest turns rerun off for every other test
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.scripts.lerobot_dataset_viz import visualize_dataset
+
+    ds = LeRobotDataset("lfud/test", root=written, episodes=[1], video_backend="pyav")
+    rrd = visualize_dataset(ds, episode_index=1, save=True, output_dir=tmp_path, batch_size=16, num_workers=0)
+    assert Path(rrd).is_file() and Path(rrd).stat().st_size > 0
+
+
+def test_refuses_to_overwrite_and_keeps_original(demos, written, tmp_path):
+    before = sorted(p.relative_to(written) for p in written.rglob("*"))
+    with pytest.raises(FileExistsError, match="refusing to overwrite"):
+        save_demonstrations(demos[:1], written)
+    assert sorted(p.relative_to(written) for p in written.rglob("*")) == before
+    copy = tmp_path / "copy"
+    shutil.copytree(written, copy)
+    save_demonstrations(demos[1:2], copy, overwrite=True)
+    assert len(load_demonstrations(copy)) == 1
+
+
+@pytest.mark.parametrize("overwrite", [False, True])
+def test_interrupted_write_leaves_destination_untouched(demos, written, tmp_path, monkeypatch, overwrite):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    dest = tmp_path / "dest"
+    if overwrite:
+        shutil.copytree(written, dest)
+    calls = {"n": 0}
+    original = LeRobotDataset.save_episode
+
+    def failing_save_episode(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt("simulated interruption")
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(LeRobotDataset, "save_episode", failing_save_episode)
+    with pytest.raises(KeyboardInterrupt):
+        save_demonstrations(demos, dest, overwrite=overwrite)
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name != "dest"]
+    assert leftovers == [], f"partial output left behind: {leftovers}"
+    if overwrite:
+        assert len(load_demonstrations(dest)) == 3  # the original is intact
+    else:
+        assert not dest.exists()
+
+
+def test_missing_dataset_is_a_clear_error(tmp_path):
+    with pytest.raises(DatasetError, match=rf"dataset {tmp_path / 'nope'}: not found"):
+        load_demonstrations(tmp_path / "nope")
+    assert not (tmp_path / "nope").exists()  # lerobot would have created it and called the Hub
+
+
+def test_not_a_lerobot_dataset(tmp_path):
+    (tmp_path / "plain").mkdir()
+    (tmp_path / "plain" / "data.csv").write_text("a,b\n")
+    with pytest.raises(DatasetError, match=r"not a LeRobot dataset \(no meta/info.json\)"):
+        load_demonstrations(tmp_path / "plain")
+
+
+def test_wrong_codebase_version(written, tmp_path):
+    old = tmp_path / "old"
+    shutil.copytree(written, old)
+    info = json.loads((old / "meta/info.json").read_text())
+    info["codebase_version"] = "v2.1"
+    (old / "meta/info.json").write_text(json.dumps(info))
+    with pytest.raises(DatasetError, match=r"codebase_version is 'v2.1', expected 'v3.0'.*convert_dataset_v21_to_v30"):
+        load_demonstrations(old)
+
+
+def test_missing_required_feature(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    feats = {k: v for k, v in dataset_features(OBJECTS).items() if k != "observation.object_poses"}
+    ds = LeRobotDataset.create("lfud/x", fps=10, features=feats, root=tmp_path / "x", use_videos=False)
+    frame = {k: (np.zeros(v["shape"], np.float32) if v["dtype"] == "float32" else np.zeros(1, np.int64) if v["dtype"] == "int64" else "c") for k, v in feats.items()}
+    for _ in range(3):
+        ds.add_frame({**frame, "task": "t"})
+    ds.save_episode()
+    ds.finalize()
+    with pytest.raises(DatasetError, match=r"required feature 'observation.object_poses' is missing \(expected float32 of shape \(7\*N,\)\)"):
+        load_demonstrations(tmp_path / "x")
+
+
+def test_wrong_feature_shape(written, tmp_path):
+    bad = tmp_path / "bad"
+    shutil.copytree(written, bad)
+    info = json.loads((bad / "meta/info.json").read_text())
+    info["features"]["observation.state"]["shape"] = [6]
+    (bad / "meta/info.json").write_text(json.dumps(info))
+    with pytest.raises(DatasetError, match=r"feature 'observation.state' is float32 of shape \(6,\), expected float32 of shape \(8,\)"):
+        load_demonstrations(bad)
+
+
+def test_corrupt_data_file_is_a_clear_error(written, tmp_path):
+    bad = tmp_path / "corrupt"
+    shutil.copytree(written, bad)
+    data_file = next((bad / "data").rglob("*.parquet"))
+    data_file.write_bytes(b"not parquet at all")
+    with pytest.raises(DatasetError, match=rf"dataset {bad}: lerobot could not open it"):
+        load_demonstrations(bad)
+
+
+def test_inconsistent_demonstrations_rejected(demos, tmp_path):
+    other = make_demo(np.random.default_rng(1), 20, "c")
+    other.fps = 50.0
+    with pytest.raises(ValueError, match="share one rate"):
+        save_demonstrations([demos[0], other], tmp_path / "mixed")
+    assert not (tmp_path / "mixed").exists()
+
+
+def test_summary_lists_phases(demos):
+    text = summarize(demos)
+    assert "reach > grasp > draw" in text and "3 demonstrations" in text
