@@ -1,0 +1,10 @@
+# Demonstration preprocessing (lfud.preprocess.Preprocessor): FK pose + quaternion + gripper,
+# resampled, smoothed, centred and scaled by the std of first differences within each demo.
+_target_: lfud.preprocess.Preprocessor
+rate_hz: 10.0                 # Hz; null keeps the demonstrations' own rate
+smoothing_radius: 10          # moving-average radius in resampled steps (window 2r+1, truncated at ends); 0 = off
+normalize: true
+junction_differences: false   # true: Niekum's scale over the concatenation, junction jumps included
+include_gripper: true
+use_recorded_ee_pose: false   # false: tool pose recomputed from the joints by FK
+align_quaternion_signs: true  # whole demos flipped so all use the same quaternion hemisphere

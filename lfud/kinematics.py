@@ -1,0 +1,445 @@
+"""Kinematics of the PR2's left arm: forward kinematics, Jacobian and inverse kinematics.
+
+The chain runs from ``torso_lift_link`` (the frame every pose in the project is expressed in)
+to ``l_gripper_tool_frame`` through the seven joints of :data:`ARM_JOINTS`. Forward kinematics
+and the Jacobian come from pytorch-kinematics (float64); inverse kinematics is our own damped
+least squares on that Jacobian (see :meth:`ArmKinematics.inverse` for why).
+
+Every workaround pytorch-kinematics 0.10.0 needs on the PR2 lives here (environment.md §4.1):
+its URDF parser cannot read ``<transmission>`` elements (stripped by :func:`lfud.pr2.urdf_text`),
+prints "Unknown tag" noise (silenced), and reports the continuous joints' limits as ``(0, 0)``
+(replaced by :data:`CONTINUOUS_JOINT_LIMIT`).
+
+Conventions: joint angles in rad in :data:`ARM_JOINTS` order; poses are 7-vectors
+``(x, y, z, qx, qy, qz, qw)`` in metres with a unit quaternion (scalar last, ``w >= 0``) in the
+``torso_lift_link`` frame; Jacobian rows are ``(vx, vy, vz, wx, wy, wz)``: linear velocity of the
+tool frame origin (m/rad) and angular velocity (rad/rad), both in the ``torso_lift_link`` frame.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import io
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from lfud import pr2
+from lfud.geometry import matrix_to_pose, pose_to_matrix
+
+#: The seven left-arm joints (the order of every joint vector) and the tool frame: lfud.pr2 owns them.
+ARM_JOINTS: tuple[str, ...] = pr2.ARM_JOINTS
+TOOL_FRAME = pr2.TOOL_FRAME
+#: The root of the chain; every pose is expressed in it.
+BASE_FRAME = pr2.BASE_LINK
+#: Limits (rad) given to the continuous joints (forearm roll, wrist roll): ±2π rather than ±π, so
+#: that a path whose roll crosses ±π continues smoothly instead of jumping by 2π. Any angle is
+#: reachable inside this window; IK wraps (never clamps) these joints into it.
+CONTINUOUS_JOINT_LIMIT = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Outcome of one inverse-kinematics problem.
+
+    Attributes:
+        q: ``(7,)`` joint angles (rad); the best found, also when not converged.
+        converged: whether both position and rotation errors are within tolerance.
+        position_error: distance (m) between the reached and the target tool position.
+        rotation_error: angle (rad) of the rotation between reached and target orientation.
+        iterations: damped-least-squares iterations spent (over all attempts).
+    """
+
+    q: np.ndarray
+    converged: bool
+    position_error: float
+    rotation_error: float
+    iterations: int
+
+
+@dataclass(frozen=True)
+class IKPathResult:
+    """Outcome of inverse kinematics along a path of ``N`` waypoints.
+
+    Attributes:
+        q: ``(N, 7)`` joint angles (rad); rows of unconverged waypoints hold the best attempt.
+        converged: ``(N,)`` bool, per waypoint.
+        position_error: ``(N,)`` m.
+        rotation_error: ``(N,)`` rad.
+        iterations: ``(N,)`` int.
+    """
+
+    q: np.ndarray
+    converged: np.ndarray
+    position_error: np.ndarray
+    rotation_error: np.ndarray
+    iterations: np.ndarray
+
+    @property
+    def all_converged(self) -> bool:
+        return bool(np.all(self.converged))
+
+    def max_joint_step(self) -> float:
+        """Largest change (rad) of any joint between consecutive waypoints (0 for N < 2)."""
+        if self.q.shape[0] < 2:
+            return 0.0
+        return float(np.max(np.abs(np.diff(self.q, axis=0))))
+
+
+@dataclass(frozen=True)
+class _UrdfJoint:
+    lower: float
+    upper: float
+    velocity: float
+    continuous: bool
+
+
+def _read_urdf_joints(urdf: str, names: tuple[str, ...]) -> dict[str, _UrdfJoint]:
+    """Type, position limits (rad) and velocity limit (rad/s) of the named joints."""
+    root = ET.fromstring(urdf)
+    found: dict[str, _UrdfJoint] = {}
+    for joint in root.findall("joint"):  # direct children: <transmission> also names joints
+        name = joint.get("name")
+        if name not in names:
+            continue
+        limit = joint.find("limit")
+        if limit is None or limit.get("velocity") is None:
+            raise RuntimeError(f"PR2 URDF joint {name!r} has no <limit velocity=...>")
+        continuous = joint.get("type") == "continuous"
+        if continuous:
+            lower, upper = -CONTINUOUS_JOINT_LIMIT, CONTINUOUS_JOINT_LIMIT
+        else:
+            lower, upper = float(limit.get("lower")), float(limit.get("upper"))
+        found[name] = _UrdfJoint(lower, upper, float(limit.get("velocity")), continuous)
+    missing = [n for n in names if n not in found]
+    if missing:
+        raise RuntimeError(f"PR2 URDF lacks the arm joints {missing}")
+    return found
+
+
+def _rotation_error_vectors(target_rot: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """``(B, 3)`` rotation vectors (rad, base frame) of ``target_rot · rotᵀ`` for ``(B, 3, 3)`` inputs.
+
+    This is the angular displacement that turns ``rot`` into ``target_rot``, the quantity the
+    angular rows of the Jacobian map joint steps to.
+    """
+    return Rotation.from_matrix(target_rot @ np.swapaxes(rot, -1, -2)).as_rotvec()
+
+
+class ArmKinematics:
+    """Forward kinematics, Jacobian and inverse kinematics of the PR2 left arm.
+
+    Building parses the URDF (about 0.1–0.3 s); use :func:`default_arm` for a shared instance.
+
+    Args:
+        pos_tolerance: IK position tolerance (m).
+        rot_tolerance: IK rotation tolerance (rad).
+        max_iterations: IK iterations per attempt.
+        damping: constant part ``λ₀²`` of the damped-least-squares regulariser.
+        error_damping: Levenberg–Marquardt part: ``λ² = λ₀² + error_damping · |e|²``, so large
+            errors take short, stable steps and small ones converge fast.
+        max_step: largest change (rad) of any joint in one iteration, keeping warm starts local.
+    """
+
+    def __init__(
+        self,
+        *,
+        pos_tolerance: float = 1e-4,
+        rot_tolerance: float = 1e-3,
+        max_iterations: int = 100,
+        damping: float = 1e-6,
+        error_damping: float = 0.1,
+        max_step: float = 0.5,
+    ) -> None:
+        for name, value in (("pos_tolerance", pos_tolerance), ("rot_tolerance", rot_tolerance), ("max_step", max_step)):
+            if not value > 0:
+                raise ValueError(f"{name} must be > 0, got {value}")
+        if max_iterations < 1:
+            raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
+        if damping < 0 or error_damping < 0:
+            raise ValueError(f"damping and error_damping must be >= 0, got {damping}, {error_damping}")
+        self.pos_tolerance = float(pos_tolerance)
+        self.rot_tolerance = float(rot_tolerance)
+        self.max_iterations = int(max_iterations)
+        self.damping = float(damping)
+        self.error_damping = float(error_damping)
+        self.max_step = float(max_step)
+
+        import pytorch_kinematics as pk  # heavy import, only needed here
+
+        # The bundled urdf_parser_py prints an "Unknown tag" line for every Gazebo/sensor tag.
+        noise = io.StringIO()
+        with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
+            chain = pk.build_serial_chain_from_urdf(pr2.urdf_text(strip_transmissions=True).encode(), TOOL_FRAME, BASE_FRAME)
+        self.chain = chain.to(dtype=torch.float64)
+        names = tuple(self.chain.get_joint_parameter_names())
+        if names != ARM_JOINTS:
+            raise RuntimeError(f"pytorch-kinematics chain {BASE_FRAME} -> {TOOL_FRAME} has joints {names}, expected {ARM_JOINTS}")
+
+        joints = _read_urdf_joints(pr2.urdf_text(), ARM_JOINTS)
+        self._lower = np.array([joints[n].lower for n in ARM_JOINTS])
+        self._upper = np.array([joints[n].upper for n in ARM_JOINTS])
+        self._velocity = np.array([joints[n].velocity for n in ARM_JOINTS])
+        self._continuous = np.array([joints[n].continuous for n in ARM_JOINTS])
+        # pytorch-kinematics reads (0, 0) for continuous joints; keep its copy consistent with ours
+        # so nothing that reads chain.low/high (its own IK, clamp) pins those joints at 0.
+        self.chain.low = torch.as_tensor(self._lower, dtype=torch.float64)
+        self.chain.high = torch.as_tensor(self._upper, dtype=torch.float64)
+
+    # ------------------------------------------------------------------ limits
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lower (7,), upper (7,))`` position limits (rad); continuous joints get ±:data:`CONTINUOUS_JOINT_LIMIT`."""
+        return self._lower.copy(), self._upper.copy()
+
+    def velocity_limits(self) -> np.ndarray:
+        """``(7,)`` velocity limits (rad/s) from the URDF."""
+        return self._velocity.copy()
+
+    @property
+    def continuous_joints(self) -> np.ndarray:
+        """``(7,)`` bool: which joints are continuous (unbounded rotation)."""
+        return self._continuous.copy()
+
+    def within_limits(self, q: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
+        """``(...,)`` bool: whether every joint of ``(..., 7)`` configurations is within its limits."""
+        q = self._check_q(q)
+        return np.all((q >= self._lower - tolerance) & (q <= self._upper + tolerance), axis=-1)
+
+    def sample_configurations(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``(n, 7)`` configurations drawn uniformly within the limits (continuous joints in ±π)."""
+        lower = np.where(self._continuous, -math.pi, self._lower)
+        upper = np.where(self._continuous, math.pi, self._upper)
+        return rng.uniform(lower, upper, size=(n, len(ARM_JOINTS)))
+
+    # -------------------------------------------------------------- FK and J
+    def forward(self, q: np.ndarray) -> np.ndarray:
+        """Tool poses ``(..., 7)`` for configurations ``(..., 7)`` (rad)."""
+        q = self._check_q(q)
+        flat = q.reshape(-1, len(ARM_JOINTS))
+        with torch.no_grad():
+            matrices = self.chain.forward_kinematics(torch.from_numpy(flat)).get_matrix().numpy()
+        return matrix_to_pose(matrices).reshape(q.shape[:-1] + (7,))
+
+    def forward_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Tool transforms ``(..., 4, 4)`` for configurations ``(..., 7)`` (rad)."""
+        q = self._check_q(q)
+        flat = q.reshape(-1, len(ARM_JOINTS))
+        with torch.no_grad():
+            matrices = self.chain.forward_kinematics(torch.from_numpy(flat)).get_matrix().numpy()
+        return matrices.reshape(q.shape[:-1] + (4, 4))
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Geometric Jacobians ``(..., 6, 7)`` of the tool frame origin, in the base frame."""
+        q = self._check_q(q)
+        jac, _ = self._jacobian_and_pose(q.reshape(-1, len(ARM_JOINTS)))
+        return jac.reshape(q.shape[:-1] + (6, len(ARM_JOINTS)))
+
+    def _jacobian_and_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(B, 6, 7)`` Jacobians and ``(B, 4, 4)`` tool transforms of ``(B, 7)`` configurations."""
+        with torch.no_grad():
+            jac, matrices = self.chain.jacobian(torch.from_numpy(np.ascontiguousarray(q)), ret_eef_pose=True)
+        return jac.numpy(), matrices.numpy()
+
+    # --------------------------------------------------------------------- IK
+    def inverse(
+        self,
+        target_pose: np.ndarray,
+        seed_q: np.ndarray,
+        *,
+        num_restarts: int = 0,
+        rng: np.random.Generator | None = None,
+    ) -> IKResult:
+        """Joint angles that put the tool at ``target_pose``, found from ``seed_q``.
+
+        Damped least squares with Levenberg–Marquardt damping on the pytorch-kinematics
+        Jacobian: ``Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e``, ``e`` = position error (m) and rotation vector
+        (rad), both in the base frame. Bounded joints stay inside their limits (a joint at a
+        limit that the step would push out is removed from that step, the rest is recomputed
+        without it); continuous joints are wrapped by 2π into their window. We use this rather
+        than pytorch-kinematics' ``PseudoInverseIK`` because that solver takes one seed set for
+        a whole batch, applies its joint-limit handling only after the iterations (wrap to the
+        limits' centre, then clamp), and so cannot keep a continuous joint near its seed —
+        which path following needs.
+
+        Args:
+            target_pose: ``(7,)`` target tool pose.
+            seed_q: ``(7,)`` start configuration (rad); clipped into the limits first.
+            num_restarts: if the seeded attempt fails, this many more attempts from
+                configurations drawn uniformly within the limits (all run as one batch); the
+                converged one closest to the seed wins.
+            rng: generator for the restarts (required when ``num_restarts > 0``).
+
+        Returns:
+            :class:`IKResult`; an unreachable target gives ``converged=False`` and the best attempt.
+        """
+        target = self._check_pose(target_pose)
+        seed = self._prepare_seed(seed_q)
+        q, pos_err, rot_err, iterations = self._solve(target, seed[None])
+        if not self._converged(pos_err, rot_err)[0] and num_restarts > 0:
+            if rng is None:
+                raise ValueError("num_restarts > 0 needs rng (a numpy Generator) for the restart configurations")
+            q_r, pos_r, rot_r, iterations_r = self._solve(target, self.sample_configurations(num_restarts, rng))
+            q, pos_err, rot_err = np.vstack([q, q_r]), np.concatenate([pos_err, pos_r]), np.concatenate([rot_err, rot_r])
+            iterations += iterations_r
+        ok = self._converged(pos_err, rot_err)
+        if ok.any():  # the converged attempt nearest the seed
+            i = int(np.argmin(np.where(ok, np.linalg.norm(q - seed, axis=1), np.inf)))
+        else:
+            i = int(np.argmin(self._score(pos_err, rot_err)))
+        return IKResult(
+            q=q[i].copy(),
+            converged=bool(ok[i]),
+            position_error=float(pos_err[i]),
+            rotation_error=float(rot_err[i]),
+            iterations=int(iterations),
+        )
+
+    def inverse_path(
+        self,
+        target_poses: np.ndarray,
+        seed_q: np.ndarray,
+        *,
+        num_restarts: int = 0,
+        rng: np.random.Generator | None = None,
+    ) -> IKPathResult:
+        """IK along a path, each waypoint seeded with the previous waypoint's solution.
+
+        The sequential warm start keeps the joint trajectory continuous (simulation.md §5, as
+        Niekum's replay does). A waypoint that fails is reported and the next one is seeded
+        with the last converged solution (``seed_q`` until one converges).
+
+        Args:
+            target_poses: ``(N, 7)`` tool poses.
+            seed_q: ``(7,)`` configuration the path starts from (rad).
+            num_restarts, rng: random restarts for waypoints whose warm start fails (see
+                :meth:`inverse`); a restart may land in another IK branch, i.e. a joint jump.
+
+        Returns:
+            :class:`IKPathResult` with per-waypoint solutions, flags and errors.
+        """
+        targets = np.asarray(target_poses, dtype=np.float64)
+        if targets.ndim != 2 or targets.shape[1] != 7:
+            raise ValueError(f"target_poses must have shape (N, 7), got {targets.shape}")
+        n = targets.shape[0]
+        q_out = np.zeros((n, len(ARM_JOINTS)))
+        converged = np.zeros(n, dtype=bool)
+        pos_err = np.zeros(n)
+        rot_err = np.zeros(n)
+        iterations = np.zeros(n, dtype=np.int64)
+        seed = self._prepare_seed(seed_q)
+        for i in range(n):
+            result = self.inverse(targets[i], seed, num_restarts=num_restarts, rng=rng)
+            q_out[i] = result.q
+            converged[i] = result.converged
+            pos_err[i] = result.position_error
+            rot_err[i] = result.rotation_error
+            iterations[i] = result.iterations
+            if result.converged:
+                seed = result.q
+        return IKPathResult(q=q_out, converged=converged, position_error=pos_err, rotation_error=rot_err, iterations=iterations)
+
+    def _solve(self, target: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Run damped least squares from each of ``starts`` ``(B, 7)`` towards one ``(4, 4)`` target.
+
+        Returns ``(q (B, 7), position_error (B,), rotation_error (B,), iterations)``; each
+        attempt keeps its best iterate and stops once converged or no longer improving.
+        """
+        q = starts.copy()
+        b = q.shape[0]
+        best_q = q.copy()
+        best_pos = np.full(b, np.inf)
+        best_rot = np.full(b, np.inf)
+        best_score = np.full(b, np.inf)
+        stalled = np.zeros(b, dtype=np.int64)
+        active = np.ones(b, dtype=bool)
+        iterations = 0
+        for _ in range(self.max_iterations + 1):
+            jac, pose = self._jacobian_and_pose(q)
+            error = np.concatenate([target[:3, 3] - pose[:, :3, 3], _rotation_error_vectors(target[:3, :3], pose[:, :3, :3])], axis=1)
+            pos = np.linalg.norm(error[:, :3], axis=1)
+            rot = np.linalg.norm(error[:, 3:], axis=1)
+            score = self._score(pos, rot)
+            improved = active & (score < best_score * (1.0 - 1e-3))
+            better = active & (score < best_score)
+            best_q[better], best_pos[better], best_rot[better], best_score[better] = q[better], pos[better], rot[better], score[better]
+            stalled = np.where(improved, 0, stalled + 1)
+            active &= (best_score > 1.0) & (stalled < 5)
+            if not active.any() or iterations == self.max_iterations:
+                break
+            iterations += 1
+            dq = self._dls_step(jac[active], error[active], q[active])
+            q[active] = self._apply_limits(q[active] + dq)
+        return best_q, best_pos, best_rot, iterations
+
+    def _dls_step(self, jac: np.ndarray, error: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``(B, 7)`` damped-least-squares step, with joints blocked at a limit taken out."""
+        lam2 = self.damping + self.error_damping * np.einsum("bi,bi->b", error, error)
+        free = np.ones(q.shape, dtype=bool)
+        bounded = ~self._continuous
+        for _ in range(len(ARM_JOINTS)):
+            jac_free = jac * free[:, None, :]
+            jjt = jac_free @ np.swapaxes(jac_free, 1, 2) + lam2[:, None, None] * np.eye(6)
+            dq = np.einsum("bij,bi->bj", jac_free, np.linalg.solve(jjt, error[..., None])[..., 0])
+            blocked = bounded & free & (((q <= self._lower) & (dq < 0)) | ((q >= self._upper) & (dq > 0)))
+            if not blocked.any():
+                break
+            free &= ~blocked
+        # Scale the whole step down if one joint would move more than max_step.
+        largest = np.max(np.abs(dq), axis=1, keepdims=True)
+        return dq * np.minimum(1.0, self.max_step / np.maximum(largest, 1e-300))
+
+    def _apply_limits(self, q: np.ndarray) -> np.ndarray:
+        """Clamp bounded joints; bring continuous ones back into their window by whole turns.
+
+        A continuous joint past ``±CONTINUOUS_JOINT_LIMIT`` is shifted by the fewest turns (2π)
+        towards zero, which leaves the pose unchanged; inside the window it is left untouched.
+        """
+        excess = np.abs(q) - CONTINUOUS_JOINT_LIMIT
+        turns = np.where(self._continuous & (excess > 0), np.ceil(excess / (2.0 * math.pi)), 0.0)
+        q = q - np.sign(q) * turns * 2.0 * math.pi
+        return np.clip(q, self._lower, self._upper)
+
+    def _converged(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        return (pos <= self.pos_tolerance) & (rot <= self.rot_tolerance)
+
+    def _score(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        """Pose error in units of the tolerances (<= 1: converged)."""
+        return np.maximum(pos / self.pos_tolerance, rot / self.rot_tolerance)
+
+    # ------------------------------------------------------------- checking
+    def _check_q(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=np.float64)
+        if q.ndim < 1 or q.shape[-1] != len(ARM_JOINTS):
+            raise ValueError(f"joint configurations must have shape (..., {len(ARM_JOINTS)}) in ARM_JOINTS order, got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError("joint configurations contain NaN or inf")
+        return q
+
+    def _prepare_seed(self, seed_q: np.ndarray) -> np.ndarray:
+        seed = self._check_q(seed_q)
+        if seed.shape != (len(ARM_JOINTS),):
+            raise ValueError(f"seed_q must have shape ({len(ARM_JOINTS)},), got {seed.shape}")
+        return self._apply_limits(seed[None])[0]
+
+    @staticmethod
+    def _check_pose(pose: np.ndarray) -> np.ndarray:
+        pose = np.asarray(pose, dtype=np.float64)
+        if pose.shape != (7,):
+            raise ValueError(f"target_pose must have shape (7,) = (x, y, z, qx, qy, qz, qw), got {pose.shape}")
+        if not np.all(np.isfinite(pose)):
+            raise ValueError("target_pose contains NaN or inf")
+        norm = np.linalg.norm(pose[3:])
+        if not 0.5 < norm < 2.0:
+            raise ValueError(f"target_pose quaternion (x, y, z, w) must be (close to) unit length, got norm {norm:.3g}")
+        return pose_to_matrix(pose)
+
+
+@functools.cache
+def default_arm() -> ArmKinematics:
+    """A shared :class:`ArmKinematics` with default settings (built on first use)."""
+    return ArmKinematics()

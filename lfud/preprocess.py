@@ -1,0 +1,314 @@
+"""Demonstrations to the series the segmenters consume (Niekum 2013 preprocessing, bparhmm.md §3).
+
+Per demonstration: tool pose by forward kinematics of the arm joints (one source of truth),
+quaternion signs made continuous, resampled to ``rate_hz`` (linear interpolation for position
+and gripper, slerp for the orientation), moving-average smoothing, giving the 8-D series
+``(x, y, z, qx, qy, qz, qw, gripper)``. Over all demonstrations together: centring by the mean
+of the concatenated series and scaling each dimension by the standard deviation of its first
+differences, so a step of the normalised series has unit variance.
+
+Units: positions in metres, quaternions scalar-last, gripper opening in ``[0, 1]``, time in s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from lfud.demonstration import Demonstration
+from lfud.geometry import make_quaternions_continuous, normalize_quaternions
+
+#: Names of the preprocessed dimensions (the first seven without the gripper).
+DIMENSION_NAMES: tuple[str, ...] = ("x", "y", "z", "qx", "qy", "qz", "qw", "gripper")
+_QUAT = slice(3, 7)
+
+
+def resample_times(duration: float, rate_hz: float) -> np.ndarray:
+    """``(T',)`` times ``0, 1/rate_hz, ...`` up to and including ``duration`` (s)."""
+    if not rate_hz > 0:
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+    if duration < 0:
+        raise ValueError(f"duration must be >= 0, got {duration}")
+    # The small slack keeps the last sample when duration * rate_hz is an integer up to rounding.
+    count = int(np.floor(duration * rate_hz + 1e-9)) + 1
+    return np.arange(count) / rate_hz
+
+
+def resample_linear(times: np.ndarray, values: np.ndarray, new_times: np.ndarray) -> np.ndarray:
+    """Linear interpolation of ``(T, D)`` ``values`` sampled at ``(T,)`` ``times`` onto ``(T',)`` ``new_times``."""
+    times, values = _check_series(times, values)
+    return np.column_stack([np.interp(new_times, times, values[:, d]) for d in range(values.shape[1])])
+
+
+def resample_quaternions(times: np.ndarray, quaternions: np.ndarray, new_times: np.ndarray) -> np.ndarray:
+    """Slerp of ``(T, 4)`` xyzw quaternions onto ``new_times``; ``(T', 4)`` unit, sign-continuous.
+
+    The output's first sample takes the sign of the input's first sample.
+    """
+    times, quaternions = _check_series(times, quaternions)
+    if quaternions.shape[1] != 4:
+        raise ValueError(f"quaternions must have shape (T, 4), got {quaternions.shape}")
+    if times.shape[0] == 1:
+        out = np.repeat(normalize_quaternions(quaternions), len(new_times), axis=0)
+    else:
+        out = Slerp(times, Rotation.from_quat(quaternions))(new_times).as_quat()
+    if out.shape[0] and np.dot(out[0], quaternions[0]) < 0:
+        out = -out
+    return make_quaternions_continuous(out)
+
+
+def moving_average(values: np.ndarray, radius: int) -> np.ndarray:
+    """Centred moving average of ``(T, D)`` values over ``2 * radius + 1`` samples.
+
+    Near the ends the window is truncated to the samples that exist (sample ``k`` averages
+    ``max(0, k - radius) … min(T - 1, k + radius)``), as in Niekum's MATLAB code. ``radius = 0``
+    returns a copy.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 2:
+        raise ValueError(f"values must have shape (T, D), got {values.shape}")
+    if radius < 0 or int(radius) != radius:
+        raise ValueError(f"radius must be an integer >= 0, got {radius}")
+    radius = int(radius)
+    if radius == 0:
+        return values.copy()
+    t = values.shape[0]
+    cumulative = np.vstack([np.zeros((1, values.shape[1])), np.cumsum(values, axis=0)])
+    k = np.arange(t)
+    lo = np.maximum(k - radius, 0)
+    hi = np.minimum(k + radius, t - 1) + 1
+    return (cumulative[hi] - cumulative[lo]) / (hi - lo)[:, None]
+
+
+def first_difference_scale(series: Sequence[np.ndarray], *, across_junctions: bool = False) -> np.ndarray:
+    """``(D,)`` standard deviation (ddof 1, as MATLAB ``var``) of the first differences of each dimension.
+
+    Args:
+        series: ``(T_i, D)`` arrays.
+        across_junctions: ``False``: differences within each sequence only. ``True``: Niekum's
+            formula, differences of the concatenation, which also counts the jump from the end
+            of one sequence to the start of the next (bparhmm.md §3 "Known flaw").
+
+    Dimensions whose differences have no spread (all equal up to rounding, relative 1e-9 of
+    their magnitude; e.g. a gripper never used) get scale 1, so normalising centres them
+    instead of dividing by (almost) zero.
+    """
+    arrays = [np.asarray(s, dtype=np.float64) for s in series]
+    if across_junctions:
+        differences = np.diff(np.concatenate(arrays, axis=0), axis=0)
+    else:
+        differences = np.concatenate([np.diff(a, axis=0) for a in arrays], axis=0)
+    if differences.shape[0] < 2:
+        raise ValueError(f"need at least 2 first differences to estimate the scale, got {differences.shape[0]} (sequences too short)")
+    scale = np.std(differences, axis=0, ddof=1)
+    spread = scale > 1e-9 * np.max(np.abs(differences), axis=0)
+    return np.where(spread, scale, 1.0)
+
+
+@dataclass(frozen=True)
+class PreprocessedDemos:
+    """Preprocessed demonstrations, index-aligned with the input sequence.
+
+    Attributes:
+        timestamps: per demo, ``(T'_i,)`` seconds from the demo start of each resampled step.
+        raw: per demo, ``(T'_i, D)`` resampled, smoothed series in physical units.
+        normalized: per demo, ``(T'_i, D)`` ``(raw - mean) / scale``: what segmenters consume.
+        mean: ``(D,)`` mean of all raw series concatenated.
+        scale: ``(D,)`` standard deviation of first differences (see :func:`first_difference_scale`).
+        original_timestamps: per demo, ``(T_i,)`` seconds of the demonstration's own samples.
+        dimension_names: the ``D`` names, a prefix of :data:`DIMENSION_NAMES`.
+    """
+
+    timestamps: list[np.ndarray]
+    raw: list[np.ndarray]
+    normalized: list[np.ndarray]
+    mean: np.ndarray
+    scale: np.ndarray
+    original_timestamps: list[np.ndarray]
+    dimension_names: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.raw)
+
+    @property
+    def statistics(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(mean (D,), scale (D,))``, to normalise other demonstrations the same way."""
+        return self.mean.copy(), self.scale.copy()
+
+    def normalize(self, raw: np.ndarray) -> np.ndarray:
+        """``(..., D)`` raw values to normalised ones."""
+        return (np.asarray(raw, dtype=np.float64) - self.mean) / self.scale
+
+    def denormalize(self, normalized: np.ndarray) -> np.ndarray:
+        """``(..., D)`` normalised values back to physical units."""
+        return np.asarray(normalized, dtype=np.float64) * self.scale + self.mean
+
+    def nearest_steps(self, demo_index: int) -> np.ndarray:
+        """``(T_i,)`` index of the resampled step nearest in time to each original sample (ties: earlier)."""
+        self._check_index(demo_index)
+        return _nearest_indices(self.timestamps[demo_index], self.original_timestamps[demo_index])
+
+    def labels_to_original(self, labels: np.ndarray, demo_index: int) -> np.ndarray:
+        """Per-step labels ``(T'_i,)`` at the resampled rate to ``(T_i,)`` at the demo's own rate.
+
+        Each original sample takes the label of the resampled step nearest in time.
+        """
+        self._check_index(demo_index)
+        labels = np.asarray(labels)
+        expected = self.timestamps[demo_index].shape
+        if labels.shape != expected:
+            raise ValueError(f"labels for demo {demo_index} must have shape {expected} (one per resampled step), got {labels.shape}")
+        return labels[self.nearest_steps(demo_index)]
+
+    def _check_index(self, demo_index: int) -> None:
+        if not 0 <= demo_index < len(self.raw):
+            raise IndexError(f"demo_index {demo_index} out of range for {len(self.raw)} demonstrations")
+
+
+def _nearest_indices(grid: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """For each of ``times``, the index of the nearest point of the increasing ``grid`` (ties: earlier)."""
+    if len(grid) == 1:
+        return np.zeros(len(times), dtype=np.int64)
+    right = np.clip(np.searchsorted(grid, times, side="left"), 1, len(grid) - 1)
+    left = right - 1
+    return np.where(grid[right] - times < times - grid[left], right, left)
+
+
+def _check_series(times: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    times = np.asarray(times, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 2 or times.shape != (values.shape[0],):
+        raise ValueError(f"expected times (T,) and values (T, D), got {times.shape} and {values.shape}")
+    if values.shape[0] == 0:
+        raise ValueError("cannot resample an empty series")
+    if np.any(np.diff(times) <= 0):
+        raise ValueError("times must be strictly increasing")
+    return times, values
+
+
+class Preprocessor:
+    """Niekum's demonstration preprocessing, configurable.
+
+    Args:
+        rate_hz: resampling rate (Hz); ``None`` keeps each demonstration's own samples.
+        smoothing_radius: moving-average radius in resampled steps (window ``2r + 1``,
+            truncated at the ends); 0 turns smoothing off.
+        normalize: centre and scale (``False``: ``normalized`` equals ``raw``, mean 0, scale 1).
+        junction_differences: ``False`` (default): scale from first differences within each
+            demonstration. ``True``: Niekum's formula over the concatenation, junction jumps
+            included (the ``niekum2013`` preset).
+        include_gripper: append the gripper opening as the 8th dimension.
+        use_recorded_ee_pose: take the tool pose from ``Demonstration.ee_pose`` instead of
+            recomputing it from the joints by forward kinematics.
+        align_quaternion_signs: flip whole demonstrations so each one's mean quaternion lies in
+            the same hemisphere as the first demonstration's; without it the same orientation
+            can appear as ``q`` in one demonstration and ``-q`` in another.
+    """
+
+    def __init__(
+        self,
+        rate_hz: float | None = 10.0,
+        smoothing_radius: int = 10,
+        normalize: bool = True,
+        junction_differences: bool = False,
+        include_gripper: bool = True,
+        use_recorded_ee_pose: bool = False,
+        align_quaternion_signs: bool = True,
+    ) -> None:
+        self.rate_hz = rate_hz
+        self.smoothing_radius = smoothing_radius
+        self.normalize = normalize
+        self.junction_differences = junction_differences
+        self.include_gripper = include_gripper
+        self.use_recorded_ee_pose = use_recorded_ee_pose
+        self.align_quaternion_signs = align_quaternion_signs
+
+    def transform(
+        self,
+        demos: Sequence[Demonstration],
+        statistics: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> PreprocessedDemos:
+        """Preprocess ``demos`` together.
+
+        Args:
+            demos: the demonstrations (at least one).
+            statistics: ``(mean (D,), scale (D,))`` to normalise with (e.g. a previous result's
+                :attr:`PreprocessedDemos.statistics`); ``None`` computes them from ``demos``.
+        """
+        self._check_params()
+        if len(demos) == 0:
+            raise ValueError("need at least one demonstration")
+        original_times, times, raw = [], [], []
+        for i, demo in enumerate(demos):
+            if not isinstance(demo, Demonstration):
+                raise TypeError(f"demos[{i}] is a {type(demo).__name__}, expected lfud.demonstration.Demonstration")
+            t_orig, t_new, series = self._series(demo, i)
+            original_times.append(t_orig)
+            times.append(t_new)
+            raw.append(series)
+        if self.align_quaternion_signs:
+            reference = raw[0][:, _QUAT].mean(axis=0)
+            for series in raw:
+                if np.dot(series[:, _QUAT].mean(axis=0), reference) < 0:
+                    series[:, _QUAT] *= -1.0
+        dims = len(DIMENSION_NAMES) if self.include_gripper else len(DIMENSION_NAMES) - 1
+        if statistics is not None:
+            mean, scale = (np.asarray(s, dtype=np.float64) for s in statistics)
+            if mean.shape != (dims,) or scale.shape != (dims,) or np.any(scale <= 0):
+                raise ValueError(
+                    f"statistics must be (mean ({dims},), scale ({dims},)) with scale > 0, got shapes {mean.shape}, {scale.shape}"
+                )
+        elif self.normalize:
+            mean = np.concatenate(raw, axis=0).mean(axis=0)
+            scale = first_difference_scale(raw, across_junctions=self.junction_differences)
+        else:
+            mean, scale = np.zeros(dims), np.ones(dims)
+        normalized = [(series - mean) / scale for series in raw]
+        return PreprocessedDemos(
+            timestamps=times,
+            raw=raw,
+            normalized=normalized,
+            mean=mean,
+            scale=scale,
+            original_timestamps=original_times,
+            dimension_names=DIMENSION_NAMES[:dims],
+        )
+
+    def _series(self, demo: Demonstration, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(T,)`` original times, ``(T',)`` resampled times, ``(T', D)`` raw series of one demo."""
+        pose = self._tool_pose(demo, index)
+        t_orig = demo.timestamps
+        t_new = t_orig.copy() if self.rate_hz is None else resample_times(demo.duration, self.rate_hz)
+        quaternions = make_quaternions_continuous(normalize_quaternions(pose[:, 3:]))
+        columns = [resample_linear(t_orig, pose[:, :3], t_new), resample_quaternions(t_orig, quaternions, t_new)]
+        if self.include_gripper:
+            columns.append(resample_linear(t_orig, demo.gripper[:, None], t_new))
+        series = np.hstack(columns)
+        if self.smoothing_radius > 0:
+            series = moving_average(series, self.smoothing_radius)
+            # The average of neighbouring unit quaternions is shorter than 1; bring it back to a rotation.
+            series[:, _QUAT] = make_quaternions_continuous(normalize_quaternions(series[:, _QUAT]))
+        return t_orig, t_new, series
+
+    def _tool_pose(self, demo: Demonstration, index: int) -> np.ndarray:
+        if self.use_recorded_ee_pose:
+            if demo.ee_pose is None:
+                raise ValueError(f"demos[{index}] has no ee_pose but use_recorded_ee_pose=True")
+            return demo.ee_pose
+        from lfud.kinematics import ARM_JOINTS, default_arm  # torch and the URDF parse only when needed
+
+        if demo.joint_positions.shape[1] != len(ARM_JOINTS):
+            raise ValueError(
+                f"demos[{index}].joint_positions must have {len(ARM_JOINTS)} columns ({', '.join(ARM_JOINTS)}), "
+                f"got {demo.joint_positions.shape[1]}"
+            )
+        return default_arm().forward(demo.joint_positions)
+
+    def _check_params(self) -> None:
+        if self.rate_hz is not None and not self.rate_hz > 0:
+            raise ValueError(f"rate_hz must be > 0 or None, got {self.rate_hz}")
+        if self.smoothing_radius < 0 or int(self.smoothing_radius) != self.smoothing_radius:
+            raise ValueError(f"smoothing_radius must be an integer >= 0, got {self.smoothing_radius}")
