@@ -20,8 +20,9 @@ A third-party package adds an option without touching lfud by declaring, in its 
     # or
     hsmm = "my_package.segmenter:register"           # a function that stores its own config
 
-An entry point naming a class is registered as ``{_target_: <class path>}`` (constructor
-defaults apply; override any argument on the command line with ``segmenter.<arg>=...``). An
+An entry point naming a class is registered as ``{_target_: <class path>, <arg>: <default>...}``
+with every constructor argument that has a plain default, so ``segmenter.<arg>=...`` overrides it
+on the command line. An
 entry point naming a function is called with no arguments and is expected to store its
 config(s) in Hydra's ``ConfigStore`` itself (e.g. a dataclass with ``_target_``). Discovery
 runs once per process before any Hydra app composes its config; a plugin that fails to load
@@ -57,6 +58,25 @@ class DiscoveredPlugin:
 
 
 _registered: dict[tuple[str, str], DiscoveredPlugin] | None = None
+_CONFIG_VALUE_TYPES = (bool, int, float, str, type(None))
+
+
+def class_config(cls: type) -> dict:
+    """A Hydra config for ``cls``: its ``_target_`` and every constructor argument with a plain default.
+
+    Arguments without a default, or with a default Hydra cannot hold, are left to the user
+    (``+group.arg=value``) or to the app at run time.
+    """
+    node: dict = {"_target_": f"{cls.__module__}.{cls.__qualname__}"}
+    for name, param in inspect.signature(cls).parameters.items():
+        if param.kind in (param.VAR_POSITIONAL, param.VAR_KEYWORD) or param.default is param.empty:
+            continue
+        default = param.default
+        if isinstance(default, tuple):
+            default = list(default)
+        if isinstance(default, _CONFIG_VALUE_TYPES) or (isinstance(default, list) and all(isinstance(v, _CONFIG_VALUE_TYPES) for v in default)):
+            node[name] = default
+    return node
 
 
 def register_entry_point_plugins(*, refresh: bool = False) -> list[DiscoveredPlugin]:
@@ -77,7 +97,7 @@ def register_entry_point_plugins(*, refresh: bool = False) -> list[DiscoveredPlu
             try:
                 obj = ep.load()
                 if inspect.isclass(obj):
-                    store.store(group=group, name=ep.name, node={"_target_": f"{obj.__module__}.{obj.__qualname__}"}, provider=dist)
+                    store.store(group=group, name=ep.name, node=class_config(obj), provider=dist)
                 elif callable(obj):
                     obj()
                 else:

@@ -1,0 +1,36 @@
+"""``lfud-learn``: demonstrations -> preprocessing -> segmentation, written to the output directory.
+
+    lfud-learn                                  # the embedded dataset, default segmenter
+    lfud-learn segmenter=arhmm segmenter.num_states=6
+    lfud-learn dataset.root=/path/to/lerobot/dataset seed=3
+
+Writes into the Hydra output directory: ``segmentation.npz`` (labels per demonstration at the
+segmentation rate and at the demonstration's own rate), ``learn.json`` (segments, labels used
+per demonstration, log-likelihood, times) and prints a summary.
+"""
+
+from __future__ import annotations
+
+import lfud.apps  # noqa: F401  (process environment first)
+
+import logging
+
+import hydra
+from omegaconf import DictConfig
+
+from lfud.apps.common import CONFIG_DIR
+from lfud.pipeline import learn
+
+log = logging.getLogger("lfud.learn")
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="learn")
+def main(cfg: DictConfig) -> None:
+    from lfud.apps.common import output_dir
+
+    result = learn(cfg, output_dir())
+    print(result.summary())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,125 @@
+"""The pipeline's stages wired together from a Hydra config (the apps are thin shells over this).
+
+    demonstrations --preprocess--> 8-D series --segment--> Segmentation
+
+Every stage's plugin is built with ``hydra.utils.instantiate`` from its config group; the one
+``seed`` of the config is passed to every plugin that takes one, so ``seed=S`` reproduces a run.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from lfud.files import StageTimer, write_json_atomic
+from lfud.demonstration import Demonstration
+from lfud.preprocess import PreprocessedDemos
+from lfud.segmentation import Segmentation
+
+log = logging.getLogger("lfud.pipeline")
+
+
+def build(node: DictConfig, **runtime: Any) -> Any:
+    """Instantiate a plugin config, filling in runtime arguments the plugin accepts (e.g. ``seed``)."""
+    overrides = {k: v for k, v in runtime.items() if k in node}
+    return instantiate(node, **overrides)
+
+
+@dataclass
+class LearnResult:
+    """What learning produced, stage by stage."""
+
+    demos: list[Demonstration]
+    preprocessed: PreprocessedDemos
+    segmentation: Segmentation
+    #: per demonstration, ``(T_i,)`` labels at the demonstration's own rate
+    labels_original: list[np.ndarray]
+    seconds: dict[str, float] = field(default_factory=dict)
+    #: evaluation against the true phases (only if the dataset has them; never used to choose)
+    evaluation: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> str:
+        seg = self.segmentation
+        lines = [f"segmented {len(self.demos)} demonstrations into {seg.num_labels} skill labels (log-likelihood {seg.log_likelihood:.1f})"]
+        for i, (demo, labels) in enumerate(zip(self.demos, seg.labels)):
+            runs = [s for s in seg.segments if s.sequence == i]
+            order = " ".join(str(s.label) for s in runs)
+            lines.append(f"  episode {demo.episode_index:>3} ({demo.config_name or '-'}): {len(runs):>2} segments: {order}")
+        if self.evaluation:
+            ev = ", ".join(f"{k} {v:.3f}" for k, v in self.evaluation.items())
+            lines.append(f"against the true phases (evaluation only): {ev}")
+        lines.append("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in self.seconds.items()))
+        return "\n".join(lines)
+
+
+def evaluate_against_phases(demos: list[Demonstration], labels: list[np.ndarray]) -> dict[str, float]:
+    """Hamming distance / NMI / ARI of labels (at the demonstrations' rate) against true phases."""
+    from lfud.metrics import ari, hamming_distance, nmi
+
+    if not demos or any(d.true_phase is None for d in demos):
+        return {}
+    truth = [d.true_phase for d in demos]
+    return {"hamming": hamming_distance(truth, labels), "nmi": nmi(truth, labels), "ari": ari(truth, labels)}
+
+
+def learn(cfg: DictConfig, out_dir: Path | None = None) -> LearnResult:
+    """Load the dataset, preprocess, segment; write the results into ``out_dir`` if given."""
+    timer = StageTimer()
+    with timer("load"):
+        demos = build(cfg.dataset).load()
+    if not demos:
+        raise ValueError("the dataset has no demonstrations")
+    with timer("preprocess"):
+        pre = build(cfg.preprocess).transform(demos)
+    with timer("segment"):
+        segmenter = build(cfg.segmenter, seed=cfg.seed)
+        segmentation = segmenter.segment(pre.normalized)
+    labels_original = [pre.labels_to_original(lab, i) for i, lab in enumerate(segmentation.labels)]
+    result = LearnResult(demos, pre, segmentation, labels_original, timer.seconds, evaluate_against_phases(demos, labels_original))
+    if out_dir is not None:
+        save_learn_outputs(result, Path(out_dir), cfg)
+    return result
+
+
+def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> None:
+    """``segmentation.npz`` (labels) and ``learn.json`` (segments, usage, likelihood, times)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    arrays = {}
+    for demo, lab, lab_orig in zip(result.demos, result.segmentation.labels, result.labels_original):
+        arrays[f"episode_{demo.episode_index}"] = lab_orig
+        arrays[f"episode_{demo.episode_index}_resampled"] = lab
+    tmp = out_dir / ".segmentation.tmp.npz"
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(out_dir / "segmentation.npz")
+    seg = result.segmentation
+    payload = {
+        "num_labels": seg.num_labels,
+        "log_likelihood": seg.log_likelihood,
+        "segments": [
+            {"episode": result.demos[s.sequence].episode_index, "start": s.start, "end": s.end, "label": s.label,
+             "start_time": float(result.preprocessed.timestamps[s.sequence][s.start]),
+             "end_time": float(result.preprocessed.timestamps[s.sequence][s.end - 1])}
+            for s in seg.segments
+        ],
+        "labels_used": {str(d.episode_index): u.tolist() for d, u in zip(result.demos, seg.labels_used())},
+        "seconds": result.seconds,
+        "evaluation": result.evaluation,
+        "segmenter": OmegaConf.to_container(cfg.segmenter, resolve=True),
+        "seed": cfg.seed,
+    }
+    write_json_atomic(out_dir / "learn.json", json.loads(json.dumps(payload, default=_json_default)))
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

@@ -1,0 +1,172 @@
+"""Hydra plugin architecture: every config option instantiates its class, overrides select the
+right one, and a third-party plugin installed as a package is found by its entry point."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.utils import get_class
+from omegaconf import OmegaConf
+
+import lfud.apps.common as common
+from lfud.plugins import PLUGIN_GROUPS
+
+REPO = Path(common.CONFIG_DIR).parent
+CONF = Path(common.CONFIG_DIR)
+
+
+def _options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+def test_every_plugin_group_has_options():
+    for group in PLUGIN_GROUPS:
+        assert _options(group), f"conf/{group}/ has no options"
+
+
+@pytest.mark.parametrize("group", sorted(PLUGIN_GROUPS))
+def test_every_option_names_a_class_in_lfud_plugins(group):
+    for name in _options(group):
+        cfg = OmegaConf.load(CONF / group / f"{name}.yaml")
+        target = cfg.get("_target_")
+        assert target and target.startswith("lfud.plugins."), f"conf/{group}/{name}.yaml: _target_ {target!r} is not in lfud.plugins"
+        cls = get_class(target)
+        assert isinstance(cls, type)
+
+
+def _compose(config_name: str, overrides: list[str]):
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(version_base="1.3", config_dir=str(CONF)):
+            return compose(config_name, overrides=overrides)
+    finally:
+        GlobalHydra.instance().clear()
+
+
+@pytest.mark.parametrize("name", _options("segmenter"))
+def test_segmenter_override_instantiates_that_class(name):
+    from hydra.utils import instantiate
+
+    from lfud.segmentation import Segmenter
+
+    cfg = _compose("learn", [f"segmenter={name}"])
+    expected = get_class(OmegaConf.load(CONF / "segmenter" / f"{name}.yaml")._target_)
+    seg = instantiate(cfg.segmenter)
+    assert type(seg) is expected
+    assert isinstance(seg, Segmenter)
+
+
+def test_unknown_option_is_refused():
+    from hydra.errors import MissingConfigException
+
+    with pytest.raises(MissingConfigException, match="segmenter"):
+        _compose("learn", ["segmenter=does_not_exist"])
+
+
+PLUGIN_PYPROJECT = """
+[build-system]
+requires = ["setuptools"]
+build-backend = "setuptools.build_meta"
+
+[project]
+name = "lfud-toy-plugin"
+version = "0.0.1"
+
+[project.entry-points."lfud.segmenters"]
+toy_blocks = "lfud_toy_plugin:ToyBlockSegmenter"
+toy_registered = "lfud_toy_plugin:register"
+
+[project.entry-points."lfud.frames"]
+broken = "lfud_toy_plugin:does_not_exist"
+"""
+
+PLUGIN_MODULE = '''
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfud.segmentation import Segmentation
+
+
+class ToyBlockSegmenter:
+    """Cuts every sequence into `num_blocks` equal blocks, labelled 0..num_blocks-1."""
+
+    def __init__(self, num_blocks: int = 2):
+        self.num_blocks = num_blocks
+
+    def segment(self, sequences):
+        return Segmentation([np.minimum(np.arange(len(s)) * self.num_blocks // len(s), self.num_blocks - 1) for s in sequences])
+
+
+@dataclass
+class ToyRegisteredConf:
+    _target_: str = "lfud_toy_plugin.ToyBlockSegmenter"
+    num_blocks: int = 3
+
+
+def register():
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(group="segmenter", name="toy_registered", node=ToyRegisteredConf)
+'''
+
+
+@pytest.fixture(scope="module")
+def installed_plugin(tmp_path_factory) -> Path:
+    """Build and install a throwaway plugin package into a private site directory."""
+    src = tmp_path_factory.mktemp("plugin_src")
+    (src / "pyproject.toml").write_text(PLUGIN_PYPROJECT)
+    (src / "lfud_toy_plugin.py").write_text(textwrap.dedent(PLUGIN_MODULE))
+    site = tmp_path_factory.mktemp("plugin_site")
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", "--no-index", "--target", str(site), str(src)],
+        check=True, capture_output=True, text=True,
+    )
+    assert any(p.name.startswith("lfud_toy_plugin") and p.suffix == ".dist-info" for p in site.iterdir())
+    return site
+
+
+def _run_with_plugin(site: Path, args: list[str]) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    return subprocess.run(args, capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
+
+
+def test_entry_point_plugin_is_selectable_on_the_command_line(installed_plugin, tmp_path):
+    lfud_learn = Path(sys.executable).with_name("lfud-learn")
+    res = _run_with_plugin(installed_plugin, [str(lfud_learn), "segmenter=toy_blocks", "segmenter.num_blocks=4", f"hydra.run.dir={tmp_path}", "--cfg", "job"])
+    assert res.returncode == 0, res.stderr
+    assert "_target_: lfud_toy_plugin.ToyBlockSegmenter" in res.stdout and "num_blocks: 4" in res.stdout
+    # the broken entry point is reported and skipped, not fatal
+    assert "skipping plugin 'broken'" in res.stderr
+
+
+def test_entry_point_plugins_register_and_instantiate(installed_plugin):
+    script = textwrap.dedent(
+        f"""
+        import numpy as np
+        from hydra import compose, initialize_config_dir
+        from hydra.utils import instantiate
+        import lfud.apps.common
+        from lfud.plugins import register_entry_point_plugins
+        names = sorted((p.group, p.name) for p in register_entry_point_plugins())
+        print(names)
+        with initialize_config_dir(version_base="1.3", config_dir={str(CONF)!r}):
+            for option in ("toy_blocks", "toy_registered"):
+                cfg = compose("learn", overrides=["segmenter=" + option])
+                seg = instantiate(cfg.segmenter)
+                print(option, type(seg).__name__, seg.segment([np.zeros((12, 2))]).labels[0].tolist())
+        """
+    )
+    res = _run_with_plugin(installed_plugin, [sys.executable, "-c", script])
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.strip().splitlines()
+    assert lines[0] == "[('segmenter', 'toy_blocks'), ('segmenter', 'toy_registered')]"
+    assert lines[1] == "toy_blocks ToyBlockSegmenter [0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1]"
+    assert lines[2] == "toy_registered ToyBlockSegmenter [0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2]"
