@@ -1,0 +1,150 @@
+"""Niekum's frame rule: cluster segment endpoints in every candidate frame.
+
+Rule (Niekum et al., IROS 2012, as summarised in ``reference/dmp_and_replay.md`` §6, which marks
+the paper's details as unverified; the released ``pr2_lfd_utils`` code does not contain it, and the
+paper text was not available to check here):
+
+1. Express each segment's final pose in every candidate frame (objects + torso).
+2. Per segmenter label and per frame, link endpoints closer than ``distance_threshold``; the
+   connected components (single linkage) are the clusters. Singletons are discarded.
+3. A segment whose endpoint lies in a cluster of exactly one frame gets that frame; one in
+   clusters of several frames gets the frame of the largest of them; one in no cluster is
+   unassigned (``None``).
+4. A skill is the pair (label, frame), so one label whose segments end in different frames
+   becomes several skills.
+
+Choices (documented for the README):
+
+* **Per label, not over all segments.** Clustering runs over the segments of one label at a
+  time, across demonstrations (the reference's "per skill class"): a frame has to explain *this*
+  motion's endpoints, and endpoints of unrelated skills that happen to end near one another must
+  not vote for each other's frame.
+  Clustering per label still splits a label by frame (rule 4): reaching and drawing sharing one
+  label form separate clusters in separate frames.
+* **Position only by default.** The paper compares end points with a Euclidean distance, i.e.
+  positions. ``orientation_weight`` (metres per radian) adds the rotation angle between the
+  endpoints' orientations in that frame, ``d = sqrt(|Δp|² + (w·Δθ)²)``, for skills whose goal is an
+  orientation relative to an object (e.g. a tool aligned with a slot).
+* **Ties** between equally large clusters in different frames go to the tighter cluster (smaller
+  RMS distance of its members to their centroid), then to the earlier frame (torso first, then
+  objects by name). Ties are the norm when the objects hardly moved between demonstrations:
+  then every frame explains the endpoints and the data cannot decide.
+
+Measured on synthetic tasks (3 objects placed uniformly within ±0.25 m and ±90° yaw per demo;
+three labels ending at a cup offset, a board offset and a fixed torso point; isotropic endpoint
+noise σ; 50-200 trials): with 3 demonstrations, σ = 10 mm, a 3 cm threshold assigns 93 % of
+segments correctly (7 % unassigned) and a 5 cm threshold 100 %; at σ = 20 mm, 39 % / 83 %
+(:class:`~lfud.plugins.frames.endpoint_variance.EndpointVarianceFrames` with a 5 cm rejection
+threshold: 99.7 %). The threshold should be ≥ 3-5 σ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+
+from lfud.frames import FrameAssignment, endpoints_in_frames, pairwise_pose_distances
+from lfud.segmentation import Segmentation
+
+
+@dataclass(frozen=True)
+class EndpointCluster:
+    """A cluster of segment endpoints in one frame.
+
+    Attributes:
+        label: segmenter label of the member segments.
+        frame: candidate frame the endpoints were clustered in.
+        members: indices into ``FrameAssignment.segments``.
+        centroid: ``(3,)`` mean endpoint position in that frame (m).
+        radius: RMS distance of the members' positions to the centroid (m).
+    """
+
+    label: int
+    frame: str
+    members: tuple[int, ...]
+    centroid: np.ndarray
+    radius: float
+
+    @property
+    def size(self) -> int:
+        return len(self.members)
+
+
+class EndpointClusterFrames:
+    """Niekum's endpoint clustering frame inference.
+
+    Args:
+        distance_threshold: link distance (m) below which two endpoints belong to one cluster
+            (single linkage). Set it above the endpoint scatter of a repeated skill (perception
+            noise + demonstrator variation, a few cm) and below the distance objects move between
+            configurations.
+        orientation_weight: metres per radian of endpoint rotation added to the distance; 0
+            (default, the paper) clusters positions only.
+        min_cluster_size: smallest cluster that counts (2: only singletons are discarded).
+
+    Diagnostics of the result: ``"frame_names"`` (candidate frames), ``"clusters"`` (every
+    :class:`EndpointCluster` kept, ordered by label, frame, first member), ``"num_singletons"``
+    (endpoint-frame pairs discarded as singletons).
+    """
+
+    def __init__(self, distance_threshold: float = 0.05, orientation_weight: float = 0.0, min_cluster_size: int = 2):
+        self.distance_threshold = distance_threshold
+        self.orientation_weight = orientation_weight
+        self.min_cluster_size = min_cluster_size
+
+    def _check_params(self) -> None:
+        if not (np.isfinite(self.distance_threshold) and self.distance_threshold > 0):
+            raise ValueError(f"distance_threshold must be a positive distance in metres, got {self.distance_threshold!r}")
+        if not (np.isfinite(self.orientation_weight) and self.orientation_weight >= 0):
+            raise ValueError(f"orientation_weight must be >= 0 (metres per radian), got {self.orientation_weight!r}")
+        if int(self.min_cluster_size) != self.min_cluster_size or self.min_cluster_size < 2:
+            raise ValueError(f"min_cluster_size must be an integer >= 2, got {self.min_cluster_size!r}")
+
+    def infer(
+        self,
+        segmentation: Segmentation,
+        ee_poses: Sequence[np.ndarray],
+        candidate_frames: Sequence[Mapping[str, np.ndarray]],
+    ) -> FrameAssignment:
+        """Assign frames by endpoint clustering; see the module docstring for the rule."""
+        self._check_params()
+        table = endpoints_in_frames(segmentation, ee_poses, candidate_frames)
+        labels, available = table.labels, table.available()
+        clusters: list[EndpointCluster] = []
+        num_singletons = 0
+        for label in np.unique(labels):
+            for j, frame in enumerate(table.frame_names):
+                idx = np.flatnonzero((labels == label) & available[:, j])
+                if idx.size == 0:
+                    continue
+                pts = table.endpoints[idx, j]
+                linked = pairwise_pose_distances(pts, self.orientation_weight) < self.distance_threshold
+                _, comp = connected_components(linked, directed=False)
+                for c in np.unique(comp):
+                    members = idx[comp == c]
+                    if members.size < self.min_cluster_size:
+                        num_singletons += members.size
+                        continue
+                    xyz = table.endpoints[members, j, :3]
+                    centroid = xyz.mean(axis=0)
+                    radius = float(np.sqrt(np.mean(np.sum((xyz - centroid) ** 2, axis=1))))
+                    clusters.append(EndpointCluster(int(label), frame, tuple(int(m) for m in members), centroid, radius))
+
+        frame_order = {name: j for j, name in enumerate(table.frame_names)}
+        # Per segment, the best cluster containing it: largest, then tightest, then earliest frame.
+        best: dict[int, EndpointCluster] = {}
+        for cl in clusters:
+            key = (-cl.size, cl.radius, frame_order[cl.frame])
+            for m in cl.members:
+                cur = best.get(m)
+                if cur is None or key < (-cur.size, cur.radius, frame_order[cur.frame]):
+                    best[m] = cl
+        frames = [best[k].frame if k in best else None for k in range(len(table.segments))]
+        return FrameAssignment.from_frames(
+            table.segments,
+            frames,
+            {"frame_names": table.frame_names, "clusters": clusters, "num_singletons": num_singletons},
+        )

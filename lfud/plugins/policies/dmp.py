@@ -1,0 +1,581 @@
+"""Discrete dynamic movement primitives in Niekum's formulation (``sniekum/dmp``, ``src/dmp.cpp``).
+
+Per Cartesian dimension, all sharing one phase (``reference/dmp_and_replay.md`` §1):
+
+* phase ``s(t) = exp(-ln(100) t / τ)`` (closed form; ``s(τ) = 0.01``);
+* transformation system (Pastor/Hoffmann 2009, goal-shift safe), ``V = τ ẋ``::
+
+      τ V̇ = K (g - x) - D V - K (g - x0) s + K s f(u),      τ ẋ = V;
+
+* forcing input: scaled time ``u = t / τ`` (not the phase); ``f = 0`` for ``u > 1``;
+* learning targets from the demonstration (``τ`` its duration, ``x0``, ``g`` its first and last
+  samples) with **backward differences** ``v[i] = (x[i] - x[i-1]) / Δt``, ``a`` likewise from
+  ``v``, ``v[0] = a[0] = 0``::
+
+      f_target = [ (τ² a + D τ v) / K - (g - x) + (g - x0) s ] / s;
+
+* K = 100, D = 2√K (critically damped) by default.
+
+Function approximators for ``f(u)``:
+
+* ``"linear"`` (Niekum's ``LinearApprox``, his default since 2014): linear interpolation of the
+  targets; nothing is fitted, ``num_bases`` is ignored.
+* ``"fourier"`` (his 2012 ``FourierApprox``): features ``cos(π i u)``, ``i = 0..num_bases``.
+* ``"rbf"``: ``num_bases`` normalised Gaussians in ``u`` with centres evenly spread over
+  ``[0, 1]`` and neighbouring Gaussians crossing at half height. The same centres are used for
+  learning and evaluation (Niekum's ``RadialApprox`` places them differently in the two
+  constructors, so a learned RBF DMP would not replay; it was never used).
+
+Both regressions are least squares (singular values below ``1e-10`` relative cut, as his
+pseudo-inverse) with each sample weighted by its phase ``s``: the dynamics apply ``K s f``, so
+this minimises the error of the force actually applied; Niekum fitted ``f`` unweighted, which
+spends the fit on the last samples where ``1/s`` amplifies the targets up to 100-fold.
+
+Integration (``integrator``):
+
+* ``"implicit"`` (default): backward Euler. The transformation system is linear, so each step is a
+  closed-form solve. It is the exact discrete inverse of the backward-difference targets: planned
+  at the demonstration's own rate with its start, goal and ``τ``, the linear approximator
+  reproduces the demonstration to round-off. It is also unconditionally stable.
+* ``"explicit"``: Niekum's update (forward Euler, position advanced with the old velocity). With
+  backward-difference targets it lags the demonstration by about one sample (≈1.4 mm RMSE on a
+  0.3 m, 20 s reach at 10 Hz, ``reference/dmp_and_replay.md`` §3).
+
+``integrate_iter`` sub-steps of ``dt / integrate_iter`` per plan step, as Niekum.
+
+Orientation (``orientation``):
+
+* ``"components"`` (the paper): the quaternion's four components are four more independent DMP
+  dimensions. The demonstration's quaternion signs are made continuous first, the start and goal
+  signs are matched to the demonstration's start and goal, and the plan's quaternions are
+  renormalised on output.
+* ``"quaternion"``: the Cartesian quaternion DMP of Ude, Nemec, Petrič, Morimoto (ICRA 2014) in
+  the same goal-shift-safe form, with the orientation error ``e = 2 log(g ∗ q̄)`` (a rotation
+  vector) in place of ``g - x`` and ``η = τ ω``::
+
+      τ η̇ = K e - D η - K e0 s + K s f_o(u),     q(t + h) = exp(h η / (2τ)) ∗ q(t),
+
+  targets from backward-difference angular velocities ``ω[i] = 2 log(q[i] ∗ q̄[i-1]) / Δt``. The
+  plan stays on the unit sphere by construction. The implicit step is solved by a few Newton
+  steps (Jacobian from linearising ``e`` over the step, exact for rotation about a fixed axis).
+
+Plan length: at least ``τ`` (the minimum duration), then until every dimension with a positive
+``goal_threshold`` is within it of the goal; cut at ``max_duration_factor · τ`` (``at_goal`` is
+then False). Niekum's cap is a fixed 1000 s, which at a 10 ms step is 10⁵ steps of a diverged
+plan; a multiple of ``τ`` scales with the skill.
+
+Gripper: not a DMP dimension. The plan carries the demonstration's gripper profile re-timed by
+scaled time (``gripper(t) = gripper_demo(u = t / τ)``, linear interpolation, the final value after
+``τ``): a grasp or release happens at the same point of the motion, and the plan ends in the
+demonstrated final gripper state. (Niekum's replay code made the gripper an eighth DMP dimension
+after a boxcar smoothing of radius 5 so the forcing term never saw a step; re-timing the profile
+needs no smoothing and cannot over- or undershoot the gripper's range.)
+
+Niekum's quirks (``reference/dmp_and_replay.md`` §1) and what is done with them:
+
+1. Initial velocity used unscaled on the first step: **not reproduced**; ``start_velocity`` is
+   ``ẋ`` and enters as ``V0 = τ ẋ0``.
+2. Approximator input frozen within sub-steps while the phase advances: **not reproduced**;
+   both are evaluated at each sub-step's time (identical for ``integrate_iter = 1``).
+3. Acceleration spike at sample 1 (backward differences with ``v[0] = 0``): **reproduced**, it
+   is the formulation: the DMP starts at rest, and a segment cut out of a moving demonstration is
+   reached in one step at its sample-1 velocity. Replay's velocity limits absorb it.
+4. ``LinearApprox`` reads one past the end in an unreachable branch: **not reproduced**.
+5. ``.srv`` comment says 95 % phase convergence, code gives 99 %: the code's ``s(τ) = 0.01``.
+
+Not reproduced either: planning from ``t_0 > 0`` (re-plans from mid-skill; his executor never
+re-planned) and dropping the ``t = 0`` point from the plan (replay drops it if its controller
+needs that).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lfud.geometry import make_quaternions_continuous, normalize_quaternions
+from lfud.policy import Plan
+
+ALPHA_PHASE = math.log(100.0)
+"""Phase decay: ``s(τ) = exp(-ALPHA_PHASE) = 0.01``."""
+
+APPROXIMATORS = ("linear", "fourier", "rbf")
+_ORIENTATION_NEWTON_STEPS = 4
+ORIENTATIONS = ("components", "quaternion")
+INTEGRATORS = ("implicit", "explicit")
+
+
+# --------------------------------------------------------------------------------------------
+# Formulation pieces (pure functions, shared by fit and the tests)
+# --------------------------------------------------------------------------------------------
+
+
+def phase(t: np.ndarray, tau: float) -> np.ndarray:
+    """Phase ``s = exp(-ln(100) t / τ)`` of times ``t`` (s)."""
+    return np.exp(-ALPHA_PHASE * np.asarray(t, dtype=np.float64) / tau)
+
+
+def backward_differences(times: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration of ``(T, n)`` samples by backward differences, ``v[0] = a[0] = 0``.
+
+    Args:
+        times: ``(T,)`` strictly increasing (s).
+        x: ``(T, n)`` samples.
+    Returns:
+        ``v``, ``a``: ``(T, n)`` each (units of x per s and per s²).
+    """
+    dt = np.diff(times)[:, None]
+    v = np.zeros_like(x)
+    a = np.zeros_like(x)
+    v[1:] = np.diff(x, axis=0) / dt
+    a[1:] = np.diff(v, axis=0) / dt
+    return v, a
+
+
+def forcing_targets(
+    error: np.ndarray, v: np.ndarray, a: np.ndarray, error0: np.ndarray, s: np.ndarray, tau: float, K: float, D: float
+) -> np.ndarray:
+    """Forcing values ``f`` that make the transformation system follow the demonstration.
+
+    ``f = [(τ² a + D τ v) / K - error + error0 s] / s``, with ``error = g - x`` (or the orientation
+    error ``2 log(g ∗ q̄)``) of shape ``(T, n)``, ``error0`` ``(n,)`` its value at the start,
+    ``v``/``a`` ``(T, n)`` the demonstration's (unscaled) velocity and acceleration, ``s`` ``(T,)``.
+    """
+    s = s[:, None]
+    return ((tau * tau * a + D * tau * v) / K - error + error0 * s) / s
+
+
+# --------------------------------------------------------------------------------------------
+# Quaternion algebra (scalar-last), only what the quaternion DMP needs
+# --------------------------------------------------------------------------------------------
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ∗ b`` of ``(..., 4)`` scalar-last quaternions."""
+    av, aw = a[..., :3], a[..., 3:]
+    bv, bw = b[..., :3], b[..., 3:]
+    return np.concatenate([aw * bv + bw * av + np.cross(av, bv), aw * bw - np.sum(av * bv, axis=-1, keepdims=True)], axis=-1)
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugate (inverse for unit quaternions) of ``(..., 4)`` scalar-last quaternions."""
+    return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+
+
+def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
+    """``2 log(q)``: rotation vector (axis · angle, rad) of ``(..., 4)`` unit quaternions, shortest way."""
+    q = np.where(q[..., 3:] < 0, -q, q)
+    vn = np.linalg.norm(q[..., :3], axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(vn, q[..., 3:])
+    # angle / sin(angle/2) → 2 as vn → 0; vn = sin(angle/2).
+    scale = np.where(vn > 1e-12, angle / np.maximum(vn, 1e-300), 2.0)
+    return q[..., :3] * scale
+
+
+def _rotvec_of_error(g: list[float], q: list[float]) -> np.ndarray:
+    """``2 log(g ∗ q̄)`` for two unit quaternions given as 4 floats: scalar code for the plan loop."""
+    gx, gy, gz, gw = g
+    qx, qy, qz, qw = q
+    # g ∗ conj(q): vector part -gw qv + qw gv - gv × qv, scalar part gw qw + gv · qv.
+    x = -gw * qx + qw * gx - (gy * qz - gz * qy)
+    y = -gw * qy + qw * gy - (gz * qx - gx * qz)
+    z = -gw * qz + qw * gz - (gx * qy - gy * qx)
+    w = gw * qw + gx * qx + gy * qy + gz * qz
+    if w < 0.0:  # shortest rotation
+        x, y, z, w = -x, -y, -z, -w
+    vn = math.sqrt(x * x + y * y + z * z)
+    scale = 2.0 * math.atan2(vn, w) / vn if vn > 1e-12 else 2.0
+    return np.array([x * scale, y * scale, z * scale])
+
+
+def _rotate(r: list[float], q: list[float]) -> np.ndarray:
+    """``exp(r / 2) ∗ q`` renormalised, for a rotation vector ``r`` (3 floats) and a unit quaternion ``q``."""
+    rx, ry, rz = r
+    qx, qy, qz, qw = q
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    sc = math.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5
+    px, py, pz, pw = rx * sc, ry * sc, rz * sc, math.cos(0.5 * angle)
+    out = np.array([
+        pw * qx + qw * px + py * qz - pz * qy,
+        pw * qy + qw * py + pz * qx - px * qz,
+        pw * qz + qw * pz + px * qy - py * qx,
+        pw * qw - px * qx - py * qy - pz * qz,
+    ])
+    return out / math.sqrt(out @ out)
+
+
+# --------------------------------------------------------------------------------------------
+# Forcing-term approximators f(u), u = t / τ, defined on [0, 1], zero outside
+# --------------------------------------------------------------------------------------------
+
+
+class _LinearForcing:
+    """Piecewise-linear interpolation of the targets (Niekum's ``LinearApprox``)."""
+
+    def __init__(self, u: np.ndarray, s: np.ndarray, targets: np.ndarray):
+        self.knots, self.values = u, targets
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        k = self.knots
+        i = np.clip(np.searchsorted(k, u, side="right") - 1, 0, k.size - 2)
+        w = ((u - k[i]) / (k[i + 1] - k[i]))[:, None]
+        out = (1.0 - w) * self.values[i] + w * self.values[i + 1]
+        out[(u < 0.0) | (u > 1.0)] = 0.0
+        return out
+
+
+class _BasisForcing:
+    """Linear model ``f(u) = Φ(u) W`` fitted by phase-weighted least squares."""
+
+    def __init__(self, u: np.ndarray, s: np.ndarray, targets: np.ndarray):
+        phi = self.features(u) * s[:, None]
+        self.weights, *_ = np.linalg.lstsq(phi, targets * s[:, None], rcond=1e-10)
+
+    def features(self, u: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        out = self.features(u) @ self.weights
+        out[(u < 0.0) | (u > 1.0)] = 0.0
+        return out
+
+
+class _FourierForcing(_BasisForcing):
+    """Cosine series ``cos(π i u)``, ``i = 0..order`` (Niekum's ``FourierApprox``)."""
+
+    def __init__(self, u: np.ndarray, s: np.ndarray, targets: np.ndarray, order: int):
+        self.frequencies = np.pi * np.arange(order + 1)
+        super().__init__(u, s, targets)
+
+    def features(self, u: np.ndarray) -> np.ndarray:
+        return np.cos(np.outer(u, self.frequencies))
+
+
+class _RBFForcing(_BasisForcing):
+    """Normalised Gaussians in ``u``, centres evenly spread over ``[0, 1]``, crossing at half height."""
+
+    def __init__(self, u: np.ndarray, s: np.ndarray, targets: np.ndarray, num_bases: int):
+        self.centres = np.linspace(0.0, 1.0, num_bases)
+        self.width = math.log(2.0) / (0.5 / (num_bases - 1)) ** 2
+        super().__init__(u, s, targets)
+
+    def features(self, u: np.ndarray) -> np.ndarray:
+        act = np.exp(-self.width * (u[:, None] - self.centres[None, :]) ** 2)
+        return act / act.sum(axis=1, keepdims=True)
+
+
+# --------------------------------------------------------------------------------------------
+# The policy
+# --------------------------------------------------------------------------------------------
+
+
+class DMPPolicy:
+    """Niekum's per-segment DMP over the 7 pose dimensions, plus the gripper profile.
+
+    Args:
+        K: spring gain (per dimension, shared).
+        D: damping gain; ``None`` gives ``2√K`` (critically damped).
+        approximator: ``"linear"`` | ``"fourier"`` | ``"rbf"`` (see module docstring).
+        num_bases: Fourier order (``num_bases + 1`` features) or number of Gaussians; ignored
+            by ``"linear"``.
+        integrator: ``"implicit"`` (backward Euler, exact inverse of the targets) | ``"explicit"``
+            (Niekum's forward Euler).
+        integrate_iter: integration sub-steps per plan step.
+        goal_threshold: per-dimension distance to the goal (m for position, unitless for
+            quaternion components) below which planning may stop once ``τ`` has passed; a scalar
+            or ``(7,)``; entries ``<= 0`` ignore that dimension.
+        max_duration_factor: plans are cut at this multiple of ``τ``.
+        orientation: ``"components"`` (the paper) | ``"quaternion"`` (Ude et al. 2014).
+
+    Learned attributes (after :meth:`fit`): ``tau_`` (s), ``dt_`` (s, mean sample interval),
+    ``start_`` and ``goal_`` (``(7,)`` demonstration start and end pose, continuous quaternion
+    signs), ``forcing_`` (the approximator; ``forcing_(u)`` gives ``(len(u), 7)`` for
+    ``"components"``, ``(len(u), 6)`` = position + rotation vector for ``"quaternion"``),
+    ``gripper_`` (``(T,)`` or ``None``), ``u_`` (``(T,)`` scaled sample times).
+    """
+
+    def __init__(
+        self,
+        K: float = 100.0,
+        D: float | None = None,
+        approximator: str = "linear",
+        num_bases: int = 50,
+        integrator: str = "implicit",
+        integrate_iter: int = 1,
+        goal_threshold: float | list[float] = 0.01,
+        max_duration_factor: float = 5.0,
+        orientation: str = "components",
+    ):
+        self.K = K
+        self.D = D
+        self.approximator = approximator
+        self.num_bases = num_bases
+        self.integrator = integrator
+        self.integrate_iter = integrate_iter
+        self.goal_threshold = goal_threshold
+        self.max_duration_factor = max_duration_factor
+        self.orientation = orientation
+
+    # ---------------------------------------------------------------- parameters
+
+    @property
+    def damping(self) -> float:
+        """The damping gain actually used: ``D``, or ``2√K``."""
+        return 2.0 * math.sqrt(self.K) if self.D is None else float(self.D)
+
+    def _check_params(self) -> None:
+        if not (np.isfinite(self.K) and self.K > 0):
+            raise ValueError(f"K must be a positive gain, got {self.K!r}")
+        if not (np.isfinite(self.damping) and self.damping >= 0):
+            raise ValueError(f"D must be a non-negative gain or None, got {self.D!r}")
+        for name, value, allowed in (
+            ("approximator", self.approximator, APPROXIMATORS),
+            ("orientation", self.orientation, ORIENTATIONS),
+            ("integrator", self.integrator, INTEGRATORS),
+        ):
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+        if self.approximator != "linear":
+            minimum = 2 if self.approximator == "rbf" else 0
+            if int(self.num_bases) != self.num_bases or self.num_bases < minimum:
+                raise ValueError(f"num_bases must be an integer >= {minimum} for {self.approximator!r}, got {self.num_bases!r}")
+        if int(self.integrate_iter) != self.integrate_iter or self.integrate_iter < 1:
+            raise ValueError(f"integrate_iter must be an integer >= 1, got {self.integrate_iter!r}")
+        if not (np.isfinite(self.max_duration_factor) and self.max_duration_factor >= 1.0):
+            raise ValueError(f"max_duration_factor must be >= 1 (plans last at least tau), got {self.max_duration_factor!r}")
+        thr = np.asarray(self.goal_threshold, dtype=np.float64)
+        if thr.shape not in ((), (7,)) or not np.all(np.isfinite(thr)):
+            raise ValueError(f"goal_threshold must be a finite scalar or a (7,) list, got {self.goal_threshold!r}")
+
+    # ---------------------------------------------------------------- learning
+
+    def fit(self, times: np.ndarray, poses: np.ndarray, gripper: np.ndarray | None = None) -> "DMPPolicy":
+        """Fit to one demonstrated segment.
+
+        Args:
+            times: ``(T,)`` strictly increasing sample times (s), ``T >= 3``.
+            poses: ``(T, 7)`` end-effector poses (quaternions need not be sign-continuous or
+                exactly unit).
+            gripper: ``(T,)`` gripper opening, or ``None``.
+        Returns:
+            ``self``.
+        """
+        self._check_params()
+        times = np.asarray(times, dtype=np.float64)
+        poses = np.asarray(poses, dtype=np.float64)
+        if times.ndim != 1 or times.size < 3:
+            raise ValueError(f"times must be a (T,) array with T >= 3, got shape {times.shape}")
+        T = times.size
+        if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+            raise ValueError("times must be finite and strictly increasing")
+        if poses.shape != (T, 7) or not np.all(np.isfinite(poses)):
+            raise ValueError(f"poses must be a finite ({T}, 7) array to match times, got shape {poses.shape}")
+        if np.any(np.linalg.norm(poses[:, 3:], axis=1) < 1e-6):
+            raise ValueError("poses contain a zero quaternion")
+        if gripper is not None:
+            gripper = np.asarray(gripper, dtype=np.float64)
+            if gripper.shape != (T,) or not np.all(np.isfinite(gripper)):
+                raise ValueError(f"gripper must be a finite ({T},) array, got shape {gripper.shape}")
+
+        t = times - times[0]
+        tau = float(t[-1])
+        s = phase(t, tau)
+        u = t / tau
+        poses = np.concatenate([poses[:, :3], make_quaternions_continuous(normalize_quaternions(poses[:, 3:]))], axis=1)
+        K, D = float(self.K), self.damping
+
+        lin = poses if self.orientation == "components" else poses[:, :3]
+        v, a = backward_differences(t, lin)
+        targets = forcing_targets(lin[-1] - lin, v, a, lin[-1] - lin[0], s, tau, K, D)
+        if self.orientation == "quaternion":
+            q = poses[:, 3:]
+            err = quat_to_rotvec(quat_multiply(q[-1:], quat_conjugate(q)))
+            omega = np.zeros((T, 3))
+            omega[1:] = quat_to_rotvec(quat_multiply(q[1:], quat_conjugate(q[:-1]))) / np.diff(t)[:, None]
+            omega_dot = np.zeros((T, 3))
+            omega_dot[1:] = np.diff(omega, axis=0) / np.diff(t)[:, None]
+            targets = np.concatenate([targets, forcing_targets(err, omega, omega_dot, err[0], s, tau, K, D)], axis=1)
+
+        if self.approximator == "linear":
+            self.forcing_ = _LinearForcing(u, s, targets)
+        elif self.approximator == "fourier":
+            self.forcing_ = _FourierForcing(u, s, targets, int(self.num_bases))
+        else:
+            self.forcing_ = _RBFForcing(u, s, targets, int(self.num_bases))
+        self.tau_ = tau
+        self.dt_ = tau / (T - 1)
+        self.u_ = u
+        self.start_ = poses[0].copy()
+        self.goal_ = poses[-1].copy()
+        self.gripper_ = None if gripper is None else gripper.copy()
+        return self
+
+    # ---------------------------------------------------------------- planning
+
+    def plan(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        dt: float | None = None,
+        tau: float | None = None,
+        start_velocity: np.ndarray | None = None,
+    ) -> Plan:
+        """Roll the DMP out from ``start`` to ``goal``.
+
+        Args:
+            start: ``(7,)`` start pose.
+            goal: ``(7,)`` goal pose.
+            dt: plan step (s); default the demonstration's mean sample interval.
+            tau: duration (s) the motion is scaled to and the plan's minimum length; default the
+                demonstration's duration.
+            start_velocity: ``(7,)`` pose-component derivatives at the start; default rest.
+        Returns:
+            The :class:`~lfud.policy.Plan`, ``times[0] = 0``, ``poses[0] = start``.
+        """
+        if not hasattr(self, "forcing_"):
+            raise RuntimeError("DMPPolicy.plan called before fit")
+        start, goal = (self._check_pose(p, name) for p, name in ((start, "start"), (goal, "goal")))
+        dt = self.dt_ if dt is None else float(dt)
+        tau = self.tau_ if tau is None else float(tau)
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive time step in seconds, got {dt!r}")
+        if not (np.isfinite(tau) and tau > 0):
+            raise ValueError(f"tau must be a positive duration in seconds, got {tau!r}")
+        # Quaternion signs: the hemispheres the demonstration started and ended in.
+        if start[3:] @ self.start_[3:] < 0:
+            start[3:] *= -1
+        if goal[3:] @ self.goal_[3:] < 0:
+            goal[3:] *= -1
+        velocity0 = np.zeros(7) if start_velocity is None else np.asarray(start_velocity, dtype=np.float64)
+        if velocity0.shape != (7,) or not np.all(np.isfinite(velocity0)):
+            raise ValueError(f"start_velocity must be a finite (7,) array, got {start_velocity!r}")
+
+        thr = np.broadcast_to(np.asarray(self.goal_threshold, dtype=np.float64), (7,))
+        checked = thr > 0
+        n_steps_max = int(math.ceil(self.max_duration_factor * tau / dt - 1e-9))
+        n_steps_min = int(math.ceil(tau / dt - 1e-9))
+        n_iter = int(self.integrate_iter)
+        h = dt / n_iter
+        K, D = float(self.K), self.damping
+        implicit = self.integrator == "implicit"
+        quaternion = self.orientation == "quaternion"
+
+        # Forcing term and phase on the sub-step grid while u <= 1 (beyond, f = 0). The implicit
+        # step uses the sub-step's end time, the explicit one its start time.
+        n_sub_f = int(math.floor(tau / h + 1e-9)) + 1
+        t_sub = h * (np.arange(n_sub_f) + (1 if implicit else 0))
+        s_sub = phase(t_sub, tau)
+        f_sub = self.forcing_(t_sub / tau)
+        decay = math.exp(-ALPHA_PHASE * h / tau)
+
+        n_lin = 3 if quaternion else 7
+        x = start[:n_lin].copy()
+        g = goal[:n_lin]
+        delta = g - x
+        V = tau * velocity0[:n_lin]
+        if quaternion:
+            q, gq = start[3:].copy(), goal[3:]
+            gq_list = gq.tolist()
+            e0 = quat_to_rotvec(quat_multiply(gq, quat_conjugate(q)))
+            omega0 = 2.0 * quat_multiply(velocity0[3:], quat_conjugate(q))[:3]
+            eta = tau * omega0
+        else:
+            e0 = None
+        # Forcing contributions K s (f - (g - x0)) per sub-step, vectorised over the grid.
+        force_lin = K * s_sub[:, None] * (f_sub[:, :n_lin] - delta)
+        force_rot = K * s_sub[:, None] * (f_sub[:, 3:] - e0) if quaternion else None
+        a_h = h / tau
+        den = 1.0 + a_h * D + a_h * a_h * K
+
+        out_lin = np.empty((n_steps_max + 1, n_lin))
+        out_vel = np.empty((n_steps_max + 1, n_lin))
+        out_lin[0], out_vel[0] = x, V / tau
+        if quaternion:
+            out_q = np.empty((n_steps_max + 1, 4))
+            out_eta = np.empty((n_steps_max + 1, 3))
+            out_q[0], out_eta[0] = q, eta
+        at_goal = False
+        j = 0  # sub-step counter
+        s_j = float(s_sub[-1]) * decay  # phase once past the precomputed grid
+        k = 0
+        while k < n_steps_max:
+            for _ in range(n_iter):
+                if j < n_sub_f:
+                    c_lin = force_lin[j]
+                    c_rot = force_rot[j] if quaternion else None
+                else:
+                    c_lin = -K * s_j * delta
+                    c_rot = -K * s_j * e0 if quaternion else None
+                    s_j *= decay
+                if implicit:
+                    V = (V + a_h * (K * (g - x) + c_lin)) / den
+                    x = x + a_h * V
+                else:
+                    acc = K * (g - x) - D * V + c_lin
+                    x = x + a_h * V
+                    V = V + a_h * acc
+                if quaternion:
+                    err = _rotvec_of_error(gq_list, q.tolist())
+                    if implicit:
+                        # Backward Euler on the sphere: solve eta' (1 + a_h D) = eta + a_h (K e(q') + c)
+                        # with q' = exp(a_h eta' / 2) ∗ q by Newton steps whose Jacobian is the
+                        # linearisation e(q') ≈ e(q) - a_h eta' (exact about a fixed axis).
+                        base = eta + a_h * c_rot
+                        q_list = q.tolist()
+                        eta_new = (base + a_h * K * err) / den
+                        for _ in range(_ORIENTATION_NEWTON_STEPS):
+                            q_new = _rotate((a_h * eta_new).tolist(), q_list)
+                            residual = eta_new * (1.0 + a_h * D) - base - a_h * K * _rotvec_of_error(gq_list, q_new.tolist())
+                            eta_new = eta_new - residual / den
+                            if np.abs(residual).max() < 1e-14:
+                                break
+                        eta = eta_new
+                        q = _rotate((a_h * eta).tolist(), q_list)
+                    else:
+                        acc_r = K * err - D * eta + c_rot
+                        q = _rotate((a_h * eta).tolist(), q.tolist())
+                        eta = eta + a_h * acc_r
+                j += 1
+            k += 1
+            out_lin[k], out_vel[k] = x, V / tau
+            if quaternion:
+                out_q[k], out_eta[k] = q, eta
+            if k >= n_steps_min:
+                if quaternion:
+                    gq_here = gq if q @ gq >= 0 else -gq
+                    dist = np.abs(np.concatenate([x - g, q - gq_here]))
+                else:
+                    # Check the quaternion the plan will output (renormalised).
+                    x_out = x.copy()
+                    x_out[3:] /= math.sqrt(x_out[3:] @ x_out[3:])
+                    dist = np.abs(x_out - g)
+                if np.all(dist[checked] <= thr[checked]):
+                    at_goal = True
+                    break
+
+        n = k + 1
+        times = dt * np.arange(n)
+        if quaternion:
+            quats = out_q[:n]
+            omega = out_eta[:n] / tau
+            q_dot = 0.5 * quat_multiply(np.concatenate([omega, np.zeros((n, 1))], axis=1), quats)
+            poses = np.concatenate([out_lin[:n], quats], axis=1)
+            velocities = np.concatenate([out_vel[:n], q_dot], axis=1)
+        else:
+            poses = out_lin[:n].copy()
+            poses[:, 3:] = normalize_quaternions(poses[:, 3:])
+            velocities = out_vel[:n].copy()
+        gripper = None if self.gripper_ is None else np.interp(times / tau, self.u_, self.gripper_)
+        return Plan(times=times, poses=poses, velocities=velocities, gripper=gripper, at_goal=at_goal)
+
+    @staticmethod
+    def _check_pose(p: np.ndarray, name: str) -> np.ndarray:
+        p = np.array(p, dtype=np.float64, copy=True)
+        if p.shape != (7,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"{name} must be a finite (7,) pose (x, y, z, qx, qy, qz, qw), got {p!r}")
+        norm = np.linalg.norm(p[3:])
+        if norm < 1e-6:
+            raise ValueError(f"{name} has a zero quaternion")
+        p[3:] /= norm
+        return p

@@ -1,0 +1,79 @@
+"""Skill policies: a motion model fitted to one demonstrated segment, planned to a new goal.
+
+A :class:`Policy` plugin (``conf/policy/<name>.yaml``) is fitted to the end-effector pose series
+of one segment (the example of a skill) and then plans from a start pose to a goal pose, the goal
+having been moved along with the skill's frame (:func:`lfud.frames.transfer_pose`). The plan also
+carries the gripper command, so replay has everything it needs per time step.
+
+Conventions: poses ``(x, y, z, qx, qy, qz, qw)`` in the torso frame, metres, scalar-last unit
+quaternions; time in seconds from the plan's start; gripper opening in ``[0, 1]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass
+class Plan:
+    """A planned end-effector motion.
+
+    Attributes:
+        times: ``(N,)`` seconds from the plan start, uniformly spaced, ``times[0] == 0``.
+        poses: ``(N, 7)`` end-effector poses; ``poses[0]`` is the start. Quaternions unit norm.
+        velocities: ``(N, 7)`` time derivatives of the pose components (m/s, 1/s).
+        gripper: ``(N,)`` gripper command in ``[0, 1]``, or ``None`` if the policy was fitted
+            without one.
+        at_goal: the plan ran at least its duration ``tau`` and ended within the goal threshold
+            (False when it was cut at the maximum duration).
+    """
+
+    times: np.ndarray
+    poses: np.ndarray
+    velocities: np.ndarray
+    gripper: np.ndarray | None
+    at_goal: bool
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.times.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first to the last pose."""
+        return float(self.times[-1])
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """A skill policy plugin. The constructor takes hyperparameters only; ``fit`` learns."""
+
+    def fit(self, times: np.ndarray, poses: np.ndarray, gripper: np.ndarray | None = None) -> "Policy":
+        """Fit to one demonstrated segment.
+
+        Args:
+            times: ``(T,)`` strictly increasing sample times (s); only differences matter.
+            poses: ``(T, 7)`` end-effector poses.
+            gripper: ``(T,)`` gripper opening, or ``None``.
+        Returns:
+            ``self``.
+        """
+        ...
+
+    def plan(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        dt: float | None = None,
+        tau: float | None = None,
+        start_velocity: np.ndarray | None = None,
+    ) -> Plan:
+        """Plan from ``start`` ``(7,)`` to ``goal`` ``(7,)`` at step ``dt`` (s) over at least ``tau`` (s).
+
+        ``dt`` and ``tau`` default to the demonstration's sample interval and duration;
+        ``start_velocity`` ``(7,)`` (pose-component derivatives) defaults to rest.
+        """
+        ...
