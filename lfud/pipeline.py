@@ -1,6 +1,6 @@
 """The pipeline's stages wired together from a Hydra config (the apps are thin shells over this).
 
-    demonstrations --preprocess--> 8-D series --segment--> Segmentation
+    demonstrations --preprocess--> 8-D series --segment--> Segmentation --infer frames--> skills
 
 Every stage's plugin is built with ``hydra.utils.instantiate`` from its config group; the one
 ``seed`` of the config is passed to every plugin that takes one, so ``seed=S`` reproduces a run.
@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from lfud.files import StageTimer, write_json_atomic
 from lfud.demonstration import Demonstration
+from lfud.frames import FrameAssignment
 from lfud.preprocess import PreprocessedDemos
 from lfud.segmentation import Segmentation
 
@@ -41,6 +42,8 @@ class LearnResult:
     segmentation: Segmentation
     #: per demonstration, ``(T_i,)`` labels at the demonstration's own rate
     labels_original: list[np.ndarray]
+    #: the frame of every segment, and the skills (label, frame)
+    assignment: FrameAssignment
     seconds: dict[str, float] = field(default_factory=dict)
     #: evaluation against the true phases (only if the dataset has them; never used to choose)
     evaluation: dict[str, float] = field(default_factory=dict)
@@ -52,6 +55,11 @@ class LearnResult:
             runs = [s for s in seg.segments if s.sequence == i]
             order = " ".join(str(s.label) for s in runs)
             lines.append(f"  episode {demo.episode_index:>3} ({demo.config_name or '-'}): {len(runs):>2} segments: {order}")
+        lines.append(f"{self.assignment.num_skills} skills (label, frame):")
+        for skill in self.assignment.skills:
+            examples = self.assignment.segments_of(skill.index)
+            mean_s = np.mean([self.preprocessed.timestamps[e.sequence][e.end - 1] - self.preprocessed.timestamps[e.sequence][e.start] for e in examples])
+            lines.append(f"  skill {skill.index:>2}: label {skill.label:>2}, frame {skill.frame or 'unassigned':<14} {len(examples):>2} examples, mean {mean_s:4.1f} s")
         if self.evaluation:
             ev = ", ".join(f"{k} {v:.3f}" for k, v in self.evaluation.items())
             lines.append(f"against the true phases (evaluation only): {ev}")
@@ -81,8 +89,11 @@ def learn(cfg: DictConfig, out_dir: Path | None = None) -> LearnResult:
     with timer("segment"):
         segmenter = build(cfg.segmenter, seed=cfg.seed)
         segmentation = segmenter.segment(pre.normalized)
+    with timer("frames"):
+        ee_poses = [series[:, :7] for series in pre.raw]
+        assignment = build(cfg.frames).infer(segmentation, ee_poses, [d.object_poses for d in demos])
     labels_original = [pre.labels_to_original(lab, i) for i, lab in enumerate(segmentation.labels)]
-    result = LearnResult(demos, pre, segmentation, labels_original, timer.seconds, evaluate_against_phases(demos, labels_original))
+    result = LearnResult(demos, pre, segmentation, labels_original, assignment, timer.seconds, evaluate_against_phases(demos, labels_original))
     if out_dir is not None:
         save_learn_outputs(result, Path(out_dir), cfg)
     return result
@@ -104,10 +115,12 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
         "log_likelihood": seg.log_likelihood,
         "segments": [
             {"episode": result.demos[s.sequence].episode_index, "start": s.start, "end": s.end, "label": s.label,
+             "frame": frame, "skill": int(skill),
              "start_time": float(result.preprocessed.timestamps[s.sequence][s.start]),
              "end_time": float(result.preprocessed.timestamps[s.sequence][s.end - 1])}
-            for s in seg.segments
+            for s, frame, skill in zip(result.assignment.segments, result.assignment.frames, result.assignment.segment_skill)
         ],
+        "skills": [{"index": k.index, "label": k.label, "frame": k.frame} for k in result.assignment.skills],
         "labels_used": {str(d.episode_index): u.tolist() for d, u in zip(result.demos, seg.labels_used())},
         "seconds": result.seconds,
         "evaluation": result.evaluation,
@@ -123,3 +136,39 @@ def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def run_metrics(learned: LearnResult, seconds: dict[str, float]) -> dict[str, Any]:
+    """The documented ``metrics.json`` of ``lfud-run``.
+
+    Keys: ``learn.num_demonstrations``, ``learn.num_labels``, ``learn.num_skills``,
+    ``learn.skills`` (list of ``{index, label, frame, num_examples}``), ``learn.log_likelihood``,
+    ``learn.evaluation`` (Hamming / NMI / ARI against the true phases when the dataset has them;
+    reporting only), ``time.<stage>`` (wall seconds per stage) and ``time.total``.
+    """
+    assignment = learned.assignment
+    metrics: dict[str, Any] = {
+        "learn.num_demonstrations": len(learned.demos),
+        "learn.num_labels": learned.segmentation.num_labels,
+        "learn.num_skills": assignment.num_skills,
+        "learn.skills": [
+            {"index": k.index, "label": k.label, "frame": k.frame, "num_examples": len(assignment.segments_of(k.index))}
+            for k in assignment.skills
+        ],
+        "learn.log_likelihood": learned.segmentation.log_likelihood,
+        "learn.evaluation": learned.evaluation,
+    }
+    metrics.update({f"time.{stage}": t for stage, t in seconds.items()})
+    metrics["time.total"] = float(sum(seconds.values()))
+    return metrics
+
+
+def run(cfg: DictConfig, out_dir: Path) -> str:
+    """The main job: learn, then (when available) replay; writes metrics.json and summary.txt."""
+    learned = learn(cfg, out_dir)
+    seconds = dict(learned.seconds)
+    metrics = run_metrics(learned, seconds)
+    summary = learned.summary()
+    write_json_atomic(out_dir / "metrics.json", json.loads(json.dumps(metrics, default=_json_default)))
+    (out_dir / "summary.txt").write_text(summary + "\n")
+    return summary

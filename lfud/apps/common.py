@@ -16,14 +16,14 @@ if not (REPO_ROOT / "conf").is_dir():  # pragma: no cover - only a non-editable 
     raise RuntimeError(f"lfud's config tree was not found at {REPO_ROOT / 'conf'}; install lfud with 'pip install -e .' from its repository")
 
 
-def _repo_path(relative: str) -> str:
-    """``${lfud_path:datasets/x}``: a path relative to the repository root, made absolute."""
-    path = Path(relative)
-    return str(path if path.is_absolute() else REPO_ROOT / path)
+def repo_path(path: str | Path) -> Path:
+    """A path from the config: absolute as given, relative ones taken from the repository root."""
+    path = Path(path)
+    return path if path.is_absolute() else REPO_ROOT / path
 
 
-if not OmegaConf.has_resolver("lfud_path"):
-    OmegaConf.register_new_resolver("lfud_path", _repo_path)
+if not OmegaConf.has_resolver("lfud_path"):  # ${lfud_path:datasets/x} in configs
+    OmegaConf.register_new_resolver("lfud_path", lambda relative: str(repo_path(relative)))
 
 # Pattern A: third-party plugins register their configs before @hydra.main composes anything.
 # A top-level call, so launcher workers that unpickle the task function register them too.

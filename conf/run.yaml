@@ -1,0 +1,20 @@
+# lfud-run, the main job: learn from the dataset (segment, infer frames, build the skill library),
+# then replay the task in novel configurations and report the success rate.
+#   lfud-run                                  # embedded default dataset, default plugins
+#   lfud-run replay.num_configs=10 seed=3
+#   lfud-run segmenter=arhmm segmenter.num_states=8
+defaults:
+  - dataset: whiteboard_survey
+  - preprocess: default
+  - segmenter: bparhmm
+  - frames: endpoint_cluster
+  - policy: dmp
+  - robot: mujoco
+  - perception: ground_truth
+  - _self_
+
+seed: 0
+
+hydra:
+  job:
+    chdir: false

@@ -1,0 +1,40 @@
+"""``lfud-record``: record the paper's seven demonstrations in simulation into a LeRobot dataset.
+
+    lfud-record                                                  # into the run's output directory
+    lfud-record output=datasets/whiteboard_survey overwrite=true # regenerate the embedded default
+    lfud-record seed=3 demonstrator.time_scale=0.8
+
+The object poses stored with each episode are what the configured perception plugin reports on
+the episode's first camera frame; the simulator's true poses are stored beside them for
+evaluation.
+"""
+
+from __future__ import annotations
+
+import lfud.apps  # noqa: F401  (process environment first)
+
+import hydra
+from omegaconf import DictConfig
+
+from lfud.apps.common import CONFIG_DIR, repo_path
+from lfud.recording import record_demonstrations
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="record")
+def main(cfg: DictConfig) -> None:
+    from lfud.dataset import save_demonstrations, summarize
+
+    from hydra.utils import instantiate
+
+    backend = instantiate(cfg.robot)
+    try:
+        demos = record_demonstrations(backend, instantiate(cfg.perception), instantiate(cfg.demonstrator), seed=cfg.seed, progress=True)
+    finally:
+        backend.close()
+    root = save_demonstrations(demos, repo_path(cfg.output), repo_id=cfg.repo_id, overwrite=cfg.overwrite, progress=False)
+    print(summarize(demos))
+    print(f"dataset written to {root}")
+
+
+if __name__ == "__main__":
+    main()
