@@ -210,7 +210,7 @@ def save_demonstrations(
         finally:
             ds.finalize()
         _write_sidecar(tmp_root, demos, object_names, phase_names)
-        _install(tmp_root, root, overwrite)
+        install_dataset(tmp_root, root, overwrite)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return root
@@ -236,7 +236,7 @@ def _write_sidecar(root: Path, demos: Sequence[Demonstration], object_names: lis
     (root / SIDECAR_FILE).write_text(json.dumps(meta, indent=2) + "\n")
 
 
-def _install(tmp_root: Path, root: Path, overwrite: bool) -> None:
+def install_dataset(tmp_root: Path, root: Path, overwrite: bool) -> None:
     """Move a complete dataset into place; an existing one is removed only after the move."""
     if root.exists():
         if not overwrite:

@@ -31,8 +31,13 @@ if [[ -x .venv/bin/python ]] && [[ -f "$stamp" ]] && [[ "$(cat "$stamp")" == "$w
     echo "lfud: .venv is up to date"
 else
     PY="$(find_python)" || { echo "lfud: Python 3.12 is required (lerobot 0.6 needs >=3.12); install it or set LFUD_PYTHON=/path/to/python3.12" >&2; exit 1; }
-    echo "lfud: creating .venv with $PY ($("$PY" --version 2>&1)); the first install downloads about 4 GB (torch and its CUDA libraries) and takes 3-6 minutes"
-    [[ -x .venv/bin/python ]] && usable .venv/bin/python || { rm -rf .venv; "$PY" -m venv .venv; }
+    if [[ -x .venv/bin/python ]] && usable .venv/bin/python; then
+        echo "lfud: updating .venv (pyproject.toml changed)"
+    else
+        echo "lfud: creating .venv with $PY ($("$PY" --version 2>&1)); the first install downloads about 4 GB (torch and its CUDA libraries) and takes 3-6 minutes"
+        rm -rf .venv
+        "$PY" -m venv .venv
+    fi
     .venv/bin/python -m pip install --quiet --upgrade pip
     .venv/bin/python -m pip install --progress-bar off --quiet -e ".[test]"
     echo "$want" > "$stamp"

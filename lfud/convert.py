@@ -1,0 +1,1062 @@
+"""Conversion tools: bring recordings into lfud, and take segmented datasets out to other tools.
+
+Three operations, each also a console script (``main`` functions at the end of this module):
+
+* :func:`convert_recordings` (``lfud-convert``): plain joint-angle recordings (CSV or NPZ, one
+  file per demonstration) plus a YAML of object poses -> a LeRobot dataset with the lfud schema
+  (:func:`lfud.dataset.dataset_features`), end-effector pose by forward kinematics.
+* :func:`export_skill_datasets` (``lfud-export-skills``): a segmented dataset -> one LeRobot
+  dataset per skill, one episode per segment, for training a per-skill policy elsewhere.
+* :func:`write_skill_labels` (``lfud-label-dataset``): a segmented dataset -> a copy carrying the
+  labels as a per-frame ``skill_index`` feature and as lerobot 0.6 ``language_persistent`` rows
+  of style ``subtask``, so lerobot's own tooling sees the skills.
+
+None of them modifies its input, and none leaves partial output behind: every input is
+validated before anything is written, and output is built in a temporary sibling folder that is
+renamed into place only when complete.
+
+Recording files
+---------------
+One file per demonstration. Angles in rad, time in seconds, gripper opening in ``[0, 1]``
+(0 closed, 1 open). The joints are :data:`lfud.pr2.ARM_JOINTS` (the PR2's left arm).
+
+* **CSV**: a header row naming the columns, then one row per sample, comma separated. Required
+  columns (any order): ``timestamp``, the seven joint names, ``gripper``. Other columns are
+  ignored. Blank lines are skipped. Example (``tools/examples/recordings/demo1.csv``)::
+
+      timestamp,l_shoulder_pan_joint,l_shoulder_lift_joint,...,l_wrist_roll_joint,gripper
+      0.000,0.40,0.10,...,0.00,1.0
+
+* **NPZ** (``numpy.savez``), one of two layouts, all arrays numeric and of the same length ``T``:
+  ``timestamp (T,)``, one ``(T,)`` array per joint name and ``gripper (T,)``; or
+  ``timestamp (T,)``, ``joints (T, 7)`` (columns in ``ARM_JOINTS`` order) and ``gripper (T,)``.
+  Other arrays are ignored. Samples are referred to by their 0-based index in messages.
+
+Timestamps must increase strictly; they need not be uniform. Every recording is resampled onto
+a uniform grid at one integer rate ``fps`` (given, or ``round(1 / median step)`` over all
+recordings) by linear interpolation of each column; a recording already on that grid (every
+timestamp within 1 % of a period of ``t0 + k / fps``) is taken as is. What was done is logged
+on the ``lfud.convert`` logger. The episode's time starts at its first sample.
+
+Object-pose YAML
+----------------
+Poses are ``[x, y, z, qx, qy, qz, qw]`` in the ``torso_lift_link`` frame (metres, unit quaternion
+scalar last; quaternions within 1e-3 of unit norm are normalised, others are an error). Every
+demonstration must end up with the same set of objects::
+
+    task: fill out the survey          # optional: the episodes' task string
+    objects:                           # optional: poses shared by every demonstration
+      marker_holder: [0.62, 0.25, -0.32, 0.0, 0.0, 0.0, 1.0]
+    demonstrations:                    # optional: per recording, by file name or stem
+      demo1.csv:
+        config_name: config_a          # optional: the task configuration it was recorded in
+        objects:                       # optional: overrides / adds to the shared poses
+          whiteboard: [0.7, 0.0, -0.1, 0.0, 0.0, 0.0, 1.0]
+        task: ...                      # optional: overrides the task string
+
+Segmentation labels file (``segmentation.npz``)
+-----------------------------------------------
+What ``lfud-learn`` writes and the export/label tools read (:func:`save_segmentation_labels`,
+:func:`load_segmentation_labels`): arrays ``episode_<k>`` (``k = 0 .. K-1``, one per dataset
+episode), each ``(T_k,)`` integer skill labels at the dataset's own rate, and optionally
+``skill_names``, a ``(S,)`` string array naming labels ``0 .. S-1``. Other arrays are ignored.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import json
+import logging
+import math
+import os
+import re
+import shutil
+import sys
+import tempfile
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import numpy as np
+
+from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, install_dataset, load_demonstrations, open_lerobot_dataset, read_info, save_demonstrations
+from lfud.demonstration import Demonstration
+from lfud.pr2 import ARM_JOINTS
+from lfud.segmentation import segments_from_labels
+
+log = logging.getLogger("lfud.convert")
+
+TIMESTAMP_COLUMN = "timestamp"
+GRIPPER_COLUMN = "gripper"
+#: Every column a recording must have, in the order they are stored.
+RECORDING_COLUMNS = (TIMESTAMP_COLUMN, *ARM_JOINTS, GRIPPER_COLUMN)
+RECORDING_SUFFIXES = (".csv", ".npz")
+#: A recording counts as already uniform when every timestamp is this fraction of a period from the grid.
+GRID_TOLERANCE = 0.01
+#: Quaternions whose norm is this close to 1 are normalised; others are rejected.
+QUATERNION_NORM_TOLERANCE = 1e-3
+#: Feature names written by the export and labelling tools.
+SKILL_INDEX_FEATURE = "skill_index"
+SOURCE_EPISODE_FEATURE = "segment.source_episode"
+SOURCE_START_FEATURE = "segment.source_start_frame"
+SKILLS_SIDECAR_FILE = f"{SIDECAR_DIR}/skills.json"
+#: Longest list of problems shown in one error.
+MAX_PROBLEMS = 20
+
+
+class ConversionError(ValueError):
+    """Bad input to a conversion tool; ``problems`` lists every problem found, one line each."""
+
+    def __init__(self, problems: Sequence[str]):
+        self.problems = list(problems)
+        shown = self.problems[:MAX_PROBLEMS]
+        more = len(self.problems) - len(shown)
+        super().__init__("\n".join(shown + ([f"... and {more} more problems"] if more > 0 else [])))
+
+
+# ============================================================================ recordings
+
+
+@dataclass
+class Recording:
+    """One demonstration as recorded, before resampling.
+
+    Attributes:
+        path: the file it was read from.
+        timestamps: ``(T,)`` s, strictly increasing.
+        joints: ``(T, 7)`` rad, :data:`ARM_JOINTS` order.
+        gripper: ``(T,)`` opening in ``[0, 1]``.
+        locations: ``(T,)`` where each sample is in the file, for messages ("line 14", "sample 13").
+    """
+
+    path: Path
+    timestamps: np.ndarray
+    joints: np.ndarray
+    gripper: np.ndarray
+    locations: list[str] = field(repr=False)
+
+
+def read_recording(path: str | os.PathLike) -> Recording:
+    """Read and check one CSV or NPZ recording (format in the module docstring).
+
+    Raises:
+        ConversionError: every problem found in the file, each naming file, line (or sample),
+            column and what was expected.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConversionError([f"{path}: no such file"])
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        columns, locations = _read_csv_columns(path)
+    elif suffix == ".npz":
+        columns, locations = _read_npz_columns(path)
+    else:
+        raise ConversionError([f"{path}: unknown recording type '{path.suffix}', expected one of {', '.join(RECORDING_SUFFIXES)}"])
+    recording = Recording(
+        path=path,
+        timestamps=columns[TIMESTAMP_COLUMN],
+        joints=np.column_stack([columns[j] for j in ARM_JOINTS]),
+        gripper=columns[GRIPPER_COLUMN],
+        locations=locations,
+    )
+    _check_samples(recording)
+    return recording
+
+
+def _read_csv_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The required columns of a CSV recording as float64 arrays, and each row's "line N"."""
+    problems: list[str] = []
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as f:
+            reader = csv.reader(f)
+            header = next((row for row in reader if row), None)
+            if header is None:
+                raise ConversionError([f"{path}: empty file, expected a header row naming the columns {', '.join(RECORDING_COLUMNS)}"])
+            header = [name.strip() for name in header]
+            header_line = reader.line_num
+            if all(_is_number(name) for name in header):
+                raise ConversionError([f"{path} line {header_line}: no header row; the first line must name the columns {', '.join(RECORDING_COLUMNS)}"])
+            duplicated = sorted({n for n in header if header.count(n) > 1})
+            if duplicated:
+                raise ConversionError([f"{path} line {header_line}: column(s) {duplicated} appear more than once in the header"])
+            missing = [c for c in RECORDING_COLUMNS if c not in header]
+            if missing:
+                raise ConversionError([f"{path} line {header_line}: missing column(s) {missing}; the header must name {', '.join(RECORDING_COLUMNS)} (has {header})"])
+            index = {c: header.index(c) for c in RECORDING_COLUMNS}
+            values: list[list[float]] = []
+            locations: list[str] = []
+            for row in reader:
+                if not row or all(not cell.strip() for cell in row):
+                    continue
+                where = f"{path} line {reader.line_num}"
+                if len(row) != len(header):
+                    problems.append(f"{where}: {len(row)} fields, expected {len(header)} (one per header column)")
+                    continue
+                parsed = []
+                for c in RECORDING_COLUMNS:
+                    cell = row[index[c]].strip()
+                    try:
+                        parsed.append(float(cell))
+                    except ValueError:
+                        problems.append(f"{where}, column '{c}': {cell!r} is not a number")
+                        parsed.append(math.nan)
+                values.append(parsed)
+                locations.append(f"line {reader.line_num}")
+    except UnicodeDecodeError as err:
+        raise ConversionError([f"{path}: not a UTF-8 text file ({err.reason} at byte {err.start})"]) from err
+    except csv.Error as err:
+        raise ConversionError([f"{path}: not a valid CSV file ({err})"]) from err
+    if problems:
+        raise ConversionError(problems)
+    table = np.asarray(values, dtype=np.float64).reshape(-1, len(RECORDING_COLUMNS))
+    return {c: table[:, k] for k, c in enumerate(RECORDING_COLUMNS)}, locations
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _read_npz_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The required columns of an NPZ recording as float64 arrays, and each sample's "sample i"."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in npz.files}
+    except ValueError as err:  # object arrays need pickle, which we never enable for user files
+        raise ConversionError([f"{path}: cannot be read without pickle ({err}); store plain numeric arrays"]) from err
+    except Exception as err:  # zipfile.BadZipFile, OSError, EOFError ...
+        raise ConversionError([f"{path}: not a valid .npz file ({type(err).__name__}: {err})"]) from err
+    per_joint = [j for j in ARM_JOINTS if j in arrays]
+    if "joints" in arrays and per_joint:
+        raise ConversionError([f"{path}: has both a 'joints' array and per-joint arrays {per_joint}; use one layout"])
+    if "joints" in arrays:
+        layout = [TIMESTAMP_COLUMN, "joints", GRIPPER_COLUMN]
+    else:
+        layout = list(RECORDING_COLUMNS)
+    missing = [name for name in layout if name not in arrays]
+    if missing:
+        raise ConversionError([
+            f"{path}: missing array(s) {missing}; expected 'timestamp', 'gripper' and either 'joints' (T, 7) "
+            f"or one (T,) array per joint {list(ARM_JOINTS)} (has {sorted(arrays)})"
+        ])
+    problems = [
+        f"{path}: array '{name}' has dtype {arrays[name].dtype}, expected numbers (float or int)" for name in layout if arrays[name].dtype.kind not in "iuf"
+    ]
+    if problems:
+        raise ConversionError(problems)
+    if arrays[TIMESTAMP_COLUMN].ndim != 1:
+        raise ConversionError([f"{path}: array 'timestamp' has shape {arrays[TIMESTAMP_COLUMN].shape}, expected (T,)"])
+    T = arrays[TIMESTAMP_COLUMN].shape[0]
+    for name in layout:
+        expected = (T, len(ARM_JOINTS)) if name == "joints" else (T,)
+        if arrays[name].shape != expected:
+            what = "(T, 7)" if name == "joints" else "(T,)"
+            problems.append(f"{path}: array '{name}' has shape {arrays[name].shape}, expected {what} with T = {T} (the length of 'timestamp')")
+    if problems:
+        raise ConversionError(problems)
+    columns = {TIMESTAMP_COLUMN: arrays[TIMESTAMP_COLUMN].astype(np.float64), GRIPPER_COLUMN: arrays[GRIPPER_COLUMN].astype(np.float64)}
+    if "joints" in arrays:
+        columns |= {j: arrays["joints"][:, k].astype(np.float64) for k, j in enumerate(ARM_JOINTS)}
+    else:
+        columns |= {j: arrays[j].astype(np.float64) for j in ARM_JOINTS}
+    return columns, [f"sample {i}" for i in range(T)]
+
+
+def _check_samples(rec: Recording) -> None:
+    """Values every recording must satisfy, whatever its format: finite, increasing time, gripper range."""
+    problems = []
+    named = {TIMESTAMP_COLUMN: rec.timestamps, GRIPPER_COLUMN: rec.gripper} | {j: rec.joints[:, k] for k, j in enumerate(ARM_JOINTS)}
+    for name in RECORDING_COLUMNS:
+        for i in np.flatnonzero(~np.isfinite(named[name]))[:3]:
+            problems.append(f"{rec.path} {rec.locations[i]}, column '{name}': {named[name][i]} is not a finite number")
+    if problems:
+        raise ConversionError(problems)
+    if rec.timestamps.shape[0] < 2:
+        raise ConversionError([f"{rec.path}: {rec.timestamps.shape[0]} sample(s), expected at least 2"])
+    for i in np.flatnonzero(np.diff(rec.timestamps) <= 0)[:3] + 1:
+        problems.append(
+            f"{rec.path} {rec.locations[i]}: timestamp {rec.timestamps[i]:g} s is not after the previous one "
+            f"{rec.timestamps[i - 1]:g} s ({rec.locations[i - 1]}); timestamps must increase strictly"
+        )
+    for i in np.flatnonzero((rec.gripper < 0) | (rec.gripper > 1))[:3]:
+        problems.append(f"{rec.path} {rec.locations[i]}, column '{GRIPPER_COLUMN}': {rec.gripper[i]:g} is outside [0, 1] (0 closed, 1 open)")
+    if problems:
+        raise ConversionError(problems)
+
+
+def joint_limit_problems(rec: Recording) -> list[str]:
+    """One message per joint of ``rec`` that leaves its URDF limits (:meth:`ArmKinematics.joint_limits`), at its first offending sample."""
+    from lfud.kinematics import default_arm
+
+    lower, upper = default_arm().joint_limits()
+    problems = []
+    for k, joint in enumerate(ARM_JOINTS):
+        outside = np.flatnonzero((rec.joints[:, k] < lower[k]) | (rec.joints[:, k] > upper[k]))
+        if outside.size:
+            i = outside[0]
+            problems.append(
+                f"{rec.path} {rec.locations[i]}, column '{joint}': {rec.joints[i, k]:g} rad is outside the joint's "
+                f"limits [{lower[k]:g}, {upper[k]:g}] rad" + (f" ({outside.size} samples outside)" if outside.size > 1 else "")
+            )
+    return problems
+
+
+def infer_fps(recordings: Sequence[Recording]) -> int:
+    """``round(1 / median step)`` over every step of every recording (Hz, at least 1)."""
+    steps = np.concatenate([np.diff(r.timestamps) for r in recordings])
+    median = float(np.median(steps))
+    fps = int(round(1.0 / median))
+    if fps < 1:
+        raise ConversionError([f"the recordings' median time step is {median:g} s (below 1 Hz once rounded); pass fps explicitly"])
+    return fps
+
+
+def resample(rec: Recording, fps: int) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Joints ``(N, 7)`` and gripper ``(N,)`` at ``t0 + k / fps``, ``k = 0 .. N-1``, up to the last sample.
+
+    Linear interpolation per column; a recording already on that grid (within
+    :data:`GRID_TOLERANCE` of a period) is returned unchanged. Returns ``(joints, gripper, resampled)``.
+    """
+    t = rec.timestamps
+    n = int(math.floor((t[-1] - t[0]) * fps + GRID_TOLERANCE)) + 1
+    grid = t[0] + np.arange(n) / fps
+    if t.shape[0] == n and np.max(np.abs(t - grid)) <= GRID_TOLERANCE / fps:
+        return rec.joints.copy(), rec.gripper.copy(), False
+    joints = np.column_stack([np.interp(grid, t, rec.joints[:, k]) for k in range(rec.joints.shape[1])])
+    return joints, np.interp(grid, t, rec.gripper), True
+
+
+# ============================================================================ object poses
+
+
+@dataclass
+class EpisodeFacts:
+    """What the object-pose YAML says about one recording."""
+
+    object_poses: dict[str, np.ndarray]
+    config_name: str = ""
+    task: str = ""
+
+
+_TOP_KEYS = {"task", "objects", "demonstrations"}
+_DEMO_KEYS = {"config_name", "objects", "task"}
+
+
+def read_objects_yaml(path: str | os.PathLike, recordings: Sequence[str | os.PathLike]) -> list[EpisodeFacts]:
+    """Read the object-pose YAML (format in the module docstring) for the given recording files.
+
+    Returns:
+        One :class:`EpisodeFacts` per recording, in order, all with the same objects in the same order.
+    Raises:
+        ConversionError: every problem found, naming the YAML entry and what was expected.
+    """
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConversionError([f"{path}: no such object-pose file"])
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ConversionError([f"{path}{where}: not valid YAML ({getattr(err, 'problem', None) or err})"]) from err
+    except UnicodeDecodeError as err:
+        raise ConversionError([f"{path}: not a UTF-8 text file"]) from err
+    if not isinstance(doc, dict):
+        raise ConversionError([f"{path}: expected a mapping with keys {sorted(_TOP_KEYS)}, got {type(doc).__name__}"])
+    problems: list[str] = []
+    unknown = sorted(set(map(str, doc)) - _TOP_KEYS)
+    if unknown:
+        problems.append(f"{path}: unknown key(s) {unknown}; expected {sorted(_TOP_KEYS)}")
+    task = _yaml_string(doc.get("task", ""), f"{path}: task", problems)
+    shared = _yaml_poses(doc.get("objects") or {}, f"{path}: objects", problems)
+    sections = doc.get("demonstrations") or {}
+    if not isinstance(sections, dict):
+        problems.append(f"{path}: demonstrations: expected a mapping from recording file name to its entry, got {type(sections).__name__}")
+        sections = {}
+    recordings = [Path(r) for r in recordings]
+    by_key = _match_sections(path, sections, recordings, problems)
+    facts = []
+    for rec in recordings:
+        key = by_key.get(rec)
+        entry = sections.get(key) if key is not None else None
+        where = f"{path}: demonstrations: {key}"
+        poses = dict(shared)
+        config_name, demo_task = "", task
+        if entry is not None:
+            if not isinstance(entry, dict):
+                problems.append(f"{where}: expected a mapping with keys {sorted(_DEMO_KEYS)}, got {type(entry).__name__}")
+                entry = {}
+            unknown = sorted(set(map(str, entry)) - _DEMO_KEYS)
+            if unknown:
+                problems.append(f"{where}: unknown key(s) {unknown}; expected {sorted(_DEMO_KEYS)}")
+            poses |= _yaml_poses(entry.get("objects") or {}, f"{where}: objects", problems)
+            config_name = _yaml_string(entry.get("config_name", ""), f"{where}: config_name", problems)
+            demo_task = _yaml_string(entry.get("task", task), f"{where}: task", problems) or task
+        facts.append(EpisodeFacts(poses, config_name, demo_task))
+    if problems:
+        raise ConversionError(problems)
+    _check_same_objects(path, recordings, facts)
+    return facts
+
+
+def _match_sections(path: Path, sections: dict, recordings: list[Path], problems: list[str]) -> dict[Path, str]:
+    """Which ``demonstrations`` entry (by file name or stem) belongs to each recording."""
+    by_key: dict[Path, str] = {}
+    for key in sections:
+        matches = [r for r in recordings if str(key) in (r.name, r.stem)]
+        if not matches:
+            problems.append(f"{path}: demonstrations: {key}: no such recording among the inputs ({', '.join(r.name for r in recordings)}); convert it too or remove the entry")
+        elif len(matches) > 1:
+            problems.append(f"{path}: demonstrations: {key}: matches several recordings ({', '.join(map(str, matches))}); use the full file name")
+        elif matches[0] in by_key:
+            problems.append(f"{path}: demonstrations: {key} and {by_key[matches[0]]} both describe {matches[0]}")
+        else:
+            by_key[matches[0]] = key
+    return by_key
+
+
+def _yaml_string(value, where: str, problems: list[str]) -> str:
+    if value is None:
+        return ""
+    if not isinstance(value, (str, int, float)) or isinstance(value, bool):
+        problems.append(f"{where}: expected a string, got {type(value).__name__}")
+        return ""
+    return str(value)
+
+
+def _yaml_poses(value, where: str, problems: list[str]) -> dict[str, np.ndarray]:
+    """Object name -> ``(7,)`` pose with a normalised quaternion; problems appended, bad entries dropped."""
+    if not isinstance(value, dict):
+        problems.append(f"{where}: expected a mapping from object name to [x, y, z, qx, qy, qz, qw], got {type(value).__name__}")
+        return {}
+    poses = {}
+    for name, pose in value.items():
+        if not isinstance(name, str) or not name.strip() or name != name.strip():
+            problems.append(f"{where}: object name {name!r} must be a non-empty string without surrounding spaces")
+            continue
+        here = f"{where}: {name}"
+        if not isinstance(pose, (list, tuple)) or len(pose) != 7:
+            got = f"{len(pose)} values" if isinstance(pose, (list, tuple)) else repr(pose)
+            problems.append(f"{here}: expected 7 numbers [x, y, z, qx, qy, qz, qw], got {got}")
+            continue
+        bad = [v for v in pose if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)]
+        if bad:
+            problems.append(f"{here}: expected 7 finite numbers [x, y, z, qx, qy, qz, qw], got non-numbers {bad}")
+            continue
+        pose = np.asarray(pose, dtype=np.float64)
+        norm = float(np.linalg.norm(pose[3:]))
+        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+            problems.append(f"{here}: quaternion (qx, qy, qz, qw) = {tuple(pose[3:].tolist())} has norm {norm:.6g}, expected a unit quaternion (norm 1, scalar last)")
+            continue
+        pose[3:] /= norm
+        poses[name] = pose
+    return poses
+
+
+def _check_same_objects(path: Path, recordings: list[Path], facts: list[EpisodeFacts]) -> None:
+    reference = list(facts[0].object_poses)
+    if not reference:
+        raise ConversionError([f"{path}: {recordings[0]} has no object poses; give them under 'objects' or 'demonstrations: {recordings[0].name}: objects'"])
+    problems = []
+    for rec, f in zip(recordings, facts):
+        missing = [o for o in reference if o not in f.object_poses]
+        extra = [o for o in f.object_poses if o not in reference]
+        if missing or extra:
+            problems.append(
+                f"{path}: objects inconsistent across demonstrations: {rec.name} has {sorted(f.object_poses)}, "
+                f"{recordings[0].name} has {sorted(reference)} (every demonstration needs the same objects)"
+            )
+    if problems:
+        raise ConversionError(problems)
+    for f in facts:  # one object order for every episode, as the dataset schema needs
+        f.object_poses = {o: f.object_poses[o] for o in reference}
+
+
+# ============================================================================ (a) conversion
+
+
+def recording_files(inputs: str | os.PathLike | Sequence[str | os.PathLike]) -> list[Path]:
+    """The recording files named by ``inputs``: a folder (its ``*.csv`` / ``*.npz``, natural name order) or files."""
+    if isinstance(inputs, (str, os.PathLike)):
+        inputs = [inputs]
+    files: list[Path] = []
+    for item in map(Path, inputs):
+        if item.is_dir():
+            found = sorted((p for p in item.iterdir() if p.is_file() and p.suffix.lower() in RECORDING_SUFFIXES), key=_natural_key)
+            if not found:
+                raise ConversionError([f"{item}: no recordings (*.csv, *.npz) in this folder"])
+            files.extend(found)
+        elif item.is_file():
+            files.append(item)
+        else:
+            raise ConversionError([f"{item}: no such file or folder"])
+    resolved = [f.resolve() for f in files]
+    duplicated = sorted({str(f) for f in resolved if resolved.count(f) > 1})
+    if duplicated:
+        raise ConversionError([f"recording(s) given more than once: {duplicated}"])
+    return files
+
+
+def _natural_key(path: Path) -> list:
+    """``demo2`` before ``demo10``."""
+    return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", path.name)]
+
+
+def _refuse_output_over(output: Path, inputs: Sequence[Path], what: str) -> None:
+    """The output must not be, contain, or lie inside any input (``overwrite`` would delete it)."""
+    out = output.resolve()
+    for item in inputs:
+        src = Path(item).resolve()
+        if out == src or out in src.parents or src in out.parents:
+            raise ConversionError([f"output {output} overlaps the {what} {item}; choose an output folder outside it"])
+
+
+def convert_recordings(
+    inputs: str | os.PathLike | Sequence[str | os.PathLike],
+    objects_yaml: str | os.PathLike,
+    output_root: str | os.PathLike,
+    *,
+    fps: int | None = None,
+    overwrite: bool = False,
+    joint_limits: str = "error",
+    repo_id: str = DEFAULT_REPO_ID,
+) -> Path:
+    """Convert plain recordings into a LeRobot dataset with the lfud schema.
+
+    Args:
+        inputs: a folder of recordings, or recording files (CSV / NPZ, format in the module
+            docstring); each file is one episode, in the order given (a folder: natural name order).
+        objects_yaml: the object-pose YAML (module docstring).
+        output_root: the dataset folder to create.
+        fps: the dataset's integer rate (Hz); ``None`` infers ``round(1 / median step)``.
+        overwrite: replace an existing dataset at ``output_root``.
+        joint_limits: ``"error"`` (default) rejects samples outside the arm's URDF joint limits;
+            ``"warn"`` issues a :class:`UserWarning` per offending joint and keeps the values.
+        repo_id: stored in the dataset metadata.
+    Returns:
+        The absolute dataset path. The end-effector pose ``observation.ee_pose`` is the forward
+        kinematics of the (resampled) joints; ``action`` equals the state.
+    Raises:
+        ConversionError: any bad input (every problem listed); nothing is written then.
+        FileExistsError: ``output_root`` exists and ``overwrite`` is False.
+    """
+    if joint_limits not in ("error", "warn"):
+        raise ValueError(f"joint_limits must be 'error' or 'warn', got {joint_limits!r}")
+    if fps is not None and (isinstance(fps, bool) or not float(fps).is_integer() or fps < 1):
+        raise ConversionError([f"fps must be a positive integer (LeRobot datasets need one), got {fps!r}"])
+    output_root = Path(output_root)
+    files = recording_files(inputs)
+    _refuse_output_over(output_root, [*files, Path(objects_yaml)], "input")
+    if output_root.exists() and not overwrite:
+        raise FileExistsError(f"{output_root} already exists; refusing to overwrite it (pass overwrite=True / --overwrite to replace it)")
+
+    # Validate everything before writing anything.
+    problems: list[str] = []
+    recordings: list[Recording] = []
+    for f in files:
+        try:
+            recordings.append(read_recording(f))
+        except ConversionError as err:
+            problems.extend(err.problems)
+    try:
+        facts = read_objects_yaml(objects_yaml, files)
+    except ConversionError as err:
+        problems.extend(err.problems)
+    if problems:
+        raise ConversionError(problems)
+    limit_problems = [p for rec in recordings for p in joint_limit_problems(rec)]
+    if limit_problems and joint_limits == "error":
+        raise ConversionError(limit_problems + ["(pass joint_limits='warn' / --joint-limits warn to keep such values)"])
+    for p in limit_problems:
+        warnings.warn(p, UserWarning, stacklevel=2)
+
+    if fps is None:
+        fps = infer_fps(recordings)
+        log.info("rate: %d Hz, inferred from the median time step of the recordings", fps)
+    fps = int(fps)
+    short = [f"{rec.path}: lasts {rec.timestamps[-1] - rec.timestamps[0]:g} s, less than one frame period at {fps} Hz; expected at least 2 frames"
+             for rec in recordings if (rec.timestamps[-1] - rec.timestamps[0]) * fps + GRID_TOLERANCE < 1]
+    if short:
+        raise ConversionError(short)
+    demos = [_demonstration(rec, f, fps) for rec, f in zip(recordings, facts)]
+    return save_demonstrations(demos, output_root, repo_id=repo_id, overwrite=overwrite)
+
+
+def _demonstration(rec: Recording, facts: EpisodeFacts, fps: int) -> Demonstration:
+    from lfud.kinematics import default_arm
+
+    joints, gripper, resampled = resample(rec, fps)
+    steps = np.diff(rec.timestamps)
+    if resampled:
+        log.info(
+            "%s: %d samples over %.3f s (steps %.4g-%.4g s) resampled to %d frames at %d Hz by linear interpolation",
+            rec.path, rec.timestamps.size, rec.timestamps[-1] - rec.timestamps[0], steps.min(), steps.max(), joints.shape[0], fps,
+        )
+    else:
+        log.info("%s: %d samples, already uniform at %d Hz (no resampling)", rec.path, joints.shape[0], fps)
+    return Demonstration(
+        joint_positions=joints,
+        gripper=gripper,
+        fps=float(fps),
+        object_poses=facts.object_poses,
+        ee_pose=default_arm().forward(joints),
+        task=facts.task,
+        config_name=facts.config_name,
+    )
+
+
+# ============================================================================ labels
+
+
+def save_segmentation_labels(path: str | os.PathLike, labels: Sequence[np.ndarray], skill_names: Sequence[str] | None = None) -> Path:
+    """Write per-episode labels as a ``segmentation.npz`` (format in the module docstring)."""
+    arrays = {f"episode_{k}": np.asarray(lab, dtype=np.int64) for k, lab in enumerate(labels)}
+    if skill_names is not None:
+        arrays["skill_names"] = np.asarray([str(n) for n in skill_names], dtype=np.str_)
+    path = Path(path)
+    np.savez(path, **arrays)
+    return path
+
+
+def load_segmentation_labels(path: str | os.PathLike) -> tuple[list[np.ndarray], list[str] | None]:
+    """Read a ``segmentation.npz``: ``(labels per episode, skill names or None)``.
+
+    Raises:
+        ConversionError: missing or malformed arrays (naming them).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConversionError([f"{path}: no such labels file"])
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in npz.files}
+    except Exception as err:
+        raise ConversionError([f"{path}: not a readable .npz of plain arrays ({type(err).__name__}: {err})"]) from err
+    episodes = {}
+    for name in arrays:
+        m = re.fullmatch(r"episode_(\d+)", name)
+        if m:
+            episodes[int(m.group(1))] = arrays[name]
+    if not episodes:
+        raise ConversionError([f"{path}: no 'episode_<k>' arrays; expected one (T_k,) integer label array per dataset episode (has {sorted(arrays)})"])
+    expected = list(range(len(episodes)))
+    if sorted(episodes) != expected:
+        gaps = sorted(set(range(max(episodes) + 1)) - set(episodes))
+        raise ConversionError([f"{path}: episode arrays must be episode_0 .. episode_{max(episodes)} without gaps; missing {[f'episode_{g}' for g in gaps]}"])
+    names = None
+    if "skill_names" in arrays:
+        raw = arrays["skill_names"]
+        if raw.ndim != 1 or raw.dtype.kind not in "US":
+            raise ConversionError([f"{path}: 'skill_names' must be a 1-D string array, got dtype {raw.dtype} shape {raw.shape}"])
+        names = [str(n) for n in raw]
+    return [episodes[k] for k in expected], names
+
+
+def check_labels(labels: Sequence[np.ndarray], lengths: Sequence[int], skill_names: Sequence[str] | None = None) -> tuple[list[np.ndarray], list[str]]:
+    """Validate per-episode labels against a dataset's episode lengths.
+
+    Args:
+        labels: one ``(T_i,)`` integer array per episode, values ``>= 0``.
+        lengths: ``T_i`` per episode.
+        skill_names: names of labels ``0 .. S-1`` (``S`` above the largest label), or ``None``
+            for ``skill_<k>``.
+    Returns:
+        ``(labels as int64 arrays, one name per label 0 .. max label)``.
+    Raises:
+        ConversionError: naming the episode, the lengths or the label that is wrong.
+    """
+    labels = list(labels)
+    if len(labels) != len(lengths):
+        raise ConversionError([f"labels given for {len(labels)} episodes, but the dataset has {len(lengths)} episodes"])
+    problems = []
+    checked = []
+    for e, (lab, T) in enumerate(zip(labels, lengths)):
+        lab = np.asarray(lab)
+        if lab.ndim != 1 or lab.shape[0] != T:
+            problems.append(f"episode {e}: labels have shape {lab.shape}, expected ({T},), one label per frame of the episode's {T} frames")
+        elif lab.dtype.kind not in "iu":
+            problems.append(f"episode {e}: labels have dtype {lab.dtype}, expected integers")
+        elif T and lab.min() < 0:
+            problems.append(f"episode {e}: label {int(lab.min())} at frame {int(np.argmin(lab))} is negative, expected labels >= 0")
+        checked.append(lab.astype(np.int64))
+    if problems:
+        raise ConversionError(problems)
+    num_labels = int(max((lab.max() for lab in checked if lab.size), default=-1)) + 1
+    if skill_names is None:
+        names = [f"skill_{k}" for k in range(num_labels)]
+    else:
+        names = [str(n) for n in skill_names]
+        if len(names) < num_labels:
+            raise ConversionError([f"{len(names)} skill names for labels up to {num_labels - 1}; expected a name for each label 0 .. {num_labels - 1}"])
+        empty = [k for k, n in enumerate(names) if not n.strip()]
+        duplicated = sorted({n for n in names if names.count(n) > 1})
+        if empty or duplicated:
+            raise ConversionError([f"skill names must be non-empty and distinct; empty at {empty}, repeated {duplicated}"])
+    return checked, names
+
+
+def _dataset_episode_lengths(root: Path) -> list[int]:
+    ds = open_lerobot_dataset(root)
+    lengths = [int(n) for n in ds.meta.episodes["length"]]
+    return lengths
+
+
+# ============================================================================ shared writing helpers
+
+
+@contextlib.contextmanager
+def _staging_beside(target: Path) -> Iterator[Path]:
+    """A temporary folder next to ``target`` (same file system, so the final rename is atomic), always removed."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
+    try:
+        yield staging
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _quiet_lerobot_reopen() -> Iterator[None]:
+    """Hide the ~100-line torchcodec warning lerobot logs when ``dataset_tools`` reopens a dataset without a video backend."""
+    logger = logging.getLogger("lerobot.utils.import_utils")
+    previous = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(previous)
+
+
+def _data_files(root: Path) -> list[Path]:
+    """The data parquet files, in the order ``dataset_tools`` walks them."""
+    return sorted((root / "data").glob("*/*.parquet"))
+
+
+def _frame_keys(root: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(episode_index, frame_index, timestamp)`` of every data row, in :func:`_data_files` order."""
+    import pyarrow.parquet as pq
+
+    tables = [pq.read_table(f, columns=["episode_index", "frame_index", "timestamp"]) for f in _data_files(root)]
+    return tuple(np.concatenate([t.column(c).to_numpy() for t in tables]) for c in ("episode_index", "frame_index", "timestamp"))
+
+
+def _copy_with_frame_features(source: Path, destination: Path, per_episode: dict[str, Sequence[np.ndarray]], *, replace: Sequence[str] = (), repo_id: str | None = None) -> None:
+    """Copy the dataset at ``source`` to ``destination`` (must not exist) with new per-frame int64 ``(1,)`` features.
+
+    Uses lerobot's ``dataset_tools.modify_features``; ``per_episode[name][e]`` holds the ``(T_e,)``
+    values of episode ``e``. Features named in ``replace`` are dropped first. lfud's sidecar
+    (``meta/lfud/``), which lerobot does not copy, is copied too.
+    """
+    from lerobot.datasets.dataset_tools import modify_features
+
+    episode_index, frame_index, _ = _frame_keys(source)
+    add = {}
+    for name, values in per_episode.items():
+        column = np.empty(episode_index.shape[0], dtype=np.int64)
+        for e in np.unique(episode_index):
+            rows = episode_index == e
+            column[rows] = np.asarray(values[int(e)])[frame_index[rows]]
+        add[name] = (column, {"dtype": "int64", "shape": (1,), "names": None})
+    dataset = open_lerobot_dataset(source)
+    repo_id = repo_id or dataset.repo_id
+    with _quiet_lerobot_reopen(), tempfile.TemporaryDirectory(prefix=".stripped-", dir=destination.parent) as scratch:
+        if replace:  # modify_features refuses to add a name the source has, even one it is removing: two passes
+            dataset = modify_features(dataset, remove_features=list(replace), output_dir=Path(scratch) / "dataset", repo_id=repo_id)
+        modify_features(dataset, add_features=add, output_dir=destination, repo_id=repo_id)
+    if (source / SIDECAR_DIR).is_dir():
+        shutil.copytree(source / SIDECAR_DIR, destination / SIDECAR_DIR, dirs_exist_ok=True)
+
+
+# ============================================================================ (b) per-skill export
+
+
+def _slug(name: str) -> str:
+    """A folder name for a skill: runs of anything but letters, digits, ``-`` and ``_`` become ``_``."""
+    slug = re.sub(r"[^A-Za-z0-9_-]+", "_", name).strip("_")
+    return slug or "skill"
+
+
+def _slice_demo(demo: Demonstration, start: int, end: int, task: str) -> Demonstration:
+    """Frames ``[start, end)`` of ``demo`` as a demonstration of its own (first-frame camera dropped: it shows the source's start)."""
+    return Demonstration(
+        joint_positions=demo.joint_positions[start:end],
+        gripper=demo.gripper[start:end],
+        fps=demo.fps,
+        object_poses=demo.object_poses,
+        ee_pose=demo.ee_pose[start:end] if demo.ee_pose is not None else None,
+        action=demo.action[start:end] if demo.action is not None else None,
+        task=task,
+        config_name=demo.config_name,
+        true_phase=demo.true_phase[start:end] if demo.true_phase is not None else None,
+        phase_names=demo.phase_names,
+        true_object_poses=demo.true_object_poses,
+    )
+
+
+def export_skill_datasets(
+    dataset_root: str | os.PathLike,
+    labels: Sequence[np.ndarray],
+    output_dir: str | os.PathLike,
+    *,
+    skill_names: Sequence[str] | None = None,
+    overwrite: bool = False,
+    min_segment_frames: int = 1,
+) -> list[Path]:
+    """Export a segmented dataset as one LeRobot dataset per skill, one episode per segment.
+
+    Every skill dataset has the source's features for the segment's frames (so
+    :func:`lfud.dataset.load_demonstrations` reads it) plus two per-frame int64 features,
+    constant within an episode: ``segment.source_episode`` (the source episode) and
+    ``segment.source_start_frame`` (the source frame of the episode's first frame; frame ``f``
+    came from source frame ``start + f``). The episodes' task string is the skill's name; the
+    first-frame camera images of the source are not carried over (they show the source's start).
+
+    Args:
+        dataset_root: the segmented lfud dataset (read only).
+        labels: one ``(T_i,)`` integer label array per episode at the dataset's rate.
+        output_dir: the folder to create, holding one dataset folder per skill, named after the
+            skill (``skill_<k>`` by default; other characters than letters, digits, ``-``, ``_``
+            become ``_``).
+        skill_names: names of labels ``0 .. S-1``; default ``skill_<k>``.
+        overwrite: replace an existing ``output_dir`` (removed only once the new one is complete).
+        min_segment_frames: segments shorter than this many frames are left out.
+    Returns:
+        The skill dataset paths, in label order (labels with no kept segment get none).
+    Raises:
+        ConversionError: bad labels or names; DatasetError: bad source; FileExistsError.
+    """
+    dataset_root, output_dir = Path(dataset_root).absolute(), Path(output_dir).absolute()
+    _refuse_output_over(output_dir, [dataset_root], "source dataset")
+    if output_dir.exists() and not overwrite:
+        raise FileExistsError(f"{output_dir} already exists; refusing to overwrite it (pass overwrite=True / --overwrite to replace it)")
+    if min_segment_frames < 1:
+        raise ValueError(f"min_segment_frames must be >= 1, got {min_segment_frames}")
+    demos = load_demonstrations(dataset_root)
+    labels, names = check_labels(labels, [d.num_steps for d in demos], skill_names)
+    folders = [_slug(n) for n in names]
+    clashes = sorted({f for f in folders if folders.count(f) > 1})
+    if clashes:
+        raise ConversionError([f"skill names {names} give clashing folder names {clashes}; rename the skills"])
+    segments = [s for s in segments_from_labels(labels) if s.length >= min_segment_frames]
+    if not segments:
+        raise ConversionError([f"no segment has at least {min_segment_frames} frames; nothing to export"])
+    info = read_info(dataset_root)
+    written: list[Path] = []
+    with _staging_beside(output_dir) as staging:
+        built = staging / "out"
+        built.mkdir()
+        for label in sorted({s.label for s in segments}):
+            mine = [s for s in segments if s.label == label]
+            plain = save_demonstrations(
+                [_slice_demo(demos[s.sequence], s.start, s.end, names[label]) for s in mine],
+                staging / "plain" / folders[label],
+                robot_type=info.get("robot_type") or "pr2",
+            )
+            _copy_with_frame_features(
+                plain, built / folders[label],
+                {
+                    SOURCE_EPISODE_FEATURE: [np.full(s.length, s.sequence) for s in mine],
+                    SOURCE_START_FEATURE: [np.full(s.length, s.start) for s in mine],
+                },
+                repo_id=f"{DEFAULT_REPO_ID}_{folders[label]}",
+            )
+            shutil.rmtree(plain)
+            written.append(output_dir / folders[label])
+        install_dataset(built, output_dir, overwrite)
+    return written
+
+
+# ============================================================================ (c) labels into a dataset copy
+
+
+def _subtask_rows(labels: np.ndarray, timestamps: np.ndarray, names: Sequence[str]) -> list[dict]:
+    """lerobot ``language_persistent`` rows of style ``subtask``: one per segment, at its first frame's timestamp."""
+    cuts = np.concatenate([[0], np.flatnonzero(np.diff(labels)) + 1]) if labels.size else np.zeros(0, dtype=int)
+    return [
+        {"role": "assistant", "content": names[int(labels[c])], "style": "subtask", "timestamp": float(timestamps[c]), "camera": None, "tool_calls": None}
+        for c in cuts
+    ]
+
+
+def _write_language_columns(root: Path, labels: Sequence[np.ndarray], names: Sequence[str]) -> None:
+    """Rewrite each data parquet of ``root`` with ``language_persistent`` / ``language_events`` columns (lerobot 0.6 layout).
+
+    Follows lerobot's own annotation writer: the persistent rows of an episode are broadcast to
+    every frame, events are empty, one row group per episode, the file replaced atomically; then
+    ``info.json`` declares both columns.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from lerobot.datasets.io_utils import load_info, write_info, write_table_one_row_group_per_episode
+    from lerobot.datasets.language import LANGUAGE_COLUMNS, LANGUAGE_EVENTS, LANGUAGE_PERSISTENT, language_feature_info
+
+    # Rows per episode from all its frames (wherever they are stored); segment timestamps are the
+    # stored float32 frame timestamps, so active_at matches frames exactly.
+    all_episodes, all_frames, all_timestamps = _frame_keys(root)
+    rows_of = {}
+    for e in np.unique(all_episodes):
+        in_episode = np.flatnonzero(all_episodes == e)
+        ordered = in_episode[np.argsort(all_frames[in_episode])]
+        rows_of[int(e)] = _subtask_rows(labels[int(e)][all_frames[ordered]], all_timestamps[ordered], names)
+    for data_file in _data_files(root):
+        table = pq.read_table(data_file)
+        episode_index = table.column("episode_index").to_numpy()
+        keep = [name for name in table.column_names if name not in LANGUAGE_COLUMNS]
+        # pyarrow infers the struct type (lerobot's canonical one has a JSON extension type pyarrow cannot build from lists).
+        persistent = pa.array([rows_of[int(e)] for e in episode_index])
+        events = pa.array([[] for _ in episode_index])
+        new_table = pa.Table.from_arrays([table.column(n) for n in keep] + [persistent, events], names=keep + [LANGUAGE_PERSISTENT, LANGUAGE_EVENTS])
+        partial = data_file.with_name(data_file.name + ".partial")
+        write_table_one_row_group_per_episode(new_table, partial)
+        partial.replace(data_file)
+    info = load_info(root)
+    info.features = {**info.features, **language_feature_info()}
+    write_info(info, root)
+
+
+def write_skill_labels(
+    dataset_root: str | os.PathLike,
+    labels: Sequence[np.ndarray],
+    output_root: str | os.PathLike,
+    *,
+    skill_names: Sequence[str] | None = None,
+    overwrite: bool = False,
+) -> Path:
+    """Write segmentation labels into a copy of a dataset; the source is never modified.
+
+    The copy has every source feature plus a per-frame int64 ``skill_index`` (the label) and
+    lerobot 0.6 language columns: in ``language_persistent`` one ``subtask`` row per segment,
+    ``content`` the skill's name and ``timestamp`` the segment's first frame, so
+    ``lerobot.datasets.language_render.active_at(t, persistent=..., style="subtask")`` gives the
+    skill active at every frame; ``language_events`` is empty. The names also go to
+    ``meta/lfud/skills.json`` (``{"skill_names": [...]}``). A source that already has these
+    features gets them replaced.
+
+    Args:
+        dataset_root: the lfud dataset (read only).
+        labels: one ``(T_i,)`` integer label array per episode at the dataset's rate.
+        output_root: the dataset folder to create.
+        skill_names: names of labels ``0 .. S-1``; default ``skill_<k>``.
+        overwrite: replace an existing ``output_root`` (removed only once the new one is complete).
+    Returns:
+        The absolute path of the labelled dataset.
+    Raises:
+        ConversionError: bad labels or names; DatasetError: bad source; FileExistsError.
+    """
+    from lerobot.datasets.language import LANGUAGE_COLUMNS
+
+    dataset_root, output_root = Path(dataset_root).absolute(), Path(output_root).absolute()
+    _refuse_output_over(output_root, [dataset_root], "source dataset")
+    if output_root.exists() and not overwrite:
+        raise FileExistsError(f"{output_root} already exists; refusing to overwrite it (pass overwrite=True / --overwrite to replace it)")
+    info = read_info(dataset_root)
+    labels, names = check_labels(labels, _dataset_episode_lengths(dataset_root), skill_names)
+    replace = [name for name in (SKILL_INDEX_FEATURE, *LANGUAGE_COLUMNS) if name in info["features"]]
+    with _staging_beside(output_root) as staging:
+        built = staging / "dataset"
+        _copy_with_frame_features(dataset_root, built, {SKILL_INDEX_FEATURE: labels}, replace=replace)
+        _write_language_columns(built, labels, names)
+        (built / SKILLS_SIDECAR_FILE).parent.mkdir(parents=True, exist_ok=True)
+        (built / SKILLS_SIDECAR_FILE).write_text(json.dumps({"skill_names": names}, indent=2) + "\n")
+        open_lerobot_dataset(built)  # refuse to install a copy lerobot cannot read back
+        install_dataset(built, output_root, overwrite)
+    return output_root
+
+
+# ============================================================================ command lines
+
+
+def _run_cli(prog: str, body) -> int:
+    """Run a CLI body; user errors print ``prog: error: ...`` (one line per problem, no traceback) and give status 2."""
+    # Our own progress notes (resampling, rates) to stderr; lerobot's INFO chatter stays hidden.
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"{prog}: %(message)s"))
+    previous_level, previous_propagate = log.level, log.propagate
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    log.propagate = False
+    try:
+        body()
+    except ConversionError as err:
+        for problem in str(err).splitlines():
+            print(f"{prog}: error: {problem}", file=sys.stderr)
+        return 2
+    except (DatasetError, FileExistsError, FileNotFoundError) as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return 2
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(previous_level)
+        log.propagate = previous_propagate
+    return 0
+
+
+def convert_main(argv: Sequence[str] | None = None) -> int:
+    """``lfud-convert``: recordings + object poses -> LeRobot dataset. Returns the exit status."""
+    parser = argparse.ArgumentParser(
+        prog="lfud-convert",
+        description="Convert joint-angle recordings (CSV/NPZ, one per demonstration) and an object-pose YAML into an lfud LeRobot dataset. "
+        "Formats: see the lfud.convert module docstring or tools/examples/recordings/.",
+    )
+    parser.add_argument("inputs", nargs="+", help="a folder of recordings (*.csv, *.npz) or recording files")
+    parser.add_argument("--objects", required=True, help="object-pose YAML")
+    parser.add_argument("--output", required=True, help="dataset folder to create")
+    parser.add_argument("--fps", type=int, default=None, help="dataset rate in Hz (default: inferred from the median time step)")
+    parser.add_argument("--joint-limits", choices=("error", "warn"), default="error", help="what to do with joint angles outside the URDF limits")
+    parser.add_argument("--repo-id", default=DEFAULT_REPO_ID, help="repository id stored in the metadata")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing output dataset")
+    args = parser.parse_args(argv)
+
+    def body():
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            warnings.showwarning = lambda message, *a, **k: print(f"lfud-convert: warning: {message}", file=sys.stderr)
+            root = convert_recordings(args.inputs, args.objects, args.output, fps=args.fps, overwrite=args.overwrite, joint_limits=args.joint_limits, repo_id=args.repo_id)
+        print(f"wrote {root}")
+
+    return _run_cli("lfud-convert", body)
+
+
+def _labels_parser(prog: str, description: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument("dataset", help="the segmented lfud LeRobot dataset (read only)")
+    parser.add_argument("--labels", required=True, help="segmentation.npz: arrays episode_<k> (per-frame int labels at the dataset rate), optional skill_names")
+    parser.add_argument("--output", required=True, help="folder to create")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    return parser
+
+
+def export_main(argv: Sequence[str] | None = None) -> int:
+    """``lfud-export-skills``: segmented dataset -> one LeRobot dataset per skill. Returns the exit status."""
+    parser = _labels_parser("lfud-export-skills", "Export a segmented lfud dataset as one LeRobot dataset per skill (one episode per segment).")
+    parser.add_argument("--min-segment-frames", type=int, default=1, help="leave out segments shorter than this")
+    args = parser.parse_args(argv)
+
+    def body():
+        labels, names = load_segmentation_labels(args.labels)
+        paths = export_skill_datasets(args.dataset, labels, args.output, skill_names=names, overwrite=args.overwrite, min_segment_frames=args.min_segment_frames)
+        for p in paths:
+            print(f"wrote {p}")
+
+    return _run_cli("lfud-export-skills", body)
+
+
+def label_main(argv: Sequence[str] | None = None) -> int:
+    """``lfud-label-dataset``: segmented dataset -> labelled copy (skill_index + subtask language rows). Returns the exit status."""
+    parser = _labels_parser("lfud-label-dataset", "Write segmentation labels into a copy of an lfud dataset as a skill_index feature and lerobot subtask annotations.")
+    args = parser.parse_args(argv)
+
+    def body():
+        labels, names = load_segmentation_labels(args.labels)
+        print(f"wrote {write_skill_labels(args.dataset, labels, args.output, skill_names=names, overwrite=args.overwrite)}")
+
+    return _run_cli("lfud-label-dataset", body)

@@ -1,0 +1,476 @@
+"""Conversion tools: recordings -> dataset, per-skill export, skill labels; bad input; no partial output."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lfud import convert
+from lfud.convert import (
+    ConversionError,
+    check_labels,
+    convert_main,
+    convert_recordings,
+    export_main,
+    export_skill_datasets,
+    label_main,
+    load_segmentation_labels,
+    save_segmentation_labels,
+    write_skill_labels,
+)
+from lfud.dataset import load_demonstrations, open_lerobot_dataset, save_demonstrations
+from lfud.demonstration import Demonstration
+from lfud.pr2 import ARM_JOINTS
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLES = REPO / "tools" / "examples" / "recordings"
+COLUMNS = ("timestamp", *ARM_JOINTS, "gripper")
+f32 = lambda x: np.asarray(x, np.float32).astype(np.float64)  # noqa: E731 - datasets store float32
+
+
+def tree_digest(root: Path) -> dict[str, str]:
+    """sha256 of every file under ``root``, by relative path."""
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def read_csv(path: Path) -> np.ndarray:
+    return np.loadtxt(path, delimiter=",", skiprows=1)
+
+
+def leftovers(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if ".partial-" in p.name or ".old-" in p.name)
+
+
+@pytest.fixture()
+def recordings(tmp_path) -> Path:
+    """A private copy of the example recordings, to damage freely."""
+    folder = tmp_path / "recordings"
+    folder.mkdir()
+    for f in EXAMPLES.iterdir():
+        (folder / f.name).write_bytes(f.read_bytes())
+    return folder
+
+
+@pytest.fixture(scope="module")
+def converted(tmp_path_factory) -> Path:
+    return convert_recordings(EXAMPLES, EXAMPLES / "objects.yaml", tmp_path_factory.mktemp("conv") / "dataset")
+
+
+# ------------------------------------------------------------------------ (a) conversion
+
+
+def test_examples_are_valid_and_within_limits():
+    from lfud.kinematics import default_arm
+
+    for name in ("demo1.csv", "demo2.csv"):
+        rec = convert.read_recording(EXAMPLES / name)
+        assert np.all(default_arm().within_limits(rec.joints))
+        assert convert.joint_limit_problems(rec) == []
+
+
+def test_csv_conversion_round_trips_through_lerobot(converted):
+    from lfud.kinematics import default_arm
+
+    demos = load_demonstrations(converted)
+    assert [d.config_name for d in demos] == ["config_a", "config_b"]
+    assert all(d.fps == 10.0 and d.task == "pick up the marker" for d in demos)
+    # demo1 is already uniform at 10 Hz: the samples go in unchanged.
+    raw1 = read_csv(EXAMPLES / "demo1.csv")
+    np.testing.assert_array_equal(demos[0].joint_positions, f32(raw1[:, 1:8]))
+    np.testing.assert_array_equal(demos[0].gripper, f32(raw1[:, 8]))
+    # demo2 has jittered timestamps: linear interpolation onto t0 + k/10 up to its last sample.
+    raw2 = read_csv(EXAMPLES / "demo2.csv")
+    grid = np.arange(int(np.floor(raw2[-1, 0] * 10 + 0.01)) + 1) / 10
+    assert demos[1].num_steps == grid.size == 24
+    expected = np.column_stack([np.interp(grid, raw2[:, 0], raw2[:, c]) for c in range(1, 9)])
+    np.testing.assert_allclose(demos[1].state, expected, atol=1e-6)
+    for d in demos:  # FK of the stored joints
+        np.testing.assert_allclose(d.ee_pose, default_arm().forward(d.joint_positions), atol=2e-6)
+        np.testing.assert_array_equal(d.action, d.state)
+    # Shared pose for demo1; demo2 overrides marker_holder. Object order is the YAML's.
+    assert list(demos[0].object_poses) == ["whiteboard", "marker_holder"] == list(demos[1].object_poses)
+    np.testing.assert_allclose(demos[0].object_poses["marker_holder"], [0.6, 0.3, -0.3, 0, 0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-7)
+    np.testing.assert_allclose(demos[1].object_poses["marker_holder"], [0.58, 0.22, -0.3, 0, 0, 0, 1], atol=1e-7)
+    # Converted data carries no evaluation-only ground truth.
+    info = json.loads((converted / "meta" / "info.json").read_text())
+    assert not any(name.startswith("eval.") for name in info["features"])
+
+
+def _write_csv(path: Path, table: np.ndarray) -> Path:
+    path.write_text(",".join(COLUMNS) + "\n" + "\n".join(",".join(repr(float(v)) for v in row) for row in table) + "\n")
+    return path
+
+
+def _tiny_table(timestamps) -> np.ndarray:
+    t = np.asarray(timestamps, dtype=np.float64)
+    base = np.array([0.5, 0.3, 0.5, -1.2, 0.0, -0.8, 0.0])
+    joints = base + np.outer(t, np.arange(1, 8) * 0.1)
+    return np.column_stack([t, joints, np.linspace(1, 0, t.size)])
+
+
+def test_resampling_by_hand_and_fps_inference(tmp_path):
+    # Samples at 0, 0.1, 0.25, 0.3 s, asked for 10 Hz: frame 2 (t = 0.2) lies 2/3 of the way from 0.1 to 0.25.
+    table = _tiny_table([0.0, 0.1, 0.25, 0.3])
+    table[:, 8] = [1.0, 0.7, 0.1, 0.0]
+    _write_csv(tmp_path / "a.csv", table)
+    (tmp_path / "o.yaml").write_text("objects:\n  box: [0.5, 0, 0, 0, 0, 0, 1]\n")
+    root = convert_recordings([tmp_path / "a.csv"], tmp_path / "o.yaml", tmp_path / "out", fps=10)
+    (demo,) = load_demonstrations(root)
+    assert demo.num_steps == 4
+    expected_gripper = [1.0, 0.7, 0.7 + (2 / 3) * (0.1 - 0.7), 0.0]
+    np.testing.assert_allclose(demo.gripper, expected_gripper, atol=1e-6)
+    np.testing.assert_allclose(demo.joint_positions[2], table[1, 1:8] + (2 / 3) * (table[2, 1:8] - table[1, 1:8]), atol=1e-6)
+    # Median step 0.05 s -> 20 Hz inferred; a 0.52 s recording gives frames up to 0.5 s.
+    _write_csv(tmp_path / "b.csv", _tiny_table([0.0, 0.05, 0.1, 0.16, 0.2, 0.25, 0.3, 0.52]))
+    root = convert_recordings([tmp_path / "b.csv"], tmp_path / "o.yaml", tmp_path / "out20")
+    (demo,) = load_demonstrations(root)
+    assert demo.fps == 20.0 and demo.num_steps == 11
+
+
+@pytest.mark.parametrize("layout", ["per_joint", "joints"])
+def test_npz_conversion_matches_csv(tmp_path, layout, converted):
+    raw = read_csv(EXAMPLES / "demo1.csv")
+    if layout == "per_joint":
+        arrays = {name: raw[:, k] for k, name in enumerate(COLUMNS)}
+    else:
+        arrays = {"timestamp": raw[:, 0], "joints": raw[:, 1:8], "gripper": raw[:, 8], "note": np.zeros(2)}
+    np.savez(tmp_path / "demo1.npz", **arrays)
+    objects = _shared_objects_yaml(tmp_path)
+    objects.write_text(objects.read_text() + "demonstrations:\n  demo1:\n    config_name: config_a\n")
+    root = convert_recordings([tmp_path / "demo1.npz"], objects, tmp_path / "out")
+    (demo,) = load_demonstrations(root)
+    reference = load_demonstrations(converted, episodes=[0])[0]
+    np.testing.assert_array_equal(demo.state, reference.state)
+    np.testing.assert_array_equal(demo.ee_pose, reference.ee_pose)
+    assert demo.config_name == "config_a"  # the YAML entry matches by stem too
+
+
+def _shared_objects_yaml(folder: Path) -> Path:
+    """The example objects without the per-recording entries (for recordings of other names)."""
+    path = folder / "objects.yaml"
+    path.write_text((EXAMPLES / "objects.yaml").read_text().split("demonstrations:")[0])
+    return path
+
+
+def _damage_csv(folder: Path, line: int, column: str | None, value: str | None = None, *, drop_field: bool = False) -> None:
+    """Edit ``demo2.csv`` in place: 1-based ``line``; set one cell, or drop the last field."""
+    path = folder / "demo2.csv"
+    lines = path.read_text().splitlines()
+    fields = lines[line - 1].split(",")
+    if drop_field:
+        fields = fields[:-1]
+    else:
+        fields[COLUMNS.index(column)] = value
+    lines[line - 1] = ",".join(fields)
+    path.write_text("\n".join(lines) + "\n")
+
+
+CSV_CASES = {
+    "non_numeric": (dict(line=14, column="l_elbow_flex_joint", value="abc"), "demo2.csv line 14, column 'l_elbow_flex_joint': 'abc' is not a number"),
+    "nan": (dict(line=5, column="l_wrist_flex_joint", value="nan"), "demo2.csv line 5, column 'l_wrist_flex_joint': nan is not a finite number"),
+    "not_increasing": (dict(line=9, column="timestamp", value="0.1"), "demo2.csv line 9: timestamp 0.1 s is not after the previous one"),
+    "fields": (dict(line=7, column=None, drop_field=True), "demo2.csv line 7: 8 fields, expected 9"),
+    "gripper": (dict(line=3, column="gripper", value="1.5"), "demo2.csv line 3, column 'gripper': 1.5 is outside [0, 1]"),
+    "joint_limit": (dict(line=6, column="l_elbow_flex_joint", value="0.35"), "demo2.csv line 6, column 'l_elbow_flex_joint': 0.35 rad is outside the joint's limits [-2.3213, 0] rad"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CSV_CASES))
+def test_bad_csv_is_reported_precisely_and_nothing_is_written(recordings, tmp_path, case):
+    damage, message = CSV_CASES[case]
+    _damage_csv(recordings, **damage)
+    before = tree_digest(recordings)
+    with pytest.raises(ConversionError) as err:
+        convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
+    assert message in str(err.value)
+    assert not (tmp_path / "out").exists() and leftovers(tmp_path) == []
+    assert tree_digest(recordings) == before
+
+
+def test_missing_column_and_missing_header(recordings, tmp_path):
+    path = recordings / "demo1.csv"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join([lines[0].replace("l_elbow_flex_joint", "l_elbow_joint")] + lines[1:]) + "\n")
+    with pytest.raises(ConversionError, match=r"demo1.csv line 1: missing column\(s\) \['l_elbow_flex_joint'\]"):
+        convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
+    path.write_text("\n".join(lines[1:]) + "\n")
+    with pytest.raises(ConversionError, match="demo1.csv line 1: no header row"):
+        convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
+
+
+def test_every_bad_file_is_listed_at_once(recordings, tmp_path):
+    _damage_csv(recordings, line=4, column="l_shoulder_pan_joint", value="x")
+    (recordings / "demo1.csv").write_text("")
+    with pytest.raises(ConversionError) as err:
+        convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
+    assert len(err.value.problems) == 2
+    assert "demo1.csv: empty file" in err.value.problems[0] and "demo2.csv line 4" in err.value.problems[1]
+
+
+def test_joint_limits_can_be_downgraded_to_a_warning(recordings, tmp_path):
+    _damage_csv(recordings, line=6, column="l_elbow_flex_joint", value="0.35")
+    with pytest.warns(UserWarning, match="demo2.csv line 6, column 'l_elbow_flex_joint': 0.35 rad is outside"):
+        root = convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out", joint_limits="warn")
+    assert load_demonstrations(root)[1].num_steps == 24
+
+
+def test_bad_npz_is_reported(tmp_path):
+    raw = read_csv(EXAMPLES / "demo1.csv")
+    np.savez(tmp_path / "a.npz", timestamp=raw[:, 0], joints=raw[:, 1:7], gripper=raw[:, 8])
+    with pytest.raises(ConversionError, match=r"a.npz: array 'joints' has shape \(21, 6\), expected \(T, 7\) with T = 21"):
+        convert_recordings([tmp_path / "a.npz"], EXAMPLES / "objects.yaml", tmp_path / "out")
+    np.savez(tmp_path / "b.npz", timestamp=raw[:, 0], gripper=raw[:, 8])
+    with pytest.raises(ConversionError, match=r"b.npz: missing array\(s\) \['l_shoulder_pan_joint'"):
+        convert_recordings([tmp_path / "b.npz"], EXAMPLES / "objects.yaml", tmp_path / "out")
+    gripper = raw[:, 8].copy()
+    gripper[3] = np.nan
+    np.savez(tmp_path / "c.npz", timestamp=raw[:, 0], joints=raw[:, 1:8], gripper=gripper)
+    with pytest.raises(ConversionError, match="c.npz sample 3, column 'gripper': nan is not a finite number"):
+        convert_recordings([tmp_path / "c.npz"], EXAMPLES / "objects.yaml", tmp_path / "out")
+
+
+YAML_CASES = {
+    "six_numbers": ("objects:\n  box: [0.5, 0, 0, 0, 0, 1]\n", "objects: box: expected 7 numbers [x, y, z, qx, qy, qz, qw], got 6 values"),
+    "not_numbers": ("objects:\n  box: [0.5, 0, zero, 0, 0, 0, 1]\n", "objects: box: expected 7 finite numbers [x, y, z, qx, qy, qz, qw], got non-numbers ['zero']"),
+    "non_unit": ("objects:\n  box: [0.5, 0, 0, 0, 0, 0.5, 1]\n", "objects: box: quaternion (qx, qy, qz, qw) = (0.0, 0.0, 0.5, 1.0) has norm 1.11803, expected a unit quaternion"),
+    "inconsistent": (
+        "objects:\n  box: [0.5, 0, 0, 0, 0, 0, 1]\ndemonstrations:\n  demo2.csv:\n    objects:\n      lid: [0.5, 0, 0, 0, 0, 0, 1]\n",
+        "objects inconsistent across demonstrations: demo2.csv has ['box', 'lid'], demo1.csv has ['box']",
+    ),
+    "unknown_recording": ("objects:\n  box: [0.5, 0, 0, 0, 0, 0, 1]\ndemonstrations:\n  demo3.csv: {config_name: c}\n", "demonstrations: demo3.csv: no such recording among the inputs"),
+    "typo_key": ("object:\n  box: [0.5, 0, 0, 0, 0, 0, 1]\n", "unknown key(s) ['object']"),
+    "syntax": ("objects:\n  box: [0.5, 0, 0\n", "objects.yaml line 3, column 1: not valid YAML"),
+    "no_objects": ("task: t\n", "demo1.csv has no object poses"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(YAML_CASES))
+def test_bad_object_yaml_is_reported(recordings, tmp_path, case):
+    text, message = YAML_CASES[case]
+    (recordings / "objects.yaml").write_text(text)
+    with pytest.raises(ConversionError) as err:
+        convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
+    assert message in str(err.value)
+    assert not (tmp_path / "out").exists()
+
+
+def test_interrupted_conversion_leaves_nothing_and_keeps_old_output(recordings, tmp_path, monkeypatch):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    before = tree_digest(recordings)
+    real_save_episode = LeRobotDataset.save_episode
+    calls = []
+
+    def fail_on_second_episode(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("simulated crash while writing")
+        return real_save_episode(self, *args, **kwargs)
+
+    monkeypatch.setattr(LeRobotDataset, "save_episode", fail_on_second_episode)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
+    assert not (tmp_path / "out").exists() and leftovers(tmp_path) == []
+    assert tree_digest(recordings) == before
+    # With overwrite=True an existing dataset survives a failed replacement untouched.
+    monkeypatch.setattr(LeRobotDataset, "save_episode", real_save_episode)
+    root = convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
+    old = tree_digest(root)
+    calls.clear()
+    monkeypatch.setattr(LeRobotDataset, "save_episode", fail_on_second_episode)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        convert_recordings(recordings, recordings / "objects.yaml", root, overwrite=True)
+    assert tree_digest(root) == old and leftovers(tmp_path) == []
+
+
+def test_refuses_to_clobber_output_or_input(recordings, tmp_path, converted):
+    with pytest.raises(FileExistsError, match="already exists"):
+        convert_recordings(recordings, recordings / "objects.yaml", converted)
+    with pytest.raises(ConversionError, match="overlaps the input"):
+        convert_recordings(recordings, recordings / "objects.yaml", recordings, overwrite=True)
+    with pytest.raises(ConversionError, match="fps must be a positive integer"):
+        convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out", fps=0)
+    _write_csv(tmp_path / "short.csv", _tiny_table([0.0, 0.05]))
+    with pytest.raises(ConversionError, match="short.csv: lasts 0.05 s, less than one frame period at 10 Hz"):
+        convert_recordings([tmp_path / "short.csv"], _shared_objects_yaml(tmp_path), tmp_path / "out", fps=10)
+
+
+# ------------------------------------------------------------------------ (b), (c) segmented datasets
+
+OBJECTS = ("box", "lid")
+LABELS = [np.array([0, 0, 0, 1, 1, 2, 2, 2, 2]), np.array([1, 1, 0, 0, 0, 0, 2])]
+SKILLS = ["reach", "grasp box", "place"]
+
+
+def _pose(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    return np.concatenate([rng.uniform(-1, 1, 3), q / np.linalg.norm(q)])
+
+
+@pytest.fixture(scope="module")
+def segmented(tmp_path_factory) -> tuple[Path, list[Demonstration]]:
+    """A small dataset with ground truth and a camera image: 2 episodes of 9 and 7 frames at 10 Hz."""
+    rng = np.random.default_rng(3)
+    demos = []
+    for k, lab in enumerate(LABELS):
+        T = lab.size
+        q = rng.uniform(-0.5, 0, size=(T, 7))
+        demos.append(Demonstration(
+            joint_positions=q, gripper=rng.uniform(0, 1, T), fps=10.0,
+            object_poses={o: _pose(rng) for o in OBJECTS}, true_object_poses={o: _pose(rng) for o in OBJECTS},
+            ee_pose=np.stack([_pose(rng) for _ in range(T)]), action=rng.normal(size=(T, 8)),
+            task="stack", config_name=f"config_{k}", true_phase=lab, phase_names=["p0", "p1", "p2"],
+            camera={"rgb": rng.integers(0, 255, (4, 5, 3), dtype=np.uint8)} if k == 0 else {},
+        ))
+    root = save_demonstrations(demos, tmp_path_factory.mktemp("seg") / "source")
+    return root, load_demonstrations(root)
+
+
+def test_export_gives_one_episode_per_segment_with_the_right_frames(segmented, tmp_path):
+    source, demos = segmented
+    before = tree_digest(source)
+    paths = export_skill_datasets(source, LABELS, tmp_path / "skills", skill_names=SKILLS)
+    assert tree_digest(source) == before
+    assert [p.name for p in paths] == ["reach", "grasp_box", "place"]
+    assert sorted(p.name for p in (tmp_path / "skills").iterdir()) == ["grasp_box", "place", "reach"] and leftovers(tmp_path) == []
+    # Segments (episode, start, end) by label, in source order.
+    expected = {0: [(0, 0, 3), (1, 2, 6)], 1: [(0, 3, 5), (1, 0, 2)], 2: [(0, 5, 9), (1, 6, 7)]}
+    for label, path in enumerate(paths):
+        exported = load_demonstrations(path)
+        assert len(exported) == len(expected[label])
+        table = open_lerobot_dataset(path).hf_dataset.with_format("numpy")[:]
+        for k, (e, start, end) in enumerate(expected[label]):
+            got, src = exported[k], demos[e]
+            assert got.task == SKILLS[label] and got.config_name == src.config_name and got.fps == src.fps
+            np.testing.assert_array_equal(got.state, src.state[start:end])
+            np.testing.assert_array_equal(got.ee_pose, src.ee_pose[start:end])
+            np.testing.assert_array_equal(got.action, src.action[start:end])
+            np.testing.assert_array_equal(got.true_phase, src.true_phase[start:end])
+            for o in OBJECTS:
+                np.testing.assert_array_equal(got.object_poses[o], src.object_poses[o])
+            assert got.camera == {}
+            rows = table["episode_index"] == k
+            np.testing.assert_array_equal(table["segment.source_episode"][rows], np.full(end - start, e))
+            np.testing.assert_array_equal(table["segment.source_start_frame"][rows], np.full(end - start, start))
+
+
+def test_export_is_all_or_nothing(segmented, tmp_path, monkeypatch):
+    source, _ = segmented
+    real = convert._copy_with_frame_features
+    calls = []
+
+    def fail_on_third_skill(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("simulated crash")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(convert, "_copy_with_frame_features", fail_on_third_skill)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        export_skill_datasets(source, LABELS, tmp_path / "skills")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_leaves_out_short_segments(segmented, tmp_path):
+    source, _ = segmented
+    paths = export_skill_datasets(source, LABELS, tmp_path / "skills", skill_names=SKILLS, min_segment_frames=3)
+    assert [p.name for p in paths] == ["reach", "place"]  # both "grasp box" segments have 2 frames
+    assert [d.num_steps for d in load_demonstrations(paths[1])] == [4]  # place: (0, 5..9) kept, (1, 6..7) dropped
+
+
+def test_skill_labels_resolve_per_frame_as_skill_index_and_subtask(segmented, tmp_path):
+    from lerobot.datasets.language_render import active_at
+
+    source, demos = segmented
+    before = tree_digest(source)
+    out = write_skill_labels(source, LABELS, tmp_path / "labelled", skill_names=SKILLS)
+    assert tree_digest(source) == before and leftovers(tmp_path) == []
+    ds = open_lerobot_dataset(out)
+    assert ds.meta.has_language_columns
+    for i in range(ds.num_frames):
+        item = ds[i]
+        e, f = int(item["episode_index"]), int(item["frame_index"])
+        assert int(item["skill_index"]) == LABELS[e][f]
+        row = active_at(float(item["timestamp"]), persistent=item["language_persistent"], style="subtask")
+        assert row is not None and row["content"] == SKILLS[LABELS[e][f]]
+    # One subtask row per segment, at the segment's first frame.
+    assert [(r["content"], r["timestamp"]) for r in ds[0]["language_persistent"]] == [("reach", 0.0), ("grasp box", pytest.approx(0.3)), ("place", pytest.approx(0.5))]
+    # Still an lfud dataset with the same data, sidecar included (camera, phase names).
+    back = load_demonstrations(out)
+    for got, src in zip(back, demos):
+        np.testing.assert_array_equal(got.state, src.state)
+        np.testing.assert_array_equal(got.ee_pose, src.ee_pose)
+        assert got.phase_names == ["p0", "p1", "p2"]
+    np.testing.assert_array_equal(back[0].camera["rgb"], demos[0].camera["rgb"])
+    assert json.loads((out / "meta/lfud/skills.json").read_text()) == {"skill_names": SKILLS}
+    # Relabelling a labelled dataset replaces the labels (its source untouched too).
+    labelled = tree_digest(out)
+    relabels = [np.zeros(9, dtype=int), np.ones(7, dtype=int)]
+    again = write_skill_labels(out, relabels, tmp_path / "relabelled")
+    assert tree_digest(out) == labelled
+    ds = open_lerobot_dataset(again)
+    assert [int(ds[i]["skill_index"]) for i in (0, 8, 9, 15)] == [0, 0, 1, 1]
+    assert [r["content"] for r in ds[9]["language_persistent"]] == ["skill_1"]
+
+
+def test_labels_must_match_the_episodes(segmented, tmp_path):
+    source, _ = segmented
+    with pytest.raises(ConversionError, match=r"episode 1: labels have shape \(5,\), expected \(7,\)"):
+        write_skill_labels(source, [LABELS[0], np.zeros(5, dtype=int)], tmp_path / "x")
+    with pytest.raises(ConversionError, match="labels given for 1 episodes, but the dataset has 2 episodes"):
+        export_skill_datasets(source, LABELS[:1], tmp_path / "x")
+    with pytest.raises(ConversionError, match="episode 0: labels have dtype float64, expected integers"):
+        check_labels([np.zeros(3)], [3])
+    with pytest.raises(ConversionError, match="2 skill names for labels up to 2"):
+        check_labels(LABELS, [9, 7], ["a", "b"])
+    with pytest.raises(ConversionError, match="episode 0: label -1 at frame 1 is negative"):
+        check_labels([np.array([0, -1])], [2])
+    assert not (tmp_path / "x").exists()
+
+
+def test_segmentation_file_round_trip_and_errors(tmp_path):
+    path = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
+    labels, names = load_segmentation_labels(path)
+    assert names == SKILLS and all(np.array_equal(a, b) for a, b in zip(labels, LABELS))
+    np.savez(tmp_path / "gap.npz", episode_0=LABELS[0], episode_2=LABELS[1])
+    with pytest.raises(ConversionError, match=r"missing \['episode_1'\]"):
+        load_segmentation_labels(tmp_path / "gap.npz")
+    np.savez(tmp_path / "none.npz", labels=LABELS[0])
+    with pytest.raises(ConversionError, match="no 'episode_<k>' arrays"):
+        load_segmentation_labels(tmp_path / "none.npz")
+
+
+# ------------------------------------------------------------------------ command lines
+
+
+def test_cli_user_error_is_one_line_with_status_2(recordings, tmp_path, capsys):
+    _damage_csv(recordings, line=14, column="l_elbow_flex_joint", value="abc")
+    status = convert_main([str(recordings), "--objects", str(recordings / "objects.yaml"), "--output", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert err[0].startswith("lfud-convert: error: ") and "demo2.csv line 14, column 'l_elbow_flex_joint': 'abc' is not a number" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_clis_export_and_label_from_a_segmentation_file(segmented, tmp_path, capsys):
+    source, _ = segmented
+    labels = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
+    assert export_main([str(source), "--labels", str(labels), "--output", str(tmp_path / "skills")]) == 0
+    assert sorted(p.name for p in (tmp_path / "skills").iterdir()) == ["grasp_box", "place", "reach"]
+    assert label_main([str(source), "--labels", str(labels), "--output", str(tmp_path / "labelled")]) == 0
+    assert (tmp_path / "labelled" / "meta/lfud/skills.json").is_file()
+    capsys.readouterr()
+    assert label_main([str(source), "--labels", str(labels), "--output", str(tmp_path / "labelled")]) == 2
+    assert "already exists" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("script", ["convert_recordings.py", "export_skills.py", "write_skill_labels.py"])
+def test_tool_scripts_run(script):
+    done = subprocess.run([sys.executable, str(REPO / "tools" / script), "--help"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and "usage:" in done.stdout

@@ -1,0 +1,10 @@
+"""Write segmentation labels into a copy of an lfud dataset (skill_index + lerobot subtask rows).
+
+The same as the ``lfud-label-dataset`` console script; formats in the ``lfud.convert`` module docstring.
+Run ``python tools/write_skill_labels.py --help`` for the options.
+"""
+
+from lfud.convert import label_main
+
+if __name__ == "__main__":
+    raise SystemExit(label_main())
