@@ -1,0 +1,39 @@
+"""Ground-truth perception: the backend's exact tag poses (simulation / evaluation only)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lfud.perception import ObjectObservation
+from lfud.task import OBJECT_NAMES
+
+
+class GroundTruthPerception:
+    """Reports :meth:`lfud.robot.RobotBackend.object_poses`, optionally with Gaussian noise.
+
+    Args:
+        position_noise: std (m) of isotropic noise added to each position (0 = exact).
+        seed: seed of the noise (same seed, same observations).
+    """
+
+    def __init__(self, position_noise: float = 0.0, seed: int = 0) -> None:
+        self.position_noise = position_noise
+        self.seed = seed
+
+    def perceive(self, backend, frame=None) -> dict[str, ObjectObservation]:
+        """One :class:`~lfud.perception.ObjectObservation` per object (``frame`` is not needed)."""
+        if self.position_noise < 0:
+            raise ValueError(f"position_noise must be >= 0 m, got {self.position_noise}")
+        poses = backend.object_poses()
+        missing = [n for n in OBJECT_NAMES if n not in poses]
+        if missing:
+            raise KeyError(f"backend.object_poses() lacks {missing}; expected all of {OBJECT_NAMES}")
+        rng = np.random.default_rng(self.seed)
+        out = {}
+        for name in OBJECT_NAMES:
+            pose = np.array(poses[name], dtype=np.float64)
+            if self.position_noise > 0:
+                pose[:3] += rng.normal(0.0, self.position_noise, 3)
+            out[name] = ObjectObservation(name=name, pose=pose, method="ground_truth", quality=1.0,
+                                          details={"position_noise": self.position_noise})
+        return out

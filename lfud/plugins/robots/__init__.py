@@ -1,0 +1,8 @@
+"""Robot backends (config group ``robot``): implementations of :class:`lfud.robot.RobotBackend`.
+
+* :mod:`.mujoco_backend` — :class:`~.mujoco_backend.MujocoBackend`, the MuJoCo PR2 whiteboard-survey
+  simulation (scene in :mod:`.mujoco_scene`).
+
+Nothing is imported here, so importing the package does not import mujoco (which must see
+``MUJOCO_GL`` first).
+"""

@@ -1,0 +1,410 @@
+"""MuJoCo simulation of the PR2 whiteboard-survey task, implementing :class:`lfud.robot.RobotBackend`.
+
+Headless rendering: this module sets ``MUJOCO_GL=egl`` (with ``os.environ.setdefault``) **before**
+importing mujoco. That only works if mujoco has not been imported yet in the process; entry
+points and ``tests/conftest.py`` set it themselves first. Set ``MUJOCO_GL=osmesa`` beforehand to
+use OSMesa instead.
+
+Control (what "position-controlled" means here): every robot joint is driven by a joint-space PD
+law with velocity feed-forward, evaluated at every physics step (2 ms), on top of MuJoCo's
+gravity compensation: ``tau = M_ii (w^2 (q* - q) + 2 w (dq* - dq))`` with ``M_ii`` the joint's
+own inertia (diagonal of the mass matrix), ``w = 2 pi control_bandwidth_hz``. The left arm
+follows the commanded trajectory (linear interpolation between control points, so ``dq*`` is
+the segment's slope); torso, head, right arm and laser are held at the start pose; the six
+finger joints follow the gripper command (opening 1 = 0.548 rad) and stop at the marker's width
+while it is held. Because the arm is a real dynamic system, the pen really presses on the board
+and contacts come from MuJoCo's collision detection.
+
+Grasping is a physics weld: when the closing fingers reach the marker's width with the marker's
+grasp point between the fingertips (within :attr:`MujocoBackend.grasp_tolerance`), the weld
+``marker_in_holder`` is switched off and ``marker_in_gripper`` on, at the relative pose of that
+moment; opening the gripper past half releases it (with gravity on, the marker falls).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from lfud.geometry import compose_poses, invert_pose, matrix_to_pose  # noqa: E402
+from lfud.robot import ARM_JOINTS, CameraFrame, ExecutionLog  # noqa: E402
+from lfud.task import OBJECT_NAMES, TaskConfiguration  # noqa: E402
+
+from .mujoco_scene import (  # noqa: E402
+    GRIPPER_ON_MARKER_ANGLE,
+    GRIPPER_OPEN_ANGLE,
+    INK_RADIUS,
+    TAG_GEOM_IN_TAG,
+    SceneIndex,
+    build_scene,
+)
+
+_INK_SPACING = 0.0012  # m between ink discs along a stroke
+
+
+class MujocoBackend:
+    """The simulated PR2 (left arm) in the whiteboard-survey scene.
+
+    Args:
+        width, height: head-camera image size (px).
+        gravity: Earth gravity on (robot gravity-compensated).
+        control_rate_hz: rate at which :meth:`execute` consumes trajectory points (Hz).
+        physics_timestep: MuJoCo step (s); must divide the control period.
+        control_bandwidth_hz: natural frequency of the joint PD loops (Hz).
+        grasp_tolerance: max distance (m) between the tool frame and the marker's grasp point
+            for a closing gripper to take the marker.
+        render_depth: also render depth in :meth:`camera_frame` (else depth is all NaN).
+    """
+
+    def __init__(
+        self,
+        width: int = 640,
+        height: int = 480,
+        gravity: bool = True,
+        control_rate_hz: float = 100.0,
+        physics_timestep: float = 0.002,
+        control_bandwidth_hz: float = 8.0,
+        grasp_tolerance: float = 0.012,
+        render_depth: bool = True,
+    ) -> None:
+        self.width = width
+        self.height = height
+        self.gravity = gravity
+        self.control_rate_hz = control_rate_hz
+        self.physics_timestep = physics_timestep
+        self.control_bandwidth_hz = control_bandwidth_hz
+        self.grasp_tolerance = grasp_tolerance
+        self.render_depth = render_depth
+        self.model_: mujoco.MjModel | None = None
+        self.data_: mujoco.MjData | None = None
+        self.index_: SceneIndex | None = None
+        self.config_: TaskConfiguration | None = None
+        self._renderer: mujoco.Renderer | None = None
+
+    # ------------------------------------------------------------------ set-up
+    def reset(self, config: TaskConfiguration) -> None:
+        """Rebuild the scene for ``config`` and put the robot at the start pose, marker in its holder."""
+        if not isinstance(config, TaskConfiguration):
+            raise TypeError(f"reset expects a lfud.task.TaskConfiguration, got {type(config).__name__}")
+        substeps = self.physics_timestep * self.control_rate_hz
+        if self.physics_timestep <= 0 or abs(1.0 / substeps - round(1.0 / substeps)) > 1e-9:
+            raise ValueError(f"physics_timestep {self.physics_timestep} s must divide the control period 1/{self.control_rate_hz} s")
+        self._close_renderer()
+        self.model_, self.index_ = build_scene(config, width=self.width, height=self.height, gravity=self.gravity,
+                                               timestep=self.physics_timestep)
+        self.data_ = mujoco.MjData(self.model_)
+        self.config_ = config
+        self.data_.qpos[:] = self.index_.start_qpos
+        mujoco.mj_forward(self.model_, self.data_)
+        self._marker_rest_z = float(self.data_.xpos[self.index_.marker_body][2])
+        self._attached = False
+        self._ink_used = 0
+        self._last_ink = None
+        self._hold_qpos = self.data_.qpos[self.index_.robot_qpos].copy()
+
+    def _require_reset(self) -> None:
+        if self.data_ is None:
+            raise RuntimeError("call reset(config) before using the backend")
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        self._require_reset()
+        return self.model_
+
+    @property
+    def data(self) -> mujoco.MjData:
+        self._require_reset()
+        return self.data_
+
+    @property
+    def index(self) -> SceneIndex:
+        self._require_reset()
+        return self.index_
+
+    # ------------------------------------------------------------------ state
+    def joint_state(self) -> tuple[np.ndarray, float]:
+        """``(q (7,) rad, gripper opening in [0, 1])`` measured now."""
+        self._require_reset()
+        q = self.data_.qpos[self.index_.arm_qpos].copy()
+        return q, self._measured_gripper()
+
+    def _measured_gripper(self) -> float:
+        angle = float(np.mean(self.data_.qpos[self.index_.gripper_qpos[:2]]))
+        return float(np.clip(angle / GRIPPER_OPEN_ANGLE, 0.0, 1.0))
+
+    def tool_pose(self) -> np.ndarray:
+        """``(7,)`` pose of ``l_gripper_tool_frame`` in the torso frame."""
+        self._require_reset()
+        return self._torso_pose(self.data_.site_xpos[self.index_.tool_site], self.data_.site_xmat[self.index_.tool_site])
+
+    def marker_pose(self) -> np.ndarray:
+        """``(7,)`` pose of the marker body (barrel centre, z towards the cap) in the torso frame."""
+        self._require_reset()
+        b = self.index_.marker_body
+        return self._torso_pose(self.data_.xpos[b], self.data_.xmat[b])
+
+    def pen_tip_position(self) -> np.ndarray:
+        """``(3,)`` the marker's tip in the torso frame (m)."""
+        return self._torso_pose(self.data_.site_xpos[self.index_.pen_tip_site], np.eye(3))[:3]
+
+    @property
+    def marker_attached(self) -> bool:
+        return bool(self._attached)
+
+    def _torso_pose(self, pos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+        m = np.eye(4)
+        m[:3, :3] = np.asarray(xmat).reshape(3, 3)
+        m[:3, 3] = pos
+        return compose_poses(invert_pose(self.index_.torso_in_world), matrix_to_pose(m))
+
+    def object_poses(self) -> dict[str, np.ndarray]:
+        """Ground-truth tag pose ``(7,)`` (centre of the tag face, OpenCV marker axes) of every object, torso frame."""
+        self._require_reset()
+        out = {}
+        geom_to_tag = invert_pose(TAG_GEOM_IN_TAG)
+        for name in OBJECT_NAMES:
+            g = self.index_.tag_geoms[name]
+            out[name] = compose_poses(self._torso_pose(self.data_.geom_xpos[g], self.data_.geom_xmat[g]), geom_to_tag)
+        return out
+
+    # ------------------------------------------------------------------ execution
+    def execute(self, trajectory: np.ndarray, rate_hz: float | None = None) -> ExecutionLog:
+        """Execute ``(N, 8)`` arm joint positions (rad, :data:`lfud.robot.ARM_JOINTS` order) + gripper
+        opening ``[0, 1]`` at ``rate_hz`` (must equal :attr:`control_rate_hz`), starting from the current state.
+
+        Returns the :class:`lfud.robot.ExecutionLog` of measured joints, tool poses, pen–board
+        contacts, grasp and release events and tracking errors, one entry per trajectory point.
+        """
+        self._require_reset()
+        traj = np.asarray(trajectory, dtype=np.float64)
+        if traj.ndim != 2 or traj.shape[1] != len(ARM_JOINTS) + 1 or traj.shape[0] == 0:
+            raise ValueError(f"trajectory must be (N, {len(ARM_JOINTS) + 1}) joint positions + gripper with N >= 1, got {traj.shape}")
+        if not np.all(np.isfinite(traj)):
+            raise ValueError("trajectory contains NaN or inf")
+        if rate_hz is not None and abs(rate_hz - self.control_rate_hz) > 1e-9:
+            raise ValueError(f"this backend executes at its control rate {self.control_rate_hz} Hz, got rate_hz={rate_hz}")
+        m, d, idx = self.model_, self.data_, self.index_
+        n = traj.shape[0]
+        substeps = int(round(1.0 / (self.control_rate_hz * self.physics_timestep)))
+        # Held joints (torso, head, right arm, laser) are 3x stiffer than the left arm, so the
+        # arm's reaction forces move the torso frame by micrometres only.
+        omega = np.full(len(idx.robot_dof), 3 * 2 * np.pi * self.control_bandwidth_hz)
+        moving = np.isin(idx.robot_qpos, np.concatenate([idx.arm_qpos, idx.gripper_qpos]))
+        omega[moving] = 2 * np.pi * self.control_bandwidth_hz
+        gripper_cmd = np.clip(traj[:, 7], 0.0, 1.0)
+
+        joints = np.zeros((n, 7))
+        gripper = np.zeros(n)
+        tools = np.zeros((n, 7))
+        attached = np.zeros(n, dtype=bool)
+        err = np.zeros(n)
+        contact_steps: list[int] = []
+        contact_points: list[np.ndarray] = []
+        events: list[tuple[int, str]] = []
+        grasp_step, release_steps = -1, []
+        lift = 0.0
+        in_contact = False
+
+        prev_arm = d.qpos[idx.arm_qpos].copy()
+        full_inertia = np.zeros((m.nv, m.nv))
+        target = self._hold_qpos.copy()
+        arm_slots = np.searchsorted(idx.robot_qpos, idx.arm_qpos) if np.all(np.diff(idx.robot_qpos) > 0) else None
+        if arm_slots is None:  # pragma: no cover - robot joints always come in qpos order
+            raise RuntimeError("unexpected qpos layout")
+        grip_slots = np.searchsorted(idx.robot_qpos, idx.gripper_qpos)
+        for k in range(n):
+            arm_cmd = traj[k, :7]
+            vel = (arm_cmd - prev_arm) * self.control_rate_hz
+            finger = gripper_cmd[k] * GRIPPER_OPEN_ANGLE
+            if self._attached:
+                finger = max(finger, GRIPPER_ON_MARKER_ANGLE)
+            target[grip_slots] = finger
+            target_vel = np.zeros_like(target)
+            target_vel[arm_slots] = vel
+            contact_point = None
+            mujoco.mj_fullM(m, d, full_inertia)  # joint inertias change slowly: once per control step
+            inertia = np.diag(full_inertia)[idx.robot_dof]
+            for s in range(substeps):
+                target[arm_slots] = prev_arm + (arm_cmd - prev_arm) * (s + 1) / substeps
+                q = d.qpos[idx.robot_qpos]
+                dq = d.qvel[idx.robot_dof]
+                d.qfrc_applied[idx.robot_dof] = inertia * (omega**2 * (target - q) + 2 * omega * (target_vel - dq))
+                mujoco.mj_step(m, d)
+                p = self._pen_board_contact()
+                if p is not None:
+                    contact_point = p
+            prev_arm = arm_cmd
+            # mj_step leaves positions (xpos, site_xpos) at the state before its integration:
+            # bring them to the new qpos so every measurement of this step is of one instant.
+            mujoco.mj_kinematics(m, d)
+
+            # Grasp / release, judged on the measured fingers and the marker's position.
+            angle = float(np.mean(d.qpos[idx.gripper_qpos[:2]]))
+            if not self._attached and gripper_cmd[k] < 0.5 and angle <= GRIPPER_ON_MARKER_ANGLE + 0.02:
+                gap = np.linalg.norm(d.site_xpos[idx.tool_site] - d.site_xpos[idx.grasp_site])
+                if gap <= self.grasp_tolerance:
+                    self._attach()
+                    events.append((k, f"grasp (tool-to-grasp-point {gap * 1000:.1f} mm)"))
+                    if grasp_step < 0:
+                        grasp_step = k
+            elif self._attached and gripper_cmd[k] > 0.5:
+                self._release()
+                release_steps.append(k)
+                events.append((k, "release"))
+
+            if contact_point is not None:
+                contact_steps.append(k)
+                contact_points.append(self._torso_pose(contact_point, np.eye(3))[:3])
+                self._add_ink(contact_point)
+                if not in_contact:
+                    events.append((k, "pen touches the board"))
+            elif in_contact:
+                events.append((k, "pen leaves the board"))
+            in_contact = contact_point is not None
+
+            joints[k] = d.qpos[idx.arm_qpos]
+            gripper[k] = self._measured_gripper()
+            tools[k] = self.tool_pose()
+            attached[k] = self._attached
+            err[k] = np.max(np.abs(arm_cmd - joints[k]))
+            lift = max(lift, float(d.xpos[idx.marker_body][2]) - self._marker_rest_z)
+        self._hold_qpos = target.copy()
+        self._hold_qpos[arm_slots] = prev_arm
+        return ExecutionLog(
+            rate_hz=self.control_rate_hz,
+            commanded=traj.copy(),
+            joint_positions=joints,
+            gripper=gripper,
+            tool_poses=tools,
+            pen_contact_steps=np.asarray(contact_steps, dtype=np.int64),
+            pen_contact_points=np.asarray(contact_points, dtype=np.float64).reshape(-1, 3),
+            marker_attached=attached,
+            grasp_step=grasp_step,
+            release_steps=release_steps,
+            marker_lift_height=lift,
+            tracking_error=err,
+            events=events,
+        )
+
+    def _pen_board_contact(self) -> np.ndarray | None:
+        """World position ``(3,)`` of the current pen-tip–board contact, or None."""
+        d, idx = self.data_, self.index_
+        if d.ncon == 0:
+            return None
+        geoms = d.contact.geom[: d.ncon]
+        hit = np.flatnonzero(
+            ((geoms[:, 0] == idx.pen_tip_geom) & (geoms[:, 1] == idx.board_geom))
+            | ((geoms[:, 1] == idx.pen_tip_geom) & (geoms[:, 0] == idx.board_geom))
+        )
+        if hit.size == 0:
+            return None
+        return d.contact.pos[hit[0]].copy()
+
+    def _attach(self) -> None:
+        m, d, idx = self.model_, self.data_, self.index_
+        tool = self._world_pose(d.xpos[idx.tool_body], d.xmat[idx.tool_body])
+        marker = self._world_pose(d.xpos[idx.marker_body], d.xmat[idx.marker_body])
+        rel = compose_poses(invert_pose(tool), marker)  # marker in the tool frame
+        # Weld data: anchor (3) on body2, relpose = body2 in body1 (pos 3, quat wxyz 4), torquescale.
+        m.eq_data[idx.gripper_eq, 0:3] = 0.0
+        m.eq_data[idx.gripper_eq, 3:6] = rel[:3]
+        m.eq_data[idx.gripper_eq, 6:10] = np.concatenate([rel[6:7], rel[3:6]])
+        d.eq_active[idx.holder_eq] = 0
+        d.eq_active[idx.gripper_eq] = 1
+        self._attached = True
+
+    def _release(self) -> None:
+        self.data_.eq_active[self.index_.gripper_eq] = 0
+        self._attached = False
+
+    @staticmethod
+    def _world_pose(pos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+        m = np.eye(4)
+        m[:3, :3] = np.asarray(xmat).reshape(3, 3)
+        m[:3, 3] = pos
+        return matrix_to_pose(m)
+
+    def _add_ink(self, world_point: np.ndarray) -> None:
+        if self._last_ink is not None and np.linalg.norm(world_point - self._last_ink) < _INK_SPACING:
+            return
+        if self._ink_used >= len(self.index_.ink_geoms):
+            return  # out of ink discs: the log still has every contact
+        g = self.index_.ink_geoms[self._ink_used]
+        board_top = self.data_.geom_xpos[self.index_.board_geom][2] + self.model_.geom_size[self.index_.board_geom][2]
+        self.model_.geom_pos[g] = [world_point[0], world_point[1], board_top + 0.0003]
+        self.model_.geom_size[g, 0] = INK_RADIUS
+        self._ink_used += 1
+        self._last_ink = world_point.copy()
+
+    # ------------------------------------------------------------------ camera
+    def _get_renderer(self) -> mujoco.Renderer:
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model_, self.height, self.width)
+        return self._renderer
+
+    def intrinsics(self) -> np.ndarray:
+        """``(3, 3)`` pinhole matrix of the head camera (pixel-centre convention, as OpenCV)."""
+        self._require_reset()
+        fovy = np.radians(self.model_.cam_fovy[self.index_.camera])
+        f = 0.5 * self.height / np.tan(fovy / 2)
+        return np.array([[f, 0.0, (self.width - 1) / 2], [0.0, f, (self.height - 1) / 2], [0.0, 0.0, 1.0]])
+
+    def camera_pose(self) -> np.ndarray:
+        """``(7,)`` head camera pose in the torso frame, OpenCV optical axes (z forward, y down)."""
+        self._require_reset()
+        c = self.index_.camera
+        rot = self.data_.cam_xmat[c].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        return self._torso_pose(self.data_.cam_xpos[c], rot)
+
+    def camera_frame(self) -> CameraFrame:
+        """Render the head RGB-D camera now."""
+        self._require_reset()
+        r = self._get_renderer()
+        mujoco.mj_kinematics(self.model_, self.data_)  # places ink discs moved since the last physics step
+        r.update_scene(self.data_, camera=self.index_.camera)
+        rgb = r.render().copy()
+        if self.render_depth:
+            r.enable_depth_rendering()
+            r.update_scene(self.data_, camera=self.index_.camera)
+            depth = r.render().astype(np.float32)
+            r.disable_depth_rendering()
+        else:
+            depth = np.full((self.height, self.width), np.nan, np.float32)
+        return CameraFrame(rgb=rgb, depth=depth, intrinsics=self.intrinsics(), pose=self.camera_pose(), time=float(self.data_.time))
+
+    def render_view(self, camera: mujoco.MjvCamera | str, width: int = 640, height: int = 480) -> np.ndarray:
+        """``(height, width, 3)`` uint8 render from any camera (e.g. a free third-person MjvCamera)."""
+        self._require_reset()
+        buf = self.model_.vis.global_
+        if width > buf.offwidth or height > buf.offheight:
+            raise ValueError(f"render size {width}x{height} exceeds the offscreen buffer {buf.offwidth}x{buf.offheight} "
+                             f"(the backend's camera size); construct MujocoBackend with a larger width/height")
+        mujoco.mj_kinematics(self.model_, self.data_)
+        with mujoco.Renderer(self.model_, height, width) as r:
+            r.update_scene(self.data_, camera=camera)
+            return r.render().copy()
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def close(self) -> None:
+        self._close_renderer()
+        self.model_ = self.data_ = self.index_ = None
+
+    def __enter__(self) -> "MujocoBackend":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # renderers hold GL contexts
+        try:
+            self._close_renderer()
+        except Exception:
+            pass
