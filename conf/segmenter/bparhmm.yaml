@@ -1,0 +1,41 @@
+# Beta-process AR-HMM (Fox et al. 2009/2014) with Hughes et al.'s data-driven births.
+# Prior scaled from the data: E[Sigma_k] = sigma_scale * cov(first differences, within sequences).
+# sigma_scale = 4 and the shared-feature initialisation were chosen on Mocap6 (tools/results/segmentation_mocap6.md).
+_target_: lfud.plugins.segmenters.bparhmm.BPARHMM
+seed: 0
+num_chains: 10
+num_iterations: 1000
+ar_order: 1
+n_jobs: 2
+progress: true
+alpha: 1.0
+kappa: 25.0
+gamma: 5.0
+ibp_concentration: 1.0
+alpha_prior_shape: 0.01
+alpha_prior_rate: 0.01
+kappa_prior_shape: 0.01
+kappa_prior_rate: 0.01
+gamma_prior_shape: 0.01
+gamma_prior_rate: 0.01
+ibp_concentration_prior_shape: 0.01
+ibp_concentration_prior_rate: 0.01
+alpha_proposal_variance: 2.0
+kappa_proposal_variance: 10.0
+hyperparameter_mh_iterations: 20
+sample_transition_hyperparameters: true
+sample_ibp_mass: true
+sample_ibp_concentration: false
+sigma_scale: 4.0
+diagonal_sigma_scale: false
+precision_scale: 0.5
+dof_offset: 2.0
+include_junction_differences: false
+difference_ddof: 0
+init_blocks: 2
+init_shared_features: 15
+init_window: 30
+birth_proposal: data_driven
+birth_window_min: 15
+birth_window_max: 100
+birth_prior_weight: 0.5

@@ -1,0 +1,599 @@
+"""Beta-process autoregressive HMM (BP-AR-HMM) segmenter.
+
+Fox, Sudderth, Jordan, Willsky (NIPS 2009; AOAS 2014), with Hughes et al.'s (NIPS 2012)
+data-driven birth proposals as an option. Model (``reference/bparhmm.md`` §1)::
+
+    F ~ IBP(gamma, c)                          feature matrix, f_ik = 1: sequence i may use state k
+    eta_jk^(i) ~ Gamma(alpha + kappa d_jk, 1)  pi_j^(i) = eta_j^(i) restricted to f_i, normalised
+    z_1^(i) ~ uniform over f_i,  z_t^(i) ~ pi^(i)_{z_{t-1}}
+    y_t = A_{z_t} x_t + e_t,  e_t ~ N(0, Sigma_{z_t}),  (A_k, Sigma_k) ~ MNIW
+
+One MCMC sweep follows Fox's order (``IBPHMMinference.m``): features (shared-feature MH flips with
+``z`` summed out by the forward algorithm, then one reversible-jump birth/death of a unique feature
+per sequence) -> state sequences (blocked forward-filter backward-sample) -> transition weights
+(conjugate Gamma) -> emission parameters (conjugate MNIW) -> IBP mass (Gibbs; optionally the IBP
+concentration by MH) -> (alpha, kappa) by MH.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from math import log
+from typing import Sequence
+
+import numpy as np
+
+from lfud.plugins.segmenters.ar_emissions import (
+    MNIW,
+    ARGaussianEmissions,
+    ARStats,
+    forward_log_marginal_from_weights,
+    restricted_transition_matrix,
+    sample_state_sequence,
+    transition_counts,
+)
+from lfud.plugins.segmenters.chains import ARSequences, build_mniw_prior, compact_labels, labels_for_all_steps, run_chains
+from lfud.plugins.segmenters.hyperparameters import (
+    TransitionRowStats,
+    sample_ibp_concentration,
+    sample_ibp_mass,
+    sample_transition_hyperparameters,
+)
+from lfud.segmentation import Segmentation
+
+_TINY = np.finfo(np.float64).tiny
+
+
+@dataclass(frozen=True)
+class BPARHMMSettings:
+    """Sampler settings of one chain (see :class:`BPARHMM` for the meaning of each)."""
+
+    alpha: float = 1.0
+    kappa: float = 25.0
+    gamma: float = 5.0
+    ibp_concentration: float = 1.0
+    alpha_prior: tuple[float, float] = (0.01, 0.01)
+    kappa_prior: tuple[float, float] = (0.01, 0.01)
+    gamma_prior: tuple[float, float] = (0.01, 0.01)
+    ibp_concentration_prior: tuple[float, float] = (0.01, 0.01)
+    alpha_proposal_variance: float = 2.0
+    kappa_proposal_variance: float = 10.0
+    hyperparameter_mh_iterations: int = 20
+    sample_transition_hyperparameters: bool = True
+    sample_ibp_mass: bool = True
+    sample_ibp_concentration: bool = False
+    init_blocks: int = 2
+    init_shared_features: int = 0
+    init_window: int = 30
+    birth_proposal: str = "data_driven"
+    birth_window: tuple[int, int] = (15, 100)
+    birth_prior_weight: float = 0.5
+
+
+class BPARHMMChain:
+    """State and moves of one BP-AR-HMM Markov chain.
+
+    State: ``features`` ``(N, K)`` bool; ``emissions`` (``K`` VAR parameter pairs); ``eta``
+    ``(N, K, K)`` unnormalised transition weights (entries outside ``f_i`` are prior draws, the
+    Gamma representation of Fox's sampler); ``z`` per sequence ``(T_i - r,)`` feature ids;
+    hyperparameters ``alpha``, ``kappa``, ``gamma``, ``c``. ``log_lik`` ``(T_total, K)`` caches
+    the emission log-likelihoods under the current parameters.
+
+    ``emissions`` may be replaced (tests use a flat likelihood to check that the feature moves leave
+    the IBP prior invariant).
+    """
+
+    def __init__(self, rng: np.random.Generator, data: ARSequences, prior: MNIW, settings: BPARHMMSettings, emissions: ARGaussianEmissions | None = None) -> None:
+        self.rng = rng
+        self.data = data
+        self.prior = prior
+        self.settings = settings
+        self.emissions = emissions if emissions is not None else ARGaussianEmissions(prior, data.targets, data.regressors)
+        self.alpha = float(settings.alpha)
+        self.kappa = float(settings.kappa)
+        self.gamma = float(settings.gamma)
+        self.c = float(settings.ibp_concentration)
+        self.trace: dict[str, list[float]] = {"alpha": [], "kappa": [], "gamma": [], "ibp_concentration": [], "num_features": []}
+        self.moves = {"flips_proposed": 0, "flips_accepted": 0, "births_proposed": 0, "births_accepted": 0, "deaths_proposed": 0, "deaths_accepted": 0}
+        self._initialise()
+
+    # ------------------------------------------------------------------------ initial state
+
+    def _initialise(self) -> None:
+        if self.settings.init_shared_features > 0:
+            self._initialise_shared()
+        else:
+            self._initialise_blocks()
+
+    def _initialise_shared(self) -> None:
+        """``init_shared_features`` features, each drawn from the posterior of a random window of the data,
+        offered to every sequence; ``z`` by FFBS; each sequence keeps the features its ``z`` uses."""
+        n_seq, k = self.data.num_sequences, self.settings.init_shared_features
+        for _ in range(k):
+            i = int(self.rng.integers(n_seq))
+            steps = self.data.num_steps(i)
+            length = min(self.settings.init_window, steps)
+            start = int(self.data.offsets[i]) + int(self.rng.integers(0, steps - length + 1))
+            self.emissions.insert(*self._window_posterior(slice(start, start + length)).sample(self.rng))
+        self.log_lik = self.emissions.log_likelihoods()
+        self.features = np.ones((n_seq, k), dtype=bool)
+        self.z = [np.zeros(self.data.num_steps(i), dtype=np.int64) for i in range(n_seq)]
+        self.eta = self._prior_eta((n_seq, k, k))
+        self.sample_state_sequences()
+        used = np.zeros((n_seq, k), dtype=bool)
+        for i, z in enumerate(self.z):
+            used[i, np.unique(z)] = True
+        keep = np.flatnonzero(used.any(axis=0))
+        remap = np.full(k, -1)
+        remap[keep] = np.arange(keep.size)
+        self.z = [remap[z] for z in self.z]
+        self.features = used[:, keep]
+        self.emissions.resample(np.concatenate(self.z), keep.size, self.rng)
+        self.log_lik = self.emissions.log_likelihoods()
+        self.sample_transition_weights()
+
+    def _initialise_blocks(self) -> None:
+        """Each sequence cut into ``init_blocks`` equal blocks, each block its own unique feature."""
+        n_seq, blocks = self.data.num_sequences, self.settings.init_blocks
+        if blocks < 1:
+            raise ValueError(f"init_blocks must be >= 1, got {blocks}")
+        self.z = []
+        for i in range(n_seq):
+            steps = self.data.num_steps(i)
+            per_block = min(blocks, steps)
+            self.z.append(i * blocks + (np.arange(steps) * per_block) // steps)
+        num_features = n_seq * blocks
+        used = np.zeros(num_features, dtype=bool)
+        used[np.concatenate(self.z)] = True
+        keep = np.flatnonzero(used)  # a sequence shorter than init_blocks leaves some blocks empty
+        remap = np.full(num_features, -1)
+        remap[keep] = np.arange(keep.size)
+        self.z = [remap[z] for z in self.z]
+        self.features = np.zeros((n_seq, keep.size), dtype=bool)
+        for i, z in enumerate(self.z):
+            self.features[i, np.unique(z)] = True
+        self.emissions.resample(np.concatenate(self.z), keep.size, self.rng)
+        self.log_lik = self.emissions.log_likelihoods()
+        self.sample_transition_weights()
+
+    # --------------------------------------------------------------------------------- helpers
+
+    @property
+    def num_features(self) -> int:
+        return int(self.features.shape[1])
+
+    def _transition_matrix(self, i: int, states: np.ndarray) -> np.ndarray:
+        return restricted_transition_matrix(self.eta[i], states)
+
+    def _sequence_log_marginal(self, i: int, states: np.ndarray, log_lik: np.ndarray | None = None, eta: np.ndarray | None = None) -> float:
+        """``log p(y_i | f_i = states, eta_i, theta)`` with ``z_i`` summed out."""
+        log_lik = self.log_lik[self.data.rows(i)] if log_lik is None else log_lik
+        return forward_log_marginal_from_weights(log_lik, states, self.eta[i] if eta is None else eta)
+
+    def _prior_eta(self, shape: tuple[int, ...]) -> np.ndarray:
+        """Draws from the prior ``Gamma(alpha + kappa d_jk, 1)``; ``shape`` ends in ``(K, K)``."""
+        conc = np.full(shape, self.alpha) + self.kappa * np.eye(shape[-1])
+        return np.maximum(self.rng.gamma(conc), _TINY)
+
+    def log_likelihood(self) -> float:
+        """``sum_i log p(y_i | f_i, eta_i, theta)`` under the current state (nats)."""
+        return float(sum(self._sequence_log_marginal(i, np.flatnonzero(self.features[i])) for i in range(self.data.num_sequences)))
+
+    # ---------------------------------------------------------------------------------- sweep
+
+    def sweep(self) -> None:
+        """One MCMC iteration in Fox's order."""
+        self.sample_features()
+        self.sample_state_sequences()
+        self.sample_transition_weights()
+        self.sample_emission_parameters()
+        self.sample_hyperparameters()
+
+    # ----------------------------------------------------------------------- 1. features
+
+    def sample_features(self) -> None:
+        """For each sequence in random order: MH flips of its shared features, then one birth/death."""
+        for i in self.rng.permutation(self.data.num_sequences):
+            self._sample_shared_features(int(i))
+            self._sample_unique_feature(int(i))
+
+    def _sample_shared_features(self, i: int) -> None:
+        """MH on ``f_ik`` for every feature another sequence also has; prior ``P(f_ik = 1) = m_-ik / (N + c - 1)``."""
+        n_seq = self.data.num_sequences
+        f = self.features[i].copy()
+        others = self.features.sum(axis=0) - f
+        current = self._sequence_log_marginal(i, np.flatnonzero(f))
+        for k in self.rng.permutation(self.num_features):
+            m = others[k]
+            if m == 0:
+                continue
+            proposal = f.copy()
+            proposal[k] = not f[k]
+            if not proposal.any():
+                continue  # a sequence keeps at least one feature
+            self.moves["flips_proposed"] += 1
+            proposed = self._sequence_log_marginal(i, np.flatnonzero(proposal))
+            off_weight = n_seq + self.c - 1.0 - m
+            log_prior_on = np.log(m) - (np.log(off_weight) if off_weight > 0 else -np.inf)
+            log_ratio = proposed - current + (log_prior_on if proposal[k] else -log_prior_on)
+            if np.log(self.rng.random()) < log_ratio:
+                f, current = proposal, proposed
+                self.moves["flips_accepted"] += 1
+        self.features[i] = f
+
+    def _birth_window(self, i: int) -> slice | None:
+        """Rows of a random window of sequence ``i`` for the data-driven proposal (Hughes): length ``L ~ U{min..max}``."""
+        if self.settings.birth_proposal == "prior":
+            return None
+        steps = self.data.num_steps(i)
+        low, high = self.settings.birth_window
+        low, high = min(low, steps), min(high, steps)
+        length = int(self.rng.integers(low, high + 1))
+        start = int(self.data.offsets[i]) + int(self.rng.integers(0, steps - length + 1))
+        return slice(start, start + length)
+
+    def _window_posterior(self, window: slice) -> MNIW:
+        return self.prior.posterior(ARStats.from_data(self.emissions.targets[window], self.emissions.regressors[window]))
+
+    def _log_prior_over_proposal(self, a: np.ndarray, sigma: np.ndarray, window_posterior: MNIW | None) -> float:
+        """``log p0(theta) - log q(theta)`` with ``q = w p0 + (1 - w) p(theta | window)``; 0 for prior proposals."""
+        if window_posterior is None:
+            return 0.0
+        w = self.settings.birth_prior_weight
+        log_p0 = self.prior.log_density(a, sigma)
+        log_post = window_posterior.log_density(a, sigma)
+        log_q = np.logaddexp(np.log(w) + log_p0, np.log1p(-w) + log_post) if w > 0 else log_post
+        return float(log_p0 - log_q)
+
+    def _propose_theta(self, window_posterior: MNIW | None) -> tuple[np.ndarray, np.ndarray]:
+        if window_posterior is None or self.rng.random() < self.settings.birth_prior_weight:
+            return self.prior.sample(self.rng)
+        return window_posterior.sample(self.rng)
+
+    def _sample_unique_feature(self, i: int) -> None:
+        """Reversible-jump birth of a new feature or death of one of sequence ``i``'s unique features.
+
+        The unique features of ``i`` are a Poisson process with rate ``lam = gamma c / (c + N - 1)``
+        and marks ``theta ~ p0``; birth with probability 1/2 (1 if no death is possible), death
+        uniform over unique features, never of the last feature. Birth acceptance ratio (Geyer &
+        Moller 1994): ``p(y|new)/p(y|cur) * lam/(u+1) * p_death(new)/p_birth(cur) * p0(theta*)/q(theta*)``.
+        """
+        n_seq = self.data.num_sequences
+        f = self.features[i]
+        counts = self.features.sum(axis=0)
+        unique = np.flatnonzero(f & (counts == 1))
+        num_unique, num_owned = unique.size, int(f.sum())
+        lam = self.gamma * self.c / (self.c + n_seq - 1.0)
+
+        def p_birth(u: int, k_i: int) -> float:
+            return 0.5 if (u >= 1 and k_i >= 2) else 1.0
+
+        window = self._birth_window(i)
+        window_posterior = self._window_posterior(window) if window is not None else None
+        rows = self.data.rows(i)
+        states = np.flatnonzero(f)
+        current = self._sequence_log_marginal(i, states)
+        if self.rng.random() < p_birth(num_unique, num_owned):
+            self.moves["births_proposed"] += 1
+            a, sigma = self._propose_theta(window_posterior)
+            k_new = self.num_features
+            column = self.emissions.log_likelihood_column(a, sigma, rows)
+            log_lik_i = np.concatenate([self.log_lik[rows], column[:, None]], axis=1)
+            eta_i = np.empty((k_new + 1, k_new + 1))
+            eta_i[:k_new, :k_new] = self.eta[i]
+            fresh = self._prior_eta((k_new + 1, k_new + 1))
+            eta_i[k_new, :] = fresh[k_new, :]
+            eta_i[:, k_new] = fresh[:, k_new]
+            proposed = self._sequence_log_marginal(i, np.append(states, k_new), log_lik_i, eta_i)
+            log_ratio = (
+                proposed - current + log(lam) - log(num_unique + 1)
+                + log(1.0 - p_birth(num_unique + 1, num_owned + 1))
+                - log(p_birth(num_unique, num_owned))
+                + self._log_prior_over_proposal(a, sigma, window_posterior)
+            )
+            if np.log(self.rng.random()) < log_ratio:
+                self.moves["births_accepted"] += 1
+                self._add_feature(i, a, sigma, eta_i)
+        else:
+            self.moves["deaths_proposed"] += 1
+            k = int(self.rng.choice(unique))
+            proposed = self._sequence_log_marginal(i, states[states != k])
+            log_ratio = (
+                proposed - current - log(lam) + log(num_unique)
+                + log(p_birth(num_unique - 1, num_owned - 1))
+                - log(1.0 - p_birth(num_unique, num_owned))
+                - self._log_prior_over_proposal(self.emissions.a[k], self.emissions.sigma[k], window_posterior)
+            )
+            if np.log(self.rng.random()) < log_ratio:
+                self.moves["deaths_accepted"] += 1
+                self._remove_feature(k)
+
+    def _add_feature(self, i: int, a: np.ndarray, sigma: np.ndarray, eta_i: np.ndarray) -> None:
+        """Append feature ``K`` owned by sequence ``i`` only; other sequences get prior transition weights for it."""
+        k_new = self.num_features
+        self.features = np.concatenate([self.features, np.zeros((self.data.num_sequences, 1), dtype=bool)], axis=1)
+        self.features[i, k_new] = True
+        self.emissions.insert(a, sigma)
+        eta = self._prior_eta((self.data.num_sequences, k_new + 1, k_new + 1))
+        eta[:, :k_new, :k_new] = self.eta
+        eta[i] = eta_i
+        self.eta = eta
+        self.log_lik = np.concatenate([self.log_lik, self.emissions.log_likelihood_column(a, sigma)[:, None]], axis=1)
+
+    def _remove_feature(self, k: int) -> None:
+        """Delete feature ``k`` everywhere (its owner just lost it, so no sequence has it)."""
+        self.features = np.delete(self.features, k, axis=1)
+        self.emissions.delete(k)
+        self.eta = np.delete(np.delete(self.eta, k, axis=1), k, axis=2)
+        self.log_lik = np.delete(self.log_lik, k, axis=1)
+
+    # --------------------------------------------------------------------- 2. state sequences
+
+    def sample_state_sequences(self) -> None:
+        """Blocked FFBS of each ``z_i`` over the features of sequence ``i``."""
+        for i in range(self.data.num_sequences):
+            states = np.flatnonzero(self.features[i])
+            trans = self._transition_matrix(i, states)
+            self.z[i], _ = sample_state_sequence(self.rng, self.log_lik[self.data.rows(i)], states, trans, np.full(states.size, 1.0 / states.size))
+
+    # ------------------------------------------------------------------ 3. transition weights
+
+    def sample_transition_weights(self) -> None:
+        """``eta_jk^(i) ~ Gamma(alpha + kappa d_jk + n_jk^(i))`` for every slot (unused slots: prior)."""
+        k = self.num_features
+        counts = np.stack([transition_counts(z, k) for z in self.z])
+        self.eta = np.maximum(self.rng.gamma(self.alpha + self.kappa * np.eye(k) + counts), _TINY)
+
+    # ----------------------------------------------------------------- 4. emission parameters
+
+    def sample_emission_parameters(self) -> None:
+        """MNIW posterior draw of every feature's ``(A_k, Sigma_k)``; refresh the log-likelihood cache."""
+        self.emissions.resample(np.concatenate(self.z), self.num_features, self.rng)
+        self.log_lik = self.emissions.log_likelihoods()
+
+    # -------------------------------------------------------------------- 5-6. hyperparameters
+
+    def sample_hyperparameters(self) -> None:
+        """IBP mass (Gibbs), optionally IBP concentration (MH), then (alpha, kappa) by MH given pi."""
+        s = self.settings
+        n_seq = self.data.num_sequences
+        if s.sample_ibp_concentration:
+            self.c = sample_ibp_concentration(self.rng, self.c, self.gamma, self.features, s.ibp_concentration_prior, 2.0, 10)
+        if s.sample_ibp_mass:
+            self.gamma = sample_ibp_mass(self.rng, self.num_features, n_seq, self.c, s.gamma_prior)
+        if s.sample_transition_hyperparameters:
+            owned = [np.flatnonzero(self.features[i]) for i in range(n_seq)]
+            pis = [self._transition_matrix(i, st) for i, st in enumerate(owned)]
+            stats = TransitionRowStats.from_matrices(pis)
+            self.alpha, self.kappa = sample_transition_hyperparameters(
+                self.rng, self.alpha, self.kappa, stats, s.alpha_prior, s.kappa_prior,
+                s.alpha_proposal_variance, s.kappa_proposal_variance, s.hyperparameter_mh_iterations,
+            )
+            self._rescale_eta(owned, pis)
+        for name, value in (("alpha", self.alpha), ("kappa", self.kappa), ("gamma", self.gamma), ("ibp_concentration", self.c), ("num_features", self.num_features)):
+            self.trace[name].append(float(value))
+
+    def _rescale_eta(self, owned: list[np.ndarray], pis: list[np.ndarray]) -> None:
+        """Redraw ``eta`` given ``pi`` under the new (alpha, kappa): row sums ``~ Gamma(K_i alpha + kappa)``, other slots from the prior.
+
+        (alpha, kappa) were sampled given the normalised rows only, so the row scales and the
+        weights outside ``f_i`` must be redrawn from their conditional to keep the chain exact.
+        """
+        eta = self._prior_eta(self.eta.shape)
+        for i, (states, pi) in enumerate(zip(owned, pis)):
+            scales = self.rng.gamma(states.size * self.alpha + self.kappa, size=states.size)
+            eta[i][np.ix_(states, states)] = np.maximum(pi * scales[:, None], _TINY)
+        self.eta = eta
+
+    # ----------------------------------------------------------------------------- outputs
+
+    def labels(self) -> list[np.ndarray]:
+        return [z.copy() for z in self.z]
+
+    def summary(self) -> dict:
+        return {
+            "features": self.features.copy(),
+            "trace": {k: np.array(v) for k, v in self.trace.items()},
+            "moves": dict(self.moves),
+            "alpha": self.alpha,
+            "kappa": self.kappa,
+            "gamma": self.gamma,
+            "ibp_concentration": self.c,
+        }
+
+
+class BPARHMM:
+    """Beta-process AR-HMM segmenter (``segmenter=bparhmm``); MCMC as in Fox et al. 2009/2014.
+
+    Args:
+        seed: root seed; chain ``c`` uses child ``c`` of ``numpy.random.SeedSequence(seed)``.
+        num_chains: independent chains; the one with the highest final log-likelihood is returned.
+        num_iterations: sweeps per chain.
+        ar_order: VAR order ``r``; the first ``r`` steps of each sequence get the label of step ``r``.
+        n_jobs: chains run in this many spawned processes (1: in-process).
+        progress: show a tqdm bar per chain.
+        alpha, kappa, gamma, ibp_concentration: initial transition concentration, sticky weight,
+            IBP mass and IBP concentration ``c``.
+        alpha_prior_shape, alpha_prior_rate, kappa_prior_shape, kappa_prior_rate, gamma_prior_shape,
+            gamma_prior_rate, ibp_concentration_prior_shape, ibp_concentration_prior_rate: Gamma
+            hyperpriors (shape, rate).
+        alpha_proposal_variance, kappa_proposal_variance: variances of the Gamma random-walk MH proposals.
+        hyperparameter_mh_iterations: MH rounds for (kappa, alpha) per sweep.
+        sample_transition_hyperparameters, sample_ibp_mass, sample_ibp_concentration: which
+            hyperparameters are resampled (the rest stay at their initial values).
+        sigma_scale: ``E[Sigma_k] = sigma_scale * cov(first differences)`` under the prior.
+        diagonal_sigma_scale: zero the off-diagonals of that covariance (Niekum).
+        precision_scale: column precision ``K = precision_scale * I`` of the matrix-normal prior on ``A_k``.
+        dof_offset: inverse-Wishart degrees of freedom ``d + dof_offset``.
+        include_junction_differences: count the jumps between concatenated sequences as first
+            differences (Niekum's code; off by default, see ``reference/bparhmm.md`` §3).
+        difference_ddof: 0 or 1, the ddof of that covariance.
+        init_blocks: each sequence starts cut into this many equal blocks, each its own feature
+            (Fox, Niekum, Hughes), unless ``init_shared_features`` > 0.
+        init_shared_features: if > 0, start instead from this many features drawn from the
+            posteriors of random windows (``init_window`` steps) of the data, offered to every
+            sequence; the initial ``z`` is sampled by FFBS and each sequence keeps the features it uses.
+        init_window: window length of that initialisation.
+        birth_proposal: ``"data_driven"`` (Hughes: theta* from the posterior of a random window of
+            the sequence, mixed with the prior) or ``"prior"`` (Fox).
+        birth_window_min, birth_window_max: window length range of the data-driven proposal (steps).
+        birth_prior_weight: weight of the prior in the data-driven proposal mixture.
+
+    ``segment`` returns a :class:`Segmentation` whose ``log_likelihood`` is the chosen chain's final
+    ``sum_i log p(y_i | f_i, pi_i, theta)`` and whose ``diagnostics`` hold:
+
+    * ``log_likelihood_traces``: ``(num_chains, num_iterations)`` per-sweep log-likelihoods;
+    * ``final_log_likelihoods``: ``(num_chains,)``; ``chosen_chain``: int;
+    * ``feature_matrix``: ``(num_sequences, num_labels)`` bool, the chosen chain's F restricted to the
+      features that label some step, column ``k`` = output label ``k``;
+    * ``num_features``: features in the chosen chain's F (may exceed ``num_labels``: owned but unused);
+    * ``hyperparameter_traces``: dict name -> ``(num_chains, num_iterations)`` for ``alpha``,
+      ``kappa``, ``gamma``, ``ibp_concentration``, ``num_features``;
+    * ``move_counts``: per chain, proposed/accepted flips, births, deaths;
+    * ``iterations_per_second``: ``(num_chains,)`` sweeps per second per chain; ``wall_seconds``: total.
+    """
+
+    def __init__(
+        self,
+        seed: int = 0,
+        num_chains: int = 10,
+        num_iterations: int = 1000,
+        ar_order: int = 1,
+        n_jobs: int = 1,
+        progress: bool = False,
+        alpha: float = 1.0,
+        kappa: float = 25.0,
+        gamma: float = 5.0,
+        ibp_concentration: float = 1.0,
+        alpha_prior_shape: float = 0.01,
+        alpha_prior_rate: float = 0.01,
+        kappa_prior_shape: float = 0.01,
+        kappa_prior_rate: float = 0.01,
+        gamma_prior_shape: float = 0.01,
+        gamma_prior_rate: float = 0.01,
+        ibp_concentration_prior_shape: float = 0.01,
+        ibp_concentration_prior_rate: float = 0.01,
+        alpha_proposal_variance: float = 2.0,
+        kappa_proposal_variance: float = 10.0,
+        hyperparameter_mh_iterations: int = 20,
+        sample_transition_hyperparameters: bool = True,
+        sample_ibp_mass: bool = True,
+        sample_ibp_concentration: bool = False,
+        sigma_scale: float = 0.5,
+        diagonal_sigma_scale: bool = False,
+        precision_scale: float = 0.5,
+        dof_offset: float = 2.0,
+        include_junction_differences: bool = False,
+        difference_ddof: int = 0,
+        init_blocks: int = 2,
+        init_shared_features: int = 0,
+        init_window: int = 30,
+        birth_proposal: str = "data_driven",
+        birth_window_min: int = 15,
+        birth_window_max: int = 100,
+        birth_prior_weight: float = 0.5,
+    ) -> None:
+        self.seed = seed
+        self.num_chains = num_chains
+        self.num_iterations = num_iterations
+        self.ar_order = ar_order
+        self.n_jobs = n_jobs
+        self.progress = progress
+        self.alpha = alpha
+        self.kappa = kappa
+        self.gamma = gamma
+        self.ibp_concentration = ibp_concentration
+        self.alpha_prior_shape = alpha_prior_shape
+        self.alpha_prior_rate = alpha_prior_rate
+        self.kappa_prior_shape = kappa_prior_shape
+        self.kappa_prior_rate = kappa_prior_rate
+        self.gamma_prior_shape = gamma_prior_shape
+        self.gamma_prior_rate = gamma_prior_rate
+        self.ibp_concentration_prior_shape = ibp_concentration_prior_shape
+        self.ibp_concentration_prior_rate = ibp_concentration_prior_rate
+        self.alpha_proposal_variance = alpha_proposal_variance
+        self.kappa_proposal_variance = kappa_proposal_variance
+        self.hyperparameter_mh_iterations = hyperparameter_mh_iterations
+        self.sample_transition_hyperparameters = sample_transition_hyperparameters
+        self.sample_ibp_mass = sample_ibp_mass
+        self.sample_ibp_concentration = sample_ibp_concentration
+        self.sigma_scale = sigma_scale
+        self.diagonal_sigma_scale = diagonal_sigma_scale
+        self.precision_scale = precision_scale
+        self.dof_offset = dof_offset
+        self.include_junction_differences = include_junction_differences
+        self.difference_ddof = difference_ddof
+        self.init_blocks = init_blocks
+        self.init_shared_features = init_shared_features
+        self.init_window = init_window
+        self.birth_proposal = birth_proposal
+        self.birth_window_min = birth_window_min
+        self.birth_window_max = birth_window_max
+        self.birth_prior_weight = birth_prior_weight
+
+    def _settings(self) -> BPARHMMSettings:
+        if self.birth_proposal not in ("data_driven", "prior"):
+            raise ValueError(f"birth_proposal must be 'data_driven' or 'prior', got {self.birth_proposal!r}")
+        if not 1 <= self.birth_window_min <= self.birth_window_max:
+            raise ValueError(f"need 1 <= birth_window_min <= birth_window_max, got {self.birth_window_min}, {self.birth_window_max}")
+        if not 0.0 <= self.birth_prior_weight < 1.0:
+            raise ValueError(f"birth_prior_weight must be in [0, 1), got {self.birth_prior_weight}")
+        for name in ("alpha", "kappa", "gamma", "ibp_concentration"):
+            value = getattr(self, name)
+            if not value > 0:
+                raise ValueError(f"{name} must be > 0, got {value}")
+        return BPARHMMSettings(
+            alpha=float(self.alpha),
+            kappa=float(self.kappa),
+            gamma=float(self.gamma),
+            ibp_concentration=float(self.ibp_concentration),
+            alpha_prior=(float(self.alpha_prior_shape), float(self.alpha_prior_rate)),
+            kappa_prior=(float(self.kappa_prior_shape), float(self.kappa_prior_rate)),
+            gamma_prior=(float(self.gamma_prior_shape), float(self.gamma_prior_rate)),
+            ibp_concentration_prior=(float(self.ibp_concentration_prior_shape), float(self.ibp_concentration_prior_rate)),
+            alpha_proposal_variance=float(self.alpha_proposal_variance),
+            kappa_proposal_variance=float(self.kappa_proposal_variance),
+            hyperparameter_mh_iterations=int(self.hyperparameter_mh_iterations),
+            sample_transition_hyperparameters=bool(self.sample_transition_hyperparameters),
+            sample_ibp_mass=bool(self.sample_ibp_mass),
+            sample_ibp_concentration=bool(self.sample_ibp_concentration),
+            init_blocks=int(self.init_blocks),
+            init_shared_features=int(self.init_shared_features),
+            init_window=int(self.init_window),
+            birth_proposal=self.birth_proposal,
+            birth_window=(int(self.birth_window_min), int(self.birth_window_max)),
+            birth_prior_weight=float(self.birth_prior_weight),
+        )
+
+    def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
+        """Segment ``(T_i, D)`` sequences into labels shared across sequences (see class docstring)."""
+        data = ARSequences.from_sequences(sequences, self.ar_order)
+        prior = build_mniw_prior(
+            sequences, self.ar_order, self.sigma_scale, self.precision_scale, self.dof_offset,
+            self.diagonal_sigma_scale, self.include_junction_differences, self.difference_ddof,
+        )
+        settings = self._settings()
+        start = time.perf_counter()
+        results = run_chains(BPARHMMChain, {"data": data, "prior": prior, "settings": settings}, self.seed, self.num_chains, self.num_iterations, self.n_jobs, self.progress)
+        wall = time.perf_counter() - start
+        finals = np.array([r.final_log_likelihood for r in results])
+        chosen = int(np.argmax(finals))
+        best = results[chosen]
+        labels, originals = compact_labels(labels_for_all_steps(data, best.labels))
+        trace_names = best.extras["trace"].keys()
+        return Segmentation(
+            labels=labels,
+            log_likelihood=float(finals[chosen]),
+            diagnostics={
+                "log_likelihood_traces": np.stack([r.log_likelihood_trace for r in results]),
+                "final_log_likelihoods": finals,
+                "chosen_chain": chosen,
+                "feature_matrix": best.extras["features"][:, originals],
+                "num_features": int(best.extras["features"].shape[1]),
+                "hyperparameter_traces": {n: np.stack([r.extras["trace"][n] for r in results]) for n in trace_names},
+                "move_counts": [r.extras["moves"] for r in results],
+                "iterations_per_second": np.array([self.num_iterations / r.seconds for r in results]),
+                "wall_seconds": wall,
+            },
+        )

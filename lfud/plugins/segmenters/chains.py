@@ -1,0 +1,211 @@
+"""What the AR-HMM and BP-AR-HMM samplers share around the model: data, prior scaling, chains.
+
+* :class:`ARSequences`: the input sequences validated and turned into VAR(r) targets/regressors,
+  concatenated (``(T_total, d)`` / ``(T_total, d*r)``) with per-sequence offsets.
+* :func:`build_mniw_prior`: the MNIW prior scaled from the data (covariance of first differences).
+* :func:`run_chains`: independent seeded chains, in-process or in parallel processes, and the choice
+  of the chain with the highest final log-likelihood (the model's own criterion).
+* :func:`labels_for_all_steps`: give the first ``r`` steps of each sequence the label of step ``r``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from lfud.plugins.segmenters.ar_emissions import MNIW, first_difference_covariance, lagged_regressors
+
+
+@dataclass
+class ARSequences:
+    """VAR(r) view of a list of sequences.
+
+    Attributes:
+        order: AR order ``r``.
+        lengths: ``(N,)`` original lengths ``T_i``.
+        targets: ``(sum_i (T_i - r), d)`` concatenated targets.
+        regressors: ``(sum_i (T_i - r), d*r)`` concatenated lagged regressors.
+        offsets: ``(N + 1,)`` row offsets: sequence ``i`` is rows ``offsets[i]:offsets[i+1]``.
+    """
+
+    order: int
+    lengths: np.ndarray
+    targets: np.ndarray
+    regressors: np.ndarray
+    offsets: np.ndarray
+
+    @classmethod
+    def from_sequences(cls, sequences: Sequence[np.ndarray], order: int) -> "ARSequences":
+        arrays = validate_sequences(sequences, order)
+        pairs = [lagged_regressors(y, order) for y in arrays]
+        steps = np.array([p[0].shape[0] for p in pairs])
+        return cls(
+            order=order,
+            lengths=np.array([y.shape[0] for y in arrays]),
+            targets=np.ascontiguousarray(np.concatenate([p[0] for p in pairs])),
+            regressors=np.ascontiguousarray(np.concatenate([p[1] for p in pairs])),
+            offsets=np.concatenate([[0], np.cumsum(steps)]),
+        )
+
+    @property
+    def num_sequences(self) -> int:
+        return int(self.lengths.size)
+
+    @property
+    def dim(self) -> int:
+        return int(self.targets.shape[1])
+
+    def rows(self, i: int) -> slice:
+        """Rows of sequence ``i`` in the concatenated arrays."""
+        return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
+
+    def num_steps(self, i: int) -> int:
+        """Number of modelled steps ``T_i - r`` of sequence ``i``."""
+        return int(self.offsets[i + 1] - self.offsets[i])
+
+
+def validate_sequences(sequences: Sequence[np.ndarray], order: int) -> list[np.ndarray]:
+    """Check the input of ``segment``: a non-empty list of finite ``(T_i, D)`` arrays, same D, ``T_i > order``."""
+    if isinstance(sequences, np.ndarray) and sequences.ndim == 2:
+        raise ValueError("segment() takes a list of (T_i, D) arrays, got a single 2-D array; wrap it in a list")
+    arrays = [np.asarray(s, dtype=np.float64) for s in sequences]
+    if not arrays:
+        raise ValueError("segment() needs at least one sequence, got none")
+    dim = None
+    for i, y in enumerate(arrays):
+        if y.ndim != 2:
+            raise ValueError(f"sequence {i} must be a (T, D) array, got shape {y.shape}")
+        if dim is None:
+            dim = y.shape[1]
+        elif y.shape[1] != dim:
+            raise ValueError(f"sequence {i} has {y.shape[1]} dimensions, sequence 0 has {dim}")
+        if y.shape[0] <= order:
+            raise ValueError(f"sequence {i} has length {y.shape[0]}, which is not longer than the AR order {order}")
+        if not np.all(np.isfinite(y)):
+            bad = np.argwhere(~np.isfinite(y))[0]
+            raise ValueError(f"sequence {i} contains a non-finite value at step {bad[0]}, dimension {bad[1]}")
+    return arrays
+
+
+def build_mniw_prior(
+    sequences: Sequence[np.ndarray],
+    order: int,
+    sigma_scale: float,
+    precision_scale: float,
+    dof_offset: float,
+    diagonal_sigma: bool,
+    include_junction_differences: bool,
+    difference_ddof: int,
+) -> MNIW:
+    """MNIW prior with ``M = 0``, ``K = precision_scale * I``, ``dof = d + dof_offset`` and
+    ``E[Sigma] = sigma_scale * cov(first differences)`` (off-diagonals zeroed if ``diagonal_sigma``).
+
+    The IW scale is ``(dof - d - 1) * E[Sigma]`` (Fox's ``nu_delta``; equal to Hughes' direct
+    ``Scoef * cov`` at ``dof_offset = 2``). Needs ``dof_offset > 1`` so the mean exists.
+    """
+    d = np.asarray(sequences[0]).shape[1]
+    if dof_offset <= 1:
+        raise ValueError(f"dof_offset must be > 1 so that E[Sigma] exists, got {dof_offset}")
+    if sigma_scale <= 0 or precision_scale <= 0:
+        raise ValueError(f"sigma_scale and precision_scale must be > 0, got {sigma_scale}, {precision_scale}")
+    cov = first_difference_covariance(sequences, include_junctions=include_junction_differences, ddof=difference_ddof)
+    if diagonal_sigma:
+        cov = np.diag(np.diag(cov))
+    # A dimension that never moves would give a singular scale: floor its variance (relative to the others).
+    diag = np.diag(cov).copy()
+    floor = 1e-6 * max(float(diag.max()), 1e-12)
+    cov = cov + np.diag(np.maximum(floor - diag, 0.0))
+    dof = d + dof_offset
+    return MNIW(
+        mean=np.zeros((d, d * order)),
+        col_precision=precision_scale * np.eye(d * order),
+        scale=(dof - d - 1) * sigma_scale * cov,
+        dof=dof,
+    )
+
+
+def labels_for_all_steps(data: ARSequences, modelled_labels: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """Pad each ``(T_i - r,)`` label array to ``(T_i,)``: the first ``r`` steps get the label of step ``r``."""
+    return [np.concatenate([np.full(data.order, z[0]), z]).astype(np.int64) for z in modelled_labels]
+
+
+def compact_labels(labels: Sequence[np.ndarray]) -> tuple[list[np.ndarray], np.ndarray]:
+    """Relabel to ``0..K-1`` in order of first appearance (sequence by sequence).
+
+    Returns the relabelled arrays and ``(K,)`` the original label of each new label.
+    """
+    flat = np.concatenate(labels)
+    _, first = np.unique(flat, return_index=True)
+    originals = flat[np.sort(first)]
+    lookup = {int(v): n for n, v in enumerate(originals)}
+    return [np.array([lookup[int(v)] for v in lab], dtype=np.int64) for lab in labels], originals
+
+
+# ----------------------------------------------------------------------------------- chains
+
+
+@dataclass
+class ChainResult:
+    """Outcome of one chain.
+
+    Attributes:
+        labels: per sequence ``(T_i - r,)`` final state labels (the sampler's own feature ids).
+        log_likelihood_trace: ``(num_iterations,)`` ``log p(y | F, pi, theta)`` after each sweep.
+        extras: sampler-specific final state and traces (feature matrix, hyperparameter traces ...).
+        seconds: wall time of the sweeps.
+    """
+
+    labels: list[np.ndarray]
+    log_likelihood_trace: np.ndarray
+    extras: dict[str, Any] = field(default_factory=dict)
+    seconds: float = 0.0
+
+    @property
+    def final_log_likelihood(self) -> float:
+        return float(self.log_likelihood_trace[-1])
+
+
+def _run_one_chain(chain_factory: Callable[..., Any], factory_kwargs: dict, seed: np.random.SeedSequence, num_iterations: int, position: int, progress: bool) -> ChainResult:
+    from tqdm.auto import tqdm
+
+    chain = chain_factory(rng=np.random.default_rng(seed), **factory_kwargs)
+    trace = np.empty(num_iterations)
+    start = time.perf_counter()
+    for it in tqdm(range(num_iterations), desc=f"chain {position}", position=position, leave=False, disable=not progress):
+        chain.sweep()
+        trace[it] = chain.log_likelihood()
+    seconds = time.perf_counter() - start
+    return ChainResult(labels=chain.labels(), log_likelihood_trace=trace, extras=chain.summary(), seconds=seconds)
+
+
+def run_chains(
+    chain_factory: Callable[..., Any],
+    factory_kwargs: dict,
+    seed: int,
+    num_chains: int,
+    num_iterations: int,
+    n_jobs: int,
+    progress: bool,
+) -> list[ChainResult]:
+    """Run ``num_chains`` independent chains of ``num_iterations`` sweeps each.
+
+    ``chain_factory(rng=Generator, **factory_kwargs)`` builds a chain with ``sweep()``,
+    ``log_likelihood()``, ``labels()`` and ``summary()``. Chain ``c`` is seeded with child ``c``
+    of ``SeedSequence(seed)``, so results do not depend on ``n_jobs``. ``n_jobs > 1`` runs chains in
+    that many spawned processes (``chain_factory`` must then be importable at module level).
+    """
+    if num_chains < 1 or num_iterations < 1:
+        raise ValueError(f"num_chains and num_iterations must be >= 1, got {num_chains}, {num_iterations}")
+    if n_jobs < 1:
+        raise ValueError(f"n_jobs must be >= 1, got {n_jobs}")
+    seeds = np.random.SeedSequence(seed).spawn(num_chains)
+    if n_jobs == 1 or num_chains == 1:
+        return [_run_one_chain(chain_factory, factory_kwargs, s, num_iterations, c, progress) for c, s in enumerate(seeds)]
+    with ProcessPoolExecutor(max_workers=min(n_jobs, num_chains), mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_run_one_chain, chain_factory, factory_kwargs, s, num_iterations, c, progress) for c, s in enumerate(seeds)]
+        return [f.result() for f in futures]

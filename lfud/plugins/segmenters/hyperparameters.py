@@ -1,0 +1,159 @@
+"""Hyperparameter moves and the IBP prior shared by the BP-AR-HMM (and, for transitions, the AR-HMM).
+
+* :func:`sample_transition_hyperparameters`: Metropolis-Hastings on the transition concentration
+  ``alpha`` and the sticky weight ``kappa`` given the normalised transition rows ``pi^(i)`` of every
+  sequence (Fox ``sample_distparams.m``, Hughes ``sampleHMMhypers.m``; ``reference/bparhmm.md`` §2).
+  Row ``j`` of sequence ``i`` is ``Dir(alpha + kappa * e_j)`` over that sequence's ``K_i`` features.
+* :func:`log_ibp_prior`: ``log p([F] | gamma, c)`` of a binary feature matrix under the two-parameter
+  Indian buffet process (Ghahramani, Griffiths, Sollich 2006, eq. 21), equivalence classes included.
+* :func:`sample_ibp_mass`: Gibbs draw of the IBP mass ``gamma``; :func:`sample_ibp_concentration`:
+  MH on the IBP concentration ``c`` (Hughes ``sampleIBPhypers.m``).
+
+Every Gamma prior is given as ``(shape, rate)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import lgamma, log
+
+import numpy as np
+from scipy.special import gammaln
+
+
+@dataclass(frozen=True)
+class TransitionRowStats:
+    """What the (alpha, kappa) target needs from the transition rows of all sequences.
+
+    Attributes:
+        num_features: ``(N,)`` ``K_i``, the number of features (rows) of each sequence.
+        sum_log_diagonal: ``(N,)`` ``sum_j log pi_jj^(i)``.
+        sum_log_all: ``(N,)`` ``sum_jk log pi_jk^(i)``.
+    """
+
+    num_features: np.ndarray
+    sum_log_diagonal: np.ndarray
+    sum_log_all: np.ndarray
+
+    @classmethod
+    def from_matrices(cls, transition_matrices: list[np.ndarray]) -> "TransitionRowStats":
+        """From each sequence's row-stochastic ``(K_i, K_i)`` matrix (entries must be > 0)."""
+        logs = [np.log(p) for p in transition_matrices]
+        return cls(
+            np.array([p.shape[0] for p in transition_matrices], dtype=np.float64),
+            np.array([float(np.trace(lp)) for lp in logs]),
+            np.array([float(lp.sum()) for lp in logs]),
+        )
+
+
+def log_transition_target(alpha: float, kappa: float, stats: TransitionRowStats, alpha_prior: tuple[float, float], kappa_prior: tuple[float, float]) -> float:
+    """``log p(pi | alpha, kappa) + log p(alpha) + log p(kappa)`` up to a constant (nats)."""
+    if alpha <= 0.0 or kappa < 0.0:
+        return -np.inf
+    k = stats.num_features
+    dirichlet = np.sum(
+        k * (gammaln(alpha * k + kappa) - gammaln(alpha + kappa))
+        - k * (k - 1.0) * lgamma(alpha)
+        + (alpha - 1.0) * stats.sum_log_all
+        + kappa * stats.sum_log_diagonal
+    )
+    prior = (alpha_prior[0] - 1.0) * log(alpha) - alpha_prior[1] * alpha
+    if kappa > 0.0:
+        prior += (kappa_prior[0] - 1.0) * log(kappa) - kappa_prior[1] * kappa
+    return float(dirichlet + prior)
+
+
+def _gamma_random_walk(rng: np.random.Generator, x: float, variance: float) -> tuple[float, float]:
+    """Propose ``x' ~ Gamma(shape x^2/v, rate x/v)`` (mean x, variance v); return ``(x', log q(x|x') - log q(x'|x))``."""
+    shape = x * x / variance
+    x_new = rng.gamma(shape, variance / x)
+    shape_new = x_new * x_new / variance
+    if not shape_new > 0.0:  # x' underflowed: the reverse proposal has no density, reject
+        return x_new, -np.inf
+    log_hastings = (
+        lgamma(shape) - lgamma(shape_new)
+        + (shape_new - shape - 1.0) * log(x)
+        - (shape - shape_new - 1.0) * log(x_new)
+        + (shape - shape_new) * log(variance)
+    )
+    return x_new, log_hastings
+
+
+def sample_transition_hyperparameters(
+    rng: np.random.Generator,
+    alpha: float,
+    kappa: float,
+    stats: TransitionRowStats,
+    alpha_prior: tuple[float, float],
+    kappa_prior: tuple[float, float],
+    alpha_proposal_variance: float,
+    kappa_proposal_variance: float,
+    num_iterations: int,
+    sample_kappa: bool = True,
+) -> tuple[float, float]:
+    """``num_iterations`` rounds of MH: kappa given alpha, then alpha given kappa. Returns ``(alpha, kappa)``."""
+    current = log_transition_target(alpha, kappa, stats, alpha_prior, kappa_prior)
+    for _ in range(num_iterations):
+        if sample_kappa and kappa > 0.0:
+            kappa_new, log_h = _gamma_random_walk(rng, kappa, kappa_proposal_variance)
+            proposed = log_transition_target(alpha, kappa_new, stats, alpha_prior, kappa_prior)
+            if np.log(rng.random()) < proposed - current + log_h:
+                kappa, current = kappa_new, proposed
+        alpha_new, log_h = _gamma_random_walk(rng, alpha, alpha_proposal_variance)
+        proposed = log_transition_target(alpha_new, kappa, stats, alpha_prior, kappa_prior)
+        if np.log(rng.random()) < proposed - current + log_h:
+            alpha, current = alpha_new, proposed
+    return alpha, kappa
+
+
+# --------------------------------------------------------------------------------------- IBP
+
+
+def ibp_harmonic(num_sequences: int, concentration: float) -> float:
+    """``sum_{i=1..N} c / (c + i - 1)`` (the harmonic number ``H_N`` when ``c = 1``)."""
+    i = np.arange(1, num_sequences + 1)
+    return float(np.sum(concentration / (concentration + i - 1.0)))
+
+
+def log_ibp_prior(features: np.ndarray, mass: float, concentration: float = 1.0) -> float:
+    """``log P([F])`` of the lof-equivalence class of a binary ``(N, K)`` matrix under IBP(mass, c).
+
+    Columns with no ones are ignored. ``P([F]) = (mass c)^{K+} / prod_h K_h! * exp(-mass sum_i c/(c+i-1))
+    * prod_k B(m_k, N - m_k + c)``, ``K_h`` the number of columns with the same history ``h``.
+    """
+    f = np.asarray(features, dtype=bool)
+    n = f.shape[0]
+    f = f[:, f.any(axis=0)]
+    k_plus = f.shape[1]
+    m = f.sum(axis=0).astype(np.float64)
+    _, history_counts = np.unique(f.T, axis=0, return_counts=True) if k_plus else (None, np.zeros(0))
+    return float(
+        k_plus * np.log(mass * concentration)
+        - np.sum(gammaln(history_counts + 1.0))
+        - mass * ibp_harmonic(n, concentration)
+        + np.sum(gammaln(m) + gammaln(n - m + concentration) - gammaln(n + concentration))
+    )
+
+
+def sample_ibp_mass(rng: np.random.Generator, num_features: int, num_sequences: int, concentration: float, prior: tuple[float, float]) -> float:
+    """Gibbs draw ``gamma ~ Gamma(a + K+, rate b + sum_i c/(c+i-1))``."""
+    return float(rng.gamma(prior[0] + num_features, 1.0 / (prior[1] + ibp_harmonic(num_sequences, concentration))))
+
+
+def sample_ibp_concentration(
+    rng: np.random.Generator, concentration: float, mass: float, features: np.ndarray, prior: tuple[float, float], proposal_variance: float, num_iterations: int
+) -> float:
+    """MH on the IBP concentration ``c`` with target ``P([F] | mass, c) p(c)``, Gamma random-walk proposals."""
+
+    def target(c: float) -> float:
+        return log_ibp_prior(features, mass, c) + (prior[0] - 1.0) * log(c) - prior[1] * c
+
+    current = target(concentration)
+    for _ in range(num_iterations):
+        c_new, log_h = _gamma_random_walk(rng, concentration, proposal_variance)
+        if c_new <= 0.0:
+            continue
+        proposed = target(c_new)
+        if np.log(rng.random()) < proposed - current + log_h:
+            concentration, current = c_new, proposed
+    return concentration
