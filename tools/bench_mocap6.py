@@ -1,0 +1,126 @@
+"""Mocap6 benchmark: Hamming distance (after optimal matching), NMI and ARI of bparhmm and arhmm.
+
+Protocol: for each seed, run ``num_chains`` chains, keep the chain with the highest final
+log-likelihood (the model's own criterion), score it against the ground truth with each sequence's
+first step (and label) dropped (VAR(1) conditioning step, ``reference/bparhmm.md`` §7). Report the
+median (and min/max) over seeds. Prints a markdown table and writes it with a JSON of all numbers
+to ``tools/results/segmentation_mocap6*``.
+
+    .venv/bin/python tools/bench_mocap6.py [--data ../shared/benchmarks/mocap6] [--seeds 5]
+        [--chains 10] [--iterations 1000] [--models bparhmm arhmm] [--set key=value ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from hydra.utils import instantiate  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+
+from lfud.metrics import ari, hamming_distance, nmi  # noqa: E402
+
+
+def load_mocap6(root: Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The six ``(T_i, 12)`` sequences and their ``(T_i,)`` true labels, in ``SeqNames.txt`` order."""
+    names = (root / "SeqNames.txt").read_text().split()
+    sequences = [np.loadtxt(root / f"{n}.dat") for n in names]
+    truth = [np.array(line.split(), dtype=np.int64) for line in (root / "zTrue.dat").read_text().strip().splitlines()]
+    for n, y, z in zip(names, sequences, truth):
+        if y.shape[0] != z.shape[0]:
+            raise ValueError(f"{n}: {y.shape[0]} steps but {z.shape[0]} labels")
+    return sequences, truth
+
+
+def parse_overrides(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", type=Path, default=REPO / ".." / "shared" / "benchmarks" / "mocap6")
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--chains", type=int, default=10)
+    parser.add_argument("--iterations", type=int, default=1000)
+    parser.add_argument("--n-jobs", type=int, default=2)
+    parser.add_argument("--models", nargs="+", default=["bparhmm", "arhmm"], help="conf/segmenter/<name>.yaml")
+    parser.add_argument("--set", nargs="*", default=[], help="constructor overrides key=value for every model")
+    parser.add_argument("--tag", default="", help="suffix of the result file names")
+    args = parser.parse_args()
+
+    sequences, truth = load_mocap6(args.data)
+    scored_truth = [z[1:] for z in truth]
+    overrides = parse_overrides(args.set)
+    rows, record = [], {"command": " ".join(shlex.quote(a) for a in sys.argv), "models": {}}
+    for name in args.models:
+        cfg = OmegaConf.load(REPO / "conf" / "segmenter" / f"{name}.yaml")
+        per_seed = []
+        for seed in range(args.seeds):
+            params = {"seed": seed, "num_chains": args.chains, "num_iterations": args.iterations, "n_jobs": args.n_jobs, "progress": False, **overrides}
+            segmenter = instantiate(cfg, **params)
+            start = time.perf_counter()
+            seg = segmenter.segment(sequences)
+            wall = time.perf_counter() - start
+            order = getattr(segmenter, "ar_order", 1)
+            est = [z[order:] for z in seg.labels]
+            ref = [z[order:] for z in truth] if order != 1 else scored_truth
+            result = {
+                "seed": seed,
+                "hamming": hamming_distance(ref, est),
+                "nmi": nmi(ref, est),
+                "ari": ari(ref, est),
+                "num_labels": seg.num_labels,
+                "log_likelihood": seg.log_likelihood,
+                "chosen_chain": seg.diagnostics["chosen_chain"],
+                "chain_final_log_likelihoods": seg.diagnostics["final_log_likelihoods"].tolist(),
+                "wall_seconds": wall,
+                "iterations_per_second_per_chain": float(np.mean(seg.diagnostics["iterations_per_second"])),
+            }
+            per_seed.append(result)
+            print(f"{name} seed {seed}: hamming {result['hamming']:.3f} nmi {result['nmi']:.3f} ari {result['ari']:.3f} labels {result['num_labels']} ({wall:.0f} s)", flush=True)
+        h = np.array([r["hamming"] for r in per_seed])
+        rows.append((name, h.min(), np.median(h), h.max(), np.median([r["nmi"] for r in per_seed]), np.median([r["ari"] for r in per_seed]),
+                     np.median([r["num_labels"] for r in per_seed]), np.median([r["wall_seconds"] for r in per_seed])))
+        record["models"][name] = {"overrides": overrides, "per_seed": per_seed}
+
+    table = [
+        f"Mocap6, {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations, chain chosen by final log-likelihood",
+        "",
+        "| model | Hamming min | Hamming median | Hamming max | NMI median | ARI median | labels median | wall s per seed |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    table += [f"| {r[0]} | {r[1]:.3f} | {r[2]:.3f} | {r[3]:.3f} | {r[4]:.3f} | {r[5]:.3f} | {r[6]:.0f} | {r[7]:.0f} |" for r in rows]
+    table += [
+        "| hmmlearn GaussianHMM K=12 (README baseline) | 0.445 | 0.454 | 0.536 | | | | |",
+        "| ssm AR-HMM EM K=12 (README baseline) | 0.576 | 0.586 | 0.622 | | | | |",
+        "| pyhsmm sticky HDP-AR-HMM 2000 it (README baseline) | 0.486 | 0.596 | 0.600 | | | | |",
+        "| Fox MATLAB BP-AR-HMM, Niekum settings, 2 chains x 1600 it (README) | | 0.382 | | 0.617 | 0.481 | | |",
+        "",
+        f"Command: `{record['command']}`",
+    ]
+    text = "\n".join(table)
+    print(text)
+    out = REPO / "tools" / "results" / f"segmentation_mocap6{args.tag}"
+    out.with_suffix(".md").write_text(text + "\n")
+    out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+
+
+if __name__ == "__main__":
+    main()
