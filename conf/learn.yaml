@@ -5,6 +5,7 @@ defaults:
   - segmenter: bparhmm
   - frames: endpoint_cluster
   - policy: dmp
+  - viz: none             # viz=rerun writes lfud.rrd into the output directory
   - _self_
 
 seed: 0

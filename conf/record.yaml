@@ -5,6 +5,7 @@
 defaults:
   - robot: mujoco
   - perception: ground_truth
+  - viz: none             # viz=rerun writes lfud.rrd into the output directory
   - _self_
 
 demonstrator:

@@ -77,8 +77,11 @@ def evaluate_against_phases(demos: list[Demonstration], labels: list[np.ndarray]
     return {"hamming": hamming_distance(truth, labels), "nmi": nmi(truth, labels), "ari": ari(truth, labels)}
 
 
-def learn(cfg: DictConfig, out_dir: Path | None = None) -> LearnResult:
-    """Load the dataset, preprocess, segment; write the results into ``out_dir`` if given."""
+def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None) -> LearnResult:
+    """Load the dataset, preprocess, segment, infer frames; write the results into ``out_dir``.
+
+    ``viz`` (an open :class:`lfud.viz.RerunVisualizer`, or ``None``) receives every stage.
+    """
     timer = StageTimer()
     with timer("load"):
         demos = build(cfg.dataset).load()
@@ -94,6 +97,9 @@ def learn(cfg: DictConfig, out_dir: Path | None = None) -> LearnResult:
         assignment = build(cfg.frames).infer(segmentation, ee_poses, [d.object_poses for d in demos])
     labels_original = [pre.labels_to_original(lab, i) for i, lab in enumerate(segmentation.labels)]
     result = LearnResult(demos, pre, segmentation, labels_original, assignment, timer.seconds, evaluate_against_phases(demos, labels_original))
+    if viz is not None:
+        viz.log_demonstrations(demos, pre, segmentation, assignment)
+        viz.log_sampler_traces(segmentation)
     if out_dir is not None:
         save_learn_outputs(result, Path(out_dir), cfg)
     return result
@@ -106,6 +112,9 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
     for demo, lab, lab_orig in zip(result.demos, result.segmentation.labels, result.labels_original):
         arrays[f"episode_{demo.episode_index}"] = lab_orig
         arrays[f"episode_{demo.episode_index}_resampled"] = lab
+    for key in ("log_likelihood_traces", "chosen_chain"):  # for lfud-viz learn_dir=...
+        if key in result.segmentation.diagnostics:
+            arrays[key] = np.asarray(result.segmentation.diagnostics[key])
     tmp = out_dir / ".segmentation.tmp.npz"
     np.savez_compressed(tmp, **arrays)
     tmp.replace(out_dir / "segmentation.npz")
@@ -163,9 +172,9 @@ def run_metrics(learned: LearnResult, seconds: dict[str, float]) -> dict[str, An
     return metrics
 
 
-def run(cfg: DictConfig, out_dir: Path) -> str:
+def run(cfg: DictConfig, out_dir: Path, viz: Any = None) -> str:
     """The main job: learn, then (when available) replay; writes metrics.json and summary.txt."""
-    learned = learn(cfg, out_dir)
+    learned = learn(cfg, out_dir, viz)
     seconds = dict(learned.seconds)
     metrics = run_metrics(learned, seconds)
     summary = learned.summary()

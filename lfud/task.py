@@ -311,7 +311,7 @@ class SuccessReport:
     details: dict[str, Any] = field(default_factory=dict)
 
 
-def _box_of_point(config: TaskConfiguration, point: np.ndarray, margin: float = 0.0) -> str | None:
+def box_of_point(config: TaskConfiguration, point: np.ndarray, margin: float = 0.0) -> str | None:
     """Label of the checkbox whose square (shrunk by ``margin``) contains the board point ``(3,)``."""
     half = CHECKBOX_SIDE / 2 - margin
     for label, pose in config.checkbox_poses.items():
@@ -395,7 +395,7 @@ def check_success(log: Any, config: TaskConfiguration, *, min_stroke_length: flo
     held = np.asarray(log.marker_attached, dtype=bool)
     if not np.all(held[contact_steps]):
         return SuccessReport(False, "the pen touched the board while not held by the gripper", details)
-    labels = [_box_of_point(config, p) for p in points]
+    labels = [box_of_point(config, p) for p in points]
     details["contacts_per_box"] = {lab: int(sum(l == lab for l in labels)) for lab in (*CHECKBOX_LABELS, None)}
     for other in ("male", "female"):
         if details["contacts_per_box"][other] > 0:
@@ -405,7 +405,7 @@ def check_success(log: Any, config: TaskConfiguration, *, min_stroke_length: flo
     for first, last in extract_strokes(contact_steps):
         pts = points[first : last + 1]
         length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
-        inside = {_box_of_point(config, p) for p in pts}
+        inside = {box_of_point(config, p) for p in pts}
         strokes.append(
             {
                 "start_step": int(contact_steps[first]),

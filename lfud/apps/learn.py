@@ -28,7 +28,10 @@ log = logging.getLogger("lfud.learn")
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import output_dir
 
-    result = learn(cfg, output_dir())
+    from hydra.utils import instantiate
+
+    with instantiate(cfg.viz) as viz:
+        result = learn(cfg, output_dir(), viz)
     print(result.summary())
 
 

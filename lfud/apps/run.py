@@ -22,8 +22,11 @@ def main(cfg: DictConfig) -> None:
     from lfud.apps.common import output_dir
     from lfud.pipeline import run
 
+    from hydra.utils import instantiate
+
     out = output_dir()
-    summary = run(cfg, out)
+    with instantiate(cfg.viz) as viz:
+        summary = run(cfg, out, viz)
     print(summary)
     print(f"outputs in {out}")
 

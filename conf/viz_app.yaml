@@ -1,0 +1,21 @@
+# lfud-viz: look at a dataset, and optionally at a learned segmentation, in rerun without
+# re-running the sampler.
+#   lfud-viz                                          # the embedded dataset -> <output dir>/lfud.rrd
+#   lfud-viz learn_dir=outputs/2026-12-13/10-00-00    # + segments coloured by skill, from lfud-learn
+#   lfud-viz spawn=true                               # stream to a live viewer instead of a file
+#   lfud-viz dataset.root=/path/to/dataset output=/tmp/demos.rrd
+# learn_dir is an lfud-learn output folder (segmentation.npz, learn.json); the preprocessing must
+# be the one that run used (same preprocess options), so the labels fit the resampled series.
+defaults:
+  - dataset: whiteboard_survey
+  - preprocess: default
+  - _self_
+
+output: null      # .rrd path (relative: from the repository root); null: <hydra output dir>/lfud.rrd (none with spawn=true)
+spawn: false      # stream to a rerun viewer (started if none runs)
+learn_dir: null   # an lfud-learn output directory, or null
+cameras: true     # log each demonstration's first head-camera frame
+
+hydra:
+  job:
+    chdir: false

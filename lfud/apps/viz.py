@@ -1,0 +1,132 @@
+"""``lfud-viz``: look at a dataset, and at a learned segmentation, in rerun.
+
+    lfud-viz                                          # the embedded dataset -> <output dir>/lfud.rrd
+    lfud-viz learn_dir=outputs/2026-12-13/10-00-00    # + the segments of an lfud-learn run, by skill
+    lfud-viz spawn=true                               # stream to a live rerun viewer
+    lfud-viz dataset.root=/path/to/dataset output=/tmp/demos.rrd
+
+The demonstrations are loaded and preprocessed as ``lfud-learn`` does (same ``preprocess``
+options), then logged with :class:`lfud.viz.RerunVisualizer`: the 8-D series, the 3-D tool paths,
+the candidate frames and the first head-camera frame of every demonstration. With ``learn_dir``
+(an ``lfud-learn`` output folder) the labels of ``segmentation.npz`` and the segments, frames and
+skills of ``learn.json`` colour everything by skill, without running the sampler again; sampler
+traces are shown when ``segmentation.npz`` holds ``log_likelihood_traces``.
+"""
+
+from __future__ import annotations
+
+import lfud.apps  # noqa: F401  (process environment first)
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig
+
+from lfud.apps.common import CONFIG_DIR
+
+
+def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed) -> tuple:
+    """The segmentation and frame assignment an ``lfud-learn`` run wrote, for ``demos``.
+
+    Args:
+        learn_dir: folder with ``segmentation.npz`` (``episode_<k>_resampled`` ``(T'_k,)`` labels
+            at the preprocessed rate; optional ``log_likelihood_traces`` ``(C, I)`` and
+            ``chosen_chain``) and ``learn.json`` (``segments`` with ``episode``, ``start``,
+            ``end``, ``label``, ``frame``, ``skill``; ``skills`` with ``index``, ``label``,
+            ``frame``; ``log_likelihood``).
+        demos: the demonstrations to show (their ``episode_index`` selects the labels).
+        preprocessed: their :class:`~lfud.preprocess.PreprocessedDemos` (lengths are checked).
+    Returns:
+        ``(Segmentation, FrameAssignment)``, the assignment keeping the run's skill indices (so
+        colours match the run's reports).
+    Raises:
+        FileNotFoundError / ValueError: a file is missing, or does not fit the demonstrations.
+    """
+    from lfud.frames import FrameAssignment, Skill
+    from lfud.segmentation import Segment, Segmentation
+
+    learn_dir = Path(learn_dir)
+    npz_path, json_path = learn_dir / "segmentation.npz", learn_dir / "learn.json"
+    for path in (npz_path, json_path):
+        if not path.is_file():
+            raise FileNotFoundError(f"learn_dir {learn_dir} has no {path.name}: expected the output folder of an lfud-learn run")
+    with np.load(npz_path) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    labels = []
+    for i, demo in enumerate(demos):
+        key = f"episode_{demo.episode_index}_resampled"
+        if key not in arrays:
+            raise ValueError(f"{npz_path} has no {key!r}: episode {demo.episode_index} was not in that lfud-learn run")
+        lab = np.asarray(arrays[key], dtype=np.int64)
+        if lab.shape != (preprocessed.raw[i].shape[0],):
+            raise ValueError(f"{npz_path} {key!r} has {lab.shape[0]} labels but the preprocessed episode has "
+                             f"{preprocessed.raw[i].shape[0]} steps: use the preprocess options of that run")
+        labels.append(lab)
+    learned = json.loads(json_path.read_text())
+    diagnostics = {}
+    if "log_likelihood_traces" in arrays:
+        diagnostics["log_likelihood_traces"] = arrays["log_likelihood_traces"]
+        if "chosen_chain" in arrays:
+            diagnostics["chosen_chain"] = int(arrays["chosen_chain"])
+    segmentation = Segmentation(labels, float(learned.get("log_likelihood", float("nan"))), diagnostics)
+    try:
+        position = {d.episode_index: i for i, d in enumerate(demos)}
+        rows = [r for r in learned["segments"] if r["episode"] in position]
+        segments = [Segment(position[r["episode"]], int(r["start"]), int(r["end"]), int(r["label"])) for r in rows]
+        skills = [Skill(int(s["index"]), int(s["label"]), s["frame"]) for s in learned["skills"]]
+        frames = [r["frame"] for r in rows]
+        segment_skill = np.array([int(r["skill"]) for r in rows], dtype=np.int64)
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"{json_path} is not an lfud-learn learn.json (missing or bad field {e})") from e
+    segments_sorted = sorted(range(len(segments)), key=lambda j: (segments[j].sequence, segments[j].start))
+    segments = [segments[j] for j in segments_sorted]
+    frames = [frames[j] for j in segments_sorted]
+    segment_skill = segment_skill[segments_sorted]
+    if segments != segmentation.segments:
+        raise ValueError(f"the segments of {json_path} do not match the labels of {npz_path}")
+    if any(not 0 <= k < len(skills) or skills[k].index != k for k in range(len(skills))) or (segment_skill.size and segment_skill.max() >= len(skills)):
+        raise ValueError(f"{json_path} skills must be indexed 0..{len(skills) - 1} and every segment's skill one of them")
+    return segmentation, FrameAssignment(segments, frames, skills, segment_skill)
+
+
+def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
+    """Load, preprocess, (read the learned segmentation), log; returns the ``.rrd`` written, if any."""
+    from hydra.utils import instantiate
+
+    from lfud.apps.common import repo_path
+    from lfud.viz import RerunVisualizer
+
+    demos = instantiate(cfg.dataset).load()
+    if not demos:
+        raise ValueError("the dataset has no demonstrations")
+    preprocessed = instantiate(cfg.preprocess).transform(demos)
+    segmentation = assignment = None
+    if cfg.learn_dir:
+        segmentation, assignment = load_learned(repo_path(cfg.learn_dir), demos, preprocessed)
+    if cfg.output:
+        path = repo_path(cfg.output)
+    else:
+        path = None if cfg.spawn else default_output
+    with RerunVisualizer(path=path, spawn=bool(cfg.spawn), application_id="lfud") as viz:
+        viz.log_demonstrations(demos, preprocessed, segmentation, assignment, cameras=bool(cfg.cameras))
+        if segmentation is not None:
+            viz.log_sampler_traces(segmentation)
+    return path
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="viz_app")
+def main(cfg: DictConfig) -> None:
+    from lfud.apps.common import output_dir
+
+    path = visualize(cfg, output_dir() / "lfud.rrd")
+    if path is not None and path.is_file():
+        print(f"recording written to {path}  (open it with: rerun {path})")
+    elif path is not None:
+        print(f"nothing recorded to {path}: rerun logging is disabled (RERUN=off)")
+
+
+if __name__ == "__main__":
+    main()

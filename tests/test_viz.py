@@ -1,0 +1,454 @@
+"""Visual debugging (lfud.viz, lfud-viz): recordings written with rerun and read back row by row."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from lfud.demonstration import Demonstration
+from lfud.frames import FrameAssignment
+from lfud.perception import ObjectObservation
+from lfud.policy import Plan
+from lfud.preprocess import DIMENSION_NAMES, PreprocessedDemos, resample_times
+from lfud.robot import CameraFrame, ExecutionLog
+from lfud.segmentation import Segmentation
+from lfud.viz import (
+    SKILL_PALETTE,
+    NullVisualizer,
+    RerunVisualizer,
+    project_points,
+    skill_colors,
+    tag_corners,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+PYTHON = sys.executable
+K = np.array([[100.0, 0.0, 32.0], [0.0, 100.0, 24.0], [0.0, 0.0, 1.0]])
+OBJECT_POSES = {"robot_box": np.array([0.6, 0.1, -0.3, 0, 0, 0, 1.0]), "marker_holder": np.array([0.5, 0.3, -0.25, 0, 0, 0.3826834, 0.9238795])}
+
+
+# ------------------------------------------------------------------ reading recordings back
+def read_rows(path: Path) -> tuple[dict[str, int], dict[str, int], dict[str, dict]]:
+    """``(temporal rows, static rows, static/temporal columns as Python lists)`` per entity path."""
+    from rerun.chunk import RrdReader
+
+    temporal: dict[str, int] = {}
+    static: dict[str, int] = {}
+    columns: dict[str, dict] = {}
+    for chunk in RrdReader(path).stream().to_chunks():
+        target = static if chunk.is_static else temporal
+        target[chunk.entity_path] = target.get(chunk.entity_path, 0) + chunk.num_rows
+        batch = chunk.to_record_batch()
+        cols = columns.setdefault(chunk.entity_path, {})
+        for name in batch.schema.names:
+            if name != "rerun.controls.RowId":
+                cols.setdefault(name, []).extend(batch.column(name).to_pylist())
+    return temporal, static, columns
+
+
+def _seconds(values) -> np.ndarray:
+    """A duration timeline column (pandas timedeltas, whole nanoseconds) in seconds."""
+    return np.array([v.value for v in values], dtype=np.float64) / 1e9
+
+
+def _flat(values) -> np.ndarray:
+    """A column's rows (each a list of equally many values) as one flat float array."""
+    return np.asarray(values, dtype=np.float64).ravel()
+
+
+# ------------------------------------------------------------------ synthetic data
+LENGTHS = (12, 9)
+LABELS = (np.repeat([0, 1, 0], [4, 3, 5]), np.repeat([1, 2], [5, 4]))
+FRAMES = ["robot_box", "torso", "marker_holder", "torso", "robot_box"]  # per segment, in order
+
+
+@pytest.fixture(scope="module")
+def learned():
+    """Two demonstrations (12 and 9 steps at 10 Hz), their labels, frames and sampler traces."""
+    rng = np.random.default_rng(0)
+    demos, raws, times = [], [], []
+    for k, T in enumerate(LENGTHS):
+        raw = np.column_stack([rng.uniform(-0.5, 0.5, (T, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (T, 1)), np.linspace(1, 0, T)])
+        raws.append(raw)
+        times.append(np.arange(T) / 10.0)
+        demos.append(Demonstration(joint_positions=np.zeros((T, 7)), gripper=raw[:, 7], fps=10.0, episode_index=k + 3,
+                                   object_poses=OBJECT_POSES))
+    pre = PreprocessedDemos(times, raws, raws, np.zeros(8), np.ones(8), times, DIMENSION_NAMES)
+    traces = rng.normal(size=(3, 15)).cumsum(axis=1)
+    seg = Segmentation(list(LABELS), -1.0, {"log_likelihood_traces": traces, "chosen_chain": 1})
+    assignment = FrameAssignment.from_frames(seg.segments, FRAMES)
+    return demos, pre, seg, assignment
+
+
+def test_recording_has_series_paths_frames_and_traces(learned, tmp_path, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    demos, pre, seg, assignment = learned
+    path = tmp_path / "sub" / "lfud.rrd"
+    with RerunVisualizer(path, recording_id="test") as viz:
+        assert viz.enabled
+        viz.log_demonstrations(demos, pre, seg, assignment)
+        viz.log_sampler_traces(seg)
+    temporal, static, cols = read_rows(path)
+    skills = [assignment.segment_skill[[s.sequence == i for s in assignment.segments]] for i in range(2)]
+    for i, (key, T) in enumerate(zip(("3", "4"), LENGTHS)):
+        for d, dim in enumerate(DIMENSION_NAMES):
+            entity = f"/demos/{key}/series/{dim}"
+            assert temporal[entity] == T
+            np.testing.assert_array_equal(_flat(cols[entity]["Scalars:scalars"]), pre.raw[i][:, d])
+        np.testing.assert_allclose(_seconds(cols[f"/demos/{key}/series/x"]["demo_time"]), pre.timestamps[i], atol=1e-9)
+        assert temporal[f"/world/demos/{key}/tool"] == T
+        # The skill band: one row per step holding the step's skill, coloured by skill.
+        segments = [s for s in assignment.segments if s.sequence == i]
+        expected = np.concatenate([np.full(s.length, k) for s, k in zip(segments, skills[i])])
+        np.testing.assert_array_equal(_flat(cols[f"/demos/{key}/skill"]["Scalars:scalars"]), expected)
+        assert temporal[f"/demos/{key}/segments"] == len(segments)
+        # One static path per demo, one strip per segment, in skill colours.
+        assert static[f"/world/demos/{key}/path"] == 1
+        strips = cols[f"/world/demos/{key}/path"]["LineStrips3D:strips"][0]
+        assert len(strips) == len(segments)
+        assert [len(s) for s in strips] == [min(s.end + 1, T) - s.start for s in segments]
+        assert len(cols[f"/world/demos/{key}/segment_ends"]["Points3D:positions"][0]) == len(segments)
+        for name, pose in OBJECT_POSES.items():
+            frame = cols[f"/world/frames/{key}/{name}"]
+            np.testing.assert_allclose(_flat(frame["Transform3D:translation"]), pose[:3], atol=1e-6)
+            np.testing.assert_allclose(_flat(frame["Transform3D:quaternion"]), pose[3:], atol=1e-6)
+    # Same skill, same colour in every demonstration (skill 1 = label 1 in the torso frame occurs in both).
+    c3, c4 = (np.array(cols[f"/world/demos/{k}/path"]["LineStrips3D:colors"][0]) for k in ("3", "4"))
+    assert skills[0][1] == skills[1][0] and c3[1] == c4[0]
+    assert {int(c) for c in c3} | {int(c) for c in c4} == {int(c) for c in _rgba_u32(skill_colors(assignment.segment_skill))}
+    assert "/world/frames/torso" in static
+    traces = seg.diagnostics["log_likelihood_traces"]
+    for c in range(3):
+        assert temporal[f"/sampler/chain_{c}"] == traces.shape[1]
+        np.testing.assert_array_equal(_flat(cols[f"/sampler/chain_{c}"]["Scalars:scalars"]), traces[c])
+    assert cols["/sampler/chain_1"]["SeriesLines:names"] == [["chain 1 (chosen)"]]
+    from rerun.chunk import RrdReader
+
+    assert [b.kind for b in RrdReader(path).blueprints()] == ["blueprint"]
+
+
+def _rgba_u32(rgb: np.ndarray) -> np.ndarray:
+    """rerun's packed 0xRRGGBBAA colour of ``(N, 3)`` uint8 RGB."""
+    rgb = rgb.astype(np.uint64)
+    return (rgb[:, 0] << 24) | (rgb[:, 1] << 16) | (rgb[:, 2] << 8) | 0xFF
+
+
+def test_unsegmented_demos_get_one_grey_path_and_no_skill_band(learned, tmp_path, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    demos, pre, _, _ = learned
+    path = tmp_path / "plain.rrd"
+    with RerunVisualizer(path) as viz:
+        viz.log_demonstrations(demos, pre)
+    temporal, static, cols = read_rows(path)
+    assert len(cols["/world/demos/3/path"]["LineStrips3D:strips"][0]) == 1
+    assert not any(e.endswith("/skill") or e.endswith("/segments") for e in temporal)
+
+
+def test_skill_palette_is_fixed_and_indexed_by_skill():
+    np.testing.assert_array_equal(skill_colors([0, 3, len(SKILL_PALETTE) + 3]), SKILL_PALETTE[[0, 3, 3]])
+    assert len({tuple(c) for c in SKILL_PALETTE}) == len(SKILL_PALETTE)
+
+
+# ------------------------------------------------------------------ camera
+def test_projection_matches_opencv():
+    import cv2
+    from scipy.spatial.transform import Rotation
+
+    from lfud.geometry import invert_pose
+
+    rng = np.random.default_rng(1)
+    cam = np.concatenate([[0.1, -0.2, 0.5], Rotation.from_euler("xyz", [2.2, 0.1, -0.3]).as_quat()])
+    camera_from_torso = invert_pose(cam)
+    points = rng.uniform(-0.5, 0.5, (20, 3)) + [0.6, 0.0, 0.0]
+    pixels, front = project_points(points, cam, K)
+    rvec = Rotation.from_quat(camera_from_torso[3:]).as_rotvec()
+    expected, _ = cv2.projectPoints(points, rvec, camera_from_torso[:3], K, None)
+    assert front.any() and (~front).any()  # both cases exercised
+    np.testing.assert_allclose(pixels[front], expected.reshape(-1, 2)[front], atol=1e-9)
+    assert np.isnan(pixels[~front]).all()
+
+
+def test_projection_tiny_case_and_tag_corners():
+    pixels, front = project_points([[0.1, -0.05, 1.0], [0.0, 0.0, -1.0]], [0, 0, 0, 0, 0, 0, 1.0], K)
+    np.testing.assert_allclose(pixels[0], [42.0, 19.0])
+    assert front.tolist() == [True, False]
+    corners = tag_corners([1.0, 2.0, 3.0, 0, 0, 0, 1.0], 0.1)
+    np.testing.assert_allclose(corners, [[0.95, 2.05, 3], [1.05, 2.05, 3], [1.05, 1.95, 3], [0.95, 1.95, 3]])
+    with pytest.raises(ValueError, match=r"intrinsics must be a \(3, 3\)"):
+        project_points([[0, 0, 1.0]], [0, 0, 0, 0, 0, 0, 1.0], np.eye(2))
+
+
+def test_camera_images_with_detected_and_projected_tags(tmp_path, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    rng = np.random.default_rng(2)
+    # Camera at the torso origin looking along torso +x (optical z), x right (= torso -y), y down (= torso -z).
+    from scipy.spatial.transform import Rotation
+
+    look_x = Rotation.from_matrix(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])).as_quat()
+    frame = CameraFrame(rgb=rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), depth=rng.random((48, 64), dtype=np.float32),
+                        intrinsics=K, pose=np.concatenate([[0.0, 0.0, 0.0], look_x]))
+    detected = np.array([[10.0, 10.0], [20.0, 10.0], [20.0, 20.0], [10.0, 20.0]])
+    observations = {"robot_box": ObjectObservation("robot_box", OBJECT_POSES["robot_box"], "aruco_pnp", details={"corners": detected}),
+                    "male_box": ObjectObservation("male_box", np.array([1.0, 0.0, 0.0, 0, 0, 0, 1.0]), "ground_truth")}
+    path = tmp_path / "cam.rrd"
+    with RerunVisualizer(path) as viz:
+        viz.log_camera(frame, observations)
+    _, static, cols = read_rows(path)
+    assert {"/camera/head/rgb", "/camera/head/depth", "/camera/head/tags", "/world/camera/head"} <= set(static)
+    strips = [np.array(s) for s in cols["/camera/head/tags"]["LineStrips2D:strips"][0]]
+    np.testing.assert_allclose(strips[0], np.vstack([detected, detected[:1]]))
+    from lfud.task import TAG_SIZES
+
+    projected, _ = project_points(tag_corners(observations["male_box"].pose, TAG_SIZES["male_box"]), frame.pose, K)
+    np.testing.assert_allclose(strips[1][:4], projected, atol=1e-4)
+    # male_box 1 m ahead on the optical axis: its tag centre projects onto the principal point.
+    np.testing.assert_allclose(projected.mean(axis=0), [32.0, 24.0], atol=1e-9)
+    assert cols["/camera/head/tag_centres"]["Points2D:labels"][0] == ["robot_box", "male_box (projected)"]
+
+
+# ------------------------------------------------------------------ plans and execution
+def _plan(start: np.ndarray, goal: np.ndarray, n: int, dt: float) -> Plan:
+    w = np.linspace(0, 1, n)[:, None]
+    poses = (1 - w) * start + w * goal
+    return Plan(times=np.arange(n) * dt, poses=poses, velocities=np.gradient(poses, dt, axis=0), gripper=np.linspace(1, 0, n), at_goal=True)
+
+
+class _Example:
+    def __init__(self, times, poses, gripper, skill):
+        self.times, self.poses, self.gripper, self.skill = times, poses, gripper, skill
+
+
+def test_plans_against_examples(tmp_path, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    a, b, c = (np.array([x, 0.0, 0.0, 0, 0, 0, 1.0]) for x in (0.0, 0.1, 0.3))
+    plans = [_plan(a, b, 5, 0.1), None, _plan(b, c, 4, 0.1)]
+    examples = [_Example(2.0 + np.arange(6) * 0.1, np.repeat(a[None], 6, axis=0), np.ones(6), 0),
+                _Example(np.arange(2) * 0.1, np.repeat(b[None], 2, axis=0), None, 1),
+                _Example(5.0 + np.arange(3) * 0.1, np.repeat(c[None], 3, axis=0), None, 2)]
+    path = tmp_path / "plans.rrd"
+    with RerunVisualizer(path) as viz:
+        viz.log_plans(plans, examples, trial="t1")
+    temporal, _, cols = read_rows(path)
+    assert temporal["/replay/t1/plan/x"] == 9 and temporal["/replay/t1/example/x"] == 9
+    # Plans chained: the second planned segment starts when the first ends (0.4 s).
+    # (rerun keeps rows sorted by time and durations in whole nanoseconds)
+    np.testing.assert_allclose(_seconds(cols["/replay/t1/plan/x"]["plan_time"]), [0, .1, .2, .3, .4, .4, .5, .6, .7], atol=2e-9)
+    np.testing.assert_allclose(_seconds(cols["/replay/t1/example/x"]["plan_time"]), [0, .1, .2, .3, .4, .4, .5, .5, .6], atol=2e-9)
+    np.testing.assert_allclose(_flat(cols["/replay/t1/plan/x"]["Scalars:scalars"])[-1], 0.3)
+    assert temporal["/replay/t1/plan/gripper"] == 9 and temporal["/replay/t1/example/gripper"] == 9
+    assert len(cols["/world/replay/t1/plans"]["LineStrips3D:strips"][0]) == 2
+    np.testing.assert_array_equal(np.array(cols["/world/replay/t1/plans"]["LineStrips3D:colors"][0]), _rgba_u32(skill_colors([0, 2])))
+    with pytest.raises(ValueError, match="one example per plan"):
+        with RerunVisualizer(tmp_path / "bad.rrd") as viz:
+            viz.log_plans(plans, examples[:2])
+
+
+def test_execution_contacts_coloured_by_robot_box(tmp_path, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    from lfud.task import named_configurations
+
+    config = named_configurations()["config_a"]
+    n = 10
+    robot, male = config.checkbox_poses["robot"][:3], config.checkbox_poses["male"][:3]
+    execution = ExecutionLog(
+        rate_hz=50.0, commanded=np.zeros((n, 8)), joint_positions=np.zeros((n, 7)), gripper=np.linspace(1, 0, n),
+        tool_poses=np.tile([0.5, 0, 0, 0, 0, 0, 1.0], (n, 1)), pen_contact_steps=np.array([6, 7, 8]),
+        pen_contact_points=np.vstack([robot, robot + [0.01, 0, 0], male]), marker_attached=np.ones(n, bool),
+        tracking_error=np.full(n, 0.01), events=[(2, "grasp"), (6, "contact begins")])
+    path = tmp_path / "exec.rrd"
+    with RerunVisualizer(path) as viz:
+        viz.log_execution(execution, trial="config_a", config=config)
+    temporal, static, cols = read_rows(path)
+    for entity in ("/world/replay/config_a/tool", "/replay/config_a/gripper", "/replay/config_a/gripper_command", "/replay/config_a/tracking_error"):
+        assert temporal[entity] == n
+    np.testing.assert_allclose(_seconds(cols["/replay/config_a/events"]["replay_time"]), [0.04, 0.12])
+    green, red = _rgba_u32(np.array([[0, 170, 0], [220, 0, 0]], dtype=np.uint8))
+    assert cols["/world/replay/config_a/contacts"]["Points3D:colors"][0] == [green, green, red]
+    assert len(cols["/world/replay/config_a/checkboxes"]["LineStrips3D:strips"][0]) == 3
+    bad = ExecutionLog(**{**execution.__dict__, "tool_poses": np.zeros((n - 1, 7))})
+    with pytest.raises(ValueError, match=r"tool_poses must be \(10, 7\)"):
+        with RerunVisualizer(tmp_path / "bad.rrd") as viz:
+            viz.log_execution(bad)
+
+
+# ------------------------------------------------------------------ off switches and bad input
+def test_null_visualizer_has_the_same_methods_and_never_imports_rerun():
+    public = lambda cls: {n: inspect.signature(getattr(cls, n)) for n in dir(cls) if not n.startswith("_") and callable(getattr(cls, n))}  # noqa: E731
+    null, real = public(NullVisualizer), public(RerunVisualizer)
+    assert set(null) == set(real)
+    for name in real:
+        assert list(null[name].parameters) == list(real[name].parameters), name
+    code = (
+        "import sys, numpy as np\n"
+        "from hydra.utils import instantiate\nfrom omegaconf import OmegaConf\n"
+        "viz = instantiate(OmegaConf.load('conf/viz/none.yaml'))\n"
+        "from lfud.demonstration import Demonstration\n"
+        "with viz:\n"
+        "    viz.log_demonstrations([Demonstration(np.zeros((3, 7)), np.ones(3), 10.0)], None)\n"
+        "    viz.log_sampler_traces(None); viz.log_plans([], []); viz.log_execution(None); viz.log_camera({})\n"
+        "assert type(viz).__name__ == 'NullVisualizer'\n"
+        "print('rerun' in sys.modules)\n"
+    )
+    out = subprocess.run([PYTHON, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
+
+
+def test_rerun_off_records_nothing_but_still_checks_input(learned, tmp_path, monkeypatch):
+    monkeypatch.setenv("RERUN", "off")
+    demos, pre, seg, assignment = learned
+    path = tmp_path / "off.rrd"
+    with RerunVisualizer(path) as viz:
+        assert not viz.enabled
+        viz.log_demonstrations(demos, pre, seg, assignment)
+        viz.log_sampler_traces(seg)
+        with pytest.raises(ValueError, match=r"labels\[1\] has 4 steps, preprocessed.raw\[1\] has 9"):
+            viz.log_demonstrations(demos, pre, Segmentation([LABELS[0], LABELS[1][:4]]))
+    assert not path.exists()
+
+
+def test_bad_input_is_named(learned, tmp_path, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    demos, pre, seg, assignment = learned
+    with pytest.raises(RuntimeError, match="not open"):
+        RerunVisualizer(tmp_path / "x.rrd").log_demonstrations(demos, pre)
+    with RerunVisualizer(tmp_path / "x.rrd") as viz:
+        with pytest.raises(ValueError, match="distinct episode indices"):
+            viz.log_demonstrations([demos[0], demos[0]], pre)
+        with pytest.raises(ValueError, match="assignment's segments are not those"):
+            viz.log_demonstrations(demos, pre, Segmentation([np.zeros(12, int), np.zeros(9, int)]), assignment)
+        with pytest.raises(ValueError, match=r"log_likelihood_traces must be \(num_chains, num_iterations\)"):
+            viz.log_sampler_traces(Segmentation([np.zeros(3, int)], diagnostics={"log_likelihood_traces": np.zeros(4)}))
+        with pytest.raises(ValueError, match="must have an 'rgb' or a 'depth'"):
+            viz.log_camera({"intrinsics": K})
+
+
+# ------------------------------------------------------------------ the lfud-viz app
+def _small_dataset(root: Path) -> list[Demonstration]:
+    from lfud.dataset import save_demonstrations
+
+    rng = np.random.default_rng(0)
+    demos = []
+    for T in (60, 45):
+        demos.append(Demonstration(
+            joint_positions=np.cumsum(rng.normal(scale=0.01, size=(T, 7)), axis=0), gripper=np.linspace(1, 0, T), fps=30.0,
+            object_poses=OBJECT_POSES, task="fill out the survey", config_name="config_a",
+            camera={"rgb": rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), "depth": rng.random((48, 64), dtype=np.float32),
+                    "intrinsics": K, "pose": np.array([0, 0, 0.5, 0, 0, 0, 1.0])}))
+    save_demonstrations(demos, root)
+    return demos
+
+
+def _learn_outputs(out_dir: Path, demos: list[Demonstration]) -> FrameAssignment:
+    """segmentation.npz + learn.json as lfud-learn writes them (lfud.pipeline.save_learn_outputs)."""
+    from lfud.pipeline import LearnResult, save_learn_outputs
+
+    for k, d in enumerate(demos):
+        d.episode_index = k
+    times = [resample_times(d.duration, 10.0) for d in demos]  # the default preprocessing's 10 Hz steps
+    labels = [np.repeat([0, 1, 0], [5, 5, len(t) - 10]) for t in times]
+    pre = PreprocessedDemos(times, [np.zeros((len(t), 8)) for t in times], [np.zeros((len(t), 8)) for t in times],
+                            np.zeros(8), np.ones(8), [d.timestamps for d in demos], DIMENSION_NAMES)
+    seg = Segmentation(labels, -12.5)
+    assignment = FrameAssignment.from_frames(seg.segments, ["marker_holder", "torso", "robot_box"] * len(demos))
+    result = LearnResult(demos, pre, seg, [np.zeros(d.num_steps, int) for d in demos], assignment)
+    save_learn_outputs(result, out_dir, OmegaConf.create({"segmenter": {"_target_": "x"}, "seed": 0}))
+    with np.load(out_dir / "segmentation.npz") as npz:
+        arrays = dict(npz)
+    np.savez(out_dir / "segmentation.npz", **arrays, log_likelihood_traces=np.arange(20.0).reshape(2, 10), chosen_chain=1)
+    return assignment
+
+
+def test_lfud_viz_app_writes_a_recording_of_dataset_and_learned_segments(tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv("RERUN", raising=False)
+    demos = _small_dataset(tmp_path / "ds")
+    assignment = _learn_outputs(tmp_path / "learn", demos)
+    from lfud.apps.viz import main
+
+    # In-process (the console script's own entry point): a subprocess would import torch and lerobot again.
+    monkeypatch.setattr(sys, "argv", ["lfud-viz", f"dataset.root={tmp_path / 'ds'}", f"learn_dir={tmp_path / 'learn'}",
+                                      f"hydra.run.dir={tmp_path / 'run'}"])
+    main()
+    out = capsys.readouterr()
+    path = tmp_path / "run" / "lfud.rrd"
+    assert f"recording written to {path}" in out.out
+    temporal, static, cols = read_rows(path)
+    steps = [len(resample_times(d.duration, 10.0)) for d in demos]
+    for k, T in enumerate(steps):
+        assert temporal[f"/demos/{k}/series/gripper"] == T
+        expected = np.repeat(assignment.segment_skill[3 * k : 3 * k + 3], [5, 5, T - 10])
+        np.testing.assert_array_equal(_flat(cols[f"/demos/{k}/skill"]["Scalars:scalars"]), expected)
+        assert {f"/camera/demo_{k}/rgb", f"/world/frames/{k}/robot_box"} <= set(static)
+    assert temporal["/sampler/chain_0"] == 10 and cols["/sampler/chain_1"]["SeriesLines:names"] == [["chain 1 (chosen)"]]
+
+
+def test_load_learned_rejects_a_run_of_other_demonstrations(tmp_path):
+    from lfud.apps.viz import load_learned
+
+    demos = [Demonstration(np.zeros((31, 7)), np.ones(31), 10.0, episode_index=0), Demonstration(np.zeros((21, 7)), np.ones(21), 10.0, episode_index=1)]
+    _learn_outputs(tmp_path, demos)
+    times = [resample_times(d.duration, 10.0) for d in demos]
+    pre = PreprocessedDemos(times, [np.zeros((len(t), 8)) for t in times], [np.zeros((len(t), 8)) for t in times], np.zeros(8), np.ones(8), times, DIMENSION_NAMES)
+    seg, assignment = load_learned(tmp_path, demos, pre)
+    assert [s.label for s in assignment.segments] == [0, 1, 0, 0, 1, 0] and seg.log_likelihood == -12.5
+    assert seg.diagnostics["chosen_chain"] == 1
+    other = Demonstration(np.zeros((31, 7)), np.ones(31), 10.0, episode_index=7)
+    with pytest.raises(ValueError, match="has no 'episode_7_resampled'"):
+        load_learned(tmp_path, [other], pre)
+    short = PreprocessedDemos(times, [np.zeros((5, 8)), np.zeros((3, 8))], [], np.zeros(8), np.ones(8), times, DIMENSION_NAMES)
+    with pytest.raises(ValueError, match="use the preprocess options of that run"):
+        load_learned(tmp_path, demos, short)
+    with pytest.raises(FileNotFoundError, match="no segmentation.npz"):
+        load_learned(tmp_path / "nowhere", demos, pre)
+
+
+def test_trial_outcome_and_retargeted_goals(tmp_path, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    from lfud.replay import SegmentReport, TrialResult
+
+    reports = [SegmentReport(0, 0, skill=2, label=1, frame="marker_holder", ok=True, goal=np.array([0.5, 0.2, -0.2, 0, 0, 0, 1.0])),
+               SegmentReport(1, 1, skill=4, label=3, frame="robot_box", ok=False, reason="goal unreachable", goal=np.array([0.6, 0.1, -0.3, 0, 0, 0, 1.0])),
+               SegmentReport(2, 2, skill=1, label=0, frame="torso", reason="not attempted: an earlier segment failed")]
+    result = TrialResult("config_b", False, "segment 1 (skill 4): goal unreachable", chosen_demo=2, demo_distance=0.05, segments=reports)
+    path = tmp_path / "trial.rrd"
+    with RerunVisualizer(path) as viz:
+        viz.log_trial(result)
+        with pytest.raises(ValueError, match="plan and library go together"):
+            viz.log_trial(result, plan=object())
+    _, static, cols = read_rows(path)
+    assert cols["/replay/config_b/outcome"]["TextLog:text"] == [["FAILED: segment 1 (skill 4): goal unreachable (demo 2, distance 0.050 m)"]]
+    assert cols["/replay/config_b/outcome"]["TextLog:level"] == [["WARN"]]
+    np.testing.assert_allclose(np.array(cols["/world/replay/config_b/goals"]["Points3D:positions"][0]), [[0.5, 0.2, -0.2], [0.6, 0.1, -0.3]], atol=1e-6)
+    assert cols["/world/replay/config_b/goals"]["Points3D:labels"][0] == [
+        "segment 0: skill 2 (marker_holder) ok", "segment 1: skill 4 (robot_box) goal unreachable"]
+
+
+def test_memory_recording_and_lifecycle(learned, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    demos, pre, seg, assignment = learned
+    viz = RerunVisualizer()  # no file, no viewer: an in-memory recording
+    with viz:
+        assert viz.enabled
+        viz.log_demonstrations(demos, pre, seg, assignment)
+        with pytest.raises(RuntimeError, match="already open"):
+            viz.open()
+    assert not viz.enabled
+    viz.close()  # closing twice is harmless
+    with pytest.raises(ValueError, match="must not contain '/'"):
+        RerunVisualizer(application_id="lfud/x").open()
+
+
+def test_viz_configs_name_the_visualisers_and_their_arguments():
+    rerun_cfg, none_cfg = (OmegaConf.load(REPO / f"conf/viz/{n}.yaml") for n in ("rerun", "none"))
+    assert rerun_cfg._target_ == "lfud.viz.RerunVisualizer" and none_cfg._target_ == "lfud.viz.NullVisualizer"
+    params = set(inspect.signature(RerunVisualizer).parameters)
+    assert set(rerun_cfg) - {"_target_"} <= params and set(none_cfg) == {"_target_"}
+    assert OmegaConf.to_container(rerun_cfg)["path"] == "${hydra:runtime.output_dir}/lfud.rrd" and rerun_cfg.spawn is False
