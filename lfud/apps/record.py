@@ -31,6 +31,10 @@ def main(cfg: DictConfig) -> None:
         demos = record_demonstrations(backend, instantiate(cfg.perception), instantiate(cfg.demonstrator), seed=cfg.seed, progress=True)
     finally:
         backend.close()
+    with instantiate(cfg.viz) as viz:
+        for k, demo in enumerate(demos):
+            if demo.camera:
+                viz.log_camera(demo.camera, object_poses=demo.object_poses, name=f"demo_{k}")
     root = save_demonstrations(demos, repo_path(cfg.output), repo_id=cfg.repo_id, overwrite=cfg.overwrite, progress=False)
     print(summarize(demos))
     print(f"dataset written to {root}")
