@@ -20,3 +20,6 @@ repo_id: lfud/whiteboard_survey
 hydra:
   job:
     chdir: false
+  callbacks:
+    record_failure:            # a failed job leaves error.txt in its output directory (sweeps report it)
+      _target_: lfud.sweeps.RecordFailure

@@ -19,3 +19,6 @@ seed: 0
 hydra:
   job:
     chdir: false
+  callbacks:
+    record_failure:            # a failed job leaves error.txt in its output directory (sweeps report it)
+      _target_: lfud.sweeps.RecordFailure
