@@ -11,6 +11,7 @@ defaults:
   - policy: dmp
   - robot: mujoco
   - perception: ground_truth
+  - replay: default
   - viz: none             # viz=rerun writes lfud.rrd into the output directory
   - _self_
 

@@ -1,6 +1,7 @@
 """The pipeline's stages wired together from a Hydra config (the apps are thin shells over this).
 
-    demonstrations --preprocess--> 8-D series --segment--> Segmentation --infer frames--> skills
+    demonstrations --preprocess--> 8-D series --segment--> Segmentation --infer frames--> skill library
+    skill library + robot + perception --replay--> trials --success check--> metrics.json
 
 Every stage's plugin is built with ``hydra.utils.instantiate`` from its config group; the one
 ``seed`` of the config is passed to every plugin that takes one, so ``seed=S`` reproduces a run.
@@ -23,6 +24,7 @@ from lfud.demonstration import Demonstration
 from lfud.frames import FrameAssignment
 from lfud.preprocess import PreprocessedDemos
 from lfud.segmentation import Segmentation
+from lfud.skills import SkillLibrary, build_library
 
 log = logging.getLogger("lfud.pipeline")
 
@@ -44,6 +46,8 @@ class LearnResult:
     labels_original: list[np.ndarray]
     #: the frame of every segment, and the skills (label, frame)
     assignment: FrameAssignment
+    #: skills with their examples and fitted policies: what replay needs
+    library: SkillLibrary
     seconds: dict[str, float] = field(default_factory=dict)
     #: evaluation against the true phases (only if the dataset has them; never used to choose)
     evaluation: dict[str, float] = field(default_factory=dict)
@@ -89,14 +93,21 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None) -> Lear
         raise ValueError("the dataset has no demonstrations")
     with timer("preprocess"):
         pre = build(cfg.preprocess).transform(demos)
+        # Smoothing helps the segmenter but moves where a skill really ends (the default 1 s
+        # window lifts the grasp point by ~3 cm): frame endpoints and skill examples are cut
+        # from the same steps without smoothing.
+        unsmoothed = build(cfg.preprocess, smoothing_radius=0).transform(demos)
     with timer("segment"):
         segmenter = build(cfg.segmenter, seed=cfg.seed)
         segmentation = segmenter.segment(pre.normalized)
     with timer("frames"):
-        ee_poses = [series[:, :7] for series in pre.raw]
+        ee_poses = [series[:, :7] for series in unsmoothed.raw]
         assignment = build(cfg.frames).infer(segmentation, ee_poses, [d.object_poses for d in demos])
+    with timer("skills"):
+        library = build_library(demos, pre, segmentation, assignment, lambda: build(cfg.policy), examples=unsmoothed)
     labels_original = [pre.labels_to_original(lab, i) for i, lab in enumerate(segmentation.labels)]
-    result = LearnResult(demos, pre, segmentation, labels_original, assignment, timer.seconds, evaluate_against_phases(demos, labels_original))
+    result = LearnResult(demos, pre, segmentation, labels_original, assignment, library, timer.seconds,
+                         evaluate_against_phases(demos, labels_original))
     if viz is not None:
         viz.log_demonstrations(demos, pre, segmentation, assignment)
         viz.log_sampler_traces(segmentation)
@@ -137,26 +148,54 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
         "seed": cfg.seed,
     }
     write_json_atomic(out_dir / "learn.json", json.loads(json.dumps(payload, default=_json_default)))
+    result.library.save(out_dir / "library", overwrite=True)
 
 
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
+    """Replay ``library`` in ``cfg.replay.num_configs`` novel configurations (seeded by ``cfg.replay.config_seed``)."""
+    from lfud.replay import Replayer, novel_configurations
+
+    replayer = Replayer.from_config(library, OmegaConf.to_container(cfg.replay, resolve=True))
+    configs = novel_configurations(int(cfg.replay.num_configs), int(cfg.replay.config_seed))
+    backend = build(cfg.robot)
+    try:
+        results = replayer.replay_trials(backend, build(cfg.perception, seed=cfg.seed), configs, progress=True)
+    finally:
+        backend.close()
+    if viz is not None:
+        for i, (result, config) in enumerate(zip(results, configs)):
+            viz.log_trial(result, library=library, config=config, trial=f"{i:03d}_{config.name}")
+    return results
 
 
-def run_metrics(learned: LearnResult, seconds: dict[str, float]) -> dict[str, Any]:
+def run_metrics(learned: LearnResult, trials: list, seconds: dict[str, float]) -> dict[str, Any]:
     """The documented ``metrics.json`` of ``lfud-run``.
 
-    Keys: ``learn.num_demonstrations``, ``learn.num_labels``, ``learn.num_skills``,
-    ``learn.skills`` (list of ``{index, label, frame, num_examples}``), ``learn.log_likelihood``,
-    ``learn.evaluation`` (Hamming / NMI / ARI against the true phases when the dataset has them;
-    reporting only), ``time.<stage>`` (wall seconds per stage) and ``time.total``.
+    Keys:
+        ``replay.trials``, ``replay.successes``, ``replay.success_rate``: the evaluation protocol
+        (novel configurations, success decided by the simulator's success check);
+        ``replay.failure_reasons``: failures counted by reason (numbers stripped);
+        ``replay.per_trial``: per trial ``{config, success, reason, chosen_demo}``;
+        ``replay.seconds_per_trial``: mean wall seconds of a trial;
+        ``learn.num_demonstrations``, ``learn.num_labels``, ``learn.num_skills``;
+        ``learn.skills``: list of ``{index, label, frame, num_examples}``;
+        ``learn.log_likelihood``: the chosen chain's log-likelihood;
+        ``learn.evaluation``: Hamming / NMI / ARI against the true phases when the dataset has
+        them (reporting only, never used to choose anything);
+        ``time.<stage>``: wall seconds per stage (load, preprocess, segment, frames, skills,
+        replay) and ``time.total``.
     """
+    from lfud.replay import summarize_trials
+
     assignment = learned.assignment
+    summary = summarize_trials(trials)
     metrics: dict[str, Any] = {
+        "replay.trials": summary["trials"],
+        "replay.successes": summary["successes"],
+        "replay.success_rate": summary["success_rate"],
+        "replay.failure_reasons": summary["failure_reasons"],
+        "replay.seconds_per_trial": summary["seconds"].get("total", {}).get("mean", float("nan")),
+        "replay.per_trial": [{"config": r.config_name, "success": r.success, "reason": r.reason, "chosen_demo": r.chosen_demo} for r in trials],
         "learn.num_demonstrations": len(learned.demos),
         "learn.num_labels": learned.segmentation.num_labels,
         "learn.num_skills": assignment.num_skills,
@@ -173,11 +212,28 @@ def run_metrics(learned: LearnResult, seconds: dict[str, float]) -> dict[str, An
 
 
 def run(cfg: DictConfig, out_dir: Path, viz: Any = None) -> str:
-    """The main job: learn, then (when available) replay; writes metrics.json and summary.txt."""
+    """The main job: learn, replay in novel configurations, evaluate; writes metrics.json and summary.txt."""
+    import time
+
     learned = learn(cfg, out_dir, viz)
-    seconds = dict(learned.seconds)
-    metrics = run_metrics(learned, seconds)
-    summary = learned.summary()
+    start = time.perf_counter()
+    trials = replay(cfg, learned.library, viz)
+    seconds = {**learned.seconds, "replay": time.perf_counter() - start}
+    metrics = run_metrics(learned, trials, seconds)
+    successes, n = metrics["replay.successes"], metrics["replay.trials"]
+    lines = [learned.summary(), f"replay: {successes}/{n} novel configurations succeeded ({100 * metrics['replay.success_rate']:.0f} %)"]
+    for reason, count in metrics["replay.failure_reasons"].items():
+        lines.append(f"  {count:>3} x {reason}")
+    lines.append("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items()) + f" (total {metrics['time.total']:.1f} s)")
+    summary = "\n".join(lines)
     write_json_atomic(out_dir / "metrics.json", json.loads(json.dumps(metrics, default=_json_default)))
     (out_dir / "summary.txt").write_text(summary + "\n")
     return summary
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

@@ -77,3 +77,16 @@ class Policy(Protocol):
         ``start_velocity`` ``(7,)`` (pose-component derivatives) defaults to rest.
         """
         ...
+
+    def get_state(self) -> dict[str, "np.ndarray | float | str"]:
+        """The learned state (what :meth:`fit` produced) as named arrays, floats and strings.
+
+        Hyperparameters are not part of it: they are the constructor arguments, saved with the
+        policy's config. The skill library stores this (``lfud.skills``), never a pickle.
+        """
+        ...
+
+    def set_state(self, state: dict) -> "Policy":
+        """Restore a :meth:`get_state` result into a policy built with the same hyperparameters;
+        afterwards :meth:`plan` gives bit-identical plans. Returns ``self``."""
+        ...

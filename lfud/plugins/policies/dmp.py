@@ -579,3 +579,96 @@ class DMPPolicy:
             raise ValueError(f"{name} has a zero quaternion")
         p[3:] /= norm
         return p
+
+    # ---------------------------------------------------------------- learned state (skill library I/O)
+
+    def get_state(self) -> dict[str, np.ndarray | float | str]:
+        """The learned state as flat named arrays, scalars and strings (no pickle needed).
+
+        Hyperparameters are not included (they are the constructor arguments, saved with the
+        policy's config); ``approximator`` and ``orientation`` are repeated so :meth:`set_state`
+        can refuse a state learned under other settings. Keys: ``approximator``, ``orientation``,
+        ``tau`` (s), ``dt`` (s), ``u`` ``(T,)``, ``start``/``goal`` ``(7,)``, ``gripper`` ``(T,)``
+        (absent when fitted without one), and the approximator's arrays ``forcing.knots`` ``(T,)``
+        + ``forcing.values`` ``(T, n)`` (linear), ``forcing.frequencies`` ``(order + 1,)`` (fourier)
+        or ``forcing.centres`` ``(num_bases,)`` + ``forcing.width`` (rbf), and ``forcing.weights``
+        ``(n_features, n)`` (fourier, rbf); ``n`` = 7 (components) or 6 (quaternion).
+        """
+        if not hasattr(self, "forcing_"):
+            raise RuntimeError("DMPPolicy.get_state called before fit")
+        state: dict[str, np.ndarray | float | str] = {
+            "approximator": str(self.approximator),
+            "orientation": str(self.orientation),
+            "tau": float(self.tau_),
+            "dt": float(self.dt_),
+            "u": self.u_.copy(),
+            "start": self.start_.copy(),
+            "goal": self.goal_.copy(),
+        }
+        if self.gripper_ is not None:
+            state["gripper"] = self.gripper_.copy()
+        f = self.forcing_
+        if isinstance(f, _LinearForcing):
+            state["forcing.knots"], state["forcing.values"] = f.knots.copy(), f.values.copy()
+        elif isinstance(f, _FourierForcing):
+            state["forcing.frequencies"], state["forcing.weights"] = f.frequencies.copy(), f.weights.copy()
+        elif isinstance(f, _RBFForcing):
+            state["forcing.centres"], state["forcing.weights"] = f.centres.copy(), f.weights.copy()
+            state["forcing.width"] = float(f.width)
+        else:  # pragma: no cover - fit only builds the three kinds
+            raise TypeError(f"unknown forcing approximator {type(f).__name__}")
+        return state
+
+    def set_state(self, state: dict) -> "DMPPolicy":
+        """Restore a state from :meth:`get_state`; the policy then plans bit-identically.
+
+        Raises:
+            ValueError: naming the key, when a key is missing, has the wrong shape or type, or the
+                state was learned with another ``approximator`` / ``orientation`` than this policy's.
+        """
+        self._check_params()
+        for key in ("approximator", "orientation"):
+            if key not in state:
+                raise ValueError(f"DMP state lacks {key!r}")
+            if str(state[key]) != str(getattr(self, key)):
+                raise ValueError(f"DMP state was learned with {key}={str(state[key])!r}, this policy has {key}={getattr(self, key)!r}")
+        n_force = 7 if self.orientation == "components" else 6
+
+        def array(key: str, shape: tuple) -> np.ndarray:
+            if key not in state:
+                raise ValueError(f"DMP state lacks {key!r}")
+            a = np.asarray(state[key], dtype=np.float64)
+            if a.ndim != len(shape) or any(want is not None and got != want for got, want in zip(a.shape, shape)):
+                raise ValueError(f"DMP state {key!r}: expected shape {tuple('*' if w is None else w for w in shape)}, got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"DMP state {key!r} contains NaN or inf")
+            return a.copy()
+
+        def scalar(key: str) -> float:
+            value = float(array(key, ()))
+            if not value > 0:
+                raise ValueError(f"DMP state {key!r} must be > 0, got {value}")
+            return value
+
+        u = array("u", (None,))
+        if u.size < 3:
+            raise ValueError(f"DMP state 'u' must have at least 3 samples, got {u.size}")
+        start, goal = array("start", (7,)), array("goal", (7,))
+        gripper = array("gripper", (u.size,)) if "gripper" in state else None
+        if self.approximator == "linear":
+            forcing = object.__new__(_LinearForcing)
+            forcing.knots = array("forcing.knots", (None,))
+            forcing.values = array("forcing.values", (forcing.knots.size, n_force))
+        elif self.approximator == "fourier":
+            forcing = object.__new__(_FourierForcing)
+            forcing.frequencies = array("forcing.frequencies", (None,))
+            forcing.weights = array("forcing.weights", (forcing.frequencies.size, n_force))
+        else:
+            forcing = object.__new__(_RBFForcing)
+            forcing.centres = array("forcing.centres", (None,))
+            forcing.width = scalar("forcing.width")
+            forcing.weights = array("forcing.weights", (forcing.centres.size, n_force))
+        self.tau_, self.dt_ = scalar("tau"), scalar("dt")
+        self.u_, self.start_, self.goal_, self.gripper_ = u, start, goal, gripper
+        self.forcing_ = forcing
+        return self

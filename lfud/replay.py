@@ -1,0 +1,777 @@
+"""Task replay: perform a demonstrated task in a new arrangement of the objects.
+
+One trial, stage by stage (Niekum 2013 and his ``pr2_lfd_utils`` replay code,
+``reference/dmp_and_replay.md`` §2):
+
+1. **Observe**: reset the backend to the configuration, perceive every tagged object (tag
+   poses, torso frame).
+2. **Choose a demonstration**: the one whose start object configuration is nearest to what is
+   seen now. Distance = sum over the objects seen both now and at that demonstration's start of
+   the distance (m) between the object's position then and now (orientations are ignored: the
+   objects of this task turn by at most 10–15°, and a position sum needs no metres-per-radian
+   weight). Only demonstrations whose every replayed segment has a frame, and whose frames are all
+   seen now, qualify; ties go to the earliest demonstration.
+3. **Plan**: per segment of that demonstration, in the demonstrated order, plan the segment's
+   policy (DMP, fitted on that segment's example) from where the previous plan ended (the first
+   from the tool pose by forward kinematics of the robot's joint state) to the demonstrated goal
+   moved with the segment's frame, :func:`lfud.frames.transfer_pose` (full pose transform by
+   default, translation only if asked, as in the paper's text); torso-frame goals stay. A policy
+   fitted in its skill's frame (:attr:`lfud.skills.LibrarySegment.policy_frame`, the library's
+   default) plans in that frame's current coordinates (start and goal expressed relative to the
+   object's pose now; with ``translation_only`` the frame keeps its demonstrated orientation),
+   so the motion turns with the object; a torso-frame policy plans in torso coordinates. The
+   plan's gripper profile is the gripper command.
+4. **Inverse kinematics** (:mod:`lfud.kinematics`), waypoint by waypoint, each seeded with the
+   previous solution. A run of failed waypoints no longer than ``max_gap_duration`` with solved
+   waypoints on both sides is bridged by linear interpolation in joint space (Niekum's
+   ``fillInIKMissGaps``); a longer run, or one reaching the segment's end, fails the segment (the
+   goal itself is tried once more from the last solution to tell "goal unreachable" from "gap
+   on the way"). The first failing segment fails the trial; later segments are not attempted.
+5. **Timing**: the joint waypoints, ``dt`` apart, are re-timed so that no joint moves faster than
+   ``velocity_limit_scale`` times its URDF velocity limit between waypoints (the interval is
+   slowed down, never sped up: Niekum's ``modifyForJointLimits`` with the inserted points ending
+   at the target), then a clamped cubic spline (zero velocity at both ends) through the waypoints
+   is sampled at the backend's control rate; intervals where the sampled commands still exceed
+   the full velocity limit are stretched and the spline refitted until none does. Samples are
+   clipped to the joint limits. The gripper command is interpolated linearly on the same times.
+6. **Execute** on the backend, then :func:`lfud.task.check_success` on the execution log decides.
+
+No rendering happens in replay beyond what the perception plugin needs (ground-truth perception
+renders nothing). Everything is planned before execution starts, so Niekum's planning delay and
+re-planning splice do not arise.
+
+Conventions: poses ``(x, y, z, qx, qy, qz, qw)`` in the torso frame, metres, scalar-last
+quaternions; joint angles (rad) in :data:`lfud.robot.ARM_JOINTS` order; time in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from lfud.files import StageTimer
+from lfud.frames import TORSO_FRAME, transfer_pose
+from lfud.geometry import compose_poses, pose_to_matrix, relative_pose
+from lfud.perception import observed_poses
+from lfud.policy import Plan
+from lfud.skills import LibrarySegment, SkillLibrary
+from lfud.task import check_success
+
+#: Keys accepted in ``policy_settings``.
+POLICY_SETTINGS = ("dt", "time_scale")
+#: Keys of ``conf/replay/*.yaml`` that describe the evaluation protocol, not the replayer.
+PROTOCOL_KEYS = ("num_configs", "config_seed")
+_REPLAYER_ARGUMENTS = ("translation_only", "max_gap_duration", "velocity_limit_scale", "settle_time", "ik_restarts", "seed")
+
+
+def novel_configurations(num_configs: int, config_seed: int) -> list[Any]:
+    """``num_configs`` task configurations, the ``i``-th ``sample_configuration(config_seed + i)``.
+
+    Each configuration is reproducible on its own from its name ``sampled_<seed>``. The default
+    demonstrations are recorded in the fixed :func:`lfud.task.named_configurations`, so any seed
+    gives configurations not demonstrated.
+    """
+    from lfud.task import sample_configuration
+
+    if int(num_configs) != num_configs or num_configs < 0:
+        raise ValueError(f"num_configs must be an integer >= 0, got {num_configs!r}")
+    return [sample_configuration(int(config_seed) + i) for i in range(int(num_configs))]
+
+
+# --------------------------------------------------------------------------------------------
+# Result types
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class SegmentReport:
+    """How one segment of the chosen demonstration fared.
+
+    Attributes:
+        order: position among the demonstration's replayed segments (0-based).
+        segment: index into :attr:`SkillLibrary.segments`.
+        skill, label, frame: the segment's skill index, segmenter label and frame.
+        ok: planned and solved (bridged gaps allowed).
+        reason: why not ("" when ok).
+        goal: ``(7,)`` re-targeted goal pose (torso frame), or ``None`` if not planned.
+        plan_steps: Cartesian plan length (waypoints, including its start).
+        plan_duration: seconds of the plan before re-timing.
+        at_goal: the plan ended within the policy's goal threshold.
+        ik_failed: waypoints whose IK did not converge (bridged ones included).
+        bridged: waypoints filled in by interpolation.
+        max_position_error: largest IK position error (m) among solved waypoints.
+        duration: seconds of the segment after velocity re-timing (0 if not reached).
+    """
+
+    order: int
+    segment: int
+    skill: int
+    label: int
+    frame: str | None
+    ok: bool = False
+    reason: str = ""
+    goal: np.ndarray | None = None
+    plan_steps: int = 0
+    plan_duration: float = 0.0
+    at_goal: bool = False
+    ik_failed: int = 0
+    bridged: int = 0
+    max_position_error: float = 0.0
+    duration: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["goal"] = None if self.goal is None else [float(x) for x in self.goal]
+        return out
+
+
+@dataclass
+class TrialResult:
+    """Outcome of one replay trial.
+
+    Attributes:
+        config_name: the task configuration replayed in.
+        success: :func:`lfud.task.check_success` passed.
+        reason: why (the success check's reason, the failing segment's, or the exception).
+        chosen_demo: index of the demonstration replayed (``None`` if none qualified).
+        demo_distance: its object-configuration distance (m, see the module docstring).
+        segments: per replayed segment, its :class:`SegmentReport`.
+        seconds: wall time per stage (``reset``, ``perceive``, ``choose``, ``plan``, ``ik``,
+            ``timing``, ``execute``, ``check``) and ``total``.
+        execution: summary of the execution log (``steps``, ``duration``, ``grasp_step``,
+            ``releases``, ``contacts``, ``lift_height``, ``max_tracking_error``), empty if not executed.
+        details: the success check's measured facts (strokes, contacts per box, ...).
+    """
+
+    config_name: str
+    success: bool
+    reason: str
+    chosen_demo: int | None = None
+    demo_distance: float = float("nan")
+    segments: list[SegmentReport] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+    execution: dict[str, Any] = field(default_factory=dict)
+    details: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready form (numpy values converted)."""
+        return _plain({
+            "config_name": self.config_name, "success": self.success, "reason": self.reason,
+            "chosen_demo": self.chosen_demo, "demo_distance": self.demo_distance,
+            "segments": [s.as_dict() for s in self.segments], "seconds": self.seconds,
+            "execution": self.execution, "details": self.details,
+        })
+
+
+@dataclass
+class DemoChoice:
+    """Result of :meth:`Replayer.choose_demo`.
+
+    Attributes:
+        demo: chosen demonstration index, or ``None`` when none qualifies.
+        distance: its distance (m).
+        distances: ``(n_demos,)`` distance of every demonstration (inf where it does not qualify).
+        excluded: per excluded demonstration, why.
+    """
+
+    demo: int | None
+    distance: float
+    distances: np.ndarray
+    excluded: dict[int, str]
+
+
+@dataclass
+class TaskPlan:
+    """Everything planned for one trial before execution.
+
+    Attributes:
+        demo: the demonstration replayed.
+        plans: per replayed segment its Cartesian :class:`~lfud.policy.Plan` (``None`` if not planned).
+        reports: per replayed segment its :class:`SegmentReport`.
+        joint_waypoints: ``(N, 7)`` joint angles (rad): the start configuration, then every solved
+            (or bridged) plan waypoint after each plan's start, segments in order.
+        gripper: ``(N,)`` gripper command at each waypoint.
+        segment_of_waypoint: ``(N,)`` int, order of the segment each waypoint belongs to (-1: start).
+        intervals: ``(N - 1,)`` planned seconds between consecutive waypoints (the plans' steps).
+        ok: every segment planned and solved.
+        reason: the first failing segment's reason ("" if ok).
+        seconds: wall time spent in the policies' planning (``plan``) and in IK (``ik``).
+    """
+
+    demo: int
+    plans: list[Plan | None]
+    reports: list[SegmentReport]
+    joint_waypoints: np.ndarray
+    gripper: np.ndarray
+    segment_of_waypoint: np.ndarray
+    intervals: np.ndarray
+    ok: bool
+    reason: str
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------------------------
+# Pure pieces: gap bridging, re-timing, spline
+# --------------------------------------------------------------------------------------------
+
+
+def _quat_left_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ∗ b`` of a ``(4,)`` and ``(N, 4)`` scalar-last quaternions (or their derivatives)."""
+    av, aw = a[:3], a[3]
+    bv, bw = b[:, :3], b[:, 3:]
+    return np.concatenate([aw * bv + bw * av + np.cross(av, bv), aw * bw - bv @ av[:, None]], axis=1)
+
+
+def plan_in_torso(local: Plan, frame: np.ndarray, start: np.ndarray) -> Plan:
+    """A plan made in the coordinates of ``frame`` ``(7,)`` (torso-frame pose), expressed in the torso frame.
+
+    Poses are composed with the frame; the quaternions are made sign-continuous, the first in the
+    hemisphere of ``start`` ``(7,)`` (the torso-frame start pose the plan was made from).
+    Velocities are mapped exactly (the frame is fixed): ``R v`` for positions, ``q_F ∗ q̇`` for
+    the quaternion components.
+    """
+    poses = compose_poses(frame, local.poses)
+    velocities = np.concatenate([local.velocities[:, :3] @ pose_to_matrix(frame)[:3, :3].T,
+                                 _quat_left_multiply(frame[3:], local.velocities[:, 3:])], axis=1)
+    # compose_poses returns w >= 0; the exact image q_F ∗ q has a known sign, restore it.
+    exact = _quat_left_multiply(frame[3:], local.poses[:, 3:])
+    flip = np.sum(exact * poses[:, 3:], axis=1) < 0
+    poses[flip, 3:] *= -1
+    if poses[0, 3:] @ np.asarray(start, dtype=np.float64)[3:] < 0:
+        poses[:, 3:] *= -1
+        velocities[:, 3:] *= -1
+    return Plan(times=local.times.copy(), poses=poses, velocities=velocities, gripper=None if local.gripper is None else local.gripper.copy(),
+                at_goal=local.at_goal)
+
+
+def failure_runs(converged: np.ndarray) -> list[tuple[int, int]]:
+    """``(first, last)`` index pairs (inclusive) of the maximal runs of ``False`` in ``(N,)`` bool."""
+    bad = ~np.asarray(converged, dtype=bool)
+    if not bad.any():
+        return []
+    edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
+
+
+def bridge_gaps(q: np.ndarray, converged: np.ndarray, q_before: np.ndarray, max_gap: int) -> tuple[np.ndarray, int, tuple[int, int] | None]:
+    """Fill short runs of failed IK waypoints by linear interpolation in joint space.
+
+    Args:
+        q: ``(N, 7)`` joint solutions (rows of failed waypoints are ignored).
+        converged: ``(N,)`` bool.
+        q_before: ``(7,)`` the solved configuration just before ``q[0]`` (the left neighbour of a
+            run starting at 0).
+        max_gap: longest run (waypoints) that may be bridged.
+    Returns:
+        ``(q_filled (N, 7), bridged count, first unbridgeable run or None)``. A run is
+        unbridgeable if longer than ``max_gap`` or if it reaches the last waypoint (no right
+        neighbour); rows of an unbridgeable run are left as given.
+    """
+    q = np.array(q, dtype=np.float64, copy=True)
+    n = q.shape[0]
+    bridged = 0
+    for first, last in failure_runs(converged):
+        length = last - first + 1
+        if length > max_gap or last == n - 1:
+            return q, bridged, (first, last)
+        left = q_before if first == 0 else q[first - 1]
+        right = q[last + 1]
+        w = (np.arange(1, length + 1) / (length + 1))[:, None]
+        q[first : last + 1] = (1.0 - w) * left + w * right
+        bridged += length
+    return q, bridged, None
+
+
+def retime_for_velocity_limits(q: np.ndarray, dt: float | np.ndarray, velocity_limits: np.ndarray) -> np.ndarray:
+    """Knot times ``(N,)`` for joint waypoints ``(N, 7)`` nominally ``dt`` apart, slowed where needed.
+
+    Interval ``i`` lasts ``max(dt_i, max_j |q[i+1, j] - q[i, j]| / velocity_limits[j])``: no joint
+    exceeds its limit on the straight line between waypoints, and intervals within the limits
+    keep their nominal duration. ``dt`` is a scalar or ``(N - 1,)`` per interval (s);
+    ``times[0] = 0``.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(velocity_limits, dtype=np.float64)
+    if q.ndim != 2 or v.shape != (q.shape[1],) or not np.all(v > 0):
+        raise ValueError(f"need q (N, J) and positive velocity_limits (J,), got {q.shape} and {v.shape}")
+    dt = np.broadcast_to(np.asarray(dt, dtype=np.float64), (max(q.shape[0] - 1, 0),))
+    if not np.all(dt > 0):
+        raise ValueError(f"dt must be > 0 s, got {dt}")
+    need = np.max(np.abs(np.diff(q, axis=0)) / v, axis=1) if q.shape[0] > 1 else np.zeros(0)
+    return np.concatenate([[0.0], np.cumsum(np.maximum(dt, need))])
+
+
+def spline_trajectory(
+    times: np.ndarray,
+    q: np.ndarray,
+    rate_hz: float,
+    velocity_limits: np.ndarray,
+    lower: np.ndarray | None = None,
+    upper: np.ndarray | None = None,
+    max_rounds: int = 20,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sample a clamped cubic spline through joint waypoints at ``rate_hz``, within velocity limits.
+
+    Args:
+        times: ``(N,)`` increasing knot times (s), ``times[0] = 0`` (the current state).
+        q: ``(N, J)`` joint waypoints (rad); ``q[0]`` is where the robot is now.
+        rate_hz: control rate (Hz).
+        velocity_limits: ``(J,)`` rad/s the sampled commands must respect (step / period).
+        lower, upper: ``(J,)`` joint limits the samples are clipped to (optional).
+        max_rounds: stretching rounds before giving up.
+    Returns:
+        ``(samples (M, J), knot_times (N,))``: commands at ``1/rate_hz, 2/rate_hz, ...`` up to
+        the last knot (the last sample is exactly ``q[-1]``; ``t = 0`` is not included), and the
+        knot times after stretching.
+    Raises:
+        RuntimeError: the limits still failed after ``max_rounds`` (should not happen).
+    """
+    times = np.asarray(times, dtype=np.float64).copy()
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(velocity_limits, dtype=np.float64)
+    period = 1.0 / rate_hz
+    if q.shape[0] == 1:
+        return q.copy(), times
+    for _ in range(max_rounds):
+        spline = CubicSpline(times, q, bc_type="clamped")
+        n = int(math.ceil(times[-1] / period - 1e-9))
+        t = np.minimum(np.arange(1, n + 1) * period, times[-1])
+        samples = spline(t)
+        samples[-1] = q[-1]
+        if lower is not None:
+            samples = np.clip(samples, lower, upper)
+        steps = np.diff(np.vstack([q[:1], samples]), axis=0)
+        dts = np.diff(np.concatenate([[0.0], t]))
+        ratio = np.max(np.abs(steps) / (v * np.maximum(dts, 1e-12)[:, None]), axis=1)
+        # Steps shorter than a period (the final one) are held to the limit over a full period.
+        ratio = np.where(dts < period - 1e-9, np.max(np.abs(steps) / (v * period), axis=1), ratio)
+        if np.all(ratio <= 1.0 + 1e-9):
+            return samples, times
+        # Stretch every knot interval that contains a violating sample by its worst ratio.
+        stretch = np.ones(times.size - 1)
+        interval = np.clip(np.searchsorted(times, t, side="left") - 1, 0, times.size - 2)
+        np.maximum.at(stretch, interval[ratio > 1.0], ratio[ratio > 1.0] * 1.05)
+        times = np.concatenate([[0.0], np.cumsum(np.diff(times) * stretch)])
+    raise RuntimeError(f"could not time the trajectory within the velocity limits in {max_rounds} rounds")
+
+
+# --------------------------------------------------------------------------------------------
+# The replayer
+# --------------------------------------------------------------------------------------------
+
+
+class Replayer:
+    """Replays the nearest demonstration of a skill library on a robot backend.
+
+    Args:
+        library: the learned :class:`~lfud.skills.SkillLibrary`.
+        policy_settings: planning settings: ``dt`` (plan step, s; default the library's
+            segmentation period) and ``time_scale`` (multiplies every segment's duration ``τ``;
+            default 1, > 1 is slower).
+        translation_only: move goals by the frame's translation only (the paper's text) instead
+            of the full pose transform.
+        kinematics: an :class:`lfud.kinematics.ArmKinematics` (default :func:`lfud.kinematics.default_arm`).
+        max_gap_duration: longest run of failed IK waypoints (s of plan) that is bridged.
+        velocity_limit_scale: fraction of the URDF joint velocity limits the re-timing aims at
+            (the spline is then held to the full limits).
+        settle_time: seconds the final command is held after the motion.
+        ik_restarts: random restarts for a waypoint whose warm-started IK fails (0: none; a
+            restart may land in another IK branch).
+        seed: seed of the IK restarts.
+    """
+
+    def __init__(
+        self,
+        library: SkillLibrary,
+        policy_settings: Mapping[str, float] | None = None,
+        *,
+        translation_only: bool = False,
+        kinematics: Any = None,
+        max_gap_duration: float = 0.3,
+        velocity_limit_scale: float = 0.8,
+        settle_time: float = 0.3,
+        ik_restarts: int = 0,
+        seed: int = 0,
+    ) -> None:
+        self.library = library
+        self.policy_settings = dict(policy_settings or {})
+        self.translation_only = translation_only
+        self.kinematics = kinematics
+        self.max_gap_duration = max_gap_duration
+        self.velocity_limit_scale = velocity_limit_scale
+        self.settle_time = settle_time
+        self.ik_restarts = ik_restarts
+        self.seed = seed
+        self._check_params()
+
+    def _check_params(self) -> None:
+        unknown = set(self.policy_settings) - set(POLICY_SETTINGS)
+        if unknown:
+            raise ValueError(f"unknown policy_settings {sorted(unknown)}; expected some of {POLICY_SETTINGS}")
+        for key in POLICY_SETTINGS:
+            if key in self.policy_settings and not (self.policy_settings[key] is None or float(self.policy_settings[key]) > 0):
+                raise ValueError(f"policy_settings[{key!r}] must be > 0, got {self.policy_settings[key]!r}")
+        if not self.max_gap_duration >= 0:
+            raise ValueError(f"max_gap_duration must be >= 0 s, got {self.max_gap_duration}")
+        if not 0 < self.velocity_limit_scale <= 1:
+            raise ValueError(f"velocity_limit_scale must be in (0, 1], got {self.velocity_limit_scale}")
+        if not self.settle_time >= 0:
+            raise ValueError(f"settle_time must be >= 0 s, got {self.settle_time}")
+        if int(self.ik_restarts) != self.ik_restarts or self.ik_restarts < 0:
+            raise ValueError(f"ik_restarts must be an integer >= 0, got {self.ik_restarts}")
+        if not isinstance(self.library, SkillLibrary):
+            raise TypeError(f"library must be a lfud.skills.SkillLibrary, got {type(self.library).__name__}")
+
+    @classmethod
+    def from_config(cls, library: SkillLibrary, settings: Mapping[str, Any]) -> "Replayer":
+        """Build from the keys of ``conf/replay/<name>.yaml``.
+
+        ``plan_dt`` and ``time_scale`` become ``policy_settings``; the evaluation-protocol keys
+        :data:`PROTOCOL_KEYS` are ignored here (they say which configurations to replay in);
+        every other key is a constructor argument. An unknown key is an error.
+        """
+        settings = dict(settings)
+        allowed = {"plan_dt", "time_scale", *PROTOCOL_KEYS, *_REPLAYER_ARGUMENTS}
+        unknown = sorted(set(settings) - allowed)
+        if unknown:
+            raise ValueError(f"unknown replay settings {unknown}; expected some of {sorted(allowed)}")
+        policy_settings = {"dt": settings.get("plan_dt"), "time_scale": settings.get("time_scale")}
+        kwargs = {k: settings[k] for k in _REPLAYER_ARGUMENTS if k in settings}
+        return cls(library, policy_settings, **kwargs)
+
+    @property
+    def arm(self):
+        if self.kinematics is None:
+            from lfud.kinematics import default_arm
+
+            self.kinematics = default_arm()
+        return self.kinematics
+
+    @property
+    def plan_dt(self) -> float:
+        """Nominal plan step (s): ``policy_settings["dt"]``, else the segmentation period.
+
+        Without a ``dt`` setting each policy plans at its own demonstration's sample interval
+        (``dt=None``), which is the segmentation period up to round-off.
+        """
+        dt = self.policy_settings.get("dt")
+        return 1.0 / self.library.rate_hz if dt is None else float(dt)
+
+    @property
+    def _policy_dt(self) -> float | None:
+        dt = self.policy_settings.get("dt")
+        return None if dt is None else float(dt)
+
+    @property
+    def time_scale(self) -> float:
+        scale = self.policy_settings.get("time_scale")
+        return 1.0 if scale is None else float(scale)
+
+    # ------------------------------------------------------------------ choosing
+    def choose_demo(self, observed: Mapping[str, np.ndarray]) -> DemoChoice:
+        """The qualifying demonstration whose start object configuration is nearest to ``observed``.
+
+        Args:
+            observed: ``(7,)`` tag pose of every object seen now, by name (torso frame).
+        """
+        lib = self.library
+        distances = np.full(len(lib.demos), np.inf)
+        excluded: dict[int, str] = {}
+        for d, demo in enumerate(lib.demos):
+            segments = lib.replayed_segments(d)
+            if not segments:
+                excluded[d] = "it has no segment with a fitted policy"
+                continue
+            missing = [s.order for s in segments if s.frame is None]
+            if missing:
+                excluded[d] = f"segment(s) {missing} have no frame"
+                continue
+            unseen = sorted({s.frame for s in segments if s.frame != TORSO_FRAME and s.frame not in observed})
+            if unseen:
+                excluded[d] = f"its frame(s) {unseen} are not observed now"
+                continue
+            absent = sorted({s.frame for s in segments if s.frame != TORSO_FRAME and s.frame not in demo.object_poses})
+            if absent:
+                excluded[d] = f"its frame(s) {absent} have no pose at its start"
+                continue
+            common = [name for name in demo.object_poses if name in observed]
+            distances[d] = float(sum(np.linalg.norm(np.asarray(observed[n])[:3] - demo.object_poses[n][:3]) for n in common))
+        if not np.isfinite(distances).any():
+            return DemoChoice(None, float("inf"), distances, excluded)
+        best = int(np.argmin(distances))  # argmin: ties go to the earliest demonstration
+        return DemoChoice(best, float(distances[best]), distances, excluded)
+
+    def retarget_goal(self, segment: LibrarySegment, observed: Mapping[str, np.ndarray]) -> np.ndarray:
+        """``(7,)`` the segment's demonstrated goal moved along with its frame to where it is now."""
+        goal = segment.goal
+        if segment.frame is None or segment.frame == TORSO_FRAME:
+            return goal
+        frame_demo = self.library.demos[segment.demo].object_poses[segment.frame]
+        return transfer_pose(goal, frame_demo, np.asarray(observed[segment.frame], dtype=np.float64), translation_only=self.translation_only)
+
+    # ------------------------------------------------------------------ planning
+    def plan_task(self, demo: int, observed: Mapping[str, np.ndarray], q_start: np.ndarray,
+                  gripper_start: float | None = None) -> TaskPlan:
+        """Plan every segment of ``demo`` and solve its joints, starting from ``q_start`` ``(7,)``.
+
+        ``gripper_start`` (opening now) is the gripper command of the start waypoint (default:
+        the first plan's first gripper value).
+        """
+        lib, arm = self.library, self.arm
+        segments = lib.replayed_segments(demo)
+        if not segments:
+            raise ValueError(f"demonstration {demo} has no segment with a fitted policy")
+        q_start = np.asarray(q_start, dtype=np.float64)
+        rng = np.random.default_rng(self.seed)
+        max_gap = int(math.floor(self.max_gap_duration / self.plan_dt + 1e-9))
+        pose = arm.forward(q_start)
+        q_prev = q_start.copy()
+        q_rows, g_rows, owner, steps = [q_start[None]], [], [np.array([-1])], []
+        plans: list[Plan | None] = []
+        reports = [SegmentReport(order=k, segment=lib.demos[demo].segments[s.order], skill=s.skill, label=s.label, frame=s.frame)
+                   for k, s in enumerate(segments)]
+        failure = ""
+        timer = StageTimer()
+        for k, (seg, rep) in enumerate(zip(segments, reports)):
+            if failure:
+                rep.reason = "not attempted: an earlier segment failed"
+                plans.append(None)
+                continue
+            with timer("plan"):
+                rep.goal = self.retarget_goal(seg, observed)
+                plan = self.plan_segment(seg, pose, rep.goal, observed)
+            plans.append(plan)
+            rep.plan_steps, rep.plan_duration, rep.at_goal = plan.num_steps, plan.duration, bool(plan.at_goal)
+            targets = plan.poses[1:]
+            with timer("ik"):
+                q_seg, ok_seg, err = self._solve_path(targets, q_prev, max_gap, rng)
+                q_fill, bridged, bad_run = bridge_gaps(q_seg, ok_seg, q_prev, max_gap)
+            rep.ik_failed, rep.bridged = int((~ok_seg).sum()), bridged
+            rep.max_position_error = float(err[ok_seg].max()) if ok_seg.any() else float("nan")
+            if bad_run is not None:
+                with timer("ik"):
+                    rep.reason = self._describe_failure(targets, q_fill, ok_seg, bad_run, err, max_gap)
+                failure = f"segment {k} (skill {seg.skill}, label {seg.label}, frame {seg.frame}): {rep.reason}"
+                continue
+            rep.ok = True
+            q_rows.append(q_fill)
+            grip = plan.gripper if plan.gripper is not None else np.full(plan.num_steps, np.nan)
+            if not g_rows:
+                g_rows.append(np.array([grip[0] if gripper_start is None else gripper_start]))
+            g_rows.append(grip[1:])
+            owner.append(np.full(len(targets), k))
+            steps.append(np.diff(plan.times))
+            q_prev, pose = q_fill[-1], plan.poses[-1]
+        if not g_rows:
+            g_rows.append(np.array([np.nan if gripper_start is None else gripper_start]))
+        gripper = np.concatenate(g_rows)
+        gripper = _fill_nan_forward(gripper)
+        return TaskPlan(demo=demo, plans=plans, reports=reports, joint_waypoints=np.vstack(q_rows), gripper=gripper,
+                        segment_of_waypoint=np.concatenate(owner), intervals=np.concatenate(steps) if steps else np.zeros(0), ok=not failure, reason=failure, seconds=dict(timer.seconds))
+
+    def _frame_now(self, segment: LibrarySegment, observed: Mapping[str, np.ndarray]) -> np.ndarray | None:
+        """``(7,)`` pose of the segment's policy frame to plan in now (``None``: torso coordinates).
+
+        With ``translation_only`` the frame keeps its demonstrated orientation and only moves.
+        """
+        name = segment.policy_frame
+        if name == TORSO_FRAME:
+            return None
+        now = np.asarray(observed[name], dtype=np.float64)
+        if self.translation_only:
+            return np.concatenate([now[:3], self.library.demos[segment.demo].object_poses[name][3:]])
+        return now
+
+    def plan_segment(self, segment: LibrarySegment, start: np.ndarray, goal: np.ndarray, observed: Mapping[str, np.ndarray]) -> Plan:
+        """The segment's policy planned from ``start`` to ``goal`` (torso frame), in its policy frame's coordinates."""
+        tau = segment.duration * self.time_scale
+        frame = self._frame_now(segment, observed)
+        if frame is None:
+            return segment.policy.plan(start, goal, dt=self._policy_dt, tau=tau)
+        local = segment.policy.plan(relative_pose(frame, start), relative_pose(frame, goal), dt=self._policy_dt, tau=tau)
+        return plan_in_torso(local, frame, start)
+
+    def _solve_path(self, targets: np.ndarray, seed: np.ndarray, max_gap: int, rng: np.random.Generator):
+        """IK waypoint by waypoint from ``seed``; stops early once a failure run exceeds ``max_gap``.
+
+        Returns ``(q (N, 7), converged (N,), position_error (N,) m)``; unattempted rows are
+        marked unconverged with NaN error.
+        """
+        n = targets.shape[0]
+        q = np.repeat(np.asarray(seed, dtype=np.float64)[None], n, axis=0)
+        ok = np.zeros(n, dtype=bool)
+        err = np.full(n, np.nan)
+        run = 0
+        for i in range(n):
+            res = self.arm.inverse(targets[i], seed, num_restarts=int(self.ik_restarts), rng=rng if self.ik_restarts else None)
+            q[i], ok[i], err[i] = res.q, res.converged, res.position_error
+            if res.converged:
+                seed, run = res.q, 0
+            else:
+                run += 1
+                if run > max_gap:
+                    break
+        return q, ok, err
+
+    def _describe_failure(self, targets, q, ok, run, err, max_gap) -> str:
+        first, last = run
+        dt = self.plan_dt
+        seed = q[first - 1] if first > 0 else None
+        if seed is None or not ok[:first].any():
+            seed = q[0]
+        goal_res = self.arm.inverse(targets[-1], seed)
+        where = f"waypoints {first + 1}..{last + 1} of {len(targets)} (t = {(first + 1) * dt:.1f}–{(last + 1) * dt:.1f} s)"
+        e = err[first]
+        if not goal_res.converged:
+            return (f"goal unreachable: IK does not reach the segment's goal (position error {goal_res.position_error * 1000:.0f} mm); "
+                    f"IK first failed at {where}, error {e * 1000:.0f} mm")
+        return f"IK failed on {where}, error {e * 1000:.0f} mm: more than the {max_gap} waypoints ({self.max_gap_duration:.2f} s) that are bridged"
+
+    # ------------------------------------------------------------------ timing
+    def joint_trajectory(self, task: TaskPlan, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(M, 8)`` joint commands + gripper at ``rate_hz`` for a solved :class:`TaskPlan`, and
+        the ``(N,)`` knot time of each waypoint (s, after re-timing)."""
+        arm = self.arm
+        vmax = arm.velocity_limits()
+        lower, upper = arm.joint_limits()
+        times = retime_for_velocity_limits(task.joint_waypoints, task.intervals, self.velocity_limit_scale * vmax)
+        samples, times = spline_trajectory(times, task.joint_waypoints, rate_hz, vmax, lower, upper)
+        t = np.arange(1, samples.shape[0] + 1) / rate_hz
+        gripper = np.interp(np.minimum(t, times[-1]), times, task.gripper)
+        traj = np.column_stack([samples, gripper])
+        hold = int(round(self.settle_time * rate_hz))
+        if hold:
+            traj = np.vstack([traj, np.repeat(traj[-1:], hold, axis=0)])
+        for rep in task.reports:
+            rows = np.flatnonzero(task.segment_of_waypoint == rep.order)
+            if rows.size:
+                rep.duration = float(times[rows[-1]] - times[rows[0] - 1])
+        return traj, times
+
+    # ------------------------------------------------------------------ trials
+    def replay_trial(self, backend: Any, perception: Any, config: Any) -> TrialResult:
+        """Reset ``backend`` to ``config``, observe, choose, plan, execute and check one trial.
+
+        Planning and IK failures are reported in the result, not raised.
+        """
+        timer = StageTimer()
+        start = time.perf_counter()
+        name = getattr(config, "name", str(config))
+
+        def finish(result: TrialResult) -> TrialResult:
+            result.seconds = dict(timer.seconds)
+            result.seconds["total"] = time.perf_counter() - start
+            return result
+
+        with timer("reset"):
+            backend.reset(config)
+        with timer("perceive"):
+            observed = observed_poses(perception.perceive(backend))
+        with timer("choose"):
+            choice = self.choose_demo(observed)
+        if choice.demo is None:
+            why = "; ".join(f"demo {d}: {r}" for d, r in sorted(choice.excluded.items())) or "the library has no demonstrations"
+            return finish(TrialResult(name, False, f"no demonstration qualifies for replay ({why})"))
+        q0, g0 = backend.joint_state()
+        task = self.plan_task(choice.demo, observed, q0, gripper_start=g0)
+        timer.seconds.update(task.seconds)
+        result = TrialResult(name, False, task.reason, choice.demo, choice.distance, task.reports)
+        if not task.ok:
+            return finish(result)
+        with timer("timing"):
+            traj, _ = self.joint_trajectory(task, backend.control_rate_hz)
+        with timer("execute"):
+            log = backend.execute(traj, rate_hz=backend.control_rate_hz)
+        with timer("check"):
+            report = check_success(log, config)
+        result.success, result.reason, result.details = bool(report.success), report.reason, report.details
+        result.execution = {
+            "steps": int(log.num_steps), "duration": float(log.num_steps / log.rate_hz), "grasp_step": int(log.grasp_step),
+            "releases": len(log.release_steps), "contacts": int(len(log.pen_contact_steps)),
+            "lift_height": float(log.marker_lift_height), "max_tracking_error": float(log.max_tracking_error),
+        }
+        return finish(result)
+
+    def replay_trials(self, backend: Any, perception: Any, configs: Sequence[Any], progress: bool = True) -> list[TrialResult]:
+        """:meth:`replay_trial` for each configuration; an exception fails that trial only.
+
+        With ``progress``, one line per trial goes to stderr.
+        """
+        results = []
+        for i, config in enumerate(configs):
+            t0 = time.perf_counter()
+            try:
+                result = self.replay_trial(backend, perception, config)
+            except Exception as e:  # one broken trial must not stop the evaluation
+                result = TrialResult(getattr(config, "name", str(config)), False, f"{type(e).__name__}: {e}",
+                                     seconds={"total": time.perf_counter() - t0})
+            results.append(result)
+            if progress:
+                done = sum(r.success for r in results)
+                print(f"[replay {i + 1}/{len(configs)}] {result.config_name}: {'ok  ' if result.success else 'FAIL'} "
+                      f"demo {result.chosen_demo} {result.seconds.get('total', 0.0):.1f} s  ({done}/{len(results)} ok)"
+                      + ("" if result.success else f"  {result.reason}"), file=sys.stderr, flush=True)
+        return results
+
+
+def summarize_trials(results: Sequence[TrialResult]) -> dict[str, Any]:
+    """Success count and rate, failure-reason histogram, mean/max seconds per stage."""
+    n = len(results)
+    successes = sum(r.success for r in results)
+    reasons: dict[str, int] = {}
+    for r in results:
+        if not r.success:
+            key = _reason_kind(r.reason)
+            reasons[key] = reasons.get(key, 0) + 1
+    stages = sorted({k for r in results for k in r.seconds})
+    seconds = {k: {"mean": float(np.mean([r.seconds.get(k, 0.0) for r in results])),
+                   "max": float(np.max([r.seconds.get(k, 0.0) for r in results]))} for k in stages} if n else {}
+    return {"trials": n, "successes": successes, "success_rate": successes / n if n else float("nan"),
+            "failure_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])), "seconds": seconds,
+            "chosen_demos": {str(d): sum(r.chosen_demo == d for r in results) for d in sorted({r.chosen_demo for r in results if r.chosen_demo is not None})}}
+
+
+def _reason_kind(reason: str) -> str:
+    """A failure reason without its numbers, to count like failures together."""
+    import re
+
+    text = re.sub(r"\(position error [^)]*\)", "", reason)
+    text = re.sub(r"waypoints \d+\.\.\d+ of \d+ \(t = [^)]*\)", "waypoints …", text)
+    text = re.sub(r"-?\d+(\.\d+)?", "#", text)
+    return text.strip()
+
+
+def _fill_nan_forward(values: np.ndarray) -> np.ndarray:
+    """Replace NaN entries by the last finite value before them (the first finite one at the start; 1.0 if none)."""
+    values = np.array(values, dtype=np.float64, copy=True)
+    finite = np.isfinite(values)
+    if not finite.any():
+        return np.ones_like(values)
+    idx = np.where(finite, np.arange(values.size), 0)
+    np.maximum.accumulate(idx, out=idx)
+    out = values[idx]
+    first = int(np.argmax(finite))
+    out[:first] = values[first]
+    return out
+
+
+def _plain(obj: Any) -> Any:
+    """numpy scalars/arrays to Python, recursively (for JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    return obj

@@ -1,0 +1,240 @@
+"""Skill library: building from segments and frames, save/load round trip, bad files."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from lfud.demonstration import Demonstration
+from lfud.frames import FrameAssignment
+from lfud.plugins.policies.dmp import DMPPolicy
+from lfud.preprocess import DIMENSION_NAMES, PreprocessedDemos
+from lfud.segmentation import Segmentation
+from lfud.skills import (
+    FORMAT_VERSION,
+    SkillLibrary,
+    SkillLibraryFormatError,
+    build_library,
+    policy_config,
+    true_phase_segmentation,
+)
+
+RATE = 10.0
+
+
+def _series(T: int, offset: float) -> np.ndarray:
+    """``(T, 8)`` smooth pose + gripper series: a curve in xyz, a slow turn about z, a gripper closing."""
+    t = np.arange(T) / RATE
+    xyz = np.column_stack([0.4 + 0.1 * np.sin(t) + offset, 0.1 * t, -0.1 + 0.02 * np.cos(2 * t)])
+    quat = Rotation.from_euler("z", 0.2 * t[:, None]).as_quat()
+    grip = np.clip(1.5 - t, 0.0, 1.0)
+    return np.column_stack([xyz, quat, grip])
+
+
+def make_inputs(lengths=(20, 17), labels=None):
+    """Two tiny demonstrations, their 'preprocessing', labels and frames, built by hand."""
+    raws = [_series(T, 0.01 * i) for i, T in enumerate(lengths)]
+    if labels is None:
+        labels = [np.r_[[0] * 8, [1] * 7, [2] * 5], np.r_[[1] * 9, [2] * 7, [0]]]
+    timestamps = [np.arange(T) / RATE for T in lengths]
+    pre = PreprocessedDemos(timestamps=timestamps, raw=raws, normalized=[r.copy() for r in raws], mean=np.zeros(8),
+                            scale=np.ones(8), original_timestamps=timestamps, dimension_names=DIMENSION_NAMES)
+    poses = [{"cup": np.array([0.5, 0.1 * i, 0.0, 0, 0, 0, 1.0]), "board": np.array([0.6, -0.1, 0.0, 0, 0, 0.3826834, 0.9238795])}
+             for i in range(len(lengths))]
+    demos = [Demonstration(joint_positions=np.zeros((T, 7)), gripper=np.ones(T), fps=RATE, object_poses=p,
+                           config_name=f"config_{i}", episode_index=10 + i) for i, (T, p) in enumerate(zip(lengths, poses))]
+    seg = Segmentation(labels=labels)
+    frame_of_label = {0: "torso", 1: "cup", 2: "board"}
+    frames = [frame_of_label[s.label] for s in seg.segments]
+    frames[-1] = None  # the last, one-step segment of demo 1 stays unassigned
+    return demos, pre, seg, FrameAssignment.from_frames(seg.segments, frames)
+
+
+@pytest.fixture(scope="module")
+def library():
+    demos, pre, seg, fa = make_inputs()
+    return build_library(demos, pre, seg, fa, lambda: DMPPolicy(approximator="fourier", num_bases=8))
+
+
+def test_build_cuts_examples_with_shared_boundaries(library):
+    demos, pre, seg, fa = make_inputs()
+    assert [d.config_name for d in library.demos] == ["config_0", "config_1"]
+    assert [d.episode_index for d in library.demos] == [10, 11]
+    np.testing.assert_array_equal(library.demos[1].object_poses["cup"], demos[1].object_poses["cup"])
+    assert library.rate_hz == pytest.approx(RATE)
+    assert library.skills == fa.skills
+    # Demo 0: labels 0 0..7 | 1 8..14 | 2 15..19; examples share the next segment's first sample.
+    s0, s1, s2 = library.demo_segments(0)
+    assert (s0.start, s0.end, s0.label, s0.frame, s0.order) == (0, 8, 0, "torso", 0)
+    np.testing.assert_array_equal(s0.poses, pre.raw[0][0:9, :7])
+    np.testing.assert_array_equal(s0.gripper, pre.raw[0][0:9, 7])
+    np.testing.assert_array_equal(s0.times, pre.timestamps[0][0:9])
+    np.testing.assert_array_equal(s1.poses[0], s0.poses[-1])
+    # The last segment ends at the demonstration's last sample.
+    np.testing.assert_array_equal(s2.poses, pre.raw[0][15:20, :7])
+    assert s2.duration == pytest.approx(0.4)
+    # Demo 1's final one-step segment has a 1-sample example: no policy, not replayed, no frame.
+    last = library.demo_segments(1)[-1]
+    assert last.times.size == 1 and last.policy is None and last.frame is None
+    assert [s.order for s in library.replayed_segments(1)] == [0, 1]
+    assert library.missing_frames(1) == []
+    # Policies of object-frame skills are fitted in that object's coordinates, the rest in torso ones.
+    assert [s.policy_frame for s in library.segments] == ["torso", "cup", "board", "cup", "board", "torso"]
+    local_goal = s1.policy.get_state()["goal"]
+    np.testing.assert_allclose(local_goal[:3], s1.goal[:3] - demos[0].object_poses["cup"][:3], atol=1e-12)
+    # Skill indices follow the frame assignment.
+    assert [s.skill for s in library.segments] == fa.segment_skill.tolist()
+    # A fitted policy reproduces its own example's goal.
+    plan = s1.policy.plan(s1.poses[0], s1.goal)
+    np.testing.assert_allclose(plan.poses[-1, :3], s1.goal[:3], atol=0.01)
+
+
+def test_build_rejects_inputs_that_do_not_belong_together():
+    demos, pre, seg, fa = make_inputs()
+    with pytest.raises(ValueError, match="one preprocessed series and one label sequence per demonstration"):
+        build_library(demos[:1], pre, seg, fa, DMPPolicy)
+    short = Segmentation(labels=[seg.labels[0][:-1], seg.labels[1]])
+    with pytest.raises(ValueError, match=r"labels\[0\] has shape \(19,\)"):
+        build_library(demos, pre, short, FrameAssignment.from_frames(short.segments, [None] * len(short.segments)), DMPPolicy)
+    other = Segmentation(labels=[np.zeros(20, int), np.zeros(17, int)])
+    with pytest.raises(ValueError, match="not computed on this segmentation"):
+        build_library(demos, pre, other, fa, DMPPolicy)
+
+
+def test_examples_can_come_from_a_second_preprocessing():
+    demos, pre, seg, fa = make_inputs()
+    shifted = PreprocessedDemos(pre.timestamps, [r + np.r_[0.05, np.zeros(7)] for r in pre.raw], pre.normalized, pre.mean,
+                                pre.scale, pre.original_timestamps, pre.dimension_names)
+    lib = build_library(demos, pre, seg, fa, DMPPolicy, examples=shifted)
+    np.testing.assert_array_equal(lib.segments[0].poses, shifted.raw[0][0:9, :7])
+    bad = PreprocessedDemos([t[:-1] for t in pre.timestamps], [r[:-1] for r in pre.raw], pre.normalized, pre.mean, pre.scale,
+                            pre.original_timestamps, pre.dimension_names)
+    with pytest.raises(ValueError, match="examples timestamps of demo 0"):
+        build_library(demos, pre, seg, fa, DMPPolicy, examples=bad)
+
+
+def test_save_load_round_trip_plans_bit_identically(library, tmp_path):
+    path = library.save(tmp_path / "lib")
+    payload = json.loads((path / "library.json").read_text())
+    assert payload["format_version"] == FORMAT_VERSION and payload["policy"]["approximator"] == "fourier"
+    loaded = SkillLibrary.load(path)
+    assert loaded.skills == library.skills
+    assert loaded.rate_hz == library.rate_hz and loaded.policy_config == library.policy_config
+    for a, b in zip(library.labels, loaded.labels):
+        np.testing.assert_array_equal(a, b)
+    for d, (da, db) in enumerate(zip(library.demos, loaded.demos)):
+        assert (da.config_name, da.episode_index, da.num_steps, da.segments) == (db.config_name, db.episode_index, db.num_steps, db.segments)
+        for name in da.object_poses:
+            np.testing.assert_array_equal(da.object_poses[name], db.object_poses[name])
+    goal_shift = np.array([0.03, -0.02, 0.01, 0, 0, 0, 0])
+    for sa, sb in zip(library.segments, loaded.segments):
+        fields = ("demo", "order", "start", "end", "label", "skill", "frame", "policy_frame")
+        assert [getattr(sa, f) for f in fields] == [getattr(sb, f) for f in fields]
+        np.testing.assert_array_equal(sa.poses, sb.poses)
+        np.testing.assert_array_equal(sa.times, sb.times)
+        if sa.policy is None:
+            assert sb.policy is None
+            continue
+        assert isinstance(sb.policy, DMPPolicy) and sb.policy.num_bases == 8
+        pa = sa.policy.plan(sa.poses[0], sa.goal + goal_shift, dt=0.05)
+        pb = sb.policy.plan(sa.poses[0], sa.goal + goal_shift, dt=0.05)
+        np.testing.assert_array_equal(pa.poses, pb.poses)
+        np.testing.assert_array_equal(pa.gripper, pb.gripper)
+
+
+@pytest.mark.parametrize("approximator", ["linear", "rbf"])
+@pytest.mark.parametrize("orientation", ["components", "quaternion"])
+def test_dmp_state_round_trip_for_every_variant(approximator, orientation, tmp_path):
+    demos, pre, seg, fa = make_inputs()
+    lib = build_library(demos, pre, seg, fa, lambda: DMPPolicy(approximator=approximator, orientation=orientation, num_bases=6))
+    loaded = SkillLibrary.load(lib.save(tmp_path / "lib"))
+    sa, sb = lib.segments[1], loaded.segments[1]
+    goal = sa.goal.copy()
+    goal[:3] += 0.05
+    np.testing.assert_array_equal(sa.policy.plan(sa.poses[0], goal).poses, sb.policy.plan(sa.poses[0], goal).poses)
+
+
+def test_save_is_atomic_and_refuses_to_overwrite(library, tmp_path):
+    path = library.save(tmp_path / "lib")
+    with pytest.raises(FileExistsError, match="overwrite=True"):
+        library.save(path)
+    marker = path / "stale.txt"
+    marker.write_text("old")
+    library.save(path, overwrite=True)
+    assert not marker.exists() and (path / "library.json").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lib"]  # no temporary folders left
+
+
+def test_policy_config_names_class_and_arguments():
+    cfg = policy_config(DMPPolicy(K=64.0, approximator="rbf", goal_threshold=[0.01] * 7))
+    assert cfg["_target_"] == "lfud.plugins.policies.dmp.DMPPolicy"
+    assert cfg["K"] == 64.0 and cfg["approximator"] == "rbf" and cfg["goal_threshold"] == [0.01] * 7 and cfg["D"] is None
+
+
+def _edit_json(path, edit):
+    payload = json.loads((path / "library.json").read_text())
+    edit(payload)
+    (path / "library.json").write_text(json.dumps(payload))
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda p: p.update(format_version=99), r"library\.json: field 'format_version' is 99; this lfud reads version 1"),
+        (lambda p: p.update(format="something"), r"library\.json: field 'format' must be 'lfud.skill_library'"),
+        (lambda p: p["segments"][2].update(start="x"), r"library\.json: field 'segments\[2\]\.start' must be of type int"),
+        (lambda p: p["segments"][0].pop("frame"), r"field 'segments\[0\]\.frame' is missing"),
+        (lambda p: p["segments"][1].update(skill=50), r"field 'segments\[1\]\.skill' is 50, but there are"),
+        (lambda p: p["demos"][0]["object_poses"].update(cup=[1, 2]), r"field 'demos\[0\]\.object_poses\.cup' must be a list of 7 numbers"),
+        (lambda p: p["demos"][1].update(segments=[3, 99]), r"field 'demos\[1\]\.segments\[1\]' must index 'segments'"),
+        (lambda p: p.update(rate_hz=-1), r"field 'rate_hz' must be > 0"),
+        (lambda p: p["segments"][1].update(policy_frame="lamp"), r"field 'segments\[1\]\.policy_frame' is 'lamp', which is neither"),
+        (lambda p: p["policy"].update(_target_="os.path.join"), r"field 'policy\._target_' names 'os.path.join', which is not a policy class"),
+        (lambda p: p["policy"].update(approximator="linear"), r"'segments\[0\]\.policy_state': DMP state was learned with approximator='fourier'"),
+        (lambda p: p["segments"][0]["policy_state"].pop("tau"), r"'segments\[0\]\.policy_state': DMP state lacks 'tau'"),
+    ],
+)
+def test_malformed_library_json_names_file_and_field(library, tmp_path, edit, message):
+    path = library.save(tmp_path / "lib")
+    _edit_json(path, edit)
+    with pytest.raises(SkillLibraryFormatError, match=message):
+        SkillLibrary.load(path)
+
+
+def test_broken_files_give_clear_errors(library, tmp_path):
+    with pytest.raises(FileNotFoundError, match="not a skill library folder"):
+        SkillLibrary.load(tmp_path / "nowhere")
+    path = library.save(tmp_path / "lib")
+    (path / "library.json").write_text("{not json")
+    with pytest.raises(SkillLibraryFormatError, match=r"library\.json: not valid JSON"):
+        SkillLibrary.load(path)
+    path = library.save(tmp_path / "lib2")
+    arrays = dict(np.load(path / "arrays.npz"))
+    arrays["segments/1/poses"] = arrays["segments/1/poses"][:, :6]
+    np.savez(path / "arrays.npz", **arrays)
+    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: array 'segments/1/poses' must have shape \(\d+, 7\)"):
+        SkillLibrary.load(path)
+    del arrays["labels/1"]
+    np.savez(path / "arrays.npz", **arrays)
+    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: array 'labels/1' is missing"):
+        SkillLibrary.load(path)
+    (path / "arrays.npz").write_bytes(b"garbage")
+    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: not a readable \.npz archive"):
+        SkillLibrary.load(path)
+    shutil.rmtree(path)
+
+
+def test_true_phase_segmentation_is_nearest_in_time_and_compact():
+    phase = np.r_[[3] * 7, [5] * 8, [3] * 5]  # 20 samples at 20 Hz: 0.0 .. 0.95 s
+    demo = Demonstration(joint_positions=np.zeros((20, 7)), gripper=np.ones(20), fps=20.0, true_phase=phase)
+    ts = np.arange(10) / 10.0  # resampled at 10 Hz: sample k <-> original 2k
+    pre = PreprocessedDemos([ts], [np.zeros((10, 8))], [np.zeros((10, 8))], np.zeros(8), np.ones(8), [np.arange(20) / 20.0], DIMENSION_NAMES)
+    seg = true_phase_segmentation([demo], pre)
+    np.testing.assert_array_equal(seg.labels[0], [0, 0, 0, 0, 1, 1, 1, 1, 0, 0])
+    assert seg.diagnostics["phase_of_label"] == [3, 5]
+    with pytest.raises(ValueError, match="has no true_phase"):
+        true_phase_segmentation([Demonstration(joint_positions=np.zeros((20, 7)), gripper=np.ones(20), fps=20.0)], pre)
