@@ -168,6 +168,21 @@ def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
     return results
 
 
+def replay_metrics(trials: list) -> dict[str, Any]:
+    """The ``replay.*`` keys of ``metrics.json`` (see :func:`run_metrics`)."""
+    from lfud.replay import summarize_trials
+
+    summary = summarize_trials(trials)
+    return {
+        "replay.trials": summary["trials"],
+        "replay.successes": summary["successes"],
+        "replay.success_rate": summary["success_rate"],
+        "replay.failure_reasons": summary["failure_reasons"],
+        "replay.seconds_per_trial": summary["seconds"].get("total", {}).get("mean", float("nan")),
+        "replay.per_trial": [{"config": r.config_name, "success": r.success, "reason": r.reason, "chosen_demo": r.chosen_demo} for r in trials],
+    }
+
+
 def run_metrics(learned: LearnResult, trials: list, seconds: dict[str, float]) -> dict[str, Any]:
     """The documented ``metrics.json`` of ``lfud-run``.
 
@@ -185,17 +200,9 @@ def run_metrics(learned: LearnResult, trials: list, seconds: dict[str, float]) -
         ``time.<stage>``: wall seconds per stage (load, preprocess, segment, frames, skills,
         replay) and ``time.total``.
     """
-    from lfud.replay import summarize_trials
-
     assignment = learned.assignment
-    summary = summarize_trials(trials)
     metrics: dict[str, Any] = {
-        "replay.trials": summary["trials"],
-        "replay.successes": summary["successes"],
-        "replay.success_rate": summary["success_rate"],
-        "replay.failure_reasons": summary["failure_reasons"],
-        "replay.seconds_per_trial": summary["seconds"].get("total", {}).get("mean", float("nan")),
-        "replay.per_trial": [{"config": r.config_name, "success": r.success, "reason": r.reason, "chosen_demo": r.chosen_demo} for r in trials],
+        **replay_metrics(trials),
         "learn.num_demonstrations": len(learned.demos),
         "learn.num_labels": learned.segmentation.num_labels,
         "learn.num_skills": assignment.num_skills,

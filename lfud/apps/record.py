@@ -26,6 +26,9 @@ def main(cfg: DictConfig) -> None:
 
     from hydra.utils import instantiate
 
+    output = repo_path(cfg.output)
+    if output.exists() and not cfg.overwrite:  # say so before minutes of recording, not after
+        raise FileExistsError(f"{output} already exists; refusing to overwrite it (pass overwrite=true to replace it)")
     backend = instantiate(cfg.robot)
     try:
         demos = record_demonstrations(backend, instantiate(cfg.perception), instantiate(cfg.demonstrator), seed=cfg.seed, progress=True)
@@ -35,7 +38,7 @@ def main(cfg: DictConfig) -> None:
         for k, demo in enumerate(demos):
             if demo.camera:
                 viz.log_camera(demo.camera, object_poses=demo.object_poses, name=f"demo_{k}")
-    root = save_demonstrations(demos, repo_path(cfg.output), repo_id=cfg.repo_id, overwrite=cfg.overwrite, progress=False)
+    root = save_demonstrations(demos, output, repo_id=cfg.repo_id, overwrite=cfg.overwrite, progress=False)
     print(summarize(demos))
     print(f"dataset written to {root}")
 

@@ -1,0 +1,42 @@
+"""``lfud-replay``: replay a saved skill library in novel configurations, without re-learning.
+
+    lfud-replay library=outputs/<date>/<time>/library
+    lfud-replay library=... replay.num_configs=10 replay.translation_only=true
+
+Writes ``replay.json`` (the same ``replay.*`` keys as ``lfud-run``'s ``metrics.json``) into the
+Hydra output directory and prints the success rate.
+"""
+
+from __future__ import annotations
+
+import lfud.apps  # noqa: F401  (process environment first)
+
+import json
+
+import hydra
+from omegaconf import DictConfig
+
+from lfud.apps.common import CONFIG_DIR, repo_path
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="replay_app")
+def main(cfg: DictConfig) -> None:
+    from hydra.utils import instantiate
+
+    from lfud.apps.common import output_dir
+    from lfud.files import write_json_atomic
+    from lfud.pipeline import replay, replay_metrics
+    from lfud.skills import SkillLibrary
+
+    library = SkillLibrary.load(repo_path(cfg.library))
+    with instantiate(cfg.viz) as viz:
+        trials = replay(cfg, library, viz)
+    metrics = replay_metrics(trials)
+    write_json_atomic(output_dir() / "replay.json", json.loads(json.dumps(metrics, default=str)))
+    print(f"replay: {metrics['replay.successes']}/{metrics['replay.trials']} novel configurations succeeded")
+    for reason, count in metrics["replay.failure_reasons"].items():
+        print(f"  {count:>3} x {reason}")
+
+
+if __name__ == "__main__":
+    main()

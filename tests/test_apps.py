@@ -1,0 +1,65 @@
+"""The console scripts end to end, as a user runs them (small settings so they take seconds)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+FAST_SEGMENTER = ["segmenter=arhmm", "segmenter.num_states=8", "segmenter.num_chains=1", "segmenter.num_iterations=30",
+                  "segmenter.n_jobs=1", "segmenter.progress=false"]
+
+
+def _run(args: list[str], tmp_path: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "HYDRA_FULL_ERROR": "1"}
+    return subprocess.run(args, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+
+
+def test_lfud_run_writes_the_documented_metrics(tmp_path):
+    out = tmp_path / "run"
+    res = _run([str(BIN / "lfud-run"), *FAST_SEGMENTER, "replay.num_configs=2", "seed=1", f"hydra.run.dir={out}"], tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("replay.trials", "replay.successes", "replay.success_rate", "learn.num_skills", "time.segment", "time.replay", "time.total"):
+        assert key in metrics, key
+    assert metrics["replay.trials"] == 2 and 0 <= metrics["replay.successes"] <= 2
+    assert metrics["replay.success_rate"] == metrics["replay.successes"] / 2
+    assert metrics["learn.num_skills"] == len(metrics["learn.skills"]) > 0
+    assert len(metrics["replay.per_trial"]) == 2
+    assert (out / "summary.txt").read_text().startswith("segmented 7 demonstrations")
+    assert (out / "library" / "library.json").is_file() and (out / "segmentation.npz").is_file()
+    assert "novel configurations succeeded" in res.stdout
+
+    # the saved library replays without re-learning
+    again = tmp_path / "replay"
+    res = _run([str(BIN / "lfud-replay"), f"library={out / 'library'}", "replay.num_configs=1", f"hydra.run.dir={again}"], tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    replayed = json.loads((again / "replay.json").read_text())
+    assert replayed["replay.trials"] == 1
+    assert replayed["replay.per_trial"][0]["success"] == metrics["replay.per_trial"][0]["success"]
+
+
+def test_missing_dataset_is_one_clear_line(tmp_path):
+    res = _run([str(BIN / "lfud-learn"), f"dataset.root={tmp_path / 'nope'}", f"hydra.run.dir={tmp_path / 'out'}"], tmp_path)
+    assert res.returncode != 0
+    assert f"dataset {tmp_path / 'nope'}: not found" in res.stderr
+    assert (tmp_path / "out" / "error.txt").read_text().startswith("DatasetError:")
+
+
+@pytest.mark.slow
+def test_lfud_record_writes_a_dataset_lerobot_and_lfud_can_read(tmp_path):
+    out = tmp_path / "ds"
+    res = _run([str(BIN / "lfud-record"), f"output={out}", "demonstrator.time_scale=0.5", f"hydra.run.dir={tmp_path / 'rec'}"], tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    from lfud.dataset import load_demonstrations
+
+    demos = load_demonstrations(out)
+    assert len(demos) == 7 and demos[6].config_name == "config_b"
+    res = _run([str(BIN / "lfud-record"), f"output={out}", f"hydra.run.dir={tmp_path / 'rec2'}"], tmp_path)
+    assert res.returncode != 0 and "refusing to overwrite" in res.stderr
