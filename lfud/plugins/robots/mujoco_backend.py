@@ -27,11 +27,14 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import zlib  # noqa: E402
+
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lfud.geometry import compose_poses, invert_pose, matrix_to_pose  # noqa: E402
 from lfud.robot import ARM_JOINTS, CameraFrame, ExecutionLog  # noqa: E402
+from lfud.sensing import SensorNoise  # noqa: E402
 from lfud.task import OBJECT_NAMES, TaskConfiguration  # noqa: E402
 
 from .mujoco_scene import (  # noqa: E402
@@ -58,6 +61,10 @@ class MujocoBackend:
         grasp_tolerance: max distance (m) between the tool frame and the marker's grasp point
             for a closing gripper to take the marker.
         render_depth: also render depth in :meth:`camera_frame` (else depth is all NaN).
+        sensor_noise: keyword arguments of a :class:`lfud.sensing.SensorNoise` applied to every
+            :meth:`camera_frame` (Kinect-like depth noise, RGB-depth misregistration, image noise),
+            or None for perfect sensing. Its noise stream restarts at every :meth:`reset` from its
+            ``seed`` and the configuration's name, so a given configuration gives the same frames.
     """
 
     def __init__(
@@ -70,6 +77,7 @@ class MujocoBackend:
         control_bandwidth_hz: float = 8.0,
         grasp_tolerance: float = 0.012,
         render_depth: bool = True,
+        sensor_noise: dict | None = None,
     ) -> None:
         self.width = width
         self.height = height
@@ -79,6 +87,8 @@ class MujocoBackend:
         self.control_bandwidth_hz = control_bandwidth_hz
         self.grasp_tolerance = grasp_tolerance
         self.render_depth = render_depth
+        self.sensor_noise = sensor_noise
+        self.sensor_noise_: SensorNoise | None = None
         self.model_: mujoco.MjModel | None = None
         self.data_: mujoco.MjData | None = None
         self.index_: SceneIndex | None = None
@@ -98,6 +108,9 @@ class MujocoBackend:
                                                timestep=self.physics_timestep)
         self.data_ = mujoco.MjData(self.model_)
         self.config_ = config
+        self.sensor_noise_ = None if self.sensor_noise is None else SensorNoise(**dict(self.sensor_noise))
+        if self.sensor_noise_ is not None:
+            self.sensor_noise_.reset(key=zlib.crc32(config.name.encode()))  # stable across processes, unlike hash()
         self.data_.qpos[:] = self.index_.start_qpos
         mujoco.mj_forward(self.model_, self.data_)
         self._marker_rest_z = float(self.data_.xpos[self.index_.marker_body][2])
@@ -361,7 +374,7 @@ class MujocoBackend:
         return self._torso_pose(self.data_.cam_xpos[c], rot)
 
     def camera_frame(self) -> CameraFrame:
-        """Render the head RGB-D camera now."""
+        """Render the head RGB-D camera now (through :attr:`sensor_noise` if one is configured)."""
         self._require_reset()
         r = self._get_renderer()
         mujoco.mj_kinematics(self.model_, self.data_)  # places ink discs moved since the last physics step
@@ -374,7 +387,8 @@ class MujocoBackend:
             r.disable_depth_rendering()
         else:
             depth = np.full((self.height, self.width), np.nan, np.float32)
-        return CameraFrame(rgb=rgb, depth=depth, intrinsics=self.intrinsics(), pose=self.camera_pose(), time=float(self.data_.time))
+        frame = CameraFrame(rgb=rgb, depth=depth, intrinsics=self.intrinsics(), pose=self.camera_pose(), time=float(self.data_.time))
+        return frame if self.sensor_noise_ is None else self.sensor_noise_.apply(frame)
 
     def render_view(self, camera: mujoco.MjvCamera | str, width: int = 640, height: int = 480) -> np.ndarray:
         """``(height, width, 3)`` uint8 render from any camera (e.g. a free third-person MjvCamera)."""
