@@ -4,7 +4,7 @@
 #   lfud-record output=datasets/whiteboard_survey overwrite=true   # regenerate the embedded default
 defaults:
   - robot: mujoco
-  - perception: ground_truth
+  - perception: aruco         # the tags as the head camera sees them (perception=ground_truth: the simulator's poses)
   - viz: none             # viz=rerun writes lfud.rrd into the output directory
   - _self_
 

@@ -10,7 +10,7 @@ defaults:
   - frames: endpoint_cluster
   - policy: dmp
   - robot: mujoco
-  - perception: ground_truth
+  - perception: aruco         # the tags as the head camera sees them (perception=ground_truth: the simulator's poses)
   - replay: default
   - viz: none             # viz=rerun writes lfud.rrd into the output directory
   - _self_

@@ -6,7 +6,7 @@ defaults; skill examples and frame endpoints from the same preprocessing without
 segmentation (``--segmenter bparhmm | arhmm | oracle``; ``oracle`` = the true phases, for
 debugging replay independently of the segmenters) → frame inference (``--frames
 endpoint_cluster | endpoint_variance``, their YAML defaults) → skill library (DMP policies,
-``conf/policy/dmp.yaml`` defaults) → replay with ground-truth perception in ``--num-configs`` novel
+``conf/policy/dmp.yaml`` defaults) → replay with ``--perception`` (ground truth or ArUco) in ``--num-configs`` novel
 configurations (``sample_configuration(config_seed + i)``) → success rate, failure reasons,
 time per trial. Writes a JSON summary (``--out``, default ``tools/results/replay_<segmenter>.json``).
 
@@ -116,6 +116,8 @@ def main(argv=None) -> int:
     parser.add_argument("--num-configs", type=int, default=None, help="default: conf/replay/default.yaml num_configs")
     parser.add_argument("--config-seed", type=int, default=None, help="default: conf/replay/default.yaml config_seed")
     parser.add_argument("--translation-only", action="store_true")
+    parser.add_argument("--perception", choices=["ground_truth", "aruco"], default="ground_truth",
+                        help="how replay observes the scene (conf/perception/<name>.yaml)")
     parser.add_argument("--ik-restarts", type=int, default=None, help="default: conf/replay/default.yaml ik_restarts")
     parser.add_argument("--policies-in", choices=["skill", "torso"], default="skill",
                         help="fit DMPs in their skill's object frame (default) or in the torso frame (Niekum)")
@@ -171,13 +173,15 @@ def main(argv=None) -> int:
     for row in skills:
         print(f"  skill {row['skill']} (label {row['label']}, {row['frame']}): true phases {row['true_phase_steps']}")
 
-    from lfud.plugins.perception.ground_truth import GroundTruthPerception
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
     from lfud.plugins.robots.mujoco_backend import MujocoBackend
 
     configs = novel_configurations(replay_settings["num_configs"], replay_settings["config_seed"])
     replayer = Replayer.from_config(library, replay_settings)
     backend = MujocoBackend(**yaml_defaults("robot", "mujoco"))
-    perception = GroundTruthPerception(**yaml_defaults("perception", "ground_truth"))
+    perception = instantiate(OmegaConf.load(REPO / "conf" / "perception" / f"{args.perception}.yaml"))
     with timer("replay"):
         results = replayer.replay_trials(backend, perception, configs, progress=True)
     backend.close()
@@ -195,11 +199,11 @@ def main(argv=None) -> int:
         "machine": {"platform": platform.platform(), "python": platform.python_version(), "cpus": os.cpu_count()},
         "source": source, "segmenter": args.segmenter,
         "segmenter_settings": None if args.segmenter == "oracle" else {"chains": args.chains, "iterations": args.iterations, "seed": args.seed},
-        "frames": args.frames, "policies_in": args.policies_in, "replay_settings": replay_settings, "num_labels": segmentation.num_labels,
+        "frames": args.frames, "perception": args.perception, "policies_in": args.policies_in, "replay_settings": replay_settings, "num_labels": segmentation.num_labels,
         "num_skills": library.num_skills, "skills": skills, "stage_seconds": timer.seconds, "summary": summary,
         "trials": [r.as_dict() for r in results],
     }
-    out = args.out or REPO / "tools" / "results" / f"replay_{args.segmenter}.json"
+    out = args.out or REPO / "tools" / "results" / f"replay_{args.segmenter}_{args.perception}.json"
     write_json_atomic(out, json.loads(json.dumps(payload, default=_default)))
     print(f"wrote {out}")
     return 0
