@@ -33,6 +33,7 @@ SWEEP = [
     "segmenter.num_chains=2",
     "segmenter.n_jobs=1",
     "segmenter.progress=false",
+    "replay.num_configs=10",
 ]
 
 

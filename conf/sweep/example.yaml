@@ -33,8 +33,7 @@ hydra:
       segmenter: bparhmm,arhmm
       frames.distance_threshold: 0.03,0.05   # m, endpoint clustering link distance
       seed: 0,1,2
-      # A DMP setting sweeps the same way once replay evaluates the plans, e.g.
-      # policy.K: 50,100,200                 # spring gain
+      policy.K: 50,100                       # DMP spring gain
   callbacks:
     # a failed job's exception goes into its own error.txt (lfud.sweeps.RecordFailure)
     record_failure:
@@ -47,7 +46,6 @@ segmenter:
   n_jobs: 1          # jobs run in parallel already (joblib / SLURM): one chain process each
   progress: false    # no progress bars interleaved from parallel jobs
 
-# Once lfud-run replays (the `replay` group in run.yaml's defaults), evaluate each job on a few
-# configurations instead of the 100 of the full protocol:
-# replay:
-#   num_configs: 5
+# Each job replays in a few novel configurations instead of the 100 of the full protocol:
+replay:
+  num_configs: 5
