@@ -81,7 +81,7 @@ def test_head_camera_sees_all_four_tags_where_the_poses_say(backend):
 
 
 def test_camera_pose_is_the_optical_frame(backend):
-    m, d = backend.model, backend.data
+    d = backend.data
     body = d.body("wide_stereo_optical_frame")
     optical = np.concatenate([body.xpos, body.xquat[[1, 2, 3, 0]]])
     optical_in_torso = compose_poses(invert_pose(backend.index.torso_in_world), optical)

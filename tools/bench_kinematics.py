@@ -3,7 +3,6 @@ import os, time
 os.environ.setdefault("OMP_NUM_THREADS", "1"); os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np, torch
 from scipy.spatial.transform import Rotation
-from lfud.geometry import quaternion_angle
 from lfud.kinematics import ArmKinematics
 
 def best(f, n=7):
