@@ -353,11 +353,15 @@ def _learn_outputs(out_dir: Path, demos: list[Demonstration]) -> FrameAssignment
         d.episode_index = k
     times = [resample_times(d.duration, 10.0) for d in demos]  # the default preprocessing's 10 Hz steps
     labels = [np.repeat([0, 1, 0], [5, 5, len(t) - 10]) for t in times]
-    pre = PreprocessedDemos(times, [np.zeros((len(t), 8)) for t in times], [np.zeros((len(t), 8)) for t in times],
-                            np.zeros(8), np.ones(8), [d.timestamps for d in demos], DIMENSION_NAMES)
+    from lfud.plugins.policies.dmp import DMPPolicy
+    from lfud.skills import build_library
+
+    series = [np.column_stack([np.linspace(0, 0.1, len(t))[:, None] * np.ones(3), np.zeros((len(t), 3)), np.ones(len(t)), np.ones(len(t))]) for t in times]
+    pre = PreprocessedDemos(times, series, series, np.zeros(8), np.ones(8), [d.timestamps for d in demos], DIMENSION_NAMES)
     seg = Segmentation(labels, -12.5)
     assignment = FrameAssignment.from_frames(seg.segments, ["marker_holder", "torso", "robot_box"] * len(demos))
-    result = LearnResult(demos, pre, seg, [np.zeros(d.num_steps, int) for d in demos], assignment)
+    library = build_library(demos, pre, seg, assignment, DMPPolicy)
+    result = LearnResult(demos, pre, seg, [np.zeros(d.num_steps, int) for d in demos], assignment, library)
     save_learn_outputs(result, out_dir, OmegaConf.create({"segmenter": {"_target_": "x"}, "seed": 0}))
     with np.load(out_dir / "segmentation.npz") as npz:
         arrays = dict(npz)
@@ -391,7 +395,8 @@ def test_lfud_viz_app_writes_a_recording_of_dataset_and_learned_segments(tmp_pat
 def test_load_learned_rejects_a_run_of_other_demonstrations(tmp_path):
     from lfud.apps.viz import load_learned
 
-    demos = [Demonstration(np.zeros((31, 7)), np.ones(31), 10.0, episode_index=0), Demonstration(np.zeros((21, 7)), np.ones(21), 10.0, episode_index=1)]
+    demos = [Demonstration(np.zeros((31, 7)), np.ones(31), 10.0, object_poses=OBJECT_POSES, episode_index=0),
+             Demonstration(np.zeros((21, 7)), np.ones(21), 10.0, object_poses=OBJECT_POSES, episode_index=1)]
     _learn_outputs(tmp_path, demos)
     times = [resample_times(d.duration, 10.0) for d in demos]
     pre = PreprocessedDemos(times, [np.zeros((len(t), 8)) for t in times], [np.zeros((len(t), 8)) for t in times], np.zeros(8), np.ones(8), times, DIMENSION_NAMES)
