@@ -233,3 +233,33 @@ def test_assignment_validates_lengths():
     seg, _ = build([[(0, HOME), (1, HOME)]])
     with pytest.raises(ValueError, match="one frame per segment"):
         FrameAssignment.from_frames(seg.segments, ["cup"])
+
+
+def test_clusters_from_one_arrangement_are_uninformative():
+    """Two demonstrations in the same arrangement agree in every frame; only a third, in another
+    arrangement, can say which frame a skill is about."""
+    from lfud.plugins.frames.endpoint_cluster import EndpointClusterFrames, arrangement_ids
+    from lfud.segmentation import Segmentation
+
+    cup_a = np.array([0.5, 0.0, 0.0, 0, 0, 0, 1.0])
+    cup_b = np.array([0.5, 0.3, 0.0, 0, 0, 0, 1.0])
+    box_a = np.array([0.3, -0.2, 0.0, 0, 0, 0, 1.0])
+    box_b = np.array([0.2, -0.3, 0.0, 0, 0, 0, 1.0])
+    frames = [{"cup": cup_a, "box": box_a}, {"cup": cup_a, "box": box_a}, {"cup": cup_b, "box": box_b}]
+    assert arrangement_ids(frames, 0.01).tolist() == [0, 0, 1]
+    assert arrangement_ids(frames, 0.0).tolist() == [0, 1, 2]
+    offset = np.array([0.0, 0.05, 0.1])  # the skill ends 10 cm above the cup (plus a little sideways)
+
+    def demo_path(cup):
+        end = cup[:3] + offset
+        return np.column_stack([np.linspace([0.1, 0.1, 0.3], end, 10), np.tile([0, 0, 0, 1.0], (10, 1))])
+
+    seg = Segmentation([np.zeros(10, int)] * 3)
+    paths = [demo_path(f["cup"]) for f in frames]
+    result = EndpointClusterFrames(distance_threshold=0.02).infer(seg, paths, frames)
+    assert result.frames == ["cup", "cup", "cup"]
+    # Only the two same-arrangement demonstrations: they agree in the cup, box AND torso frames.
+    plain = EndpointClusterFrames(distance_threshold=0.02, arrangement_tolerance=0.0).infer(Segmentation([np.zeros(10, int)] * 2), paths[:2], frames[:2])
+    assert plain.frames[0] is not None  # the plain rule picks a frame by a tie-break it cannot justify
+    informed = EndpointClusterFrames(distance_threshold=0.02).infer(Segmentation([np.zeros(10, int)] * 2), paths[:2], frames[:2])
+    assert informed.frames == [None, None] and informed.diagnostics["num_uninformative"] == 3

@@ -25,6 +25,14 @@ Choices (documented for the README):
   positions. ``orientation_weight`` (metres per radian) adds the rotation angle between the
   endpoints' orientations in that frame, ``d = sqrt(|Δp|² + (w·Δθ)²)``, for skills whose goal is an
   orientation relative to an object (e.g. a tool aligned with a slot).
+* **Only clusters that span several object arrangements count.** Demonstrations given in the same
+  arrangement of the objects (the paper gave two per configuration) have the same endpoint in
+  *every* frame, so a cluster made of them alone says nothing about which frame the skill is
+  about, yet by the plain rule it would tie with the right frame or beat it. Such a cluster is
+  discarded like a singleton, and clusters are ranked first by the number of distinct
+  arrangements among their members, then by size. Two demonstrations share an arrangement when
+  every object they both observed is within ``arrangement_tolerance`` of its position in the other.
+  ``arrangement_tolerance=0`` restores the plain rule (every demonstration its own arrangement).
 * **Ties** between equally large clusters in different frames go to the tighter cluster (smaller
   RMS distance of its members to their centroid), then to the earlier frame (torso first, then
   objects by name). Ties are the norm when the objects hardly moved between demonstrations:
@@ -84,16 +92,23 @@ class EndpointClusterFrames:
         orientation_weight: metres per radian of endpoint rotation added to the distance; 0
             (default, the paper) clusters positions only.
         min_cluster_size: smallest cluster that counts (2: only singletons are discarded).
+        arrangement_tolerance: object-position distance (m) below which two demonstrations count
+            as given in the same arrangement of the objects; a cluster must span at least two
+            arrangements to count. 0 treats every demonstration as its own arrangement.
 
     Diagnostics of the result: ``"frame_names"`` (candidate frames), ``"clusters"`` (every
     :class:`EndpointCluster` kept, ordered by label, frame, first member), ``"num_singletons"``
-    (endpoint-frame pairs discarded as singletons).
+    (endpoint-frame pairs discarded as singletons), ``"arrangements"`` (per demonstration, the
+    index of its object arrangement), ``"num_uninformative"`` (clusters discarded because all their
+    members come from one arrangement).
     """
 
-    def __init__(self, distance_threshold: float = 0.05, orientation_weight: float = 0.0, min_cluster_size: int = 2):
+    def __init__(self, distance_threshold: float = 0.05, orientation_weight: float = 0.0, min_cluster_size: int = 2,
+                 arrangement_tolerance: float = 0.01):
         self.distance_threshold = distance_threshold
         self.orientation_weight = orientation_weight
         self.min_cluster_size = min_cluster_size
+        self.arrangement_tolerance = arrangement_tolerance
 
     def _check_params(self) -> None:
         if not (np.isfinite(self.distance_threshold) and self.distance_threshold > 0):
@@ -102,6 +117,8 @@ class EndpointClusterFrames:
             raise ValueError(f"orientation_weight must be >= 0 (metres per radian), got {self.orientation_weight!r}")
         if int(self.min_cluster_size) != self.min_cluster_size or self.min_cluster_size < 2:
             raise ValueError(f"min_cluster_size must be an integer >= 2, got {self.min_cluster_size!r}")
+        if not (np.isfinite(self.arrangement_tolerance) and self.arrangement_tolerance >= 0):
+            raise ValueError(f"arrangement_tolerance must be >= 0 (metres), got {self.arrangement_tolerance!r}")
 
     def infer(
         self,
@@ -113,8 +130,10 @@ class EndpointClusterFrames:
         self._check_params()
         table = endpoints_in_frames(segmentation, ee_poses, candidate_frames)
         labels, available = table.labels, table.available()
+        arrangement = arrangement_ids(candidate_frames, self.arrangement_tolerance)
+        segment_arrangement = np.array([arrangement[s.sequence] for s in table.segments], dtype=np.int64)
         clusters: list[EndpointCluster] = []
-        num_singletons = 0
+        num_singletons = num_uninformative = 0
         for label in np.unique(labels):
             for j, frame in enumerate(table.frame_names):
                 idx = np.flatnonzero((labels == label) & available[:, j])
@@ -128,23 +147,57 @@ class EndpointClusterFrames:
                     if members.size < self.min_cluster_size:
                         num_singletons += members.size
                         continue
+                    if np.unique(segment_arrangement[members]).size < 2:
+                        num_uninformative += 1
+                        continue
                     xyz = table.endpoints[members, j, :3]
                     centroid = xyz.mean(axis=0)
                     radius = float(np.sqrt(np.mean(np.sum((xyz - centroid) ** 2, axis=1))))
                     clusters.append(EndpointCluster(int(label), frame, tuple(int(m) for m in members), centroid, radius))
 
         frame_order = {name: j for j, name in enumerate(table.frame_names)}
-        # Per segment, the best cluster containing it: largest, then tightest, then earliest frame.
+        # Per segment, the best cluster containing it: most arrangements, largest, tightest, earliest frame.
+        def rank(cl: EndpointCluster) -> tuple:
+            spread = np.unique(segment_arrangement[list(cl.members)]).size
+            return (-spread, -cl.size, cl.radius, frame_order[cl.frame])
+
         best: dict[int, EndpointCluster] = {}
         for cl in clusters:
-            key = (-cl.size, cl.radius, frame_order[cl.frame])
+            key = rank(cl)
             for m in cl.members:
                 cur = best.get(m)
-                if cur is None or key < (-cur.size, cur.radius, frame_order[cur.frame]):
+                if cur is None or key < rank(cur):
                     best[m] = cl
         frames = [best[k].frame if k in best else None for k in range(len(table.segments))]
         return FrameAssignment.from_frames(
             table.segments,
             frames,
-            {"frame_names": table.frame_names, "clusters": clusters, "num_singletons": num_singletons},
+            {"frame_names": table.frame_names, "clusters": clusters, "num_singletons": num_singletons,
+             "arrangements": arrangement.tolist(), "num_uninformative": num_uninformative},
         )
+
+
+def arrangement_ids(candidate_frames: Sequence[Mapping[str, np.ndarray]], tolerance: float) -> np.ndarray:
+    """Group demonstrations by the arrangement of their objects.
+
+    Args:
+        candidate_frames: per demonstration, object name -> pose ``(7,)``.
+        tolerance: two demonstrations share an arrangement when every object both observed is
+            within this distance (m) of its position in the other; 0 gives each its own.
+    Returns:
+        ``(N,)`` int: per demonstration the index of its arrangement (the first member's order).
+    """
+    ids = np.full(len(candidate_frames), -1, dtype=np.int64)
+    representatives: list[int] = []
+    for i, frames in enumerate(candidate_frames):
+        for group, r in enumerate(representatives):
+            common = set(frames) & set(candidate_frames[r])
+            if tolerance > 0 and common and all(
+                np.linalg.norm(np.asarray(frames[o])[:3] - np.asarray(candidate_frames[r][o])[:3]) <= tolerance for o in common
+            ):
+                ids[i] = group
+                break
+        else:
+            ids[i] = len(representatives)
+            representatives.append(i)
+    return ids
