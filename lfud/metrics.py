@@ -13,7 +13,7 @@ compared over **all sequences jointly** (a label must keep one meaning across se
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment

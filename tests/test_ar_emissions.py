@@ -188,3 +188,89 @@ def test_transition_counts():
     expected = np.zeros((3, 3))
     expected[0, 0] = expected[0, 1] = expected[1, 2] = expected[2, 2] = expected[2, 0] = 1
     np.testing.assert_array_equal(counts, expected)
+
+
+# ------------------------------------------------------------- compiled kernels vs references
+
+
+def test_solve_triangular_and_multigamma_match_numpy_and_scipy():
+    from scipy.special import multigammaln
+
+    from lfud.plugins.segmenters.ar_emissions import (
+        log_multivariate_gamma,
+        solve_triangular,
+    )
+
+    rng = np.random.default_rng(10)
+    lower = np.linalg.cholesky(_random_spd(rng, 5))
+    rhs = rng.standard_normal((5, 3))
+    np.testing.assert_allclose(solve_triangular(lower, rhs), np.linalg.solve(lower, rhs), rtol=1e-12)
+    np.testing.assert_allclose(solve_triangular(lower, rhs, transpose=True), np.linalg.solve(lower.T, rhs), rtol=1e-12)
+    np.testing.assert_allclose(solve_triangular(lower, rhs[:, 0]), np.linalg.solve(lower, rhs[:, 0]), rtol=1e-12)
+    for x, d in ((3.7, 1), (6.2, 3), (20.5, 8)):
+        assert log_multivariate_gamma(x, d) == pytest.approx(multigammaln(x, d), rel=1e-12)
+
+
+def test_mniw_log_density_matches_scipy():
+    rng = np.random.default_rng(11)
+    prior = _random_prior(rng, 3, 2, dof=7.5)
+    a, sigma = rng.standard_normal((3, 2)), _random_spd(rng, 3)
+    cov = np.kron(np.linalg.inv(prior.col_precision), sigma)
+    expected = stats.invwishart(df=7.5, scale=prior.scale).logpdf(sigma) + stats.multivariate_normal(prior.mean.flatten(order="F"), cov).logpdf(a.flatten(order="F"))
+    assert prior.log_density(a, sigma) == pytest.approx(expected, rel=1e-10)
+
+
+def test_mniw_draw_kernel_is_the_bartlett_construction():
+    """Given its random numbers, the compiled draw equals the textbook construction done with numpy."""
+    from lfud.plugins.segmenters.ar_emissions import _mniw_draw_kernel
+
+    rng = np.random.default_rng(12)
+    d, m = 3, 4
+    mean, col_prec, scale = rng.standard_normal((d, m)), _random_spd(rng, m), _random_spd(rng, d)
+    normals, chi2 = rng.standard_normal((d, d + m)), rng.chisquare(8.0 - np.arange(d))
+    l_col, l_scale = np.linalg.cholesky(col_prec), np.linalg.cholesky(scale)
+    a, sigma = _mniw_draw_kernel(mean, l_col, l_scale, normals, chi2)
+    bartlett = np.tril(normals[:, :d], -1) + np.diag(np.sqrt(chi2))
+    factor = l_scale @ np.linalg.inv(bartlett).T
+    np.testing.assert_allclose(sigma, factor @ factor.T, rtol=1e-10)
+    np.testing.assert_allclose(a, mean + factor @ normals[:, d:] @ np.linalg.inv(l_col), rtol=1e-10, atol=1e-12)
+
+
+def test_batched_posterior_draws_equal_per_state_posterior_draws():
+    """sample_mniw_posteriors = MNIW.posterior(stats_k) then the Bartlett draw, with the same random numbers."""
+    from lfud.plugins.segmenters.ar_emissions import (
+        _mniw_draw_kernel,
+        sample_mniw_posteriors,
+    )
+
+    rng = np.random.default_rng(13)
+    d, m, T, K = 2, 4, 40, 3
+    prior = _random_prior(rng, d, m, dof=5.0)
+    y, x = rng.standard_normal((T, d)), rng.standard_normal((T, m))
+    labels = rng.integers(0, K - 1, T)  # state K-1 has no steps: a prior draw
+    a, sigma = sample_mniw_posteriors(np.random.default_rng(99), prior, y, x, labels, K)
+    replay = np.random.default_rng(99)
+    normals = replay.standard_normal((K, d, d + m))
+    counts = np.bincount(labels, minlength=K)
+    chi2 = replay.chisquare(prior.dof + counts[:, None] - np.arange(d)[None, :])
+    for k, s in enumerate(stats_by_label(y, x, labels, K)):
+        post = prior.posterior(s)
+        ak, sk = _mniw_draw_kernel(post.mean, np.linalg.cholesky(post.col_precision), np.linalg.cholesky(post.scale), normals[k], chi2[k])
+        np.testing.assert_allclose(a[k], ak, rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(sigma[k], sk, rtol=1e-9, atol=1e-10)
+    with pytest.raises(ValueError, match="labels must lie in 0..2"):
+        sample_mniw_posteriors(rng, prior, y, x, np.full(T, 3), K)
+
+
+def test_mniw_sample_moments():
+    rng = np.random.default_rng(14)
+    d, m, dof, n = 2, 2, 9.0, 20000
+    prior = MNIW(rng.standard_normal((d, m)), _random_spd(rng, m, 0.5), _random_spd(rng, d), dof)
+    draws = [prior.sample(rng) for _ in range(n)]
+    sigmas = np.stack([s for _, s in draws])
+    mean_sigma = prior.scale / (dof - d - 1)
+    np.testing.assert_allclose(sigmas.mean(0), mean_sigma, rtol=0.03, atol=0.03 * np.abs(mean_sigma).max())
+    vec_a = np.stack([a.flatten(order="F") for a, _ in draws])
+    expected_cov = np.kron(np.linalg.inv(prior.col_precision), mean_sigma)  # E[K^-1 (x) Sigma]
+    np.testing.assert_allclose(vec_a.mean(0), prior.mean.flatten(order="F"), atol=0.05 * np.sqrt(np.abs(expected_cov).max()))
+    np.testing.assert_allclose(np.cov(vec_a, rowvar=False), expected_cov, rtol=0.08, atol=0.04 * np.abs(expected_cov).max())

@@ -16,7 +16,9 @@ CONF = Path(__file__).resolve().parents[1] / "conf" / "segmenter"
 
 def test_recovers_synthetic_states():
     data = generate_synthetic_ar(seed=3, num_sequences=8, length=150, num_states=4, dim=2)
-    seg = ARHMM(num_states=4, seed=0, num_chains=2, num_iterations=40).segment(data.sequences)
+    # About half of the fixed-K Gibbs chains stick in a mode with two states merged (log-likelihood
+    # ~250 nats lower); four chains and the model's own choice make the test about the sampler, not luck.
+    seg = ARHMM(num_states=4, seed=0, num_chains=4, num_iterations=40).segment(data.sequences)
     assert 1.0 - hamming_distance([z[1:] for z in data.labels], [z[1:] for z in seg.labels]) > 0.9
     assert seg.diagnostics["transition_matrix"].shape == (4, 4)
     np.testing.assert_allclose(seg.diagnostics["transition_matrix"].sum(1), 1.0)

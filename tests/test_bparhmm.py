@@ -1,7 +1,7 @@
 """BP-AR-HMM: IBP prior, hyperparameter moves, prior invariance of the feature moves, recovery, contract."""
 
 from collections import Counter
-from math import exp, lgamma, log
+from math import log
 from pathlib import Path
 
 import hydra.utils
@@ -207,7 +207,7 @@ def test_posterior_concentrates_on_true_states_and_features():
 
 def test_same_seed_same_result_and_contract():
     data = _small_synthetic()
-    kwargs = dict(seed=5, num_chains=2, num_iterations=8)
+    kwargs = {"seed": 5, "num_chains": 2, "num_iterations": 8}
     a, b = BPARHMM(**kwargs).segment(data.sequences), BPARHMM(**kwargs).segment(data.sequences)
     for x, y in zip(a.labels, b.labels):
         np.testing.assert_array_equal(x, y)
@@ -258,3 +258,238 @@ def test_shared_feature_initialisation_recovers_states():
     seg = BPARHMM(seed=0, num_chains=1, num_iterations=30, init_shared_features=6).segment(data.sequences)
     assert 1.0 - hamming_distance([z[1:] for z in data.labels], [z[1:] for z in seg.labels]) > 0.9
     assert [lab.shape for lab in seg.labels] == [s.shape[:1] for s in data.sequences]
+
+
+# ------------------------------------------------------------------ compiled shared-feature flips
+
+
+def test_scaled_forward_equals_the_log_space_forward_even_when_owned_features_underflow():
+    from lfud.plugins.segmenters.ar_emissions import forward_log_marginal_from_weights
+    from lfud.plugins.segmenters.feature_flips import (
+        forward_log_marginal_scaled,
+        scaled_emissions,
+    )
+
+    rng = np.random.default_rng(20)
+    log_lik = 3.0 * rng.standard_normal((30, 5))
+    log_lik[10:14, 4] += 900.0  # an unowned feature dominates some steps: the owned ones underflow against the peak
+    weights = rng.gamma(1.0 + 5.0 * np.eye(5))
+    emit, peaks = scaled_emissions(log_lik)
+    for states in (np.array([0, 2]), np.array([1, 3, 4]), np.array([2])):
+        expected = forward_log_marginal_from_weights(log_lik, states, weights)
+        assert forward_log_marginal_scaled(emit, peaks, log_lik, states, weights) == pytest.approx(expected, rel=1e-12)
+
+
+def _reference_flips(log_lik, weights, owned, others, n_seq, c, order, log_uniforms):
+    """The MH flip loop written plainly in Python with the log-space forward algorithm."""
+    from lfud.plugins.segmenters.ar_emissions import forward_log_marginal_from_weights
+
+    f = owned.copy()
+    current = forward_log_marginal_from_weights(log_lik, np.flatnonzero(f), weights)
+    for pos, k in enumerate(order):
+        m = others[k]
+        if m == 0 or (f[k] and f.sum() == 1):
+            continue
+        proposal = f.copy()
+        proposal[k] = not f[k]
+        proposed = forward_log_marginal_from_weights(log_lik, np.flatnonzero(proposal), weights)
+        off = n_seq + c - 1.0 - m
+        log_prior_on = np.log(m) - (np.log(off) if off > 0 else -np.inf)
+        if log_uniforms[pos] < proposed - current + (log_prior_on if proposal[k] else -log_prior_on):
+            f, current = proposal, proposed
+    return f, current
+
+
+def test_compiled_flips_make_the_same_decisions_as_the_reference_loop():
+    from lfud.plugins.segmenters.feature_flips import (
+        scaled_emissions,
+        shared_feature_flips,
+    )
+
+    rng = np.random.default_rng(21)
+    K, n_seq = 7, 5
+    for trial in range(30):
+        log_lik = 2.0 * rng.standard_normal((25, K)) + rng.normal(0, 2, K)
+        weights = rng.gamma(1.0 + 10.0 * np.eye(K))
+        owned = rng.random(K) < 0.5
+        owned[rng.integers(K)] = True
+        others = rng.integers(0, n_seq, K)  # includes m = N - 1 = N + c - 1 - 1 and m = 0
+        order = rng.permutation(K)
+        log_u = np.log(rng.random(K))
+        expected_f, expected_ll = _reference_flips(log_lik, weights, owned, others, n_seq, 1.0, order, log_u)
+        got = owned.copy()
+        emit, peaks = scaled_emissions(log_lik)
+        ll, proposed, accepted = shared_feature_flips(emit, peaks, log_lik, weights, got, others.astype(np.int64), n_seq, 1.0, order.astype(np.int64), log_u)
+        np.testing.assert_array_equal(got, expected_f)
+        assert ll == pytest.approx(expected_ll, rel=1e-10)
+        assert 0 <= accepted <= proposed <= K
+
+
+# --------------------------------------------------------------------------------- split-merge
+
+
+def test_split_merge_leaves_the_ibp_prior_invariant():
+    """Likelihood switched off (flat emissions, collapsed data term 0): with births/deaths and
+    split-merge as the only feature moves, F must follow IBP(gamma) restricted to non-empty rows.
+    Thousands of splits and merges are accepted, so a wrong Hastings term would show. The feature
+    count mixes slowly: over seeds the mean number of ones scattered by about 5 % at 3000 sweeps,
+    hence the 8 % tolerance at 2000."""
+    rng = np.random.default_rng(1)
+    n_rows, mass = 3, 2.0
+    sequences = [rng.standard_normal((5, 1)) for _ in range(n_rows)]
+    prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
+    data = ARSequences.from_sequences(sequences, 1)
+    settings = BPARHMMSettings(gamma=mass, sample_ibp_mass=False, birth_proposal="prior", split_merge=True, split_merge_trials=5, kappa=2.0)
+    chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
+    chain.collapsed_log_marginal = lambda stats: 0.0
+    k_plus, ones = [], []
+    for sweep in range(2000):
+        for i in range(n_rows):
+            chain._sample_unique_feature(i)
+        chain.sample_state_sequences()
+        for _ in range(settings.split_merge_trials):
+            chain.split_merge.trial()
+        chain.sample_transition_weights()
+        chain.sample_emission_parameters()
+        assert chain.features.any(axis=1).all() and chain.emissions.a.shape[0] == chain.num_features
+        assert all(np.all(chain.features[i][z]) for i, z in enumerate(chain.z))  # z only uses owned features
+        if sweep >= 200:
+            k_plus.append(chain.num_features)
+            ones.append(int(chain.features.sum()))
+    assert min(chain.split_merge.accepted.values()) > 1000
+    ref_k, ref_ones = _ibp_reference(np.random.default_rng(2), n_rows, mass, 40000)
+    assert np.mean(k_plus) == pytest.approx(ref_k.mean(), rel=0.08)
+    assert np.mean(ones) == pytest.approx(ref_ones.mean(), rel=0.08)
+    hist = np.bincount(k_plus, minlength=15)[:15] / len(k_plus)
+    ref_hist = np.bincount(ref_k, minlength=15)[:15] / len(ref_k)
+    assert 0.5 * np.abs(hist - ref_hist).sum() < 0.08
+
+
+def test_two_state_runs_scores_paths_exactly():
+    """The allocation's a/b chain: its path probabilities sum to 1 and equal joint / marginal by enumeration."""
+    import itertools
+
+    from lfud.plugins.segmenters.split_merge import two_state_runs
+
+    rng = np.random.default_rng(3)
+    ll_a, ll_b = rng.normal(size=5), rng.normal(size=5)
+    run_id = np.array([0, 0, 0, 1, 1])
+    stay = 0.8
+    total, marginal = 0.0, None
+    for path in itertools.product((0, 1), repeat=5):
+        forced = np.array(path, dtype=np.int8)
+        out, log_q, log_marginal = two_state_runs(ll_a, ll_b, run_id, stay, np.zeros(5), forced)
+        np.testing.assert_array_equal(out, forced)
+        joint = np.log(0.5) * 2 + sum(np.where(forced == 0, ll_a, ll_b))
+        joint += sum(np.log(stay if path[t] == path[t - 1] else 1 - stay) for t in (1, 2, 4))
+        assert log_q == pytest.approx(joint - log_marginal, abs=1e-10)
+        total += np.exp(log_q)
+        marginal = log_marginal
+    assert total == pytest.approx(1.0, abs=1e-10)
+    assert np.isfinite(marginal)
+
+
+def test_log_transition_marginal_matches_the_dirichlet_multinomial_by_integration():
+    """Sticky Dirichlet-multinomial of z given f, checked against Monte Carlo over pi ~ Dir rows."""
+    from scipy.special import gammaln
+
+    from lfud.plugins.segmenters.split_merge import log_transition_marginal
+
+    z = np.array([7, 7, 2, 2, 2, 7, 9])
+    owned = np.array([2, 7, 9])
+    alpha, kappa = 0.7, 3.0
+    local = np.searchsorted(owned, z)
+    expected = -np.log(3)
+    for j in range(3):
+        beta = alpha + kappa * np.eye(3)[j]
+        n = np.bincount(local[1:][local[:-1] == j], minlength=3)
+        expected += gammaln(beta.sum()) - gammaln(beta.sum() + n.sum()) + np.sum(gammaln(beta + n) - gammaln(beta))
+    assert log_transition_marginal(z, owned, alpha, kappa) == pytest.approx(expected, rel=1e-12)
+    rng = np.random.default_rng(4)
+    draws = np.stack([rng.dirichlet(alpha + kappa * np.eye(3)[j], size=200000) for j in range(3)], axis=1)  # (S, 3, 3)
+    path = np.prod(draws[:, local[:-1], local[1:]], axis=1) / 3.0
+    assert np.log(path.mean()) == pytest.approx(expected, abs=0.02)
+
+
+# ---------------------------------------------------------------- Hughes' synthetic generator (§6)
+
+
+def test_synthetic_generator_matches_hughes_specification():
+    """Per-state least squares on the generated data recovers A_k = a_k I (a_k = linspace(-0.9, 0.9, 8))
+    and Hughes' four noise matrices; self-transitions follow 1 - 2K/T renormalised over each sequence's states."""
+    sets = [generate_synthetic_ar(seed=s) for s in range(3)]  # same A, Sigma; pooled for tighter estimates
+    data = sets[0]
+    assert len(data.sequences) == 50 and all(s.shape == (100, 2) for s in data.sequences)
+    np.testing.assert_allclose(data.a[:, 0, 0], np.linspace(-0.9, 0.9, 8))
+    y = np.concatenate([s[1:] for d in sets for s in d.sequences])
+    x = np.concatenate([s[:-1] for d in sets for s in d.sequences])
+    z = np.concatenate([lab[1:] for d in sets for lab in d.labels])
+    for k in range(8):
+        sel = z == k
+        coef = np.linalg.lstsq(x[sel], y[sel], rcond=None)[0].T
+        resid = y[sel] - x[sel] @ coef.T
+        np.testing.assert_allclose(coef, data.a[k], atol=0.1)
+        np.testing.assert_allclose(np.cov(resid.T), data.sigma[k], rtol=0.15, atol=0.5)
+    np.testing.assert_array_equal(data.sigma[:4], data.sigma[4:])  # the four matrices cycle
+    stay = 1.0 - 2.0 * 8 / 100
+    expected = np.mean([stay / (stay + (f.sum() - 1) * (1 - stay) / 7) for f in data.features])
+    observed = np.mean(np.concatenate([lab[2:] == lab[1:-1] for lab in data.labels]))
+    assert observed == pytest.approx(expected, abs=0.02)
+
+
+def test_affine_option_adds_an_intercept_column_and_recovers_drifting_states():
+    from lfud.plugins.segmenters.chains import build_mniw_prior
+
+    rng = np.random.default_rng(5)
+    seqs = [np.cumsum(rng.normal(0, 0.1, (60, 2)), axis=0) for _ in range(2)]
+    data = ARSequences.from_sequences(seqs, 1, affine=True)
+    np.testing.assert_array_equal(data.regressors[:, -1], 1.0)
+    np.testing.assert_array_equal(data.regressors[:, :2], np.concatenate([s[:-1] for s in seqs]))
+    assert build_mniw_prior(seqs, 1, 1.0, 0.5, 2.0, False, False, 0, affine=True).dims == (2, 3)
+    # two random walks with opposite drifts: the same Sigma and A = I, told apart only by the intercept
+    drift = np.array([0.3, -0.2])
+    steps = [np.where(np.arange(120)[:, None] < 60, drift, -drift) + rng.normal(0, 0.1, (120, 2)) for _ in range(3)]
+    walks = [np.cumsum(s, axis=0) for s in steps]
+    truth = [np.r_[np.zeros(60, int), np.ones(60, int)] for _ in walks]
+    scores = {}
+    for affine in (True, False):
+        seg = BPARHMM(seed=0, num_chains=2, num_iterations=30, affine=affine, init_shared_features=4).segment(walks)
+        scores[affine] = 1.0 - hamming_distance([t[1:] for t in truth], [z[1:] for z in seg.labels])
+    assert scores[True] > 0.95 and scores[False] < 0.9  # the purely linear VAR cannot see the drift direction
+
+
+@pytest.mark.slow
+def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on():
+    """Two independently written feature samplers (compiled flips + births, and split-merge + births)
+    must reach the same posterior over F on a tiny two-sequence problem. (Before the transition
+    weights' row sums were drawn from their prior law, the flip sampler owned ~0.1 too many shared features.)"""
+    rng = np.random.default_rng(0)
+    seqs = [np.r_[rng.normal(0, 1, 8), rng.normal(0, 3, 8)][:, None], np.r_[rng.normal(0, 3, 8), rng.normal(0, 1, 4)][:, None]]
+    prior = MNIW(np.zeros((1, 1)), np.eye(1), np.eye(1), 3.0)
+    data = ARSequences.from_sequences(seqs, 1)
+
+    def shared_counts(split_merge, seed, sweeps=12000):
+        settings = BPARHMMSettings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
+                                   birth_proposal="prior", split_merge=split_merge, split_merge_trials=5)
+        chain = BPARHMMChain(np.random.default_rng(seed), data, prior, settings)
+        out = []
+        for sweep in range(sweeps):
+            if split_merge:
+                for i in range(2):
+                    chain._sample_unique_feature(i)
+            else:
+                chain.sample_features()
+            chain.sample_state_sequences()
+            if split_merge:
+                for _ in range(settings.split_merge_trials):
+                    chain.split_merge.trial()
+            chain.sample_transition_weights()
+            chain.sample_emission_parameters()
+            if sweep >= 300:
+                out.append(int((chain.features.sum(axis=0) == 2).sum()))
+        return np.array(out)
+
+    flips, sm = shared_counts(False, 1), shared_counts(True, 2)
+    assert flips.mean() == pytest.approx(sm.mean(), abs=0.05)
+    for value in (1, 2):
+        assert np.mean(flips == value) == pytest.approx(np.mean(sm == value), abs=0.03)

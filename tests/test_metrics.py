@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
 
-from lfud.metrics import ari, changepoint_scores, hamming_distance, nmi, optimal_label_mapping, relabel_to_truth
+from lfud.metrics import (
+    ari,
+    changepoint_scores,
+    hamming_distance,
+    nmi,
+    optimal_label_mapping,
+    relabel_to_truth,
+)
 
 
 def test_hamming_check_value_from_hughes():

@@ -22,16 +22,16 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-import yaml  # noqa: E402
+import numpy as np
+import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from hydra.utils import instantiate  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
 
-from lfud.metrics import ari, hamming_distance, nmi  # noqa: E402
+from lfud.metrics import ari, hamming_distance, nmi
 
 
 def load_mocap6(root: Path) -> tuple[list[np.ndarray], list[np.ndarray]]:

@@ -20,15 +20,21 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from lfud.metrics import hamming_distance  # noqa: E402
-from lfud.plugins.segmenters import ARHMM, BPARHMM  # noqa: E402
-from lfud.plugins.segmenters.ar_emissions import lagged_regressors, log_likelihood_matrix  # noqa: E402
-from lfud.synthetic import SyntheticARData, generate_synthetic_ar  # noqa: E402
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+from lfud.metrics import hamming_distance
+from lfud.plugins.segmenters import ARHMM
+from lfud.plugins.segmenters.ar_emissions import (
+    lagged_regressors,
+    log_likelihood_matrix,
+)
+from lfud.synthetic import SyntheticARData, generate_synthetic_ar
 
 
 def oracle_labels(data: SyntheticARData) -> list[np.ndarray]:
@@ -55,6 +61,32 @@ def oracle_labels(data: SyntheticARData) -> list[np.ndarray]:
     return out
 
 
+def oracle_marginal_labels(data: SyntheticARData) -> list[np.ndarray]:
+    """Per-step most probable state under the true parameters (forward-backward marginals): the
+    decoder with the highest expected fraction of correct steps, i.e. the Bayes ceiling of the score."""
+    out = []
+    for y, f in zip(data.sequences, data.features):
+        owned = np.flatnonzero(f)
+        targets, regs = lagged_regressors(y, 1)
+        ll = log_likelihood_matrix(targets, regs, data.a[owned], data.sigma[owned])
+        trans = data.transition[np.ix_(owned, owned)]
+        trans = trans / trans.sum(1, keepdims=True)
+        emit = np.exp(ll - ll.max(axis=1, keepdims=True))
+        T, K = emit.shape
+        fwd, bwd = np.empty((T, K)), np.ones((T, K))
+        fwd[0] = emit[0] / K
+        fwd[0] /= fwd[0].sum()
+        for t in range(1, T):
+            fwd[t] = (fwd[t - 1] @ trans) * emit[t]
+            fwd[t] /= fwd[t].sum()
+        for t in range(T - 2, -1, -1):
+            bwd[t] = trans @ (emit[t + 1] * bwd[t + 1])
+            bwd[t] /= bwd[t].sum()
+        z = owned[np.argmax(fwd * bwd, axis=1)]
+        out.append(np.concatenate([[z[0]], z]))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=3, help="data sets (data seed = sampler seed)")
@@ -68,9 +100,14 @@ def main() -> None:
         data = generate_synthetic_ar(seed=seed)
         truth = [z[1:] for z in data.labels]
         k_true = data.features.shape[1]
-        row = {"seed": seed, "oracle_viterbi": 1.0 - hamming_distance(truth, [z[1:] for z in oracle_labels(data)])}
+        row = {
+            "seed": seed,
+            "oracle_viterbi": 1.0 - hamming_distance(truth, [z[1:] for z in oracle_labels(data)]),
+            "oracle_marginal": 1.0 - hamming_distance(truth, [z[1:] for z in oracle_marginal_labels(data)]),
+            "self_transition_frequency": float(np.mean(np.concatenate([z[2:] == z[1:-1] for z in data.labels]))),
+        }
         for name, seg in (
-            ("bparhmm", BPARHMM(seed=seed, num_chains=args.chains, num_iterations=args.iterations, n_jobs=args.n_jobs)),
+            ("bparhmm", instantiate(OmegaConf.load(REPO / "conf" / "segmenter" / "bparhmm.yaml"), seed=seed, num_chains=args.chains, num_iterations=args.iterations, n_jobs=args.n_jobs, progress=False)),
             ("arhmm", ARHMM(num_states=k_true, seed=seed, num_chains=args.chains, num_iterations=args.iterations, n_jobs=args.n_jobs)),
         ):
             start = time.perf_counter()
@@ -80,15 +117,22 @@ def main() -> None:
             row[f"{name}_seconds"] = time.perf_counter() - start
         results.append(row)
         print(row, flush=True)
-    mean = lambda key: float(np.mean([r[key] for r in results]))  # noqa: E731
+    mean = lambda key: float(np.mean([r[key] for r in results]))
     lines = [
         f"Hughes synthetic AR (50 sequences x 100 steps, K=8, d=2, AR(1)); {args.seeds} data seeds; {args.chains} chains x {args.iterations} iterations",
         "",
         "| model | fraction correctly labelled (mean) | min | labels used (mean) |",
         "|---|---|---|---|",
         f"| oracle Viterbi (true parameters) | {mean('oracle_viterbi'):.3f} | {min(r['oracle_viterbi'] for r in results):.3f} | 8 |",
-        f"| bparhmm | {mean('bparhmm'):.3f} | {min(r['bparhmm'] for r in results):.3f} | {mean('bparhmm_labels'):.1f} |",
+        f"| oracle per-step marginal (true parameters; the Bayes ceiling) | {mean('oracle_marginal'):.3f} | {min(r['oracle_marginal'] for r in results):.3f} | 8 |",
+        f"| bparhmm (conf/segmenter/bparhmm.yaml) | {mean('bparhmm'):.3f} | {min(r['bparhmm'] for r in results):.3f} | {mean('bparhmm_labels'):.1f} |",
         f"| arhmm (K=8) | {mean('arhmm'):.3f} | {min(r['arhmm'] for r in results):.3f} | {mean('arhmm_labels'):.1f} |",
+        "",
+        (
+            f"Observed self-transition frequency {mean('self_transition_frequency'):.3f}: Hughes' 1 - 2K/T = 0.84 before the transitions are masked by F and renormalised "
+            "(about 6 of 8 states per sequence: 0.84 / (0.84 + 5 * 0.16/7) = 0.88). Even the Bayes-optimal decoder with the true parameters "
+            "labels only the fraction in the second row correctly: segments are short (mean about 8 steps) and states sharing a noise matrix differ only in the AR coefficient."
+        ),
         "",
         f"Command: `{command}`",
     ]

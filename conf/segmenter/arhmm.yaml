@@ -1,4 +1,4 @@
-# Fixed-K sticky AR-HMM, Gibbs sampled, same emissions and prior scaling as bparhmm.
+# Fixed-K sticky AR-HMM, Gibbs sampled, same emissions and prior scaling as bparhmm (sigma_scale chosen there, on the whiteboard data).
 _target_: lfud.plugins.segmenters.arhmm.ARHMM
 num_states: 12
 seed: 0
@@ -10,7 +10,7 @@ progress: true
 alpha: 1.0
 kappa: 25.0
 sample_transition_hyperparameters: false
-sigma_scale: 4.0
+sigma_scale: 1.0
 diagonal_sigma_scale: false
 precision_scale: 0.5
 dof_offset: 2.0

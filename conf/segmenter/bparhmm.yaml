@@ -1,6 +1,11 @@
-# Beta-process AR-HMM (Fox et al. 2009/2014) with Hughes et al.'s data-driven births.
+# Beta-process AR-HMM (Fox et al. 2009/2014) with Hughes et al.'s data-driven births and split-merge.
 # Prior scaled from the data: E[Sigma_k] = sigma_scale * cov(first differences, within sequences).
-# sigma_scale = 4 and the shared-feature initialisation were chosen on Mocap6 (tools/results/segmentation_mocap6.md).
+# How the defaults were chosen (tools/results/segmentation_whiteboard.md): on the whiteboard
+# demonstrations (the pipeline's own data), never on Mocap6, which is reported as held-out data.
+# sigma_scale = 1 (between Hughes' 0.5 and Fox/Niekum's 2, best of {0.5, 1, 2, 4} there); 15 shared
+# initial features (the 2-blocks-per-sequence start leaves unmerged per-sequence states: 14 labels
+# for 8 phases); split-merge on with 2 trials per sweep (Hughes: 5; on the whiteboard 2 and 5 scored
+# the same, 0.395 vs 0.406 median Hamming over 3 seeds, at half the cost); everything else Hughes' defaults.
 _target_: lfud.plugins.segmenters.bparhmm.BPARHMM
 seed: 0
 num_chains: 10
@@ -26,12 +31,13 @@ hyperparameter_mh_iterations: 20
 sample_transition_hyperparameters: true
 sample_ibp_mass: true
 sample_ibp_concentration: false
-sigma_scale: 4.0
+sigma_scale: 1.0
 diagonal_sigma_scale: false
 precision_scale: 0.5
 dof_offset: 2.0
 include_junction_differences: false
 difference_ddof: 0
+affine: false
 init_blocks: 2
 init_shared_features: 15
 init_window: 30
@@ -39,3 +45,5 @@ birth_proposal: data_driven
 birth_window_min: 15
 birth_window_max: 100
 birth_prior_weight: 0.5
+split_merge: true
+split_merge_trials: 2

@@ -16,8 +16,13 @@ This module holds the emission mathematics and the inner loops of HMM inference:
 * :func:`lagged_regressors` builds ``(targets, regressors)`` of one sequence;
 * :class:`ARStats` are the sufficient statistics of a set of time steps;
 * :class:`MNIW` is the prior/posterior distribution object owning its conjugate update, draws,
-  density and marginal likelihood;
-* :func:`log_likelihood_matrix` evaluates ``log N(y_t; A_k x_t, Sigma_k)`` for every step and state;
+  density and marginal likelihood; :func:`sample_mniw_posteriors` draws every state's posterior
+  in one compiled call (sweeps call it once; the per-state Python path cost more than the maths);
+* :func:`sample_inverse_wishart`, :func:`sample_matrix_normal`, :func:`log_inverse_wishart_density`,
+  :func:`log_matrix_normal_density` are the plain numpy formulas, kept as the references the
+  compiled draws and density are tested against;
+* :func:`log_likelihood_matrix` evaluates ``log N(y_t; A_k x_t, Sigma_k)`` for every step and state
+  (whitened residuals of all states in one matrix product);
 * :func:`forward_log_marginal`, :func:`forward_filter`, :func:`backward_sample` are the
   numba-compiled forward algorithm and backward sampling (scaled in probability space with a
   per-step log offset, so they are exact in log space and never underflow).
@@ -25,15 +30,16 @@ This module holds the emission mathematics and the inner loops of HMM inference:
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
+from math import lgamma
 
 import numba
 import numpy as np
-from scipy.linalg import solve_triangular
-from scipy.special import multigammaln
 
 LOG_2PI = float(np.log(2.0 * np.pi))
+LOG_PI = float(np.log(np.pi))
 
 
 # --------------------------------------------------------------------------------------- data
@@ -88,20 +94,52 @@ def stable_cholesky(matrix: np.ndarray, what: str = "matrix") -> np.ndarray:
     Adds jitter ``eps * mean(diag)`` (eps from 1e-12 up to 1e-6) if the plain factorisation fails,
     and raises a ValueError naming ``what`` if even that fails (the matrix is not a covariance).
     """
-    sym = 0.5 * (matrix + matrix.T)
-    try:
-        return np.linalg.cholesky(sym)
-    except np.linalg.LinAlgError:
-        pass
-    scale = float(np.mean(np.abs(np.diag(sym))))
-    if not np.isfinite(scale) or scale <= 0.0:
+    sym = np.ascontiguousarray(0.5 * (matrix + matrix.T), dtype=np.float64)
+    if not np.all(np.isfinite(sym)):
+        raise ValueError(f"{what} has non-finite entries")
+    chol, ok = _jittered_cholesky(sym)
+    if ok:
+        return chol
+    if not float(np.mean(np.abs(np.diag(sym)))) > 0.0:
         raise ValueError(f"{what} is not positive definite (diagonal {np.diag(sym)})")
-    for eps in (1e-12, 1e-10, 1e-8, 1e-6):
-        try:
-            return np.linalg.cholesky(sym + eps * scale * np.eye(sym.shape[0]))
-        except np.linalg.LinAlgError:
-            continue
     raise ValueError(f"{what} is not positive definite even with jitter 1e-6 * mean diagonal; eigenvalues {np.linalg.eigvalsh(sym)}")
+
+
+@numba.njit(cache=True)
+def _solve_triangular_kernel(lower: np.ndarray, rhs: np.ndarray, transpose: bool) -> np.ndarray:
+    n, cols = rhs.shape
+    out = np.empty((n, cols))
+    for c in range(cols):
+        if transpose:  # L^T x = b, back substitution
+            for i in range(n - 1, -1, -1):
+                acc = rhs[i, c]
+                for p in range(i + 1, n):
+                    acc -= lower[p, i] * out[p, c]
+                out[i, c] = acc / lower[i, i]
+        else:  # L x = b, forward substitution
+            for i in range(n):
+                acc = rhs[i, c]
+                for p in range(i):
+                    acc -= lower[i, p] * out[p, c]
+                out[i, c] = acc / lower[i, i]
+    return out
+
+
+def solve_triangular(lower: np.ndarray, rhs: np.ndarray, transpose: bool = False) -> np.ndarray:
+    """``L^{-1} B`` (or ``L^{-T} B`` if ``transpose``) for lower-triangular ``(n, n)`` ``L`` and ``(n, c)`` (or ``(n,)``) ``B``.
+
+    Compiled: scipy's wrapper costs tens of microseconds of checks per call, more than the solve
+    itself for these small matrices, and the sampler calls it thousands of times per sweep.
+    """
+    rhs = np.asarray(rhs, dtype=np.float64)
+    flat = rhs.ndim == 1
+    out = _solve_triangular_kernel(np.ascontiguousarray(lower, dtype=np.float64), np.ascontiguousarray(rhs.reshape(rhs.shape[0], -1)), transpose)
+    return out[:, 0] if flat else out
+
+
+def log_multivariate_gamma(x: float, d: int) -> float:
+    """``log Gamma_d(x) = d(d-1)/4 log(pi) + sum_{j=0}^{d-1} log Gamma(x - j/2)``."""
+    return 0.25 * d * (d - 1) * LOG_PI + sum(lgamma(x - 0.5 * j) for j in range(d))
 
 
 def _logdet_from_cholesky(chol: np.ndarray) -> float:
@@ -120,7 +158,7 @@ def sample_inverse_wishart(rng: np.random.Generator, dof: float, scale: np.ndarr
     chol = stable_cholesky(scale, "inverse-Wishart scale")
     bartlett = np.tril(rng.standard_normal((d, d)), -1)
     bartlett[np.diag_indices(d)] = np.sqrt(rng.chisquare(dof - np.arange(d)))
-    factor = solve_triangular(bartlett, chol.T, lower=True).T  # (B^{-1} L^T)^T = L B^{-T}
+    factor = solve_triangular(bartlett, chol.T).T  # (B^{-1} L^T)^T = L B^{-T}
     sigma = factor @ factor.T
     return 0.5 * (sigma + sigma.T)
 
@@ -134,7 +172,7 @@ def sample_matrix_normal(rng: np.random.Generator, mean: np.ndarray, row_cov: np
     z = rng.standard_normal(mean.shape)
     l_row = stable_cholesky(row_cov, "matrix-normal row covariance")
     l_col = stable_cholesky(col_precision, "matrix-normal column precision")
-    right = solve_triangular(l_col, z.T, lower=True, trans="T").T  # Z L_K^{-1}
+    right = solve_triangular(l_col, z.T, transpose=True).T  # Z L_K^{-1}
     return mean + l_row @ right
 
 
@@ -143,12 +181,12 @@ def log_inverse_wishart_density(sigma: np.ndarray, dof: float, scale: np.ndarray
     d = scale.shape[0]
     l_sigma = stable_cholesky(sigma, "covariance")
     l_scale = stable_cholesky(scale, "inverse-Wishart scale")
-    inv_l_sigma = solve_triangular(l_sigma, np.eye(d), lower=True)
+    inv_l_sigma = solve_triangular(l_sigma, np.eye(d))
     trace = float(np.sum((inv_l_sigma @ l_scale) ** 2))  # tr(scale sigma^{-1})
     return (
         0.5 * dof * _logdet_from_cholesky(l_scale)
         - 0.5 * dof * d * np.log(2.0)
-        - multigammaln(0.5 * dof, d)
+        - log_multivariate_gamma(0.5 * dof, d)
         - 0.5 * (dof + d + 1) * _logdet_from_cholesky(l_sigma)
         - 0.5 * trace
     )
@@ -159,7 +197,7 @@ def log_matrix_normal_density(a: np.ndarray, mean: np.ndarray, row_cov: np.ndarr
     d, m = mean.shape
     l_row = stable_cholesky(row_cov, "matrix-normal row covariance")
     l_col = stable_cholesky(col_precision, "matrix-normal column precision")
-    white = solve_triangular(l_row, a - mean, lower=True) @ l_col  # tr(K (A-M)^T Σ^{-1} (A-M)) = |L_row^{-1}(A-M) L_K|^2
+    white = solve_triangular(l_row, a - mean) @ l_col  # tr(K (A-M)^T Σ^{-1} (A-M)) = |L_row^{-1}(A-M) L_K|^2
     return -0.5 * d * m * LOG_2PI + 0.5 * d * _logdet_from_cholesky(l_col) - 0.5 * m * _logdet_from_cholesky(l_row) - 0.5 * float(np.sum(white**2))
 
 
@@ -181,12 +219,12 @@ class ARStats:
     xx: np.ndarray
 
     @classmethod
-    def from_data(cls, targets: np.ndarray, regressors: np.ndarray) -> "ARStats":
+    def from_data(cls, targets: np.ndarray, regressors: np.ndarray) -> ARStats:
         """Statistics of ``(n, d)`` targets with their ``(n, m)`` regressors."""
         return cls(float(targets.shape[0]), targets.T @ targets, targets.T @ regressors, regressors.T @ regressors)
 
     @classmethod
-    def empty(cls, d: int, m: int) -> "ARStats":
+    def empty(cls, d: int, m: int) -> ARStats:
         return cls(0.0, np.zeros((d, d)), np.zeros((d, m)), np.zeros((m, m)))
 
 
@@ -232,38 +270,65 @@ class MNIW:
         """``(d, m)``."""
         return self.mean.shape
 
-    def posterior(self, stats: ARStats) -> "MNIW":
+    def posterior(self, stats: ARStats) -> MNIW:
         """Conjugate update given the statistics of the steps assigned to this state."""
         s_xx = stats.xx + self.col_precision
         s_yx = stats.yx + self.mean @ self.col_precision
         s_yy = stats.yy + self.mean @ self.col_precision @ self.mean.T
         l_xx = stable_cholesky(s_xx, "posterior column precision")
-        post_mean = solve_triangular(l_xx, solve_triangular(l_xx, s_yx.T, lower=True), lower=True, trans="T").T  # S_yx S_xx^{-1}
+        post_mean = solve_triangular(l_xx, solve_triangular(l_xx, s_yx.T), transpose=True).T  # S_yx S_xx^{-1}
         post_scale = self.scale + s_yy - post_mean @ s_yx.T
         return MNIW(post_mean, s_xx, 0.5 * (post_scale + post_scale.T), self.dof + stats.count)
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """One draw ``(A (d, m), Sigma (d, d))``: Sigma first, then A given Sigma."""
-        sigma = sample_inverse_wishart(rng, self.dof, self.scale)
-        return sample_matrix_normal(rng, self.mean, sigma, self.col_precision), sigma
+        """One draw ``(A (d, m), Sigma (d, d))``: Sigma first (Bartlett), then A given Sigma, in one compiled call."""
+        d, m = self.dims
+        normals = rng.standard_normal((d, d + m))
+        chi2 = rng.chisquare(self.dof - np.arange(d))
+        return _mniw_draw_kernel(
+            np.ascontiguousarray(self.mean, dtype=np.float64), stable_cholesky(self.col_precision, "matrix-normal column precision"),
+            stable_cholesky(self.scale, "inverse-Wishart scale"), normals, chi2,
+        )
 
     def log_density(self, a: np.ndarray, sigma: np.ndarray) -> float:
-        """``log p(A, Sigma)`` (nats)."""
-        return log_inverse_wishart_density(sigma, self.dof, self.scale) + log_matrix_normal_density(a, self.mean, sigma, self.col_precision)
+        """``log p(A, Sigma)`` (nats); the compiled equal of ``log_inverse_wishart_density + log_matrix_normal_density``."""
+        value = _mniw_log_density_kernel(
+            np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(0.5 * (sigma + sigma.T), dtype=np.float64),
+            np.ascontiguousarray(self.mean, dtype=np.float64), np.ascontiguousarray(self.col_precision, dtype=np.float64),
+            np.ascontiguousarray(self.scale, dtype=np.float64), float(self.dof),
+        )
+        if np.isnan(value):
+            raise ValueError("MNIW log density: sigma, the scale or the column precision is not positive definite")
+        return float(value)
 
     def log_marginal_likelihood(self, stats: ARStats) -> float:
         """``log p(Y | X)`` with ``(A, Sigma)`` integrated out, for the steps summarised by ``stats``."""
-        post = self.posterior(stats)
         d = self.mean.shape[0]
+        s_xx = stats.xx + self.col_precision
+        s_yx = stats.yx + self.mean @ self.col_precision
+        s_yy = stats.yy + self.mean @ self.col_precision @ self.mean.T
+        l_xx = stable_cholesky(s_xx, "posterior column precision")
+        post_mean = solve_triangular(l_xx, solve_triangular(l_xx, s_yx.T), transpose=True).T
+        post_scale = self.scale + s_yy - post_mean @ s_yx.T
+        post_dof = self.dof + stats.count
+        prior_logdet_scale, prior_logdet_precision = self._prior_logdets()
         return (
-            -0.5 * stats.count * d * np.log(np.pi)
-            + multigammaln(0.5 * post.dof, d)
-            - multigammaln(0.5 * self.dof, d)
-            + 0.5 * self.dof * _logdet_from_cholesky(stable_cholesky(self.scale))
-            - 0.5 * post.dof * _logdet_from_cholesky(stable_cholesky(post.scale, "posterior scale"))
-            + 0.5 * d * _logdet_from_cholesky(stable_cholesky(self.col_precision))
-            - 0.5 * d * _logdet_from_cholesky(stable_cholesky(post.col_precision))
+            -0.5 * stats.count * d * LOG_PI
+            + log_multivariate_gamma(0.5 * post_dof, d)
+            - log_multivariate_gamma(0.5 * self.dof, d)
+            + 0.5 * self.dof * prior_logdet_scale
+            - 0.5 * post_dof * _logdet_from_cholesky(stable_cholesky(post_scale, "posterior scale"))
+            + 0.5 * d * prior_logdet_precision
+            - 0.5 * d * _logdet_from_cholesky(l_xx)
         )
+
+    def _prior_logdets(self) -> tuple[float, float]:
+        """``(log|scale|, log|col_precision|)``, computed once (split-merge evaluates thousands of marginals per chain)."""
+        cached = self.__dict__.get("_logdets")
+        if cached is None:
+            cached = (_logdet_from_cholesky(stable_cholesky(self.scale)), _logdet_from_cholesky(stable_cholesky(self.col_precision)))
+            self.__dict__["_logdets"] = cached
+        return cached
 
 
 # ------------------------------------------------------------------------------- likelihoods
@@ -272,20 +337,237 @@ class MNIW:
 def log_likelihood_matrix(targets: np.ndarray, regressors: np.ndarray, a: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     """``log N(y_t; A_k x_t, Sigma_k)`` for every step and state.
 
+    With ``Sigma_k = L_k L_k^T`` the whitened residual is ``L_k^{-1} y_t - L_k^{-1} A_k x_t``, so all
+    states are one matrix product ``[Y X] @ W`` with ``W`` ``(d + m, K d)`` (BLAS instead of a loop).
+
     Args:
         targets: ``(T, d)``; regressors: ``(T, m)``; a: ``(K, d, m)``; sigma: ``(K, d, d)``.
     Returns:
         ``(T, K)`` log densities (nats).
     """
+    num_states, (T, d) = a.shape[0], targets.shape
+    if num_states == 0:
+        return np.zeros((T, 0))
+    try:
+        chol = np.linalg.cholesky(sigma)  # batched; the jittered per-state path only if one fails
+    except np.linalg.LinAlgError:
+        chol = np.stack([stable_cholesky(sigma[k], f"covariance of state {k}") for k in range(num_states)])
+    inv_chol = np.linalg.inv(chol)  # (K, d, d); triangular and well conditioned after the jitter
+    weights = np.concatenate([inv_chol, -inv_chol @ a], axis=2)  # (K, d, d + m)
+    white = np.concatenate([targets, regressors], axis=1) @ weights.reshape(num_states * d, -1).T  # (T, K d)
+    quad = np.einsum("tkd,tkd->tk", white.reshape(T, num_states, d), white.reshape(T, num_states, d))
+    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+    return -0.5 * quad - 0.5 * log_det[None, :] - 0.5 * d * LOG_2PI
+
+
+@numba.njit(cache=True)
+def _cholesky_in_place(a: np.ndarray) -> bool:
+    """Overwrite the lower triangle of symmetric ``(n, n)`` ``a`` with its Cholesky factor (upper set to 0).
+
+    Returns False (leaving ``a`` partly overwritten) if ``a`` is not numerically positive definite.
+    """
+    n = a.shape[0]
+    for j in range(n):
+        s = a[j, j]
+        for p in range(j):
+            s -= a[j, p] * a[j, p]
+        if not s > 0.0:
+            return False
+        ljj = np.sqrt(s)
+        a[j, j] = ljj
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for p in range(j):
+                s -= a[i, p] * a[j, p]
+            a[i, j] = s / ljj
+        for i in range(j):
+            a[i, j] = 0.0
+    return True
+
+
+@numba.njit(cache=True)
+def _jittered_cholesky(matrix: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Lower Cholesky factor of symmetric ``(n, n)`` ``matrix``, adding ``eps * mean(diag)`` jitter (1e-12 .. 1e-6) if needed."""
+    n = matrix.shape[0]
+    out = matrix.copy()
+    if _cholesky_in_place(out):
+        return out, True
+    scale = 0.0
+    for i in range(n):
+        scale += abs(matrix[i, i]) / n
+    for eps in (1e-12, 1e-10, 1e-8, 1e-6):
+        out = matrix.copy()
+        for i in range(n):
+            out[i, i] += eps * scale
+        if _cholesky_in_place(out):
+            return out, True
+    return out, False
+
+
+@numba.njit(cache=True)
+def _mniw_posterior_draws(
+    targets: np.ndarray, regressors: np.ndarray, labels: np.ndarray, mean: np.ndarray, col_precision: np.ndarray,
+    scale: np.ndarray, normals: np.ndarray, chi2: np.ndarray, a_out: np.ndarray, sigma_out: np.ndarray,
+) -> int:
+    """One posterior draw of every state's ``(A_k, Sigma_k)`` (see :func:`sample_mniw_posteriors`).
+
+    Returns -1 on success, else the index of the state whose posterior matrices were not positive definite.
+    """
     T, d = targets.shape
-    num_states = a.shape[0]
-    out = np.empty((T, num_states))
-    for k in range(num_states):
-        chol = stable_cholesky(sigma[k], f"covariance of state {k}")
-        resid = targets - regressors @ a[k].T
-        white = solve_triangular(chol, resid.T, lower=True, check_finite=False)
-        out[:, k] = -0.5 * np.einsum("ij,ij->j", white, white) - 0.5 * _logdet_from_cholesky(chol) - 0.5 * d * LOG_2PI
-    return out
+    m = regressors.shape[1]
+    K = a_out.shape[0]
+    s_xx = np.empty((K, m, m))
+    s_yx = np.empty((K, d, m))
+    s_yy = np.empty((K, d, d))
+    mk = mean @ col_precision  # (d, m)
+    mkm = mk @ mean.T
+    for k in range(K):
+        s_xx[k] = col_precision
+        s_yx[k] = mk
+        s_yy[k] = mkm
+    for t in range(T):
+        k = labels[t]
+        for r in range(m):
+            xr = regressors[t, r]
+            for c in range(m):
+                s_xx[k, r, c] += xr * regressors[t, c]
+        for r in range(d):
+            yr = targets[t, r]
+            for c in range(m):
+                s_yx[k, r, c] += yr * regressors[t, c]
+            for c in range(d):
+                s_yy[k, r, c] += yr * targets[t, c]
+    for k in range(K):
+        l_xx, ok = _jittered_cholesky(s_xx[k])
+        if not ok:
+            return k
+        # posterior mean M_k = S_yx S_xx^{-1}: per row, solve L L^T m^T = s_yx^T
+        post_mean = np.empty((d, m))
+        for r in range(d):
+            v = s_yx[k, r].copy()
+            for i in range(m):
+                acc = v[i]
+                for p in range(i):
+                    acc -= l_xx[i, p] * v[p]
+                v[i] = acc / l_xx[i, i]
+            for i in range(m - 1, -1, -1):
+                acc = v[i]
+                for p in range(i + 1, m):
+                    acc -= l_xx[p, i] * v[p]
+                v[i] = acc / l_xx[i, i]
+            post_mean[r] = v
+        post_scale = scale + s_yy[k] - post_mean @ s_yx[k].T
+        post_scale = 0.5 * (post_scale + post_scale.T)
+        l_s, ok = _jittered_cholesky(post_scale)
+        if not ok:
+            return k
+        a_out[k], sigma_out[k] = _mniw_draw_kernel(post_mean, l_xx, l_s, normals[k], chi2[k])
+    return -1
+
+
+@numba.njit(cache=True)
+def _mniw_draw_kernel(mean: np.ndarray, l_col: np.ndarray, l_scale: np.ndarray, normals: np.ndarray, chi2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, Sigma)`` from MNIW(mean, K = l_col l_col^T, S = l_scale l_scale^T, dof) given its random numbers.
+
+    ``normals`` ``(d, d + m)``: the strict lower triangle of the first ``d`` columns fills the
+    Bartlett factor ``B``, the last ``m`` columns are ``Z``; ``chi2`` ``(d,)`` ~ ``chi2(dof - r)``
+    give ``B_rr = sqrt(chi2_r)``. ``Sigma = F F^T`` with ``F = L_S B^{-T}`` (so ``Sigma^{-1}`` is
+    Wishart(dof, S^{-1})), then ``A = mean + F Z L_K^{-1}`` (``Cov(vec A) = K^{-1} (x) Sigma``).
+    """
+    d, m = mean.shape
+    bartlett = np.zeros((d, d))
+    for r in range(d):
+        bartlett[r, r] = np.sqrt(chi2[r])
+        for c in range(r):
+            bartlett[r, c] = normals[r, c]
+    f_t = np.empty((d, d))  # F^T = B^{-1} L_S^T, forward substitution column by column
+    for c in range(d):
+        for i in range(d):
+            acc = l_scale[c, i]
+            for p in range(i):
+                acc -= bartlett[i, p] * f_t[p, c]
+            f_t[i, c] = acc / bartlett[i, i]
+    factor = f_t.T.copy()
+    sigma = factor @ factor.T
+    sigma = 0.5 * (sigma + sigma.T)
+    right = np.empty((d, m))  # rows of R = Z L_K^{-1} solve L_K^T r^T = z^T (back substitution)
+    for r in range(d):
+        for i in range(m - 1, -1, -1):
+            acc = normals[r, d + i]
+            for p in range(i + 1, m):
+                acc -= l_col[p, i] * right[r, p]
+            right[r, i] = acc / l_col[i, i]
+    return mean + factor @ right, sigma
+
+
+@numba.njit(cache=True)
+def _mniw_log_density_kernel(a: np.ndarray, sigma: np.ndarray, mean: np.ndarray, col_precision: np.ndarray, scale: np.ndarray, dof: float) -> float:
+    """``log IW(sigma; dof, scale) + log MN(a; mean, sigma, col_precision^{-1})`` (nats); NaN if a matrix is not positive definite."""
+    d, m = mean.shape
+    l_sigma, ok1 = _jittered_cholesky(sigma)
+    l_scale, ok2 = _jittered_cholesky(scale)
+    l_col, ok3 = _jittered_cholesky(col_precision)
+    if not (ok1 and ok2 and ok3):
+        return np.nan
+    logdet_sigma = 0.0
+    logdet_scale = 0.0
+    for r in range(d):
+        logdet_sigma += 2.0 * np.log(l_sigma[r, r])
+        logdet_scale += 2.0 * np.log(l_scale[r, r])
+    logdet_col = 0.0
+    for r in range(m):
+        logdet_col += 2.0 * np.log(l_col[r, r])
+    # tr(S Sigma^{-1}) = |L_sigma^{-1} L_S|^2 and tr(K (A-M)^T Sigma^{-1} (A-M)) = |L_sigma^{-1} (A-M) L_K|^2
+    white_scale = np.empty((d, d))
+    white_a = np.empty((d, m))
+    centred = (a - mean) @ l_col
+    for c in range(d):
+        for i in range(d):
+            acc = l_scale[i, c]
+            for p in range(i):
+                acc -= l_sigma[i, p] * white_scale[p, c]
+            white_scale[i, c] = acc / l_sigma[i, i]
+    for c in range(m):
+        for i in range(d):
+            acc = centred[i, c]
+            for p in range(i):
+                acc -= l_sigma[i, p] * white_a[p, c]
+            white_a[i, c] = acc / l_sigma[i, i]
+    log_multigamma = 0.25 * d * (d - 1) * LOG_PI
+    for j in range(d):
+        log_multigamma += math.lgamma(0.5 * dof - 0.5 * j)
+    log_iw = 0.5 * dof * logdet_scale - 0.5 * dof * d * np.log(2.0) - log_multigamma - 0.5 * (dof + d + 1) * logdet_sigma - 0.5 * np.sum(white_scale**2)
+    log_mn = -0.5 * d * m * LOG_2PI + 0.5 * d * logdet_col - 0.5 * m * logdet_sigma - 0.5 * np.sum(white_a**2)
+    return log_iw + log_mn
+
+
+def sample_mniw_posteriors(rng: np.random.Generator, prior: MNIW, targets: np.ndarray, regressors: np.ndarray, labels: np.ndarray, num_states: int) -> tuple[np.ndarray, np.ndarray]:
+    """Draw ``(A_k, Sigma_k)`` from the MNIW posterior of every state ``k < num_states`` at once.
+
+    Same distribution as ``prior.posterior(stats_k).sample(rng)`` per state (Sigma by Bartlett's
+    decomposition, then A given Sigma), in one compiled call; states without steps get prior draws.
+
+    Args:
+        targets ``(T, d)``, regressors ``(T, m)``, labels ``(T,)`` ints in ``0..num_states-1``.
+    Returns:
+        ``a`` ``(num_states, d, m)`` and ``sigma`` ``(num_states, d, d)``.
+    """
+    d, m = prior.dims
+    labels = np.ascontiguousarray(labels, dtype=np.int64)
+    counts = np.bincount(labels, minlength=num_states)[:num_states] if labels.size else np.zeros(num_states, dtype=np.int64)
+    if labels.size and (labels.min() < 0 or labels.max() >= num_states):
+        raise ValueError(f"labels must lie in 0..{num_states - 1}, got range {labels.min()}..{labels.max()}")
+    normals = rng.standard_normal((num_states, d, d + m))
+    chi2 = rng.chisquare(prior.dof + counts[:, None] - np.arange(d)[None, :])
+    a = np.empty((num_states, d, m))
+    sigma = np.empty((num_states, d, d))
+    failed = _mniw_posterior_draws(
+        np.ascontiguousarray(targets), np.ascontiguousarray(regressors), labels, np.ascontiguousarray(prior.mean, dtype=np.float64),
+        np.ascontiguousarray(prior.col_precision, dtype=np.float64), np.ascontiguousarray(prior.scale, dtype=np.float64), normals, chi2, a, sigma,
+    )
+    if failed >= 0:
+        raise ValueError(f"the MNIW posterior of state {failed} is not positive definite even with jitter (prior scale or column precision degenerate?)")
+    return a, sigma
 
 
 # ------------------------------------------------------------------- forward / backward (numba)
@@ -311,8 +593,7 @@ def forward_log_marginal(log_lik: np.ndarray, states: np.ndarray, trans: np.ndar
         peak = -np.inf
         for j in range(K):
             v = log_lik[t, states[j]]
-            if v > peak:
-                peak = v
+            peak = max(peak, v)
         for j in range(K):
             emit[j] = np.exp(log_lik[t, states[j]] - peak)
         if t == 0:
@@ -350,8 +631,7 @@ def forward_filter(log_lik: np.ndarray, states: np.ndarray, trans: np.ndarray, i
         peak = -np.inf
         for j in range(K):
             v = log_lik[t, states[j]]
-            if v > peak:
-                peak = v
+            peak = max(peak, v)
         for j in range(K):
             emit[j] = np.exp(log_lik[t, states[j]] - peak)
         norm = 0.0
@@ -451,10 +731,7 @@ class ARGaussianEmissions:
 
     def resample(self, labels: np.ndarray, num_states: int, rng: np.random.Generator) -> None:
         """Gibbs draw of every state's parameters from its MNIW posterior given the ``(T,)`` labels (states without steps: prior draws)."""
-        stats = stats_by_label(self.targets, self.regressors, labels, num_states)
-        draws = [self.prior.posterior(s).sample(rng) for s in stats]
-        self.a = np.stack([d[0] for d in draws])
-        self.sigma = np.stack([d[1] for d in draws])
+        self.a, self.sigma = sample_mniw_posteriors(rng, self.prior, self.targets, self.regressors, labels, num_states)
 
     def log_likelihoods(self) -> np.ndarray:
         """``(T, K)`` emission log-likelihood of every step under every state."""

@@ -14,14 +14,30 @@ posterior) -> optionally (alpha, kappa) by the same MH as the BP-AR-HMM.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
-from lfud.plugins.segmenters.ar_emissions import MNIW, ARGaussianEmissions, ARStats, forward_log_marginal, sample_state_sequence, transition_counts
-from lfud.plugins.segmenters.chains import ARSequences, build_mniw_prior, compact_labels, labels_for_all_steps, run_chains
-from lfud.plugins.segmenters.hyperparameters import TransitionRowStats, sample_transition_hyperparameters
+from lfud.plugins.segmenters.ar_emissions import (
+    MNIW,
+    ARGaussianEmissions,
+    ARStats,
+    forward_log_marginal,
+    sample_state_sequence,
+    transition_counts,
+)
+from lfud.plugins.segmenters.chains import (
+    ARSequences,
+    build_mniw_prior,
+    compact_labels,
+    labels_for_all_steps,
+    run_chains,
+)
+from lfud.plugins.segmenters.hyperparameters import (
+    TransitionRowStats,
+    sample_transition_hyperparameters,
+)
 from lfud.segmentation import Segmentation
 
 _TINY = np.finfo(np.float64).tiny
@@ -137,6 +153,8 @@ class ARHMM:
             kappa_proposal_variance, hyperparameter_mh_iterations: that MH's settings.
         sigma_scale, diagonal_sigma_scale, precision_scale, dof_offset, include_junction_differences,
             difference_ddof: the MNIW prior scaling, exactly as for the BP-AR-HMM.
+        affine: add an intercept to every state's VAR, ``y_t = A_k [x_t; 1] + e_t`` (the last
+            column of ``A_k`` is the state's drift; Fox and Niekum use the purely linear model).
         init_window: each state starts from the posterior of a random window of this many steps.
 
     ``diagnostics``: ``log_likelihood_traces`` ``(num_chains, num_iterations)``, ``final_log_likelihoods``,
@@ -172,6 +190,7 @@ class ARHMM:
         include_junction_differences: bool = False,
         difference_ddof: int = 0,
         init_window: int = 30,
+        affine: bool = False,
     ) -> None:
         self.num_states = num_states
         self.seed = seed
@@ -197,6 +216,7 @@ class ARHMM:
         self.include_junction_differences = include_junction_differences
         self.difference_ddof = difference_ddof
         self.init_window = init_window
+        self.affine = affine
 
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
         """Segment ``(T_i, D)`` sequences into at most ``num_states`` shared labels."""
@@ -204,10 +224,10 @@ class ARHMM:
             raise ValueError(f"num_states must be >= 1, got {self.num_states}")
         if not (self.alpha > 0 and self.kappa >= 0):
             raise ValueError(f"need alpha > 0 and kappa >= 0, got {self.alpha}, {self.kappa}")
-        data = ARSequences.from_sequences(sequences, self.ar_order)
+        data = ARSequences.from_sequences(sequences, self.ar_order, self.affine)
         prior = build_mniw_prior(
             sequences, self.ar_order, self.sigma_scale, self.precision_scale, self.dof_offset,
-            self.diagonal_sigma_scale, self.include_junction_differences, self.difference_ddof,
+            self.diagonal_sigma_scale, self.include_junction_differences, self.difference_ddof, self.affine,
         )
         settings = ARHMMSettings(
             num_states=int(self.num_states), alpha=float(self.alpha), kappa=float(self.kappa),

@@ -10,17 +10,20 @@ data-driven birth proposals as an option. Model (``reference/bparhmm.md`` §1)::
 
 One MCMC sweep follows Fox's order (``IBPHMMinference.m``): features (shared-feature MH flips with
 ``z`` summed out by the forward algorithm, then one reversible-jump birth/death of a unique feature
-per sequence) -> state sequences (blocked forward-filter backward-sample) -> transition weights
-(conjugate Gamma) -> emission parameters (conjugate MNIW) -> IBP mass (Gibbs; optionally the IBP
-concentration by MH) -> (alpha, kappa) by MH.
+per sequence; all flips of a sequence in one compiled call) -> state sequences (blocked
+forward-filter backward-sample) -> optionally split-merge trials on ``(F, z)`` with ``eta`` and
+``theta`` integrated out (:mod:`~lfud.plugins.segmenters.split_merge`) -> transition weights (Dirichlet
+rows given the counts, row sums from their prior law; see :meth:`BPARHMMChain.sample_transition_weights`)
+-> emission parameters (conjugate MNIW, all features in one compiled call) -> IBP mass (Gibbs;
+optionally the IBP concentration by MH) -> (alpha, kappa) by MH.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from math import log
-from typing import Sequence
 
 import numpy as np
 
@@ -33,13 +36,21 @@ from lfud.plugins.segmenters.ar_emissions import (
     sample_state_sequence,
     transition_counts,
 )
-from lfud.plugins.segmenters.chains import ARSequences, build_mniw_prior, compact_labels, labels_for_all_steps, run_chains
+from lfud.plugins.segmenters.chains import (
+    ARSequences,
+    build_mniw_prior,
+    compact_labels,
+    labels_for_all_steps,
+    run_chains,
+)
+from lfud.plugins.segmenters.feature_flips import scaled_emissions, shared_feature_flips
 from lfud.plugins.segmenters.hyperparameters import (
     TransitionRowStats,
     sample_ibp_concentration,
     sample_ibp_mass,
     sample_transition_hyperparameters,
 )
+from lfud.plugins.segmenters.split_merge import SplitMerge
 from lfud.segmentation import Segmentation
 
 _TINY = np.finfo(np.float64).tiny
@@ -69,6 +80,8 @@ class BPARHMMSettings:
     birth_proposal: str = "data_driven"
     birth_window: tuple[int, int] = (15, 100)
     birth_prior_weight: float = 0.5
+    split_merge: bool = False
+    split_merge_trials: int = 5
 
 
 class BPARHMMChain:
@@ -96,6 +109,7 @@ class BPARHMMChain:
         self.c = float(settings.ibp_concentration)
         self.trace: dict[str, list[float]] = {"alpha": [], "kappa": [], "gamma": [], "ibp_concentration": [], "num_features": []}
         self.moves = {"flips_proposed": 0, "flips_accepted": 0, "births_proposed": 0, "births_accepted": 0, "deaths_proposed": 0, "deaths_accepted": 0}
+        self.split_merge = SplitMerge(self) if settings.split_merge else None
         self._initialise()
 
     # ------------------------------------------------------------------------ initial state
@@ -183,9 +197,14 @@ class BPARHMMChain:
     # ---------------------------------------------------------------------------------- sweep
 
     def sweep(self) -> None:
-        """One MCMC iteration in Fox's order."""
+        """One MCMC iteration in Fox's order; the optional split-merge trials (on ``(F, z)`` with
+        ``eta`` and ``theta`` integrated out) come right after ``z``, so the Gibbs draws of ``eta`` and
+        ``theta`` that follow are their conditionals given the moved ``(F, z)``."""
         self.sample_features()
         self.sample_state_sequences()
+        if self.split_merge is not None:
+            for _ in range(self.settings.split_merge_trials):
+                self.split_merge.trial()
         self.sample_transition_weights()
         self.sample_emission_parameters()
         self.sample_hyperparameters()
@@ -195,32 +214,29 @@ class BPARHMMChain:
     def sample_features(self) -> None:
         """For each sequence in random order: MH flips of its shared features, then one birth/death."""
         for i in self.rng.permutation(self.data.num_sequences):
-            self._sample_shared_features(int(i))
-            self._sample_unique_feature(int(i))
+            log_marginal = self._sample_shared_features(int(i))
+            self._sample_unique_feature(int(i), log_marginal)
 
-    def _sample_shared_features(self, i: int) -> None:
-        """MH on ``f_ik`` for every feature another sequence also has; prior ``P(f_ik = 1) = m_-ik / (N + c - 1)``."""
-        n_seq = self.data.num_sequences
-        f = self.features[i].copy()
-        others = self.features.sum(axis=0) - f
-        current = self._sequence_log_marginal(i, np.flatnonzero(f))
-        for k in self.rng.permutation(self.num_features):
-            m = others[k]
-            if m == 0:
-                continue
-            proposal = f.copy()
-            proposal[k] = not f[k]
-            if not proposal.any():
-                continue  # a sequence keeps at least one feature
-            self.moves["flips_proposed"] += 1
-            proposed = self._sequence_log_marginal(i, np.flatnonzero(proposal))
-            off_weight = n_seq + self.c - 1.0 - m
-            log_prior_on = np.log(m) - (np.log(off_weight) if off_weight > 0 else -np.inf)
-            log_ratio = proposed - current + (log_prior_on if proposal[k] else -log_prior_on)
-            if np.log(self.rng.random()) < log_ratio:
-                f, current = proposal, proposed
-                self.moves["flips_accepted"] += 1
-        self.features[i] = f
+    def _sample_shared_features(self, i: int) -> float:
+        """MH on ``f_ik`` for every feature another sequence also has; prior ``P(f_ik = 1) = m_-ik / (N + c - 1)``.
+
+        All flips of the sequence run in one compiled call (:func:`shared_feature_flips`) with the
+        visiting order and the uniforms drawn here from the chain's generator. Returns
+        ``log p(y_i | f_i, eta_i, theta)`` of the final ``f_i``.
+        """
+        owned = self.features[i].copy()
+        others = (self.features.sum(axis=0) - owned).astype(np.int64)
+        log_lik = np.ascontiguousarray(self.log_lik[self.data.rows(i)])
+        emit, peaks = scaled_emissions(log_lik)
+        order = self.rng.permutation(self.num_features).astype(np.int64)
+        log_uniforms = np.log(self.rng.random(self.num_features))
+        log_marginal, proposed, accepted = shared_feature_flips(
+            emit, peaks, log_lik, self.eta[i], owned, others, self.data.num_sequences, self.c, order, log_uniforms,
+        )
+        self.moves["flips_proposed"] += proposed
+        self.moves["flips_accepted"] += accepted
+        self.features[i] = owned
+        return float(log_marginal)
 
     def _birth_window(self, i: int) -> slice | None:
         """Rows of a random window of sequence ``i`` for the data-driven proposal (Hughes): length ``L ~ U{min..max}``."""
@@ -251,7 +267,7 @@ class BPARHMMChain:
             return self.prior.sample(self.rng)
         return window_posterior.sample(self.rng)
 
-    def _sample_unique_feature(self, i: int) -> None:
+    def _sample_unique_feature(self, i: int, current: float | None = None) -> None:
         """Reversible-jump birth of a new feature or death of one of sequence ``i``'s unique features.
 
         The unique features of ``i`` are a Poisson process with rate ``lam = gamma c / (c + N - 1)``
@@ -273,7 +289,8 @@ class BPARHMMChain:
         window_posterior = self._window_posterior(window) if window is not None else None
         rows = self.data.rows(i)
         states = np.flatnonzero(f)
-        current = self._sequence_log_marginal(i, states)
+        if current is None:  # else: the caller's log p(y_i | f_i, eta_i, theta) of the current state
+            current = self._sequence_log_marginal(i, states)
         if self.rng.random() < p_birth(num_unique, num_owned):
             self.moves["births_proposed"] += 1
             a, sigma = self._propose_theta(window_posterior)
@@ -282,9 +299,11 @@ class BPARHMMChain:
             log_lik_i = np.concatenate([self.log_lik[rows], column[:, None]], axis=1)
             eta_i = np.empty((k_new + 1, k_new + 1))
             eta_i[:k_new, :k_new] = self.eta[i]
-            fresh = self._prior_eta((k_new + 1, k_new + 1))
-            eta_i[k_new, :] = fresh[k_new, :]
-            eta_i[:, k_new] = fresh[:, k_new]
+            # the new feature's row and column from the prior Gamma(alpha + kappa d_jk, 1)
+            eta_i[k_new, :k_new] = self.rng.gamma(self.alpha, size=k_new)
+            eta_i[:k_new, k_new] = self.rng.gamma(self.alpha, size=k_new)
+            eta_i[k_new, k_new] = self.rng.gamma(self.alpha + self.kappa)
+            np.maximum(eta_i, _TINY, out=eta_i)
             proposed = self._sequence_log_marginal(i, np.append(states, k_new), log_lik_i, eta_i)
             log_ratio = (
                 proposed - current + log(lam) - log(num_unique + 1)
@@ -307,7 +326,7 @@ class BPARHMMChain:
             )
             if np.log(self.rng.random()) < log_ratio:
                 self.moves["deaths_accepted"] += 1
-                self._remove_feature(k)
+                self.remove_feature(k)
 
     def _add_feature(self, i: int, a: np.ndarray, sigma: np.ndarray, eta_i: np.ndarray) -> None:
         """Append feature ``K`` owned by sequence ``i`` only; other sequences get prior transition weights for it."""
@@ -321,12 +340,29 @@ class BPARHMMChain:
         self.eta = eta
         self.log_lik = np.concatenate([self.log_lik, self.emissions.log_likelihood_column(a, sigma)[:, None]], axis=1)
 
-    def _remove_feature(self, k: int) -> None:
-        """Delete feature ``k`` everywhere (its owner just lost it, so no sequence has it)."""
+    def remove_feature(self, k: int) -> None:
+        """Delete feature ``k`` everywhere (no sequence owns it any more); later feature ids in ``z`` shift down by one."""
+        self.z = [np.where(z > k, z - 1, z) for z in self.z]
         self.features = np.delete(self.features, k, axis=1)
         self.emissions.delete(k)
         self.eta = np.delete(np.delete(self.eta, k, axis=1), k, axis=2)
         self.log_lik = np.delete(self.log_lik, k, axis=1)
+
+    def append_empty_feature(self) -> None:
+        """Append a feature owned by nobody, with placeholder (prior mean) parameters and transition
+        weights; used by split-merge, after which ``eta`` and ``theta`` are redrawn from their conditionals."""
+        d = self.prior.dims[0]
+        k = self.num_features
+        self.features = np.concatenate([self.features, np.zeros((self.data.num_sequences, 1), dtype=bool)], axis=1)
+        self.emissions.insert(self.prior.mean.copy(), self.prior.scale / (self.prior.dof - d - 1.0))
+        eta = np.ones((self.data.num_sequences, k + 1, k + 1))
+        eta[:, :k, :k] = self.eta
+        self.eta = eta
+        self.log_lik = np.concatenate([self.log_lik, np.zeros((self.log_lik.shape[0], 1))], axis=1)
+
+    def collapsed_log_marginal(self, stats: ARStats) -> float:
+        """``log p(Y | X)`` of the steps summarised by ``stats`` with one feature's ``(A, Sigma)`` integrated out (split-merge's data term)."""
+        return self.prior.log_marginal_likelihood(stats)
 
     # --------------------------------------------------------------------- 2. state sequences
 
@@ -340,10 +376,25 @@ class BPARHMMChain:
     # ------------------------------------------------------------------ 3. transition weights
 
     def sample_transition_weights(self) -> None:
-        """``eta_jk^(i) ~ Gamma(alpha + kappa d_jk + n_jk^(i))`` for every slot (unused slots: prior)."""
+        """Draw ``eta`` from its conditional given ``z`` and ``F``.
+
+        Over the features of sequence ``i`` the rows ``pi_j = eta_j / sum`` are
+        ``Dir(alpha + kappa e_j + n_j)``, but the row sums keep their *prior* law
+        ``Gamma(K_i alpha + kappa)``: the likelihood of ``z`` depends on ``eta`` only through the
+        normalised rows. Drawing ``Gamma(alpha + kappa d_jk + n_jk)`` for every slot (Fox's
+        ``sample_dist.m``) would inflate the sums by the counts, so a feature that a flip switches on
+        would get far too small transition weights. Slots outside ``f_i`` are prior draws.
+        """
         k = self.num_features
-        counts = np.stack([transition_counts(z, k) for z in self.z])
-        self.eta = np.maximum(self.rng.gamma(self.alpha + self.kappa * np.eye(k) + counts), _TINY)
+        eta = self._prior_eta((self.data.num_sequences, k, k))
+        for i, z in enumerate(self.z):
+            states = np.flatnonzero(self.features[i])
+            counts = transition_counts(np.searchsorted(states, z), states.size)
+            rows = self.rng.gamma(self.alpha + self.kappa * np.eye(states.size) + counts)
+            rows = np.maximum(rows, _TINY) / np.maximum(rows, _TINY).sum(axis=1, keepdims=True)
+            sums = self.rng.gamma(states.size * self.alpha + self.kappa, size=states.size)
+            eta[i][np.ix_(states, states)] = np.maximum(rows * sums[:, None], _TINY)
+        self.eta = eta
 
     # ----------------------------------------------------------------- 4. emission parameters
 
@@ -395,7 +446,7 @@ class BPARHMMChain:
         return {
             "features": self.features.copy(),
             "trace": {k: np.array(v) for k, v in self.trace.items()},
-            "moves": dict(self.moves),
+            "moves": {**self.moves, **({f"{kind}s_{what}": getattr(self.split_merge, what)[kind] for kind in ("split", "merge") for what in ("proposed", "accepted")} if self.split_merge else {})},
             "alpha": self.alpha,
             "kappa": self.kappa,
             "gamma": self.gamma,
@@ -411,7 +462,7 @@ class BPARHMM:
         num_chains: independent chains; the one with the highest final log-likelihood is returned.
         num_iterations: sweeps per chain.
         ar_order: VAR order ``r``; the first ``r`` steps of each sequence get the label of step ``r``.
-        n_jobs: chains run in this many spawned processes (1: in-process).
+        n_jobs: chains run in this many worker processes (:mod:`~lfud.plugins.segmenters.chain_worker`; 1: in-process).
         progress: show a tqdm bar per chain.
         alpha, kappa, gamma, ibp_concentration: initial transition concentration, sticky weight,
             IBP mass and IBP concentration ``c``.
@@ -429,6 +480,8 @@ class BPARHMM:
         include_junction_differences: count the jumps between concatenated sequences as first
             differences (Niekum's code; off by default, see ``reference/bparhmm.md`` §3).
         difference_ddof: 0 or 1, the ddof of that covariance.
+        affine: add an intercept to every state's VAR, ``y_t = A_k [x_t; 1] + e_t`` (the last
+            column of ``A_k`` is the state's drift; Fox and Niekum use the purely linear model).
         init_blocks: each sequence starts cut into this many equal blocks, each its own feature
             (Fox, Niekum, Hughes), unless ``init_shared_features`` > 0.
         init_shared_features: if > 0, start instead from this many features drawn from the
@@ -439,6 +492,9 @@ class BPARHMM:
             the sequence, mixed with the prior) or ``"prior"`` (Fox).
         birth_window_min, birth_window_max: window length range of the data-driven proposal (steps).
         birth_prior_weight: weight of the prior in the data-driven proposal mixture.
+        split_merge: add Hughes et al.'s (2012) sequential-allocation split-merge move
+            (:mod:`lfud.plugins.segmenters.split_merge`) after the ``z`` step of every sweep.
+        split_merge_trials: split-merge proposals per sweep.
 
     ``segment`` returns a :class:`Segmentation` whose ``log_likelihood`` is the chosen chain's final
     ``sum_i log p(y_i | f_i, pi_i, theta)`` and whose ``diagnostics`` hold:
@@ -450,7 +506,7 @@ class BPARHMM:
     * ``num_features``: features in the chosen chain's F (may exceed ``num_labels``: owned but unused);
     * ``hyperparameter_traces``: dict name -> ``(num_chains, num_iterations)`` for ``alpha``,
       ``kappa``, ``gamma``, ``ibp_concentration``, ``num_features``;
-    * ``move_counts``: per chain, proposed/accepted flips, births, deaths;
+    * ``move_counts``: per chain, proposed/accepted flips, births, deaths (and splits, merges);
     * ``iterations_per_second``: ``(num_chains,)`` sweeps per second per chain; ``wall_seconds``: total.
     """
 
@@ -489,10 +545,13 @@ class BPARHMM:
         init_blocks: int = 2,
         init_shared_features: int = 0,
         init_window: int = 30,
+        affine: bool = False,
         birth_proposal: str = "data_driven",
         birth_window_min: int = 15,
         birth_window_max: int = 100,
         birth_prior_weight: float = 0.5,
+        split_merge: bool = False,
+        split_merge_trials: int = 5,
     ) -> None:
         self.seed = seed
         self.num_chains = num_chains
@@ -527,16 +586,21 @@ class BPARHMM:
         self.init_blocks = init_blocks
         self.init_shared_features = init_shared_features
         self.init_window = init_window
+        self.affine = affine
         self.birth_proposal = birth_proposal
         self.birth_window_min = birth_window_min
         self.birth_window_max = birth_window_max
         self.birth_prior_weight = birth_prior_weight
+        self.split_merge = split_merge
+        self.split_merge_trials = split_merge_trials
 
     def _settings(self) -> BPARHMMSettings:
         if self.birth_proposal not in ("data_driven", "prior"):
             raise ValueError(f"birth_proposal must be 'data_driven' or 'prior', got {self.birth_proposal!r}")
         if not 1 <= self.birth_window_min <= self.birth_window_max:
             raise ValueError(f"need 1 <= birth_window_min <= birth_window_max, got {self.birth_window_min}, {self.birth_window_max}")
+        if self.split_merge_trials < 0:
+            raise ValueError(f"split_merge_trials must be >= 0, got {self.split_merge_trials}")
         if not 0.0 <= self.birth_prior_weight < 1.0:
             raise ValueError(f"birth_prior_weight must be in [0, 1), got {self.birth_prior_weight}")
         for name in ("alpha", "kappa", "gamma", "ibp_concentration"):
@@ -564,14 +628,16 @@ class BPARHMM:
             birth_proposal=self.birth_proposal,
             birth_window=(int(self.birth_window_min), int(self.birth_window_max)),
             birth_prior_weight=float(self.birth_prior_weight),
+            split_merge=bool(self.split_merge),
+            split_merge_trials=int(self.split_merge_trials),
         )
 
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
         """Segment ``(T_i, D)`` sequences into labels shared across sequences (see class docstring)."""
-        data = ARSequences.from_sequences(sequences, self.ar_order)
+        data = ARSequences.from_sequences(sequences, self.ar_order, self.affine)
         prior = build_mniw_prior(
             sequences, self.ar_order, self.sigma_scale, self.precision_scale, self.dof_offset,
-            self.diagonal_sigma_scale, self.include_junction_differences, self.difference_ddof,
+            self.diagonal_sigma_scale, self.include_junction_differences, self.difference_ddof, self.affine,
         )
         settings = self._settings()
         start = time.perf_counter()

@@ -10,15 +10,25 @@
 
 from __future__ import annotations
 
-import multiprocessing
+import os
+import pickle
+import queue
+import subprocess
+import sys
+import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from lfud.plugins.segmenters.ar_emissions import MNIW, first_difference_covariance, lagged_regressors
+from lfud.plugins.segmenters.ar_emissions import (
+    MNIW,
+    first_difference_covariance,
+    lagged_regressors,
+)
 
 
 @dataclass
@@ -29,7 +39,8 @@ class ARSequences:
         order: AR order ``r``.
         lengths: ``(N,)`` original lengths ``T_i``.
         targets: ``(sum_i (T_i - r), d)`` concatenated targets.
-        regressors: ``(sum_i (T_i - r), d*r)`` concatenated lagged regressors.
+        regressors: ``(sum_i (T_i - r), d*r [+ 1])`` concatenated lagged regressors (with a last
+            column of ones when the model is affine, ``y_t = A [y_{t-1}; ...; 1] + e``).
         offsets: ``(N + 1,)`` row offsets: sequence ``i`` is rows ``offsets[i]:offsets[i+1]``.
     """
 
@@ -40,9 +51,11 @@ class ARSequences:
     offsets: np.ndarray
 
     @classmethod
-    def from_sequences(cls, sequences: Sequence[np.ndarray], order: int) -> "ARSequences":
+    def from_sequences(cls, sequences: Sequence[np.ndarray], order: int, affine: bool = False) -> ARSequences:
         arrays = validate_sequences(sequences, order)
         pairs = [lagged_regressors(y, order) for y in arrays]
+        if affine:
+            pairs = [(t, np.concatenate([x, np.ones((x.shape[0], 1))], axis=1)) for t, x in pairs]
         steps = np.array([p[0].shape[0] for p in pairs])
         return cls(
             order=order,
@@ -101,9 +114,11 @@ def build_mniw_prior(
     diagonal_sigma: bool,
     include_junction_differences: bool,
     difference_ddof: int,
+    affine: bool = False,
 ) -> MNIW:
     """MNIW prior with ``M = 0``, ``K = precision_scale * I``, ``dof = d + dof_offset`` and
     ``E[Sigma] = sigma_scale * cov(first differences)`` (off-diagonals zeroed if ``diagonal_sigma``).
+    ``affine``: ``A`` has one more column, the intercept, with the same prior precision.
 
     The IW scale is ``(dof - d - 1) * E[Sigma]`` (Fox's ``nu_delta``; equal to Hughes' direct
     ``Scoef * cov`` at ``dof_offset = 2``). Needs ``dof_offset > 1`` so the mean exists.
@@ -121,9 +136,10 @@ def build_mniw_prior(
     floor = 1e-6 * max(float(diag.max()), 1e-12)
     cov = cov + np.diag(np.maximum(floor - diag, 0.0))
     dof = d + dof_offset
+    m = d * order + int(affine)
     return MNIW(
-        mean=np.zeros((d, d * order)),
-        col_precision=precision_scale * np.eye(d * order),
+        mean=np.zeros((d, m)),
+        col_precision=precision_scale * np.eye(m),
         scale=(dof - d - 1) * sigma_scale * cov,
         dof=dof,
     )
@@ -170,13 +186,16 @@ class ChainResult:
         return float(self.log_likelihood_trace[-1])
 
 
-def _run_one_chain(chain_factory: Callable[..., Any], factory_kwargs: dict, seed: np.random.SeedSequence, num_iterations: int, position: int, progress: bool) -> ChainResult:
-    from tqdm.auto import tqdm
-
+def run_one_chain(chain_factory: Callable[..., Any], factory_kwargs: dict, seed: np.random.SeedSequence, num_iterations: int, position: int, progress: bool) -> ChainResult:
     chain = chain_factory(rng=np.random.default_rng(seed), **factory_kwargs)
     trace = np.empty(num_iterations)
+    sweeps: Any = range(num_iterations)
+    if progress:
+        from tqdm.auto import tqdm
+
+        sweeps = tqdm(sweeps, desc=f"chain {position}", position=position, leave=False)
     start = time.perf_counter()
-    for it in tqdm(range(num_iterations), desc=f"chain {position}", position=position, leave=False, disable=not progress):
+    for it in sweeps:
         chain.sweep()
         trace[it] = chain.log_likelihood()
     seconds = time.perf_counter() - start
@@ -197,7 +216,8 @@ def run_chains(
     ``chain_factory(rng=Generator, **factory_kwargs)`` builds a chain with ``sweep()``,
     ``log_likelihood()``, ``labels()`` and ``summary()``. Chain ``c`` is seeded with child ``c``
     of ``SeedSequence(seed)``, so results do not depend on ``n_jobs``. ``n_jobs > 1`` runs chains in
-    that many spawned processes (``chain_factory`` must then be importable at module level).
+    that many worker processes (:mod:`lfud.plugins.segmenters.chain_worker`; ``chain_factory`` and
+    ``factory_kwargs`` must then be picklable, the factory importable at module level).
     """
     if num_chains < 1 or num_iterations < 1:
         raise ValueError(f"num_chains and num_iterations must be >= 1, got {num_chains}, {num_iterations}")
@@ -205,7 +225,63 @@ def run_chains(
         raise ValueError(f"n_jobs must be >= 1, got {n_jobs}")
     seeds = np.random.SeedSequence(seed).spawn(num_chains)
     if n_jobs == 1 or num_chains == 1:
-        return [_run_one_chain(chain_factory, factory_kwargs, s, num_iterations, c, progress) for c, s in enumerate(seeds)]
-    with ProcessPoolExecutor(max_workers=min(n_jobs, num_chains), mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(_run_one_chain, chain_factory, factory_kwargs, s, num_iterations, c, progress) for c, s in enumerate(seeds)]
-        return [f.result() for f in futures]
+        return [run_one_chain(chain_factory, factory_kwargs, s, num_iterations, c, progress) for c, s in enumerate(seeds)]
+    jobs = [(chain_factory, factory_kwargs, s, num_iterations, c, progress) for c, s in enumerate(seeds)]
+    return _run_in_worker_processes(jobs, min(n_jobs, num_chains))
+
+
+def _worker_environment() -> dict[str, str]:
+    """The parent's environment, one BLAS/OpenMP thread per worker, and the parent's copy of ``lfud`` importable first."""
+    import lfud
+
+    env = dict(os.environ)
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        env[name] = "1"
+    package_root = str(Path(lfud.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join([package_root, *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+def _run_in_worker_processes(jobs: list[tuple], n_workers: int) -> list[ChainResult]:
+    """Run ``jobs`` (arguments of :func:`run_one_chain`) on ``n_workers`` fresh ``chain_worker`` processes, in any order.
+
+    Each worker takes the next job as soon as it finishes one; results come back in job order.
+    A failed chain stops the run with a RuntimeError carrying the worker's traceback.
+    """
+    pending: queue.Queue = queue.Queue()
+    for index in range(len(jobs)):
+        pending.put(index)
+    results: list[ChainResult | None] = [None] * len(jobs)
+    errors: list[str] = []
+    env = _worker_environment()
+
+    def serve() -> None:
+        with subprocess.Popen([sys.executable, "-m", "lfud.plugins.segmenters.chain_worker"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env) as worker:
+            try:
+                while not errors:
+                    try:
+                        index = pending.get_nowait()
+                    except queue.Empty:
+                        break
+                    pickle.dump(jobs[index], worker.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+                    worker.stdin.flush()
+                    try:
+                        status, payload = pickle.load(worker.stdout)
+                    except EOFError:
+                        errors.append(f"chain worker {worker.pid} exited with code {worker.wait()} before answering job {index}")
+                        break
+                    if status == "ok":
+                        results[index] = payload
+                    else:
+                        errors.append(f"chain {index} failed in worker {worker.pid}:\n{payload}")
+            finally:
+                worker.stdin.close()
+
+    threads = [threading.Thread(target=serve, daemon=True) for _ in range(n_workers)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    if errors:
+        raise RuntimeError(errors[0])
+    return [r for r in results if r is not None]

@@ -14,9 +14,11 @@ Every Gamma prior is given as ``(shape, rate)``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from math import lgamma, log
 
+import numba
 import numpy as np
 from scipy.special import gammaln
 
@@ -36,7 +38,7 @@ class TransitionRowStats:
     sum_log_all: np.ndarray
 
     @classmethod
-    def from_matrices(cls, transition_matrices: list[np.ndarray]) -> "TransitionRowStats":
+    def from_matrices(cls, transition_matrices: list[np.ndarray]) -> TransitionRowStats:
         """From each sequence's row-stochastic ``(K_i, K_i)`` matrix (entries must be > 0)."""
         logs = [np.log(p) for p in transition_matrices]
         return cls(
@@ -48,19 +50,33 @@ class TransitionRowStats:
 
 def log_transition_target(alpha: float, kappa: float, stats: TransitionRowStats, alpha_prior: tuple[float, float], kappa_prior: tuple[float, float]) -> float:
     """``log p(pi | alpha, kappa) + log p(alpha) + log p(kappa)`` up to a constant (nats)."""
+    return _transition_target_kernel(
+        float(alpha), float(kappa), stats.num_features, stats.sum_log_diagonal, stats.sum_log_all,
+        float(alpha_prior[0]), float(alpha_prior[1]), float(kappa_prior[0]), float(kappa_prior[1]),
+    )
+
+
+@numba.njit(cache=True)
+def _transition_target_kernel(
+    alpha: float, kappa: float, num_features: np.ndarray, sum_log_diagonal: np.ndarray, sum_log_all: np.ndarray,
+    alpha_shape: float, alpha_rate: float, kappa_shape: float, kappa_rate: float,
+) -> float:
+    # compiled: the MH loop evaluates this 2 * hyperparameter_mh_iterations times per sweep
     if alpha <= 0.0 or kappa < 0.0:
         return -np.inf
-    k = stats.num_features
-    dirichlet = np.sum(
-        k * (gammaln(alpha * k + kappa) - gammaln(alpha + kappa))
-        - k * (k - 1.0) * lgamma(alpha)
-        + (alpha - 1.0) * stats.sum_log_all
-        + kappa * stats.sum_log_diagonal
-    )
-    prior = (alpha_prior[0] - 1.0) * log(alpha) - alpha_prior[1] * alpha
+    total = (alpha_shape - 1.0) * math.log(alpha) - alpha_rate * alpha
     if kappa > 0.0:
-        prior += (kappa_prior[0] - 1.0) * log(kappa) - kappa_prior[1] * kappa
-    return float(dirichlet + prior)
+        total += (kappa_shape - 1.0) * math.log(kappa) - kappa_rate * kappa
+    lg_alpha, lg_alpha_kappa = math.lgamma(alpha), math.lgamma(alpha + kappa)
+    for i in range(num_features.shape[0]):
+        k = num_features[i]
+        total += (
+            k * (math.lgamma(alpha * k + kappa) - lg_alpha_kappa)
+            - k * (k - 1.0) * lg_alpha
+            + (alpha - 1.0) * sum_log_all[i]
+            + kappa * sum_log_diagonal[i]
+        )
+    return total
 
 
 def _gamma_random_walk(rng: np.random.Generator, x: float, variance: float) -> tuple[float, float]:

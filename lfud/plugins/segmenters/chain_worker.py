@@ -1,0 +1,42 @@
+"""Worker process for parallel MCMC chains: ``python -m lfud.plugins.segmenters.chain_worker``.
+
+Started by :func:`lfud.plugins.segmenters.chains.run_chains` as a plain subprocess rather than
+through ``multiprocessing``: a ``spawn`` child re-imports the parent's ``__main__`` module, which for
+the console apps means torch and lerobot (seconds per worker) before the first sweep. This process
+imports only the segmenter package (numpy, scipy, numba with its on-disk cache).
+
+Protocol (pickle over the standard streams): the parent writes one job per message,
+``(chain_factory, factory_kwargs, seed_sequence, num_iterations, position, progress)``; the worker
+answers each with ``("ok", ChainResult)`` or ``("error", traceback text)``, and exits at end of input.
+Anything the sampler prints goes to stderr, so stdout carries only the answers.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import sys
+import traceback
+
+
+def main() -> None:
+    answers = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # stray prints must not corrupt the answer stream
+    jobs = sys.stdin.buffer
+    from lfud.plugins.segmenters.chains import run_one_chain
+
+    while True:
+        try:
+            job = pickle.load(jobs)
+        except EOFError:
+            return
+        try:
+            answer = ("ok", run_one_chain(*job))
+        except BaseException:  # noqa: BLE001 - reported to the parent, which raises
+            answer = ("error", traceback.format_exc())
+        pickle.dump(answer, answers, protocol=pickle.HIGHEST_PROTOCOL)
+        answers.flush()
+
+
+if __name__ == "__main__":
+    main()
