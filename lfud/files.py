@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
+
+import numpy as np
 
 
 @contextmanager
@@ -28,10 +31,25 @@ def atomic_output(path: Path) -> Iterator[Path]:
         raise
 
 
+def json_ready(obj: Any) -> Any:
+    """numpy scalars and arrays to Python values, recursively; NaN to ``null``, infinities to strings."""
+    if isinstance(obj, dict):
+        return {str(k): json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_ready(obj.tolist())
+    if isinstance(obj, np.generic):
+        return json_ready(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    return obj
+
+
 def write_json_atomic(path: Path, payload: dict) -> None:
-    """Write ``payload`` as indented JSON to ``path`` atomically."""
+    """Write ``payload`` (numpy values allowed, see :func:`json_ready`) as indented JSON to ``path`` atomically."""
     with atomic_output(path) as tmp:
-        tmp.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
+        tmp.write_text(json.dumps(json_ready(payload), indent=2, sort_keys=True) + "\n")
 
 
 class StageTimer:

@@ -9,7 +9,6 @@ Every stage's plugin is built with ``hydra.utils.instantiate`` from its config g
 
 from __future__ import annotations
 
-import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -147,7 +146,7 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
         "segmenter": OmegaConf.to_container(cfg.segmenter, resolve=True),
         "seed": cfg.seed,
     }
-    write_json_atomic(out_dir / "learn.json", json.loads(json.dumps(payload, default=_json_default)))
+    write_json_atomic(out_dir / "learn.json", payload)
     result.library.save(out_dir / "library", overwrite=True)
 
 
@@ -233,14 +232,7 @@ def run(cfg: DictConfig, out_dir: Path, viz: Any = None) -> str:
         lines.append(f"  {count:>3} x {reason}")
     lines.append("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items()) + f" (total {metrics['time.total']:.1f} s)")
     summary = "\n".join(lines)
-    write_json_atomic(out_dir / "metrics.json", json.loads(json.dumps(metrics, default=_json_default)))
+    write_json_atomic(out_dir / "metrics.json", metrics)
     (out_dir / "summary.txt").write_text(summary + "\n")
     return summary
 
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from lfud.files import StageTimer
+from lfud.files import StageTimer, json_ready
 from lfud.frames import TORSO_FRAME, transfer_pose
 from lfud.geometry import compose_poses, pose_to_matrix, relative_pose
 from lfud.perception import observed_poses
@@ -162,7 +162,7 @@ class TrialResult:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready form (numpy values converted)."""
-        return _plain({
+        return json_ready({
             "config_name": self.config_name, "success": self.success, "reason": self.reason,
             "chosen_demo": self.chosen_demo, "demo_distance": self.demo_distance,
             "segments": [s.as_dict() for s in self.segments], "seconds": self.seconds,
@@ -760,18 +760,3 @@ def _fill_nan_forward(values: np.ndarray) -> np.ndarray:
     first = int(np.argmax(finite))
     out[:first] = values[first]
     return out
-
-
-def _plain(obj: Any) -> Any:
-    """numpy scalars/arrays to Python, recursively (for JSON)."""
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    return obj

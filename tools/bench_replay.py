@@ -17,7 +17,6 @@ time per trial. Writes a JSON summary (``--out``, default ``tools/results/replay
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -203,17 +202,10 @@ def main(argv=None) -> int:
         "trials": [r.as_dict() for r in results],
     }
     out = args.out or REPO / "tools" / "results" / f"replay_{args.segmenter}_{args.perception}.json"
-    write_json_atomic(out, json.loads(json.dumps(payload, default=_default)))
+    write_json_atomic(out, payload)
     print(f"wrote {out}")
     return 0
 
-
-def _default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 if __name__ == "__main__":

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import lfud.apps  # noqa: F401  (process environment first)
 
-import json
-
 import hydra
 from omegaconf import DictConfig
 
@@ -32,7 +30,7 @@ def main(cfg: DictConfig) -> None:
     with instantiate(cfg.viz) as viz:
         trials = replay(cfg, library, viz)
     metrics = replay_metrics(trials)
-    write_json_atomic(output_dir() / "replay.json", json.loads(json.dumps(metrics, default=str)))
+    write_json_atomic(output_dir() / "replay.json", metrics)
     print(f"replay: {metrics['replay.successes']}/{metrics['replay.trials']} novel configurations succeeded")
     for reason, count in metrics["replay.failure_reasons"].items():
         print(f"  {count:>3} x {reason}")
