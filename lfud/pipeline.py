@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +51,8 @@ class LearnResult:
     seconds: dict[str, float] = field(default_factory=dict)
     #: evaluation against the true phases (only if the dataset has them; never used to choose)
     evaluation: dict[str, float] = field(default_factory=dict)
+    #: per skill, ``{phase name: steps}`` of the true phases its examples cover (evaluation only; empty without true phases)
+    skill_phases: list[dict[str, int]] = field(default_factory=list)
 
     def summary(self) -> str:
         seg = self.segmentation
@@ -62,7 +65,12 @@ class LearnResult:
         for skill in self.assignment.skills:
             examples = self.assignment.segments_of(skill.index)
             mean_s = np.mean([self.preprocessed.timestamps[e.sequence][e.end - 1] - self.preprocessed.timestamps[e.sequence][e.start] for e in examples])
-            lines.append(f"  skill {skill.index:>2}: label {skill.label:>2}, frame {skill.frame or 'unassigned':<14} {len(examples):>2} examples, mean {mean_s:4.1f} s")
+            line = f"  skill {skill.index:>2}: label {skill.label:>2}, frame {skill.frame or 'unassigned':<14} {len(examples):>2} examples, mean {mean_s:4.1f} s"
+            if self.skill_phases:
+                phases = self.skill_phases[skill.index]
+                total = max(sum(phases.values()), 1)
+                line += "  (true phases: " + ", ".join(f"{name} {100 * n / total:.0f} %" for name, n in list(phases.items())[:3]) + ")"
+            lines.append(line)
         if self.evaluation:
             ev = ", ".join(f"{k} {v:.3f}" for k, v in self.evaluation.items())
             lines.append(f"against the true phases (evaluation only): {ev}")
@@ -80,10 +88,37 @@ def evaluate_against_phases(demos: list[Demonstration], labels: list[np.ndarray]
     return {"hamming": hamming_distance(truth, labels), "nmi": nmi(truth, labels), "ari": ari(truth, labels)}
 
 
-def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None) -> LearnResult:
+def skill_phase_steps(demos: list[Demonstration], pre: PreprocessedDemos, assignment: FrameAssignment) -> list[dict[str, int]]:
+    """Per skill, how many preprocessed steps of its examples fall in each true phase.
+
+    Evaluation only (it reads the demonstrations' true phases, which learning never does); a
+    ``{phase name: steps}`` dict per skill, largest first; ``[]`` when a demonstration has none.
+    """
+    if not demos or any(d.true_phase is None for d in demos):
+        return []
+    report: list[dict[str, int]] = []
+    for skill in assignment.skills:
+        counts: dict[str, int] = {}
+        for seg in assignment.segments_of(skill.index):
+            demo = demos[seg.sequence]
+            steps = np.clip(np.rint(pre.timestamps[seg.sequence][seg.start : seg.end] * demo.fps).astype(int), 0, demo.num_steps - 1)
+            for phase in demo.true_phase[steps]:
+                name = demo.phase_names[phase] if phase < len(demo.phase_names) else str(phase)
+                counts[name] = counts.get(name, 0) + 1
+        report.append(dict(sorted(counts.items(), key=lambda kv: -kv[1])))
+    return report
+
+
+#: ``segment(demos, preprocessed) -> Segmentation``: replaces the configured segmenter in :func:`learn`
+SegmentFunction = Callable[[list[Demonstration], PreprocessedDemos], Segmentation]
+
+
+def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment: SegmentFunction | None = None) -> LearnResult:
     """Load the dataset, preprocess, segment, infer frames; write the results into ``out_dir``.
 
     ``viz`` (an open :class:`lfud.viz.RerunVisualizer`, or ``None``) receives every stage.
+    ``segment`` replaces ``cfg.segmenter`` (e.g. :func:`lfud.skills.true_phase_segmentation`, the
+    oracle that benchmarks use to test replay on its own).
     """
     timer = StageTimer()
     with timer("load"):
@@ -97,8 +132,10 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None) -> Lear
         # from the same steps without smoothing.
         unsmoothed = build(cfg.preprocess, smoothing_radius=0).transform(demos)
     with timer("segment"):
-        segmenter = build(cfg.segmenter, seed=cfg.seed)
-        segmentation = segmenter.segment(pre.normalized)
+        if segment is None:
+            segmentation = build(cfg.segmenter, seed=cfg.seed).segment(pre.normalized)
+        else:
+            segmentation = segment(demos, pre)
     with timer("frames"):
         ee_poses = [series[:, :7] for series in unsmoothed.raw]
         assignment = build(cfg.frames).infer(segmentation, ee_poses, [d.object_poses for d in demos])
@@ -106,7 +143,7 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None) -> Lear
         library = build_library(demos, pre, segmentation, assignment, lambda: build(cfg.policy), examples=unsmoothed)
     labels_original = [pre.labels_to_original(lab, i) for i, lab in enumerate(segmentation.labels)]
     result = LearnResult(demos, pre, segmentation, labels_original, assignment, library, timer.seconds,
-                         evaluate_against_phases(demos, labels_original))
+                         evaluate_against_phases(demos, labels_original), skill_phase_steps(demos, pre, assignment))
     if viz is not None:
         viz.log_demonstrations(demos, pre, segmentation, assignment)
         viz.log_sampler_traces(segmentation)
@@ -192,7 +229,8 @@ def run_metrics(learned: LearnResult, trials: list, seconds: dict[str, float]) -
         ``replay.per_trial``: per trial ``{config, success, reason, chosen_demo}``;
         ``replay.seconds_per_trial``: mean wall seconds of a trial;
         ``learn.num_demonstrations``, ``learn.num_labels``, ``learn.num_skills``;
-        ``learn.skills``: list of ``{index, label, frame, num_examples}``;
+        ``learn.skills``: list of ``{index, label, frame, num_examples}``, plus ``true_phase_steps``
+        (``{phase: steps}`` its examples cover; evaluation only) when the dataset has true phases;
         ``learn.log_likelihood``: the chosen chain's log-likelihood;
         ``learn.evaluation``: Hamming / NMI / ARI against the true phases when the dataset has
         them (reporting only, never used to choose anything);
@@ -206,7 +244,8 @@ def run_metrics(learned: LearnResult, trials: list, seconds: dict[str, float]) -
         "learn.num_labels": learned.segmentation.num_labels,
         "learn.num_skills": assignment.num_skills,
         "learn.skills": [
-            {"index": k.index, "label": k.label, "frame": k.frame, "num_examples": len(assignment.segments_of(k.index))}
+            {"index": k.index, "label": k.label, "frame": k.frame, "num_examples": len(assignment.segments_of(k.index)),
+             **({"true_phase_steps": learned.skill_phases[k.index]} if learned.skill_phases else {})}
             for k in assignment.skills
         ],
         "learn.log_likelihood": learned.segmentation.log_likelihood,

@@ -26,7 +26,9 @@ One trial, stage by stage (Niekum 2013 and his ``pr2_lfd_utils`` replay code,
    waypoints on both sides is bridged by linear interpolation in joint space (Niekum's
    ``fillInIKMissGaps``); a longer run, or one reaching the segment's end, fails the segment (the
    goal itself is tried once more from the last solution to tell "goal unreachable" from "gap
-   on the way"). The first failing segment fails the trial; later segments are not attempted.
+   on the way"). The first failing segment fails the plan; later segments are not attempted.
+   A failed plan moves on to the next-nearest qualifying demonstration, up to ``demo_attempts``
+   demonstrations (1: the nearest only, as in the paper); the trial fails if none plans.
 5. **Timing**: the joint waypoints, ``dt`` apart, are re-timed so that no joint moves faster than
    ``velocity_limit_scale`` times its URDF velocity limit between waypoints (the interval is
    slowed down, never sped up: Niekum's ``modifyForJointLimits`` with the inserted points ending
@@ -68,7 +70,7 @@ from lfud.task import check_success
 POLICY_SETTINGS = ("dt", "time_scale")
 #: Keys of ``conf/replay/*.yaml`` that describe the evaluation protocol, not the replayer.
 PROTOCOL_KEYS = ("num_configs", "config_seed")
-_REPLAYER_ARGUMENTS = ("translation_only", "max_gap_duration", "velocity_limit_scale", "settle_time", "ik_restarts", "seed")
+_REPLAYER_ARGUMENTS = ("translation_only", "max_gap_duration", "velocity_limit_scale", "settle_time", "ik_restarts", "seed", "demo_attempts")
 
 
 def novel_configurations(num_configs: int, config_seed: int) -> list[Any]:
@@ -148,6 +150,8 @@ class TrialResult:
         execution: summary of the execution log (``steps``, ``duration``, ``grasp_step``,
             ``releases``, ``contacts``, ``lift_height``, ``max_tracking_error``), empty if not executed.
         details: the success check's measured facts (strokes, contacts per box, ...).
+        failed_plans: nearer demonstrations whose plan failed before ``chosen_demo`` was planned
+            (``"demo d: reason"``; see ``Replayer.demo_attempts``).
     """
 
     config_name: str
@@ -159,12 +163,13 @@ class TrialResult:
     seconds: dict[str, float] = field(default_factory=dict)
     execution: dict[str, Any] = field(default_factory=dict)
     details: dict[str, Any] = field(default_factory=dict)
+    failed_plans: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready form (numpy values converted)."""
         return json_ready({
             "config_name": self.config_name, "success": self.success, "reason": self.reason,
-            "chosen_demo": self.chosen_demo, "demo_distance": self.demo_distance,
+            "chosen_demo": self.chosen_demo, "demo_distance": self.demo_distance, "failed_plans": self.failed_plans,
             "segments": [s.as_dict() for s in self.segments], "seconds": self.seconds,
             "execution": self.execution, "details": self.details,
         })
@@ -385,6 +390,10 @@ class Replayer:
         ik_restarts: random restarts for a waypoint whose warm-started IK fails (0: none; a
             restart may land in another IK branch).
         seed: seed of the IK restarts.
+        demo_attempts: how many qualifying demonstrations, nearest first, are planned before a
+            trial gives up (1: the nearest only, as in the paper). Everything is planned before
+            the robot moves, so a demonstration whose plan fails (unreachable goal, IK) costs
+            nothing but planning time.
     """
 
     def __init__(
@@ -399,6 +408,7 @@ class Replayer:
         settle_time: float = 0.3,
         ik_restarts: int = 0,
         seed: int = 0,
+        demo_attempts: int = 1,
     ) -> None:
         self.library = library
         self.policy_settings = dict(policy_settings or {})
@@ -409,6 +419,7 @@ class Replayer:
         self.settle_time = settle_time
         self.ik_restarts = ik_restarts
         self.seed = seed
+        self.demo_attempts = demo_attempts
         self._check_params()
 
     def _check_params(self) -> None:
@@ -426,6 +437,8 @@ class Replayer:
             raise ValueError(f"settle_time must be >= 0 s, got {self.settle_time}")
         if int(self.ik_restarts) != self.ik_restarts or self.ik_restarts < 0:
             raise ValueError(f"ik_restarts must be an integer >= 0, got {self.ik_restarts}")
+        if int(self.demo_attempts) != self.demo_attempts or self.demo_attempts < 1:
+            raise ValueError(f"demo_attempts must be an integer >= 1, got {self.demo_attempts}")
         if not isinstance(self.library, SkillLibrary):
             raise TypeError(f"library must be a lfud.skills.SkillLibrary, got {type(self.library).__name__}")
 
@@ -680,9 +693,19 @@ class Replayer:
             why = "; ".join(f"demo {d}: {r}" for d, r in sorted(choice.excluded.items())) or "the library has no demonstrations"
             return finish(TrialResult(name, False, f"no demonstration qualifies for replay ({why})"))
         q0, g0 = backend.joint_state()
-        task = self.plan_task(choice.demo, observed, q0, gripper_start=g0)
-        timer.seconds.update(task.seconds)
-        result = TrialResult(name, False, task.reason, choice.demo, choice.distance, task.reports)
+        # Nearest first; a failed plan moves on to the next qualifying demonstration (nothing has moved yet).
+        candidates = [int(d) for d in np.argsort(choice.distances, kind="stable") if np.isfinite(choice.distances[d])]
+        attempts: list[str] = []
+        for demo in candidates[: int(self.demo_attempts)]:
+            task = self.plan_task(demo, observed, q0, gripper_start=g0)
+            for stage, seconds in task.seconds.items():
+                timer.seconds[stage] = timer.seconds.get(stage, 0.0) + seconds
+            if task.ok:
+                break
+            attempts.append(f"demo {demo}: {task.reason}")
+        reason = task.reason if len(attempts) <= 1 else "every plan failed (" + "; ".join(attempts) + ")"
+        result = TrialResult(name, False, reason, task.demo, float(choice.distances[task.demo]), task.reports,
+                             failed_plans=attempts if task.ok else attempts[:-1])
         if not task.ok:
             return finish(result)
         with timer("timing"):

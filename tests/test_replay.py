@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -230,6 +232,42 @@ def test_unreachable_goal_is_reported_per_segment_and_nothing_runs(library):
     assert result.reason.startswith(f"segment 0 (skill {first.skill}, label 0, frame tag): goal unreachable")
     summary = summarize_trials([result])
     assert summary["successes"] == 0 and sum(summary["failure_reasons"].values()) == 1
+
+
+def library_with_an_unreachable_twin(library: SkillLibrary) -> SkillLibrary:
+    """Demo 0 of ``library`` twice, same scene; the first copy's first goal is moved 3 m away."""
+    lib = copy.deepcopy(library)
+    twin = copy.deepcopy(lib.demos[0])
+    twin.segments = []
+    for seg in [copy.deepcopy(s) for s in lib.demo_segments(0)]:
+        seg.demo = 1
+        twin.segments.append(len(lib.segments))
+        lib.segments.append(seg)
+    lib.demos.append(twin)
+    lib.labels.append(lib.labels[0].copy())
+    lib.segments[lib.demos[0].segments[0]].poses[-1, 0] += 3.0
+    return lib
+
+
+def test_a_failed_plan_moves_on_to_the_next_nearest_demo(library):
+    lib = library_with_an_unreachable_twin(library)
+    nearest_only = Replayer(lib, demo_attempts=1).replay_trial(FakeBackend(TAG_DEMO), FakePerception(), Config())
+    assert nearest_only.chosen_demo == 0 and nearest_only.reason.startswith("segment 0") and "goal unreachable" in nearest_only.reason
+    backend = FakeBackend(TAG_DEMO)
+    result = Replayer(lib, demo_attempts=2).replay_trial(backend, FakePerception(), Config())
+    # Demo 0 (the tie goes to the earlier) fails to plan, demo 1 plans and runs; nothing ran before.
+    assert result.chosen_demo == 1 and len(backend.executed) == 1
+    assert len(result.failed_plans) == 1 and result.failed_plans[0].startswith("demo 0: segment 0") and "goal unreachable" in result.failed_plans[0]
+    assert all(rep.ok for rep in result.segments)
+    # Both unreachable: the reason lists every attempt and nothing runs.
+    both = copy.deepcopy(lib)
+    both.segments[both.demos[1].segments[0]].poses[-1, 0] += 3.0
+    backend = FakeBackend(TAG_DEMO)
+    failed = Replayer(both, demo_attempts=5).replay_trial(backend, FakePerception(), Config())
+    assert not failed.success and backend.executed == [] and failed.failed_plans[0].startswith("demo 0")
+    assert failed.reason.startswith("every plan failed (demo 0: segment 0") and "; demo 1: segment 0" in failed.reason
+    with pytest.raises(ValueError, match="demo_attempts must be an integer >= 1"):
+        Replayer(lib, demo_attempts=0)
 
 
 def test_failure_runs_and_gap_bridging():

@@ -11,3 +11,4 @@ velocity_limit_scale: 0.8     # re-time to this fraction of the URDF joint veloc
 settle_time: 0.3              # s the final command is held after the motion
 ik_restarts: 0                # random IK restarts for a failed waypoint (0: warm start only)
 seed: 0                       # seed of the IK restarts
+demo_attempts: 3              # plan the nearest qualifying demos in turn until one plan works (1: nearest only, the paper)
