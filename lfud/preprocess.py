@@ -195,7 +195,9 @@ class Preprocessor:
     Args:
         rate_hz: resampling rate (Hz); ``None`` keeps each demonstration's own samples.
         smoothing_radius: moving-average radius in resampled steps (window ``2r + 1``,
-            truncated at the ends); 0 turns smoothing off.
+            truncated at the ends); 0 turns smoothing off. Default 3 (0.7 s at 10 Hz); Niekum
+            used 10 (2.1 s), which blurs sub-second skills such as the twitch into their
+            neighbours (``conf/preprocess/default.yaml`` says how 3 was chosen).
         normalize: centre and scale (``False``: ``normalized`` equals ``raw``, mean 0, scale 1).
         junction_differences: ``False`` (default): scale from first differences within each
             demonstration. ``True``: Niekum's formula over the concatenation, junction jumps
@@ -211,7 +213,7 @@ class Preprocessor:
     def __init__(
         self,
         rate_hz: float | None = 10.0,
-        smoothing_radius: int = 10,
+        smoothing_radius: int = 3,
         normalize: bool = True,
         junction_differences: bool = False,
         include_gripper: bool = True,

@@ -251,9 +251,9 @@ def test_bad_input_names_the_problem():
         Preprocessor(use_recorded_ee_pose=True).transform([_analytic_demo(0.1, 10.0)])
 
 
-@pytest.mark.parametrize(("name", "junction"), [("default", False), ("niekum2013", True)])
-def test_config_files_build_the_preprocessor(name, junction):
+@pytest.mark.parametrize(("name", "junction", "radius"), [("default", False, 3), ("niekum2013", True, 10)])
+def test_config_files_build_the_preprocessor(name, junction, radius):
     preprocessor = hydra.utils.instantiate(OmegaConf.load(CONF / f"{name}.yaml"))
     assert isinstance(preprocessor, Preprocessor)
     assert preprocessor.junction_differences is junction
-    assert (preprocessor.rate_hz, preprocessor.smoothing_radius, preprocessor.use_recorded_ee_pose) == (10.0, 10, False)
+    assert (preprocessor.rate_hz, preprocessor.smoothing_radius, preprocessor.use_recorded_ee_pose) == (10.0, radius, False)

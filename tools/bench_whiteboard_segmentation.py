@@ -1,7 +1,7 @@
 """Whiteboard-survey segmentation: does the chosen chain find the paper's skills?
 
-For each seed: preprocess the demonstrations of the dataset (``lfud.preprocess.Preprocessor``
-defaults: FK pose + gripper, 10 Hz, smoothing, normalisation), segment them with
+For each seed: preprocess the demonstrations of the dataset (``conf/preprocess/<name>.yaml``, plus
+``--preprocess`` overrides: FK pose + gripper, 10 Hz, smoothing, normalisation), segment them with
 ``conf/segmenter/<config>.yaml`` (plus ``--set`` overrides), map the labels back to the recorded
 rate (``PreprocessedDemos.labels_to_original``) and score them against ``Demonstration.true_phase``:
 
@@ -15,7 +15,7 @@ Prints a markdown table and writes it with a JSON of every number to
 ``tools/results/segmentation_whiteboard<tag>.md/.json``.
 
     .venv/bin/python tools/bench_whiteboard_segmentation.py [--seeds 5] [--chains 10] [--iterations 1000]
-        [--config bparhmm] [--set key=value ...] [--tag NAME]
+        [--config bparhmm] [--set key=value ...] [--preprocess-config default] [--preprocess key=value ...] [--tag NAME]
 """
 
 from __future__ import annotations
@@ -90,18 +90,20 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=1000)
     parser.add_argument("--n-jobs", type=int, default=2)
     parser.add_argument("--set", nargs="*", default=[], help="constructor overrides key=value")
+    parser.add_argument("--preprocess-config", default="default", help="conf/preprocess/<name>.yaml")
+    parser.add_argument("--preprocess", nargs="*", default=[], help="preprocessing overrides key=value")
     parser.add_argument("--tag", default="", help="suffix of the result file names")
     args = parser.parse_args()
     command = " ".join(shlex.quote(a) for a in sys.argv)
 
     from lfud.dataset import load_demonstrations
-    from lfud.preprocess import Preprocessor
 
     demos = load_demonstrations(args.dataset)
     if len(demos) <= OVERHEAD_DEMO or any(d.true_phase is None for d in demos):
         raise ValueError(f"{args.dataset}: need >= {OVERHEAD_DEMO + 1} demonstrations with true_phase labels")
     phase_names = list(demos[0].phase_names)
-    pre = Preprocessor().transform(demos)
+    preprocess_cfg = OmegaConf.load(REPO / "conf" / "preprocess" / f"{args.preprocess_config}.yaml")
+    pre = instantiate(preprocess_cfg, **_parse_overrides(args.preprocess)).transform(demos)
     truth = [d.true_phase for d in demos]
     cfg = OmegaConf.load(REPO / "conf" / "segmenter" / f"{args.config}.yaml")
     overrides = _parse_overrides(args.set)
