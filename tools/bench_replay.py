@@ -29,7 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from hydra import compose, initialize_config_dir  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
+from omegaconf import OmegaConf, open_dict  # noqa: E402
 
 from lfud import pipeline  # noqa: E402
 from lfud.apps.common import CONFIG_DIR  # noqa: E402  (also registers the config resolvers and plugins)
@@ -46,7 +46,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        cfg = compose(config_name="run", overrides=args.overrides)
+        cfg = compose(config_name="run", overrides=args.overrides, return_hydra_config=True)
+    choices = dict(cfg.hydra.runtime.choices)  # the option chosen in each config group, e.g. perception: aruco
+    with open_dict(cfg):
+        cfg.pop("hydra")
     segment = true_phase_segmentation if args.oracle else None
     learned = pipeline.learn(cfg, segment=segment)
     if args.library_out is not None:
@@ -61,7 +64,7 @@ def main(argv=None) -> int:
     for reason, count in metrics["replay.failure_reasons"].items():
         print(f"  {count:3d} x {reason}")
 
-    segmenter = "oracle" if args.oracle else cfg.segmenter._target_.rsplit(".", 1)[-1].lower()
+    segmenter = "oracle" if args.oracle else choices["segmenter"]
     payload = {
         "command": "python tools/bench_replay.py " + " ".join(sys.argv[1:] if argv is None else argv),
         "machine": {"platform": platform.platform(), "python": platform.python_version(), "cpus": os.cpu_count()},
@@ -70,8 +73,7 @@ def main(argv=None) -> int:
         "metrics": metrics,
         "trials": [t.as_dict() for t in trials],
     }
-    perception = cfg.perception._target_.rsplit(".", 1)[-1].lower()
-    out = args.out or REPO / "tools" / "results" / f"replay_{segmenter}_{perception}.json"
+    out = args.out or REPO / "tools" / "results" / f"replay_{segmenter}_{choices['perception']}.json"
     write_json_atomic(out, payload)
     print(f"wrote {out}")
     return 0
