@@ -236,10 +236,15 @@ def test_bad_input_is_rejected_with_a_clear_message():
         BPARHMM(num_chains=1, num_iterations=1, birth_proposal="magic").segment([good])
 
 
-@pytest.mark.parametrize("name", ["bparhmm", "bparhmm_niekum2013"])
+@pytest.mark.parametrize("name", ["bparhmm", "bparhmm_niekum2013", "bparhmm_mocap6"])
 def test_hydra_instantiates_the_yaml(name):
     segmenter = hydra.utils.instantiate(OmegaConf.load(CONF / f"{name}.yaml"))
     assert type(segmenter) is BPARHMM
+    segmenter._settings()  # the options validate
+    if name == "bparhmm_mocap6":  # bparhmm.yaml except the inverse-Wishart dof (tuned on Mocap6 itself)
+        default = OmegaConf.to_container(OmegaConf.load(CONF / "bparhmm.yaml"))
+        preset = OmegaConf.to_container(OmegaConf.load(CONF / f"{name}.yaml"))
+        assert {k for k in default if default[k] != preset.get(k)} == {"dof_offset"}
     if name == "bparhmm_niekum2013":
         assert segmenter.include_junction_differences and segmenter.diagonal_sigma_scale
         assert (segmenter.ar_order, segmenter.num_chains, segmenter.sigma_scale) == (1, 10, 2.0)
@@ -328,20 +333,28 @@ def test_compiled_flips_make_the_same_decisions_as_the_reference_loop():
 # --------------------------------------------------------------------------------- split-merge
 
 
-def test_split_merge_leaves_the_ibp_prior_invariant():
+@pytest.mark.parametrize("selection", ["uniform", "split_bias_marglik"])
+def test_split_merge_leaves_the_ibp_prior_invariant(selection):
     """Likelihood switched off (flat emissions, collapsed data term 0): with births/deaths and
     split-merge as the only feature moves, F must follow IBP(gamma) restricted to non-empty rows.
     Thousands of splits and merges are accepted, so a wrong Hastings term would show. The feature
     count mixes slowly: over seeds the mean number of ones scattered by about 5 % at 3000 sweeps,
-    hence the 8 % tolerance at 2000."""
+    hence the 8 % tolerance at 2000.
+
+    ``split_bias_marglik``: the merge partner is still ranked by a real (sharpened) MNIW marginal
+    of each feature's data, on sequences of very different scales, so the selection probabilities
+    depend strongly on the state while the target stays the prior: both directions' selection
+    terms must be right. (Dropping them from the ratio moves the mean feature count by > 25 %.)"""
     rng = np.random.default_rng(1)
-    n_rows, mass = 3, 2.0
-    sequences = [rng.standard_normal((5, 1)) for _ in range(n_rows)]
+    n_rows, mass = (3, 2.0) if selection == "uniform" else (4, 2.5)
+    sequences = [rng.standard_normal((5, 1)) * 4.0**i for i in range(n_rows)]
     prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
     data = ARSequences.from_sequences(sequences, 1)
-    settings = BPARHMMSettings(gamma=mass, sample_ibp_mass=False, birth_proposal="prior", split_merge=True, split_merge_trials=5, kappa=2.0)
+    settings = BPARHMMSettings(gamma=mass, sample_ibp_mass=False, birth_proposal="prior", split_merge=True, split_merge_trials=5, kappa=2.0,
+                               split_merge_selection=selection)
     chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
     chain.collapsed_log_marginal = lambda stats: 0.0
+    chain.split_merge.selection_log_marginal = lambda stats: 3.0 * prior.log_marginal_likelihood(stats)
     k_plus, ones = [], []
     for sweep in range(2000):
         for i in range(n_rows):
@@ -356,13 +369,47 @@ def test_split_merge_leaves_the_ibp_prior_invariant():
         if sweep >= 200:
             k_plus.append(chain.num_features)
             ones.append(int(chain.features.sum()))
-    assert min(chain.split_merge.accepted.values()) > 1000
+    assert min(chain.split_merge.accepted.values()) > (1000 if selection == "uniform" else 500)
     ref_k, ref_ones = _ibp_reference(np.random.default_rng(2), n_rows, mass, 40000)
     assert np.mean(k_plus) == pytest.approx(ref_k.mean(), rel=0.08)
     assert np.mean(ones) == pytest.approx(ref_ones.mean(), rel=0.08)
     hist = np.bincount(k_plus, minlength=15)[:15] / len(k_plus)
     ref_hist = np.bincount(ref_k, minlength=15)[:15] / len(ref_k)
     assert 0.5 * np.abs(hist - ref_hist).sum() < 0.08
+
+
+def test_unique_z_moves_leave_the_ibp_prior_invariant():
+    """zDD (birth/death of a unique feature that redraws z_i) as the only unique-feature move, with the
+    shared-feature flips, likelihood switched off: F must follow IBP(gamma) with non-empty rows. The
+    proposals' z paths come from FFBS under point estimates of very differently scaled sequences, so
+    the forward and reverse path probabilities differ a lot; dropping them (or the reverse FFBS) from
+    the ratio takes the mean feature count from ~4.2 to ~1.2."""
+    rng = np.random.default_rng(1)
+    n_rows, mass = 3, 2.0
+    sequences = [rng.standard_normal((12, 1)) * 3.0**i for i in range(n_rows)]
+    prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
+    data = ARSequences.from_sequences(sequences, 1)
+    settings = BPARHMMSettings(gamma=mass, sample_ibp_mass=False, sample_transition_hyperparameters=False, kappa=2.0,
+                               birth_window=(3, 8), unique_z_moves=True)
+    chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
+    chain.collapsed_log_marginal = lambda stats: 0.0
+    k_plus, ones = [], []
+    for sweep in range(2500):
+        for i in range(n_rows):
+            chain._sample_shared_features(i)
+        chain.sample_state_sequences()
+        for i in range(n_rows):
+            chain.sample_unique_feature_with_z(i)
+        chain.sample_transition_weights()  # eta and theta after the collapsed move, as in sweep()
+        chain.sample_emission_parameters()
+        assert all(np.all(chain.features[i][z]) for i, z in enumerate(chain.z))
+        if sweep >= 200:
+            k_plus.append(chain.num_features)
+            ones.append(int(chain.features.sum()))
+    assert min(chain.moves["z_births_accepted"], chain.moves["z_deaths_accepted"]) > 400
+    ref_k, ref_ones = _ibp_reference(np.random.default_rng(2), n_rows, mass, 40000)
+    assert np.mean(k_plus) == pytest.approx(ref_k.mean(), rel=0.08)
+    assert np.mean(ones) == pytest.approx(ref_ones.mean(), rel=0.08)
 
 
 def test_two_state_runs_scores_paths_exactly():
@@ -459,10 +506,12 @@ def test_affine_option_adds_an_intercept_column_and_recovers_drifting_states():
 
 
 @pytest.mark.slow
-def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on():
+@pytest.mark.parametrize("selection", ["uniform", "split_bias_marglik"])
+def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on(selection):
     """Two independently written feature samplers (compiled flips + births, and split-merge + births)
     must reach the same posterior over F on a tiny two-sequence problem. (Before the transition
-    weights' row sums were drawn from their prior law, the flip sampler owned ~0.1 too many shared features.)"""
+    weights' row sums were drawn from their prior law, the flip sampler owned ~0.1 too many shared features.)
+    With ``split_bias_marglik`` the merge partners are ranked by the real collapsed marginals."""
     rng = np.random.default_rng(0)
     seqs = [np.r_[rng.normal(0, 1, 8), rng.normal(0, 3, 8)][:, None], np.r_[rng.normal(0, 3, 8), rng.normal(0, 1, 4)][:, None]]
     prior = MNIW(np.zeros((1, 1)), np.eye(1), np.eye(1), 3.0)
@@ -470,7 +519,7 @@ def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on():
 
     def shared_counts(split_merge, seed, sweeps=12000):
         settings = BPARHMMSettings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
-                                   birth_proposal="prior", split_merge=split_merge, split_merge_trials=5)
+                                   birth_proposal="prior", split_merge=split_merge, split_merge_trials=5, split_merge_selection=selection)
         chain = BPARHMMChain(np.random.default_rng(seed), data, prior, settings)
         out = []
         for sweep in range(sweeps):
@@ -493,3 +542,77 @@ def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on():
     assert flips.mean() == pytest.approx(sm.mean(), abs=0.05)
     for value in (1, 2):
         assert np.mean(flips == value) == pytest.approx(np.mean(sm == value), abs=0.03)
+
+
+@pytest.mark.slow
+def test_unique_z_moves_agree_with_the_flip_sampler_with_the_likelihood_on():
+    """zDD (collapsed, z_i redrawn) as the only unique-feature move, with the shared flips, must reach the
+    posterior over F that the flips + uncollapsed births/deaths reach, on the tiny problem above."""
+    rng = np.random.default_rng(0)
+    seqs = [np.r_[rng.normal(0, 1, 8), rng.normal(0, 3, 8)][:, None], np.r_[rng.normal(0, 3, 8), rng.normal(0, 1, 4)][:, None]]
+    prior = MNIW(np.zeros((1, 1)), np.eye(1), np.eye(1), 3.0)
+    data = ARSequences.from_sequences(seqs, 1)
+
+    def run(zdd, seed, sweeps=12000):
+        settings = BPARHMMSettings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
+                                   birth_window=(3, 8), unique_z_moves=zdd)
+        chain = BPARHMMChain(np.random.default_rng(seed), data, prior, settings)
+        out = []
+        for sweep in range(sweeps):
+            if zdd:
+                for i in range(2):
+                    chain._sample_shared_features(i)
+                chain.sample_state_sequences()
+                for i in range(2):
+                    chain.sample_unique_feature_with_z(i)
+            else:
+                chain.sample_features()
+                chain.sample_state_sequences()
+            chain.sample_transition_weights()
+            chain.sample_emission_parameters()
+            if sweep >= 300:
+                out.append((int((chain.features.sum(axis=0) == 2).sum()), chain.num_features))
+        return np.array(out)
+
+    reference, zdd = run(False, 1), run(True, 2)
+    for column in (0, 1):
+        assert zdd[:, column].mean() == pytest.approx(reference[:, column].mean(), abs=0.06)
+
+
+# ------------------------------------------------------------------------------------- annealing
+
+
+def test_annealing_schedule_reaches_one_before_the_last_sweep_and_is_validated():
+    """Hughes' linear schedule: inverse temperature 0 before ``anneal_start``, linear, 1 from ``anneal_end``;
+    a schedule that does not end before the last sweep is refused (the chain would never be a valid MCMC)."""
+    data = _small_synthetic()
+    seg = BPARHMM(seed=0, num_chains=1, num_iterations=12, split_merge=True, split_merge_selection="split_bias_marglik",
+                  anneal="linear", anneal_start=2, anneal_end=6)
+    out = seg.segment(data.sequences)
+    assert out.diagnostics["move_counts"][0]["merges_proposed"] + out.diagnostics["move_counts"][0]["splits_proposed"] == 12 * 5
+    chain = BPARHMMChain(np.random.default_rng(0), ARSequences.from_sequences(data.sequences, 1), MNIW(np.zeros((2, 2)), np.eye(2), np.eye(2), 4.0),
+                         seg._settings())
+    betas = []
+    for _ in range(8):
+        chain.sweep()
+        betas.append(chain.inverse_temperature)
+    np.testing.assert_allclose(betas, [0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0, 1.0])
+    with pytest.raises(ValueError, match="anneal_end"):
+        BPARHMM(num_chains=1, num_iterations=6, anneal="linear", anneal_start=2, anneal_end=6).segment(data.sequences)
+    with pytest.raises(ValueError, match="anneal"):
+        BPARHMM(num_chains=1, num_iterations=6, anneal="cosine").segment(data.sequences)
+    with pytest.raises(ValueError, match="split_merge_selection"):
+        BPARHMM(num_chains=1, num_iterations=6, split_merge_selection="best").segment(data.sequences)
+
+
+def test_split_merge_hastings_term_is_tempered_by_the_inverse_temperature():
+    """The log Hastings term (selection + allocation) is multiplied by the inverse temperature; at 0
+    a trial accepts on the target ratio alone, at 1 it is the plain MH move."""
+    from lfud.plugins.segmenters.split_merge import SplitMerge
+
+    sm = SplitMerge.__new__(SplitMerge)
+    sm.chain = type("C", (), {"inverse_temperature": 0.25})()
+    assert sm._temper(-8.0) == pytest.approx(-2.0)
+    assert sm._temper(-np.inf) == -np.inf  # an impossible reverse move stays impossible at any temperature
+    sm.chain.inverse_temperature = 1.0
+    assert sm._temper(3.0) == 3.0

@@ -6,8 +6,12 @@ first step (and label) dropped (VAR(1) conditioning step, ``reference/bparhmm.md
 median (and min/max) over seeds. Prints a markdown table and writes it with a JSON of all numbers
 to ``tools/results/segmentation_mocap6*``.
 
-    .venv/bin/python tools/bench_mocap6.py [--data ../shared/benchmarks/mocap6] [--seeds 5]
-        [--chains 10] [--iterations 1000] [--models bparhmm arhmm] [--set key=value ...]
+    .venv/bin/python tools/bench_mocap6.py [../shared/benchmarks/mocap6 | --data DIR] [--seeds 5]
+        [--chains 10] [--iterations 1000] [--models bparhmm arhmm] [--set key=value ...] [--keep]
+
+``--keep``: models already in the result JSON that this run does not measure keep their rows
+(each model's row records the command that measured it), so a preset can be added to the table
+without re-running the others.
 """
 
 from __future__ import annotations
@@ -55,6 +59,7 @@ def parse_overrides(items: list[str]) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("data_path", nargs="?", type=Path, help="the Mocap6 folder (same as --data)")
     parser.add_argument("--data", type=Path, default=REPO / ".." / "shared" / "benchmarks" / "mocap6")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--chains", type=int, default=10)
@@ -63,12 +68,21 @@ def main() -> None:
     parser.add_argument("--models", nargs="+", default=["bparhmm", "arhmm"], help="conf/segmenter/<name>.yaml")
     parser.add_argument("--set", nargs="*", default=[], help="constructor overrides key=value for every model")
     parser.add_argument("--tag", default="", help="suffix of the result file names")
+    parser.add_argument("--keep", action="store_true", help="keep the rows of models in the existing result JSON that this run does not measure")
     args = parser.parse_args()
+    out = REPO / "tools" / "results" / f"segmentation_mocap6{args.tag}"
 
-    sequences, truth = load_mocap6(args.data)
+    sequences, truth = load_mocap6(args.data_path or args.data)
     scored_truth = [z[1:] for z in truth]
     overrides = parse_overrides(args.set)
-    rows, record = [], {"command": " ".join(shlex.quote(a) for a in sys.argv), "models": {}}
+    command = " ".join(shlex.quote(a) for a in sys.argv)
+    rows, record = [], {"command": command, "models": {}}
+    if args.keep and out.with_suffix(".json").exists():
+        old = json.loads(out.with_suffix(".json").read_text())
+        for name, entry in old["models"].items():
+            if name not in args.models:
+                entry.setdefault("command", old.get("command", ""))
+                record["models"][name] = entry
     for name in args.models:
         cfg = OmegaConf.load(REPO / "conf" / "segmenter" / f"{name}.yaml")
         per_seed = []
@@ -95,10 +109,13 @@ def main() -> None:
             }
             per_seed.append(result)
             print(f"{name} seed {seed}: hamming {result['hamming']:.3f} nmi {result['nmi']:.3f} ari {result['ari']:.3f} labels {result['num_labels']} ({wall:.0f} s)", flush=True)
+        record["models"][name] = {"overrides": overrides, "per_seed": per_seed, "command": command,
+                                  "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}}
+    for name, entry in record["models"].items():
+        per_seed = entry["per_seed"]
         h = np.array([r["hamming"] for r in per_seed])
         rows.append((name, h.min(), np.median(h), h.max(), np.median([r["nmi"] for r in per_seed]), np.median([r["ari"] for r in per_seed]),
                      np.median([r["num_labels"] for r in per_seed]), np.median([r["wall_seconds"] for r in per_seed])))
-        record["models"][name] = {"overrides": overrides, "per_seed": per_seed}
 
     table = [
         f"Mocap6, {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations, chain chosen by final log-likelihood",
@@ -113,11 +130,10 @@ def main() -> None:
         "| pyhsmm sticky HDP-AR-HMM 2000 it (README baseline) | 0.486 | 0.596 | 0.600 | | | | |",
         "| Fox MATLAB BP-AR-HMM, Niekum settings, 2 chains x 1600 it (README) | | 0.382 | | 0.617 | 0.481 | | |",
         "",
-        f"Command: `{record['command']}`",
     ]
+    table += [f"Command ({name}): `{entry['command']}`" for name, entry in record["models"].items()]
     text = "\n".join(table)
     print(text)
-    out = REPO / "tools" / "results" / f"segmentation_mocap6{args.tag}"
     out.with_suffix(".md").write_text(text + "\n")
     out.with_suffix(".json").write_text(json.dumps(record, indent=1))
 

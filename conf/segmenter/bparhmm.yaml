@@ -47,3 +47,8 @@ birth_window_max: 100
 birth_prior_weight: 0.5
 split_merge: true
 split_merge_trials: 2
+split_merge_selection: uniform   # Hughes' splitBias+margLik chooser; uniform: no gain on Mocap6, ~2x slower
+anneal: none                     # Hughes' doAnneal (linear); not a valid MCMC until anneal_end; none: no gain on Mocap6
+anneal_start: 50
+anneal_end: 500
+unique_z_moves: false            # Hughes' zDD; almost never accepted after the shared-feature start

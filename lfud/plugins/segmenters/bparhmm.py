@@ -12,7 +12,9 @@ One MCMC sweep follows Fox's order (``IBPHMMinference.m``): features (shared-fea
 ``z`` summed out by the forward algorithm, then one reversible-jump birth/death of a unique feature
 per sequence; all flips of a sequence in one compiled call) -> state sequences (blocked
 forward-filter backward-sample) -> optionally split-merge trials on ``(F, z)`` with ``eta`` and
-``theta`` integrated out (:mod:`~lfud.plugins.segmenters.split_merge`) -> transition weights (Dirichlet
+``theta`` integrated out (:mod:`~lfud.plugins.segmenters.split_merge`; uniform or Hughes'
+``splitBias+margLik`` feature selection, optionally annealed) -> optionally Hughes' zDD birth/death
+with ``z_i`` redrawn, also collapsed (:meth:`BPARHMMChain.sample_unique_feature_with_z`) -> transition weights (Dirichlet
 rows given the counts, row sums from their prior law; see :meth:`BPARHMMChain.sample_transition_weights`)
 -> emission parameters (conjugate MNIW, all features in one compiled call) -> IBP mass (Gibbs;
 optionally the IBP concentration by MH) -> (alpha, kappa) by MH.
@@ -31,9 +33,12 @@ from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     ARGaussianEmissions,
     ARStats,
+    forward_log_marginal,
     forward_log_marginal_from_weights,
+    log_likelihood_matrix,
     restricted_transition_matrix,
     sample_state_sequence,
+    stats_by_label,
     transition_counts,
 )
 from lfud.plugins.segmenters.chains import (
@@ -50,7 +55,12 @@ from lfud.plugins.segmenters.hyperparameters import (
     sample_ibp_mass,
     sample_transition_hyperparameters,
 )
-from lfud.plugins.segmenters.split_merge import SplitMerge
+from lfud.plugins.segmenters.split_merge import (
+    SELECTIONS,
+    SplitMerge,
+    log_transition_marginal,
+    posterior_mean,
+)
 from lfud.segmentation import Segmentation
 
 _TINY = np.finfo(np.float64).tiny
@@ -82,6 +92,11 @@ class BPARHMMSettings:
     birth_prior_weight: float = 0.5
     split_merge: bool = False
     split_merge_trials: int = 5
+    split_merge_selection: str = "uniform"
+    anneal: str = "none"
+    anneal_start: int = 50
+    anneal_end: int = 500
+    unique_z_moves: bool = False
 
 
 class BPARHMMChain:
@@ -108,8 +123,11 @@ class BPARHMMChain:
         self.gamma = float(settings.gamma)
         self.c = float(settings.ibp_concentration)
         self.trace: dict[str, list[float]] = {"alpha": [], "kappa": [], "gamma": [], "ibp_concentration": [], "num_features": []}
-        self.moves = {"flips_proposed": 0, "flips_accepted": 0, "births_proposed": 0, "births_accepted": 0, "deaths_proposed": 0, "deaths_accepted": 0}
-        self.split_merge = SplitMerge(self) if settings.split_merge else None
+        self.moves = {"flips_proposed": 0, "flips_accepted": 0, "births_proposed": 0, "births_accepted": 0, "deaths_proposed": 0, "deaths_accepted": 0,
+                      "z_births_proposed": 0, "z_births_accepted": 0, "z_deaths_proposed": 0, "z_deaths_accepted": 0}
+        self.split_merge = SplitMerge(self, settings.split_merge_selection) if settings.split_merge else None
+        self.iteration = 0  # sweeps done; drives the annealing schedule
+        self.inverse_temperature = self._inverse_temperature(0)
         self._initialise()
 
     # ------------------------------------------------------------------------ initial state
@@ -196,15 +214,31 @@ class BPARHMMChain:
 
     # ---------------------------------------------------------------------------------- sweep
 
+    def _inverse_temperature(self, iteration: int) -> float:
+        """Hughes' linear schedule (``doAnneal = 'Lin'``): 0 before ``anneal_start``, 1 from ``anneal_end`` on."""
+        s = self.settings
+        if s.anneal == "none" or iteration >= s.anneal_end:
+            return 1.0
+        if iteration < s.anneal_start:
+            return 0.0
+        return (iteration - s.anneal_start) / (s.anneal_end - s.anneal_start)
+
     def sweep(self) -> None:
         """One MCMC iteration in Fox's order; the optional split-merge trials (on ``(F, z)`` with
         ``eta`` and ``theta`` integrated out) come right after ``z``, so the Gibbs draws of ``eta`` and
-        ``theta`` that follow are their conditionals given the moved ``(F, z)``."""
+        ``theta`` that follow are their conditionals given the moved ``(F, z)``. With annealing on,
+        the split-merge Hastings terms are tempered by ``inverse_temperature`` (valid MCMC once it is 1)."""
+        self.inverse_temperature = self._inverse_temperature(self.iteration)
+        self.iteration += 1
         self.sample_features()
         self.sample_state_sequences()
         if self.split_merge is not None:
             for _ in range(self.settings.split_merge_trials):
                 self.split_merge.trial()
+        if self.settings.unique_z_moves:  # Hughes: ceil(N/2) random sequences per sweep
+            n_seq = self.data.num_sequences
+            for i in self.rng.choice(n_seq, size=(n_seq + 1) // 2, replace=False):
+                self.sample_unique_feature_with_z(int(i))
         self.sample_transition_weights()
         self.sample_emission_parameters()
         self.sample_hyperparameters()
@@ -326,6 +360,109 @@ class BPARHMMChain:
             )
             if np.log(self.rng.random()) < log_ratio:
                 self.moves["deaths_accepted"] += 1
+                self.remove_feature(k)
+
+    # ------------------------------------------------ 1c. unique feature with z resampled (zDD)
+
+    def _collapsed_feature_stats(self, z_i: np.ndarray, i: int, num_features: int) -> list[ARStats]:
+        """Per-feature statistics of all the data with sequence ``i``'s labels replaced by ``(T_i,)`` ``z_i``."""
+        z = np.concatenate([z_i if l == i else self.z[l] for l in range(self.data.num_sequences)])
+        return stats_by_label(self.data.targets, self.data.regressors, z, num_features)
+
+    def _z_proposal(self, i: int, states: np.ndarray, params: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+        """``(log_lik (T_i, K), trans (K, K))`` of the FFBS proposal over ``states`` (the features of the
+        proposed ``f_i``): emissions at the point estimates ``params`` (one ``(A, Sigma)`` per state),
+        transitions at the prior mean of the sticky rows (``alpha + kappa e_j``, normalised)."""
+        rows = self.data.rows(i)
+        log_lik = log_likelihood_matrix(self.data.targets[rows], self.data.regressors[rows], np.stack([p[0] for p in params]), np.stack([p[1] for p in params]))
+        k = states.size
+        trans = (self.alpha + self.kappa * np.eye(k)) / (k * self.alpha + self.kappa)
+        return log_lik, trans
+
+    @staticmethod
+    def _log_path_probability(log_lik: np.ndarray, trans: np.ndarray, local: np.ndarray) -> float:
+        """``log q(z | y)`` of the ``(T,)`` path ``local`` (column indices) under FFBS of the HMM (uniform start)."""
+        k = trans.shape[0]
+        joint = -np.log(k) + log_lik[np.arange(local.size), local].sum() + np.log(trans[local[:-1], local[1:]]).sum()
+        return float(joint - forward_log_marginal(log_lik, np.arange(k), trans, np.full(k, 1.0 / k)))
+
+    def sample_unique_feature_with_z(self, i: int) -> None:
+        """Hughes' zDD move (``sampleSingleFeat_UniqueRJStateSeq.m``): reversible-jump birth or death of a
+        unique feature of sequence ``i`` that also redraws ``z_i``, on ``(F, z)`` with ``theta`` and ``eta``
+        integrated out (so it must be followed by the draws of ``eta`` and ``theta``, as in :meth:`sweep`).
+
+        Proposal: birth/death choice and the unique-feature prior as in :meth:`_sample_unique_feature`;
+        the born feature's point estimate is the posterior mean given a random window of sequence ``i``
+        (the window, drawn independently of the state, serves both directions); ``z_i'`` by FFBS under the
+        posterior means of the kept features given the current data and the prior-mean transitions. The
+        reverse move's FFBS (posterior means given the proposed state) scores the current ``z_i``.
+        The Hastings term is tempered like split-merge's when annealing.
+        """
+        n_seq = self.data.num_sequences
+        f = self.features[i]
+        counts = self.features.sum(axis=0)
+        unique = np.flatnonzero(f & (counts == 1))
+        num_unique, num_owned = unique.size, int(f.sum())
+        lam = self.gamma * self.c / (self.c + n_seq - 1.0)
+
+        def p_birth(u: int, k_i: int) -> float:
+            return 0.5 if (u >= 1 and k_i >= 2) else 1.0
+
+        owned = np.flatnonzero(f)
+        k_all = self.num_features
+        window = self._birth_window(i)
+        born = self._window_posterior(window) if window is not None else self.prior
+        born_mean = posterior_mean(born, ARStats.empty(*self.prior.dims))  # the window posterior's (or the prior's) mean
+        stats_now = self._collapsed_feature_stats(self.z[i], i, k_all)
+
+        def means(stats: list[ARStats], ids: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+            return [posterior_mean(self.prior, stats[k]) if k < len(stats) else born_mean for k in ids]
+
+        birth = self.rng.random() < p_birth(num_unique, num_owned)
+        if birth:
+            self.moves["z_births_proposed"] += 1
+            new_owned = np.append(owned, k_all)  # the born feature gets id K
+            ll_fwd, tr_fwd = self._z_proposal(i, new_owned, means(stats_now, new_owned))
+            z_new, _ = sample_state_sequence(self.rng, ll_fwd, np.arange(new_owned.size), tr_fwd, np.full(new_owned.size, 1.0 / new_owned.size))
+            log_q_fwd = self._log_path_probability(ll_fwd, tr_fwd, z_new) + log(p_birth(num_unique, num_owned))
+            z_new = new_owned[z_new]
+            stats_new = self._collapsed_feature_stats(z_new, i, k_all + 1)
+            ll_rev, tr_rev = self._z_proposal(i, owned, means(stats_new, owned))
+            log_q_rev = self._log_path_probability(ll_rev, tr_rev, np.searchsorted(owned, self.z[i])) + log(1.0 - p_birth(num_unique + 1, num_owned + 1))
+            log_prior = log(lam) - log(num_unique + 1)
+            touched = new_owned
+        else:
+            self.moves["z_deaths_proposed"] += 1
+            k = int(self.rng.choice(unique))
+            new_owned = owned[owned != k]
+            ll_fwd, tr_fwd = self._z_proposal(i, new_owned, means(stats_now, new_owned))
+            z_new, _ = sample_state_sequence(self.rng, ll_fwd, np.arange(new_owned.size), tr_fwd, np.full(new_owned.size, 1.0 / new_owned.size))
+            log_q_fwd = self._log_path_probability(ll_fwd, tr_fwd, z_new) + log(1.0 - p_birth(num_unique, num_owned))
+            z_new = new_owned[z_new]
+            stats_new = self._collapsed_feature_stats(z_new, i, k_all)
+            # the reverse birth re-creates k from the window: its point estimate is the window's, the others' from the proposed state
+            reverse_means = [born_mean if kk == k else posterior_mean(self.prior, stats_new[kk]) for kk in owned]
+            ll_rev, tr_rev = self._z_proposal(i, owned, reverse_means)
+            log_q_rev = self._log_path_probability(ll_rev, tr_rev, np.searchsorted(owned, self.z[i])) + log(p_birth(num_unique - 1, num_owned - 1))
+            log_prior = -log(lam) + log(num_unique)
+            touched = owned
+        data_new = sum(self.collapsed_log_marginal(stats_new[kk]) for kk in touched if stats_new[kk].count > 0)
+        data_now = sum(self.collapsed_log_marginal(stats_now[kk]) for kk in touched if kk < k_all and stats_now[kk].count > 0)
+        log_target = (data_new - data_now + log_prior
+                      + log_transition_marginal(z_new, np.sort(new_owned), self.alpha, self.kappa)
+                      - log_transition_marginal(self.z[i], owned, self.alpha, self.kappa))
+        log_hastings = log_q_rev - log_q_fwd
+        log_ratio = log_target + (self.inverse_temperature * log_hastings if np.isfinite(log_hastings) else log_hastings)
+        if np.log(self.rng.random()) < log_ratio:
+            if birth:
+                self.moves["z_births_accepted"] += 1
+                self.append_empty_feature()
+                self.features[i, k_all] = True
+                self.z[i] = z_new
+            else:
+                self.moves["z_deaths_accepted"] += 1
+                self.features[i, k] = False
+                self.z[i] = z_new
                 self.remove_feature(k)
 
     def _add_feature(self, i: int, a: np.ndarray, sigma: np.ndarray, eta_i: np.ndarray) -> None:
@@ -451,6 +588,7 @@ class BPARHMMChain:
             "kappa": self.kappa,
             "gamma": self.gamma,
             "ibp_concentration": self.c,
+            "inverse_temperature": self.inverse_temperature,
         }
 
 
@@ -495,6 +633,19 @@ class BPARHMM:
         split_merge: add Hughes et al.'s (2012) sequential-allocation split-merge move
             (:mod:`lfud.plugins.segmenters.split_merge`) after the ``z`` step of every sweep.
         split_merge_trials: split-merge proposals per sweep.
+        split_merge_selection: how split-merge picks the second anchor's feature: ``"uniform"`` or
+            ``"split_bias_marglik"`` (Hughes' ``'splitBias+margLik'``: a split of the first anchor's
+            feature with probability ~2/3 when both anchors own it, else a merge partner in proportion
+            to the marginal-likelihood ratio of merged vs separate features; see ``split_merge``).
+        anneal: ``"none"`` or ``"linear"`` (Hughes' ``doAnneal = 'Lin'``): the split-merge Hastings term
+            is multiplied by an inverse temperature that is 0 before sweep ``anneal_start`` and rises
+            linearly to 1 at sweep ``anneal_end``. Until then the chain is **not** a valid MCMC for the
+            posterior (it greedily accepts merges/splits that raise the joint), so ``anneal_end`` must be
+            well below ``num_iterations``; it must be smaller, or a ValueError is raised.
+        anneal_start, anneal_end: the schedule's sweeps (``0 <= anneal_start < anneal_end``).
+        unique_z_moves: add Hughes' zDD move (``doSampleUniqueZ``): after split-merge, on ceil(N/2)
+            random sequences, a birth/death of a unique feature that also redraws the sequence's ``z``
+            (data-driven point estimate of the born feature, ``theta`` and ``eta`` integrated out).
 
     ``segment`` returns a :class:`Segmentation` whose ``log_likelihood`` is the chosen chain's final
     ``sum_i log p(y_i | f_i, pi_i, theta)`` and whose ``diagnostics`` hold:
@@ -506,7 +657,7 @@ class BPARHMM:
     * ``num_features``: features in the chosen chain's F (may exceed ``num_labels``: owned but unused);
     * ``hyperparameter_traces``: dict name -> ``(num_chains, num_iterations)`` for ``alpha``,
       ``kappa``, ``gamma``, ``ibp_concentration``, ``num_features``;
-    * ``move_counts``: per chain, proposed/accepted flips, births, deaths (and splits, merges);
+    * ``move_counts``: per chain, proposed/accepted flips, births, deaths, zDD births/deaths (and splits, merges);
     * ``iterations_per_second``: ``(num_chains,)`` sweeps per second per chain; ``wall_seconds``: total.
     """
 
@@ -552,6 +703,11 @@ class BPARHMM:
         birth_prior_weight: float = 0.5,
         split_merge: bool = False,
         split_merge_trials: int = 5,
+        split_merge_selection: str = "uniform",
+        anneal: str = "none",
+        anneal_start: int = 50,
+        anneal_end: int = 500,
+        unique_z_moves: bool = False,
     ) -> None:
         self.seed = seed
         self.num_chains = num_chains
@@ -593,6 +749,11 @@ class BPARHMM:
         self.birth_prior_weight = birth_prior_weight
         self.split_merge = split_merge
         self.split_merge_trials = split_merge_trials
+        self.split_merge_selection = split_merge_selection
+        self.anneal = anneal
+        self.anneal_start = anneal_start
+        self.anneal_end = anneal_end
+        self.unique_z_moves = unique_z_moves
 
     def _settings(self) -> BPARHMMSettings:
         if self.birth_proposal not in ("data_driven", "prior"):
@@ -601,6 +762,16 @@ class BPARHMM:
             raise ValueError(f"need 1 <= birth_window_min <= birth_window_max, got {self.birth_window_min}, {self.birth_window_max}")
         if self.split_merge_trials < 0:
             raise ValueError(f"split_merge_trials must be >= 0, got {self.split_merge_trials}")
+        if self.split_merge_selection not in SELECTIONS:
+            raise ValueError(f"split_merge_selection must be one of {SELECTIONS}, got {self.split_merge_selection!r}")
+        if self.anneal not in ("none", "linear"):
+            raise ValueError(f"anneal must be 'none' or 'linear', got {self.anneal!r}")
+        if self.anneal != "none":
+            if not 0 <= self.anneal_start < self.anneal_end:
+                raise ValueError(f"need 0 <= anneal_start < anneal_end, got {self.anneal_start}, {self.anneal_end}")
+            if self.anneal_end >= self.num_iterations:
+                raise ValueError(f"anneal_end ({self.anneal_end}) must be below num_iterations ({self.num_iterations}): "
+                                 "annealed split-merge is not a valid MCMC until the inverse temperature reaches 1")
         if not 0.0 <= self.birth_prior_weight < 1.0:
             raise ValueError(f"birth_prior_weight must be in [0, 1), got {self.birth_prior_weight}")
         for name in ("alpha", "kappa", "gamma", "ibp_concentration"):
@@ -630,6 +801,11 @@ class BPARHMM:
             birth_prior_weight=float(self.birth_prior_weight),
             split_merge=bool(self.split_merge),
             split_merge_trials=int(self.split_merge_trials),
+            split_merge_selection=self.split_merge_selection,
+            anneal=self.anneal,
+            anneal_start=int(self.anneal_start),
+            anneal_end=int(self.anneal_end),
+            unique_z_moves=bool(self.unique_z_moves),
         )
 
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:

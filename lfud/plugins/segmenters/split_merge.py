@@ -12,8 +12,12 @@ constants shared by both states are dropped)::
 
 One trial:
 
-1. anchors: an unordered pair ``i < j`` of sequences, uniformly; ``k_i`` uniform over ``f_i``,
-   ``k_j`` uniform over ``f_j``.
+1. anchors: an unordered pair ``i < j`` of sequences, uniformly; ``k_i`` uniform over ``f_i``;
+   ``k_j`` over ``f_j`` either uniformly (``selection="uniform"``) or by Hughes'
+   ``'splitBias+margLik'`` (``selection="split_bias_marglik"``, :meth:`SplitMerge.partner_distribution`):
+   ``k_j = k_i`` (a split) with weight twice the total of the others, each other ``k`` in proportion to
+   ``p(Y_ki u Y_k) / (p(Y_ki) p(Y_k))`` (collapsed MNIW marginals of the features' current data), mixed
+   99 : 1 with uniform so no reverse move is ever unlikely to the point of being impossible.
 2. ``k_i == k_j = k``: propose to **split** ``k`` into ``a`` (anchor ``i`` keeps it) and ``b``
    (anchor ``j`` keeps it). The steps of ``k`` in anchor ``i`` seed ``a``, those in ``j`` seed ``b``;
    then every sequence owning ``k`` (anchors included), in random order, picks
@@ -24,7 +28,14 @@ One trial:
    ``k_i != k_j``: propose to **merge** them into one feature (deterministic).
 3. Accept with the MH ratio; the split's proposal probability is the product of the allocation
    choices (summed over the two labellings when both anchors could own either new feature), which
-   is replayed exactly for the reverse of a merge.
+   is replayed exactly for the reverse of a merge. The selection probabilities of step 1 enter both
+   directions: a merge of ``{a, b}`` is selected by ``(k_i, k_j) = (a, b)`` or ``(b, a)`` (summed), its
+   reverse split by ``k_i = k_j`` = the merged feature, each evaluated in the state it starts from
+   (the split state's new features with the data the allocation gave them).
+
+Annealing (Hughes' ``doAnneal``): the whole log Hastings term (selection and allocation) is
+multiplied by the chain's ``inverse_temperature`` in [0, 1]; below 1 the move does not leave the
+posterior invariant, so a schedule must reach 1 well before the samples that are kept.
 """
 
 from __future__ import annotations
@@ -40,6 +51,7 @@ from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     ARStats,
     log_likelihood_matrix,
+    stats_by_label,
     transition_counts,
 )
 
@@ -125,6 +137,17 @@ def log_feature_weight(count: int, num_sequences: int, mass: float, concentratio
     return log(mass * concentration) + lgamma(count) + lgamma(num_sequences - count + concentration) - lgamma(num_sequences + concentration)
 
 
+def posterior_mean(prior: MNIW, stats: ARStats) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior means ``(E[A] (d, m), E[Sigma] (d, d))`` of one feature under ``prior`` given its ``stats``."""
+    s_xx = stats.xx + prior.col_precision
+    s_yx = stats.yx + prior.mean @ prior.col_precision
+    s_yy = stats.yy + prior.mean @ prior.col_precision @ prior.mean.T
+    mean = np.linalg.solve(s_xx, s_yx.T).T
+    scale = prior.scale + s_yy - mean @ s_yx.T
+    d = mean.shape[0]
+    return mean, 0.5 * (scale + scale.T) / (prior.dof + stats.count - d - 1.0)
+
+
 @dataclass
 class SplitState:
     """A proposed (or replayed) split of one feature: per owner sequence its pair and its z."""
@@ -136,6 +159,14 @@ class SplitState:
 
 A_ID, B_ID = -1, -2  # temporary ids of the two split features inside a proposal
 
+#: how the second anchor's feature is chosen (module docstring, step 1)
+SELECTIONS = ("uniform", "split_bias_marglik")
+_UNIFORM_MIX = 0.01  # Hughes: 1 % uniform in the data-driven selection keeps reverse moves possible
+
+
+def _add_stats(a: ARStats, b: ARStats) -> ARStats:
+    return ARStats(a.count + b.count, a.yy + b.yy, a.yx + b.yx, a.xx + b.xx)
+
 
 class SplitMerge:
     """Sequential-allocation split-merge proposals for a :class:`~lfud.plugins.segmenters.bparhmm.BPARHMMChain`.
@@ -144,10 +175,18 @@ class SplitMerge:
     (new features get placeholder parameters: the chain redraws ``eta`` and ``theta`` next).
     """
 
-    def __init__(self, chain) -> None:
+    def __init__(self, chain, selection: str = "uniform") -> None:
+        if selection not in SELECTIONS:
+            raise ValueError(f"split-merge selection must be one of {SELECTIONS}, got {selection!r}")
         self.chain = chain
+        self.selection = selection
         self.proposed = {"split": 0, "merge": 0}
         self.accepted = {"split": 0, "merge": 0}
+        #: ``ARStats -> log p(Y | X)`` that ranks merge partners; None: the chain's collapsed marginal
+        #: (tests swap in another to check the selection's Hastings terms with the likelihood off)
+        self.selection_log_marginal = None
+        self._stats: dict[int, ARStats] = {}  # feature id -> ARStats of its steps, for the trial under way
+        self._log_ml: dict = {}  # cache of collapsed marginals by feature id (or id pair), same trial
 
     # ------------------------------------------------------------------------ target pieces
 
@@ -160,14 +199,75 @@ class SplitMerge:
 
     def _point_estimate(self, stats: ARStats) -> tuple[np.ndarray, np.ndarray]:
         """Posterior means ``(E[A] (d, m), E[Sigma] (d, d))`` of one feature given the ``stats`` allocated to it."""
-        prior: MNIW = self.chain.prior
-        s_xx = stats.xx + prior.col_precision
-        s_yx = stats.yx + prior.mean @ prior.col_precision
-        s_yy = stats.yy + prior.mean @ prior.col_precision @ prior.mean.T
-        mean = np.linalg.solve(s_xx, s_yx.T).T
-        scale = prior.scale + s_yy - mean @ s_yx.T
-        d = mean.shape[0]
-        return mean, 0.5 * (scale + scale.T) / (prior.dof + stats.count - d - 1.0)
+        return posterior_mean(self.chain.prior, stats)
+
+
+    # ------------------------------------------------------------------- feature selection
+
+    def _feature_log_ml(self, key) -> float:
+        """Collapsed ``log p(Y_k | X_k)`` of feature ``key`` (an id, or a pair of ids for their union), cached per trial."""
+        value = self._log_ml.get(key)
+        if value is None:
+            stats = _add_stats(self._stats[key[0]], self._stats[key[1]]) if isinstance(key, tuple) else self._stats[key]
+            score = self.selection_log_marginal or self.chain.collapsed_log_marginal
+            value = self._log_ml[key] = score(stats) if stats.count > 0 else 0.0
+        return value
+
+    def partner_distribution(self, a: int, owned_j: np.ndarray) -> np.ndarray:
+        """``(K_j,)`` probabilities of ``k_j`` over ``owned_j`` (feature ids of anchor ``j``) given ``k_i = a``.
+
+        ``"uniform"``: ``1 / K_j``. ``"split_bias_marglik"``: ``k_j = a`` (if owned) gets twice the
+        total weight of the others, each other ``k`` the weight ``exp(log p(Y_a u Y_k) - log p(Y_a) -
+        log p(Y_k))``; then 99 % of that plus 1 % uniform. Needs ``self._stats`` for every id involved.
+        """
+        k_j = owned_j.size
+        if self.selection == "uniform":
+            return np.full(k_j, 1.0 / k_j)
+        is_a = owned_j == a
+        others = ~is_a
+        q = np.zeros(k_j)
+        if others.any():
+            ratio = np.array([self._feature_log_ml((a, int(k))) - self._feature_log_ml(a) - self._feature_log_ml(int(k)) if o else -np.inf
+                              for k, o in zip(owned_j, others)])
+            q[others] = np.exp(ratio[others] - ratio[others].max())
+            q[is_a] = 2.0 * q.sum()
+        else:
+            q[is_a] = 1.0
+        return (1.0 - _UNIFORM_MIX) * q / q.sum() + _UNIFORM_MIX / k_j
+
+    def _log_partner(self, a: int, b: int, owned_j: np.ndarray) -> float:
+        """``log q(k_j = b | k_i = a)``."""
+        if self.selection == "uniform":
+            return -log(owned_j.size)
+        if a == b:  # the split choice does not depend on the data: 2/3 of the mass (or all if j owns only a)
+            q = 1.0 if owned_j.size == 1 else 2.0 / 3.0
+            return log((1.0 - _UNIFORM_MIX) * q + _UNIFORM_MIX / owned_j.size)
+        return float(np.log(self.partner_distribution(a, owned_j)[np.flatnonzero(owned_j == b)[0]]))
+
+    def _log_select_split(self, owned_i: np.ndarray, owned_j: np.ndarray, k: int) -> float:
+        """``log P(k_i = k_j = k)`` for anchors owning ``owned_i``, ``owned_j``."""
+        return -log(owned_i.size) + self._log_partner(k, k, owned_j)
+
+    def _log_select_merge(self, owned_i: np.ndarray, owned_j: np.ndarray, x: int, y: int) -> float:
+        """``log P({k_i, k_j} = {x, y})``: either order proposes the same merged state."""
+        terms = [-log(owned_i.size) + self._log_partner(p, q, owned_j) for p, q in ((x, y), (y, x)) if p in owned_i and q in owned_j]
+        return float(np.logaddexp.reduce(terms))
+
+    def _refresh_stats(self) -> None:
+        """Per-feature statistics of the current ``z`` (only the data-driven selection reads them)."""
+        self._log_ml = {}
+        if self.selection == "uniform":
+            self._stats = {}
+            return
+        ch = self.chain
+        per = stats_by_label(ch.data.targets, ch.data.regressors, np.concatenate(ch.z), ch.num_features)
+        self._stats = dict(enumerate(per))
+
+    def _temper(self, log_hastings: float) -> float:
+        """Hughes' annealing: the log Hastings term times the chain's inverse temperature (an impossible reverse stays impossible)."""
+        if log_hastings == -np.inf:
+            return -np.inf
+        return getattr(self.chain, "inverse_temperature", 1.0) * log_hastings
 
     # --------------------------------------------------------------------------- the move
 
@@ -178,7 +278,12 @@ class SplitMerge:
             return
         i, j = sorted(rng.choice(n_seq, size=2, replace=False).tolist())
         k_i = int(rng.choice(np.flatnonzero(ch.features[i])))
-        k_j = int(rng.choice(np.flatnonzero(ch.features[j])))
+        self._refresh_stats()
+        owned_j = np.flatnonzero(ch.features[j])
+        if self.selection == "uniform":
+            k_j = int(rng.choice(owned_j))  # the original draw, so uniform runs keep their random stream
+        else:
+            k_j = int(owned_j[rng.choice(owned_j.size, p=self.partner_distribution(k_i, owned_j))])
         if k_i == k_j:
             self._try_split(i, j, k_i)
         else:
@@ -293,10 +398,9 @@ class SplitMerge:
         return float(np.logaddexp.reduce(log_q))
 
     @staticmethod
-    def _log_merge_selection(owns_i: tuple[bool, bool], owns_j: tuple[bool, bool], k_owned_i: int, k_owned_j: int) -> float:
-        """``log P(anchors pick {a, b} in either order)`` in the split state; ``k_owned_*``: feature counts there."""
-        ways = int(owns_i[0] and owns_j[1]) + int(owns_i[1] and owns_j[0])
-        return log(ways) - log(k_owned_i) - log(k_owned_j)
+    def _split_owned(owned: np.ndarray, k: int, owns: tuple[bool, bool]) -> np.ndarray:
+        """A sequence's feature ids in the split state: ``k`` replaced by ``A_ID`` / ``B_ID`` as ``owns`` says."""
+        return np.array([f for f in owned if f != k] + [A_ID] * owns[0] + [B_ID] * owns[1], dtype=np.int64)
 
     def _try_split(self, i: int, j: int, k: int) -> None:
         ch = self.chain
@@ -307,15 +411,14 @@ class SplitMerge:
         # the proposal recorded the visiting order in split.z's insertion order, so replays follow it
         log_target_split, log_target_merged = self._split_terms(i, j, k, z_merged, split)
         log_q_split = self._log_split_proposal(i, j, k, z_merged, split)
-        k_i, k_j = int(ch.features[i].sum()), int(ch.features[j].sum())
-        k_i_split = k_i - 1 + sum(split.owns[i])
-        k_j_split = k_j - 1 + sum(split.owns[j])
-        log_ratio = (
-            log_target_split - log_target_merged
-            + self._log_merge_selection(split.owns[i], split.owns[j], k_i_split, k_j_split)
-            - (-log(k_i) - log(k_j))
-            - log_q_split
-        )
+        owned_i, owned_j = np.flatnonzero(ch.features[i]), np.flatnonzero(ch.features[j])
+        split_i, split_j = self._split_owned(owned_i, k, split.owns[i]), self._split_owned(owned_j, k, split.owns[j])
+        if self.selection != "uniform":  # the reverse merge is selected in the split state: a and b with their new data
+            rows = {f: np.concatenate([ch.data.offsets[l] + np.flatnonzero(split.z[l] == f) for l in z_merged]) for f in (A_ID, B_ID)}
+            for f in (A_ID, B_ID):
+                self._stats[f] = ARStats.from_data(ch.data.targets[rows[f]], ch.data.regressors[rows[f]])
+        log_hastings = self._log_select_merge(split_i, split_j, A_ID, B_ID) - self._log_select_split(owned_i, owned_j, k) - log_q_split
+        log_ratio = log_target_split - log_target_merged + self._temper(log_hastings)
         if np.log(ch.rng.random()) < log_ratio:
             self.accepted["split"] += 1
             self._apply_split(k, split)
@@ -334,23 +437,20 @@ class SplitMerge:
         merged_features[owners, a] = True
         merged_features[:, b] = False
         saved = ch.features
-        k_i, k_j = int(saved[i].sum()), int(saved[j].sum())
-        k_i_merged, k_j_merged = int(merged_features[i].sum()), int(merged_features[j].sum())
+        owned_i, owned_j = np.flatnonzero(saved[i]), np.flatnonzero(saved[j])
+        log_select = self._log_select_split(np.flatnonzero(merged_features[i]), np.flatnonzero(merged_features[j]), a) - self._log_select_merge(owned_i, owned_j, a, b)
         log_u = np.log(ch.rng.random())
         ch.features = merged_features  # _split_terms and the replay read the merged F
         try:
             order = ch.rng.permutation(len(owners))
             split.z = {int(owners[o]): split.z[int(owners[o])] for o in order}  # replay order: a fresh random one
             log_target_split, log_target_merged = self._split_terms(i, j, a, z_merged, split)
-            log_ratio = (
-                log_target_merged - log_target_split
-                + (-log(k_i_merged) - log(k_j_merged))
-                - self._log_merge_selection(split.owns[i], split.owns[j], k_i, k_j)
-            )
-            # log q(split | merged) <= 0: if the ratio fails even without it, the replay is not needed
+            log_ratio = log_target_merged - log_target_split + self._temper(log_select)
+            # log q(split | merged) <= 0 and the temperature factor is >= 0: if the ratio fails even
+            # without that term, the replay is not needed
             if log_ratio > log_u:
                 split.log_q = self._allocate(i, j, a, z_merged, split).log_q
-                log_ratio += self._log_split_proposal(i, j, a, z_merged, split) if np.isfinite(split.log_q) else -np.inf
+                log_ratio += self._temper(self._log_split_proposal(i, j, a, z_merged, split) if np.isfinite(split.log_q) else -np.inf)
         finally:
             ch.features = saved
         if log_u < log_ratio:
