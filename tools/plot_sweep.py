@@ -6,9 +6,9 @@ Runs, on the embedded whiteboard-survey demonstrations, with the joblib launcher
              segmenter.num_chains=2 segmenter.n_jobs=1 segmenter.progress=false   (24 jobs)
 
 then collects the jobs (lfud.sweeps.collect_sweep), writes sweep.csv / sweep.parquet into the
-sweep directory and plots ``--y`` (default replay.success_rate; until replay reports it, the
-segmentation's NMI against the true phases) against the number of Gibbs sweeps, one line per
-segmenter, mean ± sample std over the 3 seeds.
+sweep directory and plots ``--y`` (default replay.success_rate) against the number of Gibbs
+sweeps, one line per segmenter, median with min-max bars over the 3 seeds (``--spread std``:
+mean ± sample std).
 
     .venv/bin/python tools/plot_sweep.py                    # run the sweep, write docs/images/sweep.png
     .venv/bin/python tools/plot_sweep.py --collect-only DIR # re-plot an existing sweep directory
@@ -43,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sweep-dir", type=Path, help="where the sweep's jobs go (default multirun/readme_sweep/<time>)")
     parser.add_argument("--n-jobs", type=int, default=2, help="joblib workers (jobs at a time)")
     parser.add_argument("--y", default="replay.success_rate", help="metric to plot (falls back to another if absent)")
+    parser.add_argument("--spread", choices=["std", "minmax"], default="minmax",
+                        help="bars: mean ± sample std, or median with min-max (default: success rates are often 0 or 1 per job)")
     parser.add_argument("--collect-only", type=Path, metavar="DIR", help="skip running; plot this existing sweep directory")
     parser.add_argument("overrides", nargs="*", help="extra lfud-run overrides for every job (after --)")
     args = parser.parse_args(argv)
@@ -73,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     readable = {"learn.evaluation.nmi": "segmentation NMI against the true phases",
                 "replay.success_rate": "task success rate in new configurations"}
     title = f"lfud-run on the whiteboard-survey demonstrations (2 chains per job): {readable.get(y, y)}"
-    png = plot_sweep(table, "segmenter.num_iterations", args.y, hue="segmenter", path=args.out, title=title)
+    png = plot_sweep(table, "segmenter.num_iterations", args.y, hue="segmenter", path=args.out, title=title, spread=args.spread)
     counts = ", ".join(f"{n} {s}" for s, n in table["status"].value_counts().items())
     timing = f" in {elapsed:.0f} s wall with {args.n_jobs} joblib workers" if elapsed is not None else ""
     print(f"{len(table)} jobs ({counts}){timing}; table {sweep_dir / 'sweep.csv'}; plot {png} ({y})")
