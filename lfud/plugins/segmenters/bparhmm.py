@@ -66,6 +66,12 @@ from lfud.segmentation import Segmentation
 _TINY = np.finfo(np.float64).tiny
 
 
+def p_birth(num_unique: int, num_owned: int) -> float:
+    """Probability of proposing a birth (vs a death) for a sequence with ``num_unique`` unique features
+    among ``num_owned``: 1/2, or 1 when no death is possible (no unique feature, or only one feature)."""
+    return 0.5 if (num_unique >= 1 and num_owned >= 2) else 1.0
+
+
 @dataclass(frozen=True)
 class BPARHMMSettings:
     """Sampler settings of one chain (see :class:`BPARHMM` for the meaning of each)."""
@@ -301,6 +307,13 @@ class BPARHMMChain:
             return self.prior.sample(self.rng)
         return window_posterior.sample(self.rng)
 
+    def _unique_features(self, i: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """Sequence ``i``'s ``(K,)`` feature row, the ``(u,)`` indices of its unique features, and the
+        Poisson rate ``gamma c / (c + N - 1)`` of unique features per sequence (birth/death and zDD)."""
+        f = self.features[i]
+        unique = np.flatnonzero(f & (self.features.sum(axis=0) == 1))
+        return f, unique, self.gamma * self.c / (self.c + self.data.num_sequences - 1.0)
+
     def _sample_unique_feature(self, i: int, current: float | None = None) -> None:
         """Reversible-jump birth of a new feature or death of one of sequence ``i``'s unique features.
 
@@ -309,15 +322,8 @@ class BPARHMMChain:
         uniform over unique features, never of the last feature. Birth acceptance ratio (Geyer &
         Moller 1994): ``p(y|new)/p(y|cur) * lam/(u+1) * p_death(new)/p_birth(cur) * p0(theta*)/q(theta*)``.
         """
-        n_seq = self.data.num_sequences
-        f = self.features[i]
-        counts = self.features.sum(axis=0)
-        unique = np.flatnonzero(f & (counts == 1))
+        f, unique, lam = self._unique_features(i)
         num_unique, num_owned = unique.size, int(f.sum())
-        lam = self.gamma * self.c / (self.c + n_seq - 1.0)
-
-        def p_birth(u: int, k_i: int) -> float:
-            return 0.5 if (u >= 1 and k_i >= 2) else 1.0
 
         window = self._birth_window(i)
         window_posterior = self._window_posterior(window) if window is not None else None
@@ -398,15 +404,8 @@ class BPARHMMChain:
         reverse move's FFBS (posterior means given the proposed state) scores the current ``z_i``.
         The Hastings term is tempered like split-merge's when annealing.
         """
-        n_seq = self.data.num_sequences
-        f = self.features[i]
-        counts = self.features.sum(axis=0)
-        unique = np.flatnonzero(f & (counts == 1))
+        f, unique, lam = self._unique_features(i)
         num_unique, num_owned = unique.size, int(f.sum())
-        lam = self.gamma * self.c / (self.c + n_seq - 1.0)
-
-        def p_birth(u: int, k_i: int) -> float:
-            return 0.5 if (u >= 1 and k_i >= 2) else 1.0
 
         owned = np.flatnonzero(f)
         k_all = self.num_features
