@@ -101,7 +101,7 @@ def skill_phase_steps(demos: list[Demonstration], pre: PreprocessedDemos, assign
         counts: dict[str, int] = {}
         for seg in assignment.segments_of(skill.index):
             demo = demos[seg.sequence]
-            steps = np.clip(np.rint(pre.timestamps[seg.sequence][seg.start : seg.end] * demo.fps).astype(int), 0, demo.num_steps - 1)
+            steps = pre.nearest_original_samples(seg.sequence)[seg.start : seg.end]
             for phase in demo.true_phase[steps]:
                 name = demo.phase_names[phase] if phase < len(demo.phase_names) else str(phase)
                 counts[name] = counts.get(name, 0) + 1

@@ -151,6 +151,11 @@ class PreprocessedDemos:
         self._check_index(demo_index)
         return _nearest_indices(self.timestamps[demo_index], self.original_timestamps[demo_index])
 
+    def nearest_original_samples(self, demo_index: int) -> np.ndarray:
+        """``(T'_i,)`` index of the original sample nearest in time to each resampled step (ties: earlier)."""
+        self._check_index(demo_index)
+        return _nearest_indices(self.original_timestamps[demo_index], self.timestamps[demo_index])
+
     def labels_to_original(self, labels: np.ndarray, demo_index: int) -> np.ndarray:
         """Per-step labels ``(T'_i,)`` at the resampled rate to ``(T_i,)`` at the demo's own rate.
 

@@ -191,6 +191,11 @@ class DemoChoice:
     distances: np.ndarray
     excluded: dict[int, str]
 
+    @property
+    def ranked(self) -> list[int]:
+        """The qualifying demonstrations, nearest first (ties: the earlier); ``demo`` is the first."""
+        return [int(d) for d in np.argsort(self.distances, kind="stable") if np.isfinite(self.distances[d])]
+
 
 @dataclass
 class TaskPlan:
@@ -518,7 +523,7 @@ class Replayer:
             distances[d] = float(sum(np.linalg.norm(np.asarray(observed[n])[:3] - demo.object_poses[n][:3]) for n in common))
         if not np.isfinite(distances).any():
             return DemoChoice(None, float("inf"), distances, excluded)
-        best = int(np.argmin(distances))  # argmin: ties go to the earliest demonstration
+        best = int(np.argmin(distances))  # argmin: ties go to the earliest demonstration, as in DemoChoice.ranked
         return DemoChoice(best, float(distances[best]), distances, excluded)
 
     def retarget_goal(self, segment: LibrarySegment, observed: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -694,19 +699,19 @@ class Replayer:
             return finish(TrialResult(name, False, f"no demonstration qualifies for replay ({why})"))
         q0, g0 = backend.joint_state()
         # Nearest first; a failed plan moves on to the next qualifying demonstration (nothing has moved yet).
-        candidates = [int(d) for d in np.argsort(choice.distances, kind="stable") if np.isfinite(choice.distances[d])]
-        attempts: list[str] = []
-        for demo in candidates[: int(self.demo_attempts)]:
+        failed: list[str] = []
+        for demo in choice.ranked[: int(self.demo_attempts)]:
             task = self.plan_task(demo, observed, q0, gripper_start=g0)
             for stage, seconds in task.seconds.items():
                 timer.seconds[stage] = timer.seconds.get(stage, 0.0) + seconds
             if task.ok:
                 break
-            attempts.append(f"demo {demo}: {task.reason}")
-        reason = task.reason if len(attempts) <= 1 else "every plan failed (" + "; ".join(attempts) + ")"
-        result = TrialResult(name, False, reason, task.demo, float(choice.distances[task.demo]), task.reports,
-                             failed_plans=attempts if task.ok else attempts[:-1])
+            failed.append(f"demo {demo}: {task.reason}")
+        result = TrialResult(name, False, task.reason, task.demo, float(choice.distances[task.demo]), task.reports,
+                             failed_plans=failed if task.ok else failed[:-1])
         if not task.ok:
+            if len(failed) > 1:
+                result.reason = "every plan failed (" + "; ".join(failed) + ")"
             return finish(result)
         with timer("timing"):
             traj, _ = self.joint_trajectory(task, backend.control_rate_hz)

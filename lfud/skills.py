@@ -630,8 +630,7 @@ def true_phase_segmentation(demos: Sequence[Demonstration], preprocessed: Prepro
     for i, demo in enumerate(demos):
         if demo.true_phase is None:
             raise ValueError(f"demonstration {i} has no true_phase; the oracle segmentation needs ground-truth phases")
-        nearest = np.clip(np.rint(preprocessed.timestamps[i] * demo.fps).astype(np.int64), 0, demo.num_steps - 1)
-        per_demo.append(demo.true_phase[nearest])
+        per_demo.append(demo.true_phase[preprocessed.nearest_original_samples(i)])
     used, inverse = np.unique(np.concatenate(per_demo), return_inverse=True)
     cuts = np.cumsum([p.size for p in per_demo])[:-1]
     return Segmentation(labels=np.split(inverse.astype(np.int64), cuts),

@@ -138,6 +138,7 @@ def test_nearest_demo_is_chosen_among_those_with_every_frame():
     )
     choice = Replayer(lib).choose_demo(observed)
     assert choice.demo == 1 and choice.distance == pytest.approx(0.07)
+    assert choice.ranked == [1, 4, 2]  # nearest first, the tie in dataset order; unqualified demos left out
     np.testing.assert_allclose(choice.distances[[1, 2, 4]], [0.07, 0.08, 0.07])
     assert np.isinf(choice.distances[[0, 3]]).all()
     assert "segment(s) [1] have no frame" in choice.excluded[0]

@@ -227,6 +227,10 @@ class ARStats:
     def empty(cls, d: int, m: int) -> ARStats:
         return cls(0.0, np.zeros((d, d)), np.zeros((d, m)), np.zeros((m, m)))
 
+    def __add__(self, other: ARStats) -> ARStats:
+        """Statistics of the union of two disjoint sets of steps."""
+        return ARStats(self.count + other.count, self.yy + other.yy, self.yx + other.yx, self.xx + other.xx)
+
 
 def stats_by_label(targets: np.ndarray, regressors: np.ndarray, labels: np.ndarray, num_labels: int) -> list[ARStats]:
     """Per-label statistics of ``(T, d)`` targets / ``(T, m)`` regressors with ``(T,)`` labels in ``0..num_labels-1``."""
@@ -279,6 +283,11 @@ class MNIW:
         post_mean = solve_triangular(l_xx, solve_triangular(l_xx, s_yx.T), transpose=True).T  # S_yx S_xx^{-1}
         post_scale = self.scale + s_yy - post_mean @ s_yx.T
         return MNIW(post_mean, s_xx, 0.5 * (post_scale + post_scale.T), self.dof + stats.count)
+
+    def expected_parameters(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(E[A] (d, m), E[Sigma] (d, d))``; ``E[Sigma] = S / (n - d - 1)`` needs ``dof > d + 1``."""
+        d = self.mean.shape[0]
+        return self.mean, self.scale / (self.dof - d - 1.0)
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """One draw ``(A (d, m), Sigma (d, d))``: Sigma first (Bartlett), then A given Sigma, in one compiled call."""

@@ -139,13 +139,7 @@ def log_feature_weight(count: int, num_sequences: int, mass: float, concentratio
 
 def posterior_mean(prior: MNIW, stats: ARStats) -> tuple[np.ndarray, np.ndarray]:
     """Posterior means ``(E[A] (d, m), E[Sigma] (d, d))`` of one feature under ``prior`` given its ``stats``."""
-    s_xx = stats.xx + prior.col_precision
-    s_yx = stats.yx + prior.mean @ prior.col_precision
-    s_yy = stats.yy + prior.mean @ prior.col_precision @ prior.mean.T
-    mean = np.linalg.solve(s_xx, s_yx.T).T
-    scale = prior.scale + s_yy - mean @ s_yx.T
-    d = mean.shape[0]
-    return mean, 0.5 * (scale + scale.T) / (prior.dof + stats.count - d - 1.0)
+    return prior.posterior(stats).expected_parameters()
 
 
 @dataclass
@@ -162,10 +156,6 @@ A_ID, B_ID = -1, -2  # temporary ids of the two split features inside a proposal
 #: how the second anchor's feature is chosen (module docstring, step 1)
 SELECTIONS = ("uniform", "split_bias_marglik")
 _UNIFORM_MIX = 0.01  # Hughes: 1 % uniform in the data-driven selection keeps reverse moves possible
-
-
-def _add_stats(a: ARStats, b: ARStats) -> ARStats:
-    return ARStats(a.count + b.count, a.yy + b.yy, a.yx + b.yx, a.xx + b.xx)
 
 
 class SplitMerge:
@@ -197,18 +187,13 @@ class SplitMerge:
         ch = self.chain
         return self.chain.collapsed_log_marginal(ARStats.from_data(ch.data.targets[rows], ch.data.regressors[rows]))
 
-    def _point_estimate(self, stats: ARStats) -> tuple[np.ndarray, np.ndarray]:
-        """Posterior means ``(E[A] (d, m), E[Sigma] (d, d))`` of one feature given the ``stats`` allocated to it."""
-        return posterior_mean(self.chain.prior, stats)
-
-
     # ------------------------------------------------------------------- feature selection
 
     def _feature_log_ml(self, key) -> float:
         """Collapsed ``log p(Y_k | X_k)`` of feature ``key`` (an id, or a pair of ids for their union), cached per trial."""
         value = self._log_ml.get(key)
         if value is None:
-            stats = _add_stats(self._stats[key[0]], self._stats[key[1]]) if isinstance(key, tuple) else self._stats[key]
+            stats = self._stats[key[0]] + self._stats[key[1]] if isinstance(key, tuple) else self._stats[key]
             score = self.selection_log_marginal or self.chain.collapsed_log_marginal
             value = self._log_ml[key] = score(stats) if stats.count > 0 else 0.0
         return value
@@ -324,7 +309,7 @@ class SplitMerge:
             seeds.pop(l, None)
             allowed = [p for p in _PAIRS if (l != i or p[0]) and (l != j or p[1])]
             if rows.size:
-                (a_mean, a_cov), (b_mean, b_cov) = self._point_estimate(stats_of(0)), self._point_estimate(stats_of(1))
+                (a_mean, a_cov), (b_mean, b_cov) = posterior_mean(ch.prior, stats_of(0)), posterior_mean(ch.prior, stats_of(1))
                 glob = offsets[l] + rows
                 ll = log_likelihood_matrix(data.targets[glob], data.regressors[glob], np.stack([a_mean, b_mean]), np.stack([a_cov, b_cov]))
                 run_id = np.concatenate([[0], np.cumsum(np.diff(rows) > 1)]).astype(np.int64)
