@@ -17,3 +17,6 @@ dof_offset: 2.0
 include_junction_differences: false
 difference_ddof: 0
 init_window: 30
+chain_selection: log_likelihood  # or min_expected_hamming (as for bparhmm)
+selection_burn_in: 0.5
+selection_samples_per_chain: 10

@@ -56,3 +56,9 @@ anneal_start: 50
 anneal_end: 500
 # Hughes' zDD birth/death with z_i redrawn; off: almost never accepted after the shared-feature start (1 in ~1000)
 unique_z_moves: false
+# which state sequence is returned: log_likelihood (final state of the chain with the highest final
+# log-likelihood; Fox, Niekum) or min_expected_hamming (Hughes: the kept sample, 10 per chain after the
+# first half of the sweeps, with the smallest mean Hamming distance to all other kept samples)
+chain_selection: log_likelihood
+selection_burn_in: 0.5
+selection_samples_per_chain: 10

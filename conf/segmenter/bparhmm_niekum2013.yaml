@@ -34,3 +34,4 @@ include_junction_differences: true
 difference_ddof: 1
 init_blocks: 2
 birth_proposal: prior
+chain_selection: log_likelihood  # Niekum: the chain with the largest final log-likelihood

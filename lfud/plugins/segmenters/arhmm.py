@@ -28,11 +28,14 @@ from lfud.plugins.segmenters.ar_emissions import (
     transition_counts,
 )
 from lfud.plugins.segmenters.chains import (
+    CHAIN_SELECTIONS,
     ARSequences,
     build_mniw_prior,
     compact_labels,
+    kept_sweeps,
     labels_for_all_steps,
     run_chains,
+    select_chain,
 )
 from lfud.plugins.segmenters.hyperparameters import (
     TransitionRowStats,
@@ -156,9 +159,11 @@ class ARHMM:
         affine: add an intercept to every state's VAR, ``y_t = A_k [x_t; 1] + e_t`` (the last
             column of ``A_k`` is the state's drift; Fox and Niekum use the purely linear model).
         init_window: each state starts from the posterior of a random window of this many steps.
+        chain_selection, selection_burn_in, selection_samples_per_chain: how one state sequence is
+            picked from the chains, as for the BP-AR-HMM (:func:`~lfud.plugins.segmenters.chains.select_chain`).
 
     ``diagnostics``: ``log_likelihood_traces`` ``(num_chains, num_iterations)``, ``final_log_likelihoods``,
-    ``chosen_chain``, ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
+    ``chosen_chain``, ``chosen_sweep``, ``expected_hamming`` (as for the BP-AR-HMM), ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
     sequence uses), ``transition_matrix`` ``(K, K)`` of the chosen chain (sampler's state order),
     ``hyperparameter_traces`` (``alpha``, ``kappa``, ``num_states_used``, each ``(num_chains, num_iterations)``),
     ``iterations_per_second`` ``(num_chains,)``, ``wall_seconds``.
@@ -191,6 +196,9 @@ class ARHMM:
         difference_ddof: int = 0,
         init_window: int = 30,
         affine: bool = False,
+        chain_selection: str = "log_likelihood",
+        selection_burn_in: float = 0.5,
+        selection_samples_per_chain: int = 10,
     ) -> None:
         self.num_states = num_states
         self.seed = seed
@@ -217,6 +225,9 @@ class ARHMM:
         self.difference_ddof = difference_ddof
         self.init_window = init_window
         self.affine = affine
+        self.chain_selection = chain_selection
+        self.selection_burn_in = selection_burn_in
+        self.selection_samples_per_chain = selection_samples_per_chain
 
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
         """Segment ``(T_i, D)`` sequences into at most ``num_states`` shared labels."""
@@ -237,19 +248,23 @@ class ARHMM:
             hyperparameter_mh_iterations=int(self.hyperparameter_mh_iterations),
             sample_transition_hyperparameters=bool(self.sample_transition_hyperparameters), init_window=int(self.init_window),
         )
+        if self.chain_selection not in CHAIN_SELECTIONS:
+            raise ValueError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {self.chain_selection!r}")
+        keep = kept_sweeps(self.num_iterations, self.selection_burn_in, self.selection_samples_per_chain) if self.chain_selection == "min_expected_hamming" else ()
         start = time.perf_counter()
-        results = run_chains(ARHMMChain, {"data": data, "prior": prior, "settings": settings}, self.seed, self.num_chains, self.num_iterations, self.n_jobs, self.progress)
+        results = run_chains(ARHMMChain, {"data": data, "prior": prior, "settings": settings}, self.seed, self.num_chains, self.num_iterations, self.n_jobs, self.progress, keep)
+        choice = select_chain(results, self.chain_selection)
         wall = time.perf_counter() - start
-        finals = np.array([r.final_log_likelihood for r in results])
-        chosen = int(np.argmax(finals))
-        labels, _ = compact_labels(labels_for_all_steps(data, results[chosen].labels))
-        segmentation = Segmentation(labels=labels, log_likelihood=float(finals[chosen]))
+        labels, _ = compact_labels(labels_for_all_steps(data, choice.labels))
+        segmentation = Segmentation(labels=labels, log_likelihood=choice.log_likelihood)
         segmentation.diagnostics = {
             "log_likelihood_traces": np.stack([r.log_likelihood_trace for r in results]),
-            "final_log_likelihoods": finals,
-            "chosen_chain": chosen,
+            "final_log_likelihoods": np.array([r.final_log_likelihood for r in results]),
+            "chosen_chain": choice.chain,
+            "chosen_sweep": choice.sweep,
+            "expected_hamming": choice.expected_hamming,
             "feature_matrix": segmentation.usage_matrix(),
-            "transition_matrix": results[chosen].extras["transition_matrix"],
+            "transition_matrix": results[choice.chain].extras["transition_matrix"],  # its final state
             "hyperparameter_traces": {n: np.stack([r.extras["trace"][n] for r in results]) for n in results[0].extras["trace"]},
             "iterations_per_second": np.array([self.num_iterations / r.seconds for r in results]),
             "wall_seconds": wall,

@@ -42,11 +42,14 @@ from lfud.plugins.segmenters.ar_emissions import (
     transition_counts,
 )
 from lfud.plugins.segmenters.chains import (
+    CHAIN_SELECTIONS,
     ARSequences,
     build_mniw_prior,
     compact_labels,
+    kept_sweeps,
     labels_for_all_steps,
     run_chains,
+    select_chain,
 )
 from lfud.plugins.segmenters.feature_flips import scaled_emissions, shared_feature_flips
 from lfud.plugins.segmenters.hyperparameters import (
@@ -646,14 +649,24 @@ class BPARHMM:
             random sequences, a birth/death of a unique feature that also redraws the sequence's ``z``
             (data-driven point estimate of the born feature, ``theta`` and ``eta`` integrated out).
 
-    ``segment`` returns a :class:`Segmentation` whose ``log_likelihood`` is the chosen chain's final
+        chain_selection: how one state sequence is picked from the chains (:func:`~lfud.plugins.segmenters.chains.select_chain`):
+            ``"log_likelihood"`` (the final state of the chain with the highest final log-likelihood;
+            Fox, Niekum) or ``"min_expected_hamming"`` (Hughes: of the samples kept after
+            ``selection_burn_in`` (a fraction of ``num_iterations``), ``selection_samples_per_chain``
+            per chain, the one with the smallest mean Hamming distance to all the others).
+
+    ``segment`` returns a :class:`Segmentation` whose ``log_likelihood`` is the chosen sample's
     ``sum_i log p(y_i | f_i, pi_i, theta)`` and whose ``diagnostics`` hold:
 
     * ``log_likelihood_traces``: ``(num_chains, num_iterations)`` per-sweep log-likelihoods;
-    * ``final_log_likelihoods``: ``(num_chains,)``; ``chosen_chain``: int;
+    * ``final_log_likelihoods``: ``(num_chains,)``; ``chosen_chain``, ``chosen_sweep`` (0-based): int;
+    * ``expected_hamming``: ``(num_chains * kept,)`` mean Hamming distance of each kept sample to the
+      others (chain-major), or None under ``"log_likelihood"``;
     * ``feature_matrix``: ``(num_sequences, num_labels)`` bool, the chosen chain's F restricted to the
-      features that label some step, column ``k`` = output label ``k``;
-    * ``num_features``: features in the chosen chain's F (may exceed ``num_labels``: owned but unused);
+      features that label some step, column ``k`` = output label ``k`` (for a sample before the last
+      sweep, whose F is not kept: which labels each sequence uses);
+    * ``num_features``: features in the chosen chain's F (may exceed ``num_labels``: owned but unused;
+      None for a sample before the last sweep);
     * ``hyperparameter_traces``: dict name -> ``(num_chains, num_iterations)`` for ``alpha``,
       ``kappa``, ``gamma``, ``ibp_concentration``, ``num_features``;
     * ``move_counts``: per chain, proposed/accepted flips, births, deaths, zDD births/deaths (and splits, merges);
@@ -707,6 +720,9 @@ class BPARHMM:
         anneal_start: int = 50,
         anneal_end: int = 500,
         unique_z_moves: bool = False,
+        chain_selection: str = "log_likelihood",
+        selection_burn_in: float = 0.5,
+        selection_samples_per_chain: int = 10,
     ) -> None:
         self.seed = seed
         self.num_chains = num_chains
@@ -753,6 +769,9 @@ class BPARHMM:
         self.anneal_start = anneal_start
         self.anneal_end = anneal_end
         self.unique_z_moves = unique_z_moves
+        self.chain_selection = chain_selection
+        self.selection_burn_in = selection_burn_in
+        self.selection_samples_per_chain = selection_samples_per_chain
 
     def _settings(self) -> BPARHMMSettings:
         if self.birth_proposal not in ("data_driven", "prior"):
@@ -815,26 +834,33 @@ class BPARHMM:
             self.diagonal_sigma_scale, self.include_junction_differences, self.difference_ddof, self.affine,
         )
         settings = self._settings()
+        if self.chain_selection not in CHAIN_SELECTIONS:
+            raise ValueError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {self.chain_selection!r}")
+        keep = kept_sweeps(self.num_iterations, self.selection_burn_in, self.selection_samples_per_chain) if self.chain_selection == "min_expected_hamming" else ()
         start = time.perf_counter()
-        results = run_chains(BPARHMMChain, {"data": data, "prior": prior, "settings": settings}, self.seed, self.num_chains, self.num_iterations, self.n_jobs, self.progress)
+        results = run_chains(BPARHMMChain, {"data": data, "prior": prior, "settings": settings}, self.seed, self.num_chains, self.num_iterations, self.n_jobs, self.progress, keep)
+        choice = select_chain(results, self.chain_selection)
         wall = time.perf_counter() - start
-        finals = np.array([r.final_log_likelihood for r in results])
-        chosen = int(np.argmax(finals))
-        best = results[chosen]
-        labels, originals = compact_labels(labels_for_all_steps(data, best.labels))
+        labels, originals = compact_labels(labels_for_all_steps(data, choice.labels))
+        best = results[choice.chain]
+        final = choice.sweep == self.num_iterations - 1
         trace_names = best.extras["trace"].keys()
-        return Segmentation(
+        segmentation = Segmentation(
             labels=labels,
-            log_likelihood=float(finals[chosen]),
+            log_likelihood=choice.log_likelihood,
             diagnostics={
                 "log_likelihood_traces": np.stack([r.log_likelihood_trace for r in results]),
-                "final_log_likelihoods": finals,
-                "chosen_chain": chosen,
-                "feature_matrix": best.extras["features"][:, originals],
-                "num_features": int(best.extras["features"].shape[1]),
+                "final_log_likelihoods": np.array([r.final_log_likelihood for r in results]),
+                "chosen_chain": choice.chain,
+                "chosen_sweep": choice.sweep,
+                "expected_hamming": choice.expected_hamming,
+                "num_features": int(best.extras["features"].shape[1]) if final else None,
                 "hyperparameter_traces": {n: np.stack([r.extras["trace"][n] for r in results]) for n in trace_names},
                 "move_counts": [r.extras["moves"] for r in results],
                 "iterations_per_second": np.array([self.num_iterations / r.seconds for r in results]),
                 "wall_seconds": wall,
             },
         )
+        # an earlier sweep's F was not kept: its labelled columns are known only through use
+        segmentation.diagnostics["feature_matrix"] = best.extras["features"][:, originals] if final else segmentation.usage_matrix()
+        return segmentation

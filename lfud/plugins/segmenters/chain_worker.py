@@ -6,7 +6,7 @@ the console apps means torch and lerobot (seconds per worker) before the first s
 imports only the segmenter package (numpy, scipy, numba with its on-disk cache).
 
 Protocol (pickle over the standard streams): the parent writes one job per message,
-``(chain_factory, factory_kwargs, seed_sequence, num_iterations, position, progress)``; the worker
+``(chain_factory, factory_kwargs, seed_sequence, num_iterations, position, progress, keep_sweeps)``; the worker
 answers each with ``("ok", ChainResult)`` or ``("error", traceback text)``, and exits at end of input.
 Anything the sampler prints goes to stderr, so stdout carries only the answers.
 """

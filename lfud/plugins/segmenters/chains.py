@@ -3,8 +3,10 @@
 * :class:`ARSequences`: the input sequences validated and turned into VAR(r) targets/regressors,
   concatenated (``(T_total, d)`` / ``(T_total, d*r)``) with per-sequence offsets.
 * :func:`build_mniw_prior`: the MNIW prior scaled from the data (covariance of first differences).
-* :func:`run_chains`: independent seeded chains, in-process or in parallel processes, and the choice
-  of the chain with the highest final log-likelihood (the model's own criterion).
+* :func:`run_chains`: independent seeded chains, in-process or in parallel processes.
+* :func:`select_chain`: the model's own choice of one state sequence from the chains: the chain with
+  the highest final log-likelihood (Fox, Niekum), or the kept sample with the smallest expected
+  Hamming distance to all other kept samples (Hughes).
 * :func:`labels_for_all_steps`: give the first ``r`` steps of each sequence the label of step ``r``.
 """
 
@@ -174,20 +176,29 @@ class ChainResult:
         log_likelihood_trace: ``(num_iterations,)`` ``log p(y | F, pi, theta)`` after each sweep.
         extras: sampler-specific final state and traces (feature matrix, hyperparameter traces ...).
         seconds: wall time of the sweeps.
+        samples: the labels after each kept sweep (for :func:`select_chain`'s expected-Hamming rule).
     """
 
     labels: list[np.ndarray]
     log_likelihood_trace: np.ndarray
     extras: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
+    #: ``(sweep index, per-sequence labels)`` of the sweeps in ``run_one_chain``'s ``keep_sweeps``
+    samples: list[tuple[int, list[np.ndarray]]] = field(default_factory=list)
 
     @property
     def final_log_likelihood(self) -> float:
         return float(self.log_likelihood_trace[-1])
 
 
-def run_one_chain(chain_factory: Callable[..., Any], factory_kwargs: dict, seed: np.random.SeedSequence, num_iterations: int, position: int, progress: bool) -> ChainResult:
+def run_one_chain(
+    chain_factory: Callable[..., Any], factory_kwargs: dict, seed: np.random.SeedSequence, num_iterations: int, position: int, progress: bool,
+    keep_sweeps: Sequence[int] = (),
+) -> ChainResult:
+    """Build one chain and run ``num_iterations`` sweeps; keep the labels after the (0-based) sweeps in ``keep_sweeps``."""
     chain = chain_factory(rng=np.random.default_rng(seed), **factory_kwargs)
+    keep = set(int(k) for k in keep_sweeps)
+    samples: list[tuple[int, list[np.ndarray]]] = []
     trace = np.empty(num_iterations)
     sweeps: Any = range(num_iterations)
     if progress:
@@ -198,8 +209,10 @@ def run_one_chain(chain_factory: Callable[..., Any], factory_kwargs: dict, seed:
     for it in sweeps:
         chain.sweep()
         trace[it] = chain.log_likelihood()
+        if it in keep:
+            samples.append((it, chain.labels()))
     seconds = time.perf_counter() - start
-    return ChainResult(labels=chain.labels(), log_likelihood_trace=trace, extras=chain.summary(), seconds=seconds)
+    return ChainResult(labels=chain.labels(), log_likelihood_trace=trace, extras=chain.summary(), seconds=seconds, samples=samples)
 
 
 def run_chains(
@@ -210,8 +223,9 @@ def run_chains(
     num_iterations: int,
     n_jobs: int,
     progress: bool,
+    keep_sweeps: Sequence[int] = (),
 ) -> list[ChainResult]:
-    """Run ``num_chains`` independent chains of ``num_iterations`` sweeps each.
+    """Run ``num_chains`` independent chains of ``num_iterations`` sweeps each (``keep_sweeps``: see :func:`run_one_chain`).
 
     ``chain_factory(rng=Generator, **factory_kwargs)`` builds a chain with ``sweep()``,
     ``log_likelihood()``, ``labels()`` and ``summary()``. Chain ``c`` is seeded with child ``c``
@@ -225,9 +239,77 @@ def run_chains(
         raise ValueError(f"n_jobs must be >= 1, got {n_jobs}")
     seeds = np.random.SeedSequence(seed).spawn(num_chains)
     if n_jobs == 1 or num_chains == 1:
-        return [run_one_chain(chain_factory, factory_kwargs, s, num_iterations, c, progress) for c, s in enumerate(seeds)]
-    jobs = [(chain_factory, factory_kwargs, s, num_iterations, c, progress) for c, s in enumerate(seeds)]
+        return [run_one_chain(chain_factory, factory_kwargs, s, num_iterations, c, progress, keep_sweeps) for c, s in enumerate(seeds)]
+    jobs = [(chain_factory, factory_kwargs, s, num_iterations, c, progress, tuple(keep_sweeps)) for c, s in enumerate(seeds)]
     return _run_in_worker_processes(jobs, min(n_jobs, num_chains))
+
+
+#: the rules of :func:`select_chain`
+CHAIN_SELECTIONS = ("log_likelihood", "min_expected_hamming")
+
+
+def kept_sweeps(num_iterations: int, burn_in: float, samples_per_chain: int) -> np.ndarray:
+    """0-based sweeps at which each chain's labels are kept for the expected-Hamming rule: ``samples_per_chain``
+    evenly spaced sweeps after the first ``burn_in`` fraction, the last sweep always among them."""
+    if not 0.0 <= burn_in < 1.0:
+        raise ValueError(f"selection_burn_in must be in [0, 1), got {burn_in}")
+    if samples_per_chain < 1:
+        raise ValueError(f"selection_samples_per_chain must be >= 1, got {samples_per_chain}")
+    first = int(burn_in * num_iterations)
+    return np.unique(np.linspace(num_iterations - 1, first, samples_per_chain).round().astype(np.int64))
+
+
+@dataclass
+class ChainChoice:
+    """The state sequence :func:`select_chain` picked.
+
+    Attributes:
+        chain: index of the chain it comes from; sweep: its 0-based sweep; labels: per sequence ``(T_i - r,)``.
+        log_likelihood: the chain's ``log p(y | ...)`` after that sweep.
+        expected_hamming: ``(num_kept,)`` mean Hamming distance of every kept sample to the others
+            (chain-major, sweeps ascending), or None under the log-likelihood rule.
+    """
+
+    chain: int
+    sweep: int
+    labels: list[np.ndarray]
+    log_likelihood: float
+    expected_hamming: np.ndarray | None = None
+
+
+def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -> ChainChoice:
+    """Pick one state sequence from independent chains by the model's own criterion, never by labels.
+
+    * ``"log_likelihood"``: the final state of the chain with the highest final log-likelihood
+      (Fox's toolbox as Niekum used it).
+    * ``"min_expected_hamming"``: among all kept samples of all chains (``ChainResult.samples``), the
+      one whose mean Hamming distance (after optimal one-to-one matching of labels, over all
+      sequences jointly) to all the other kept samples is smallest: the minimum-Bayes-risk estimate
+      under Hamming loss, with the pooled samples standing in for the posterior (Hughes'
+      ``selectStateSeqMinExpectedHamDist.m``; he splits the samples into a 9/10 reference set and
+      a test set at random, here every sample is scored against all others, so the choice is
+      deterministic).
+    """
+    if rule not in CHAIN_SELECTIONS:
+        raise ValueError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {rule!r}")
+    if rule == "log_likelihood":
+        finals = np.array([r.final_log_likelihood for r in results])
+        c = int(np.argmax(finals))
+        return ChainChoice(c, results[c].log_likelihood_trace.size - 1, results[c].labels, float(finals[c]))
+    from lfud.metrics import hamming_distance
+
+    pool = [(c, sweep, labels) for c, r in enumerate(results) for sweep, labels in r.samples]
+    if not pool:
+        raise ValueError("min_expected_hamming needs kept samples: run the chains with keep_sweeps")
+    flat = [np.concatenate(labels) for _, _, labels in pool]
+    distance = np.zeros((len(pool), len(pool)))
+    for a in range(len(pool)):
+        for b in range(a + 1, len(pool)):
+            distance[a, b] = distance[b, a] = hamming_distance([flat[a]], [flat[b]])
+    expected = distance.sum(axis=1) / max(len(pool) - 1, 1)
+    best = int(np.argmin(expected))
+    c, sweep, labels = pool[best]
+    return ChainChoice(c, sweep, labels, float(results[c].log_likelihood_trace[sweep]), expected)
 
 
 def _worker_environment() -> dict[str, str]:

@@ -1,0 +1,90 @@
+"""Choosing one state sequence from several chains (lfud.plugins.segmenters.chains.select_chain)."""
+
+import numpy as np
+import pytest
+
+from lfud.metrics import hamming_distance
+from lfud.plugins.segmenters import ARHMM
+from lfud.plugins.segmenters.bparhmm import BPARHMM
+from lfud.plugins.segmenters.chains import ChainResult, kept_sweeps, select_chain
+from lfud.synthetic import generate_synthetic_ar
+
+
+def _result(final_ll: float, samples: list[list[np.ndarray]], sweeps: list[int]) -> ChainResult:
+    trace = np.full(max(sweeps) + 1, -1e9)
+    trace[-1] = final_ll
+    for s in sweeps:
+        trace[s] = final_ll - (max(sweeps) - s)  # a distinct value per kept sweep
+    return ChainResult(labels=samples[-1], log_likelihood_trace=trace, samples=list(zip(sweeps, samples)))
+
+
+def test_log_likelihood_rule_takes_the_final_state_of_the_best_chain():
+    a = [np.array([0, 0, 1, 1])]
+    b = [np.array([2, 2, 2, 3])]
+    results = [_result(-10.0, [a], [4]), _result(-5.0, [b], [4])]
+    choice = select_chain(results, "log_likelihood")
+    assert (choice.chain, choice.sweep, choice.log_likelihood, choice.expected_hamming) == (1, 4, -5.0, None)
+    assert choice.labels is results[1].labels
+
+
+def test_min_expected_hamming_picks_the_consensus_sample_and_scores_every_sample_exactly():
+    truth = np.repeat([0, 1, 2], 20)
+    # three chains agree up to a renaming of labels and a few steps (all in behaviour 2) given
+    # behaviour 0's label; a fourth, with the highest likelihood, merges behaviours 1 and 2: the
+    # consensus is not the likelihood's choice
+    def noisy(rename: dict[int, int], flipped: list[int]) -> list[np.ndarray]:
+        z = np.array([rename[v] for v in truth])
+        z[flipped] = rename[0]
+        return [z[:25], z[25:]]
+    merged = [np.where(truth[:25] == 2, 1, truth[:25]), np.where(truth[25:] == 2, 1, truth[25:])]
+    results = [
+        _result(-30.0, [noisy({0: 0, 1: 1, 2: 2}, [45, 46, 47]), noisy({0: 0, 1: 1, 2: 2}, [50])], [5, 9]),
+        _result(-20.0, [noisy({0: 5, 1: 3, 2: 4}, [41, 55]), noisy({0: 5, 1: 3, 2: 4}, [])], [5, 9]),
+        _result(-25.0, [noisy({0: 7, 1: 8, 2: 9}, [42, 43, 44, 56]), noisy({0: 7, 1: 8, 2: 9}, [57, 58])], [5, 9]),
+        _result(-1.0, [merged, merged], [5, 9]),
+    ]
+    choice = select_chain(results, "min_expected_hamming")
+    pool = [(c, s, lab) for c, r in enumerate(results) for s, lab in r.samples]
+    flat = [np.concatenate(lab) for _, _, lab in pool]
+    brute = np.array([np.mean([hamming_distance([flat[a]], [flat[b]]) for b in range(len(pool)) if b != a]) for a in range(len(pool))])
+    np.testing.assert_allclose(choice.expected_hamming, brute)
+    best = int(np.argmin(brute))
+    assert (choice.chain, choice.sweep) == pool[best][:2]
+    assert choice.chain == 1 and choice.sweep == 9  # the relabelled, unflipped sample: closest to all others
+    assert choice.log_likelihood == results[1].log_likelihood_trace[9]
+    assert select_chain(results, "log_likelihood").chain == 3
+    assert brute[6:].min() > brute[:6].max()  # the merged samples are the farthest from the rest
+
+
+def test_selection_rejects_bad_settings():
+    with pytest.raises(ValueError, match="chain_selection must be one of"):
+        select_chain([_result(0.0, [[np.zeros(3, dtype=int)]], [0])], "best_score")
+    with pytest.raises(ValueError, match="needs kept samples"):
+        select_chain([ChainResult(labels=[np.zeros(3, dtype=int)], log_likelihood_trace=np.zeros(2))], "min_expected_hamming")
+    with pytest.raises(ValueError, match="selection_burn_in"):
+        kept_sweeps(100, 1.0, 10)
+    with pytest.raises(ValueError, match="selection_samples_per_chain"):
+        kept_sweeps(100, 0.5, 0)
+    with pytest.raises(ValueError, match="chain_selection must be one of"):
+        BPARHMM(num_chains=1, num_iterations=1, chain_selection="oracle").segment([np.random.default_rng(0).normal(size=(20, 2))])
+
+
+def test_kept_sweeps_are_evenly_spaced_after_burn_in_and_end_at_the_last_sweep():
+    np.testing.assert_array_equal(kept_sweeps(1000, 0.5, 10), np.linspace(500, 999, 10).round().astype(int))
+    assert kept_sweeps(1000, 0.5, 1).tolist() == [999]
+    assert kept_sweeps(4, 0.0, 10).tolist() == [0, 1, 2, 3]  # fewer sweeps than samples: every sweep once
+
+
+@pytest.mark.parametrize("segmenter_class", [BPARHMM, ARHMM])
+def test_segmenters_return_the_chosen_sample(segmenter_class):
+    data = generate_synthetic_ar(seed=3, num_sequences=6, length=80, num_states=3, dim=2)
+    kwargs = {"num_states": 3} if segmenter_class is ARHMM else {}
+    seg = segmenter_class(seed=0, num_chains=2, num_iterations=12, chain_selection="min_expected_hamming", selection_burn_in=0.5, selection_samples_per_chain=3, **kwargs).segment(data.sequences)
+    d = seg.diagnostics
+    assert d["expected_hamming"].shape == (6,)
+    assert d["chosen_sweep"] in kept_sweeps(12, 0.5, 3)
+    assert seg.log_likelihood == d["log_likelihood_traces"][d["chosen_chain"], d["chosen_sweep"]]
+    assert d["feature_matrix"].shape == (6, seg.num_labels)
+    assert [z.shape for z in seg.labels] == [y.shape[:1] for y in data.sequences]
+    again = segmenter_class(seed=0, num_chains=2, num_iterations=12, chain_selection="min_expected_hamming", selection_burn_in=0.5, selection_samples_per_chain=3, **kwargs).segment(data.sequences)
+    assert all(np.array_equal(a, b) for a, b in zip(seg.labels, again.labels))
