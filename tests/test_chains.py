@@ -88,3 +88,16 @@ def test_segmenters_return_the_chosen_sample(segmenter_class):
     assert [z.shape for z in seg.labels] == [y.shape[:1] for y in data.sequences]
     again = segmenter_class(seed=0, num_chains=2, num_iterations=12, chain_selection="min_expected_hamming", selection_burn_in=0.5, selection_samples_per_chain=3, **kwargs).segment(data.sequences)
     assert all(np.array_equal(a, b) for a, b in zip(seg.labels, again.labels))
+
+
+def test_chain_final_labels_hold_the_log_likelihood_rules_pick():
+    """bench_mocap6 scores both rules from one run: the log-likelihood rule's segmentation is the best chain's final labels."""
+    data = generate_synthetic_ar(seed=3, num_sequences=6, length=80, num_states=3, dim=2)
+    kwargs = dict(seed=0, num_chains=3, num_iterations=8)
+    by_likelihood = BPARHMM(**kwargs).segment(data.sequences)
+    by_hamming = BPARHMM(**kwargs, chain_selection="min_expected_hamming", selection_samples_per_chain=2).segment(data.sequences)
+    d = by_hamming.diagnostics
+    best = int(np.argmax(d["final_log_likelihoods"]))
+    assert best == by_likelihood.diagnostics["chosen_chain"]
+    np.testing.assert_array_equal(d["log_likelihood_traces"], by_likelihood.diagnostics["log_likelihood_traces"])  # keeping samples changes no chain
+    assert hamming_distance(by_likelihood.labels, d["chain_final_labels"][best]) == 0.0

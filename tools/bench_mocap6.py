@@ -1,9 +1,13 @@
 """Mocap6 benchmark: Hamming distance (after optimal matching), NMI and ARI of bparhmm and arhmm.
 
-Protocol: for each seed, run ``num_chains`` chains, keep the chain with the highest final
-log-likelihood (the model's own criterion), score it against the ground truth with each sequence's
-first step (and label) dropped (VAR(1) conditioning step, ``reference/bparhmm.md`` §7). Report the
-median (and min/max) over seeds. Prints a markdown table and writes it with a JSON of all numbers
+Protocol: for each seed, run ``num_chains`` chains and pick one state sequence by the model's own
+criterion, never by the labels; score it against the ground truth with each sequence's first step
+(and label) dropped (VAR(1) conditioning step, ``reference/bparhmm.md`` §7). Report the median (and
+min/max) over seeds. Both of the segmenters' ``chain_selection`` rules are scored on the same
+chains: the chains run with samples kept (keeping them draws no random numbers, so the chains are
+those of either setting); the log-likelihood rule's pick is the final state of the chain with the
+highest final log-likelihood (``diagnostics["chain_final_labels"]``), the other rule's is the
+segmentation returned. NMI, ARI and the label count are those of the rule in the model's YAML. Prints a markdown table and writes it with a JSON of all numbers
 to ``tools/results/segmentation_mocap6*``.
 
     .venv/bin/python tools/bench_mocap6.py [../shared/benchmarks/mocap6 | --data DIR] [--seeds 5]
@@ -88,47 +92,66 @@ def main() -> None:
         per_seed = []
         for seed in range(args.seeds):
             params = {"seed": seed, "num_chains": args.chains, "num_iterations": args.iterations, "n_jobs": args.n_jobs, "progress": False, **overrides}
-            segmenter = instantiate(cfg, **params)
+            rule = params.get("chain_selection", cfg.get("chain_selection", "log_likelihood"))
+            segmenter = instantiate(cfg, **{**params, "chain_selection": "min_expected_hamming"})
             start = time.perf_counter()
             seg = segmenter.segment(sequences)
             wall = time.perf_counter() - start
             order = getattr(segmenter, "ar_order", 1)
-            est = [z[order:] for z in seg.labels]
             ref = [z[order:] for z in truth] if order != 1 else scored_truth
+            d = seg.diagnostics
+            best_final = int(np.argmax(d["final_log_likelihoods"]))
+            picks = {"min_expected_hamming": seg.labels, "log_likelihood": d["chain_final_labels"][best_final]}
+            est = [z[order:] for z in picks[rule]]
             result = {
                 "seed": seed,
+                "chain_selection": rule,
                 "hamming": hamming_distance(ref, est),
+                "hamming_by_rule": {r: hamming_distance(ref, [z[order:] for z in lab]) for r, lab in picks.items()},
                 "nmi": nmi(ref, est),
                 "ari": ari(ref, est),
-                "num_labels": seg.num_labels,
-                "log_likelihood": seg.log_likelihood,
-                "chosen_chain": seg.diagnostics["chosen_chain"],
-                "chain_final_log_likelihoods": seg.diagnostics["final_log_likelihoods"].tolist(),
+                "num_labels": int(np.unique(np.concatenate(est)).size),
+                "chosen_chain_by_rule": {"min_expected_hamming": d["chosen_chain"], "log_likelihood": best_final},
+                "chosen_sweep_min_expected_hamming": d["chosen_sweep"],
+                "chain_final_log_likelihoods": d["final_log_likelihoods"].tolist(),
+                "chain_final_hamming": [hamming_distance(ref, [z[order:] for z in lab]) for lab in d["chain_final_labels"]],
                 "wall_seconds": wall,
-                "iterations_per_second_per_chain": float(np.mean(seg.diagnostics["iterations_per_second"])),
+                "iterations_per_second_per_chain": float(np.mean(d["iterations_per_second"])),
             }
             per_seed.append(result)
-            print(f"{name} seed {seed}: hamming {result['hamming']:.3f} nmi {result['nmi']:.3f} ari {result['ari']:.3f} labels {result['num_labels']} ({wall:.0f} s)", flush=True)
+            by_rule = result["hamming_by_rule"]
+            print(f"{name} seed {seed}: hamming {by_rule['log_likelihood']:.3f} (log-likelihood rule) {by_rule['min_expected_hamming']:.3f} (min expected Hamming); "
+                  f"{rule}: nmi {result['nmi']:.3f} ari {result['ari']:.3f} labels {result['num_labels']} ({wall:.0f} s)", flush=True)
         record["models"][name] = {"overrides": overrides, "per_seed": per_seed, "command": command,
                                   "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}}
+    def spread(values) -> str:
+        v = np.asarray(values)
+        return f"{v.min():.3f} / **{np.median(v):.3f}** / {v.max():.3f}"
+
     for name, entry in record["models"].items():
         per_seed = entry["per_seed"]
-        h = np.array([r["hamming"] for r in per_seed])
-        rows.append((name, h.min(), np.median(h), h.max(), np.median([r["nmi"] for r in per_seed]), np.median([r["ari"] for r in per_seed]),
+        by_rule = {r: [s["hamming_by_rule"][r] for s in per_seed] if all("hamming_by_rule" in s for s in per_seed) else None
+                   for r in ("log_likelihood", "min_expected_hamming")}
+        rows.append((name, per_seed[0].get("chain_selection", "log_likelihood"),
+                     spread(by_rule["log_likelihood"] or [s["hamming"] for s in per_seed]),
+                     spread(by_rule["min_expected_hamming"]) if by_rule["min_expected_hamming"] else "",
+                     np.median([r["nmi"] for r in per_seed]), np.median([r["ari"] for r in per_seed]),
                      np.median([r["num_labels"] for r in per_seed]), np.median([r["wall_seconds"] for r in per_seed])))
 
     table = [
-        f"Mocap6, {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations, chain chosen by final log-likelihood",
+        f"Mocap6, {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations; Hamming min / **median** / max over seeds, "
+        "of the final state of the chain with the highest final log-likelihood and of the kept sample with the smallest expected Hamming "
+        "distance to the others (10 per chain from the second half of the sweeps), from the same chains",
         "",
-        "| model | Hamming min | Hamming median | Hamming max | NMI median | ARI median | labels median | wall s per seed |",
+        "| model | its chain_selection | Hamming, log-likelihood rule | Hamming, min expected Hamming rule | NMI median | ARI median | labels median | wall s per seed |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    table += [f"| {r[0]} | {r[1]:.3f} | {r[2]:.3f} | {r[3]:.3f} | {r[4]:.3f} | {r[5]:.3f} | {r[6]:.0f} | {r[7]:.0f} |" for r in rows]
+    table += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3f} | {r[5]:.3f} | {r[6]:.0f} | {r[7]:.0f} |" for r in rows]
     table += [
-        "| hmmlearn GaussianHMM K=12 (README baseline) | 0.445 | 0.454 | 0.536 | | | | |",
-        "| ssm AR-HMM EM K=12 (README baseline) | 0.576 | 0.586 | 0.622 | | | | |",
-        "| pyhsmm sticky HDP-AR-HMM 2000 it (README baseline) | 0.486 | 0.596 | 0.600 | | | | |",
-        "| Fox MATLAB BP-AR-HMM, Niekum settings, 2 chains x 1600 it (README) | | 0.382 | | 0.617 | 0.481 | | |",
+        "| hmmlearn GaussianHMM K=12 (README baseline) | | 0.445 / **0.454** / 0.536 | | | | | |",
+        "| ssm AR-HMM EM K=12 (README baseline) | | 0.576 / **0.586** / 0.622 | | | | | |",
+        "| pyhsmm sticky HDP-AR-HMM 2000 it (README baseline) | | 0.486 / **0.596** / 0.600 | | | | | |",
+        "| Fox MATLAB BP-AR-HMM, Niekum settings, 2 chains x 1600 it (README) | | **0.382** | | 0.617 | 0.481 | | |",
         "",
     ]
     table += [f"Command ({name}): `{entry['command']}`" for name, entry in record["models"].items()]

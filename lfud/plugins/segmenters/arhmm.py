@@ -163,7 +163,7 @@ class ARHMM:
             picked from the chains, as for the BP-AR-HMM (:func:`~lfud.plugins.segmenters.chains.select_chain`).
 
     ``diagnostics``: ``log_likelihood_traces`` ``(num_chains, num_iterations)``, ``final_log_likelihoods``,
-    ``chosen_chain``, ``chosen_sweep``, ``expected_hamming`` (as for the BP-AR-HMM), ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
+    ``chosen_chain``, ``chosen_sweep``, ``expected_hamming``, ``chain_final_labels`` (as for the BP-AR-HMM), ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
     sequence uses), ``transition_matrix`` ``(K, K)`` of the chosen chain (sampler's state order),
     ``hyperparameter_traces`` (``alpha``, ``kappa``, ``num_states_used``, each ``(num_chains, num_iterations)``),
     ``iterations_per_second`` ``(num_chains,)``, ``wall_seconds``.
@@ -260,6 +260,7 @@ class ARHMM:
         segmentation.diagnostics = {
             "log_likelihood_traces": np.stack([r.log_likelihood_trace for r in results]),
             "final_log_likelihoods": np.array([r.final_log_likelihood for r in results]),
+            "chain_final_labels": [labels_for_all_steps(data, r.labels) for r in results],
             "chosen_chain": choice.chain,
             "chosen_sweep": choice.sweep,
             "expected_hamming": choice.expected_hamming,

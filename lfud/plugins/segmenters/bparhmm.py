@@ -660,6 +660,8 @@ class BPARHMM:
 
     * ``log_likelihood_traces``: ``(num_chains, num_iterations)`` per-sweep log-likelihoods;
     * ``final_log_likelihoods``: ``(num_chains,)``; ``chosen_chain``, ``chosen_sweep`` (0-based): int;
+    * ``chain_final_labels``: per chain, per sequence ``(T_i,)`` labels of its final state (the
+      sampler's own feature ids, not the output labels);
     * ``expected_hamming``: ``(num_chains * kept,)`` mean Hamming distance of each kept sample to the
       others (chain-major), or None under ``"log_likelihood"``;
     * ``feature_matrix``: ``(num_sequences, num_labels)`` bool, the chosen chain's F restricted to the
@@ -851,6 +853,7 @@ class BPARHMM:
             diagnostics={
                 "log_likelihood_traces": np.stack([r.log_likelihood_trace for r in results]),
                 "final_log_likelihoods": np.array([r.final_log_likelihood for r in results]),
+                "chain_final_labels": [labels_for_all_steps(data, r.labels) for r in results],
                 "chosen_chain": choice.chain,
                 "chosen_sweep": choice.sweep,
                 "expected_hamming": choice.expected_hamming,
