@@ -214,8 +214,10 @@ def replay_metrics(trials: list) -> dict[str, Any]:
         "replay.successes": summary["successes"],
         "replay.success_rate": summary["success_rate"],
         "replay.failure_reasons": summary["failure_reasons"],
+        "replay.successes_with_held_goals": summary["successes_with_held_goals"],
         "replay.seconds_per_trial": summary["seconds"].get("total", {}).get("mean", float("nan")),
-        "replay.per_trial": [{"config": r.config_name, "success": r.success, "reason": r.reason, "chosen_demo": r.chosen_demo} for r in trials],
+        "replay.per_trial": [{"config": r.config_name, "success": r.success, "reason": r.reason, "chosen_demo": r.chosen_demo,
+                              "held_goals": [s.order for s in r.segments if s.goal_held]} for r in trials],
     }
 
 
@@ -226,7 +228,9 @@ def run_metrics(learned: LearnResult, trials: list, seconds: dict[str, float]) -
         ``replay.trials``, ``replay.successes``, ``replay.success_rate``: the evaluation protocol
         (novel configurations, success decided by the simulator's success check);
         ``replay.failure_reasons``: failures counted by reason (numbers stripped);
-        ``replay.per_trial``: per trial ``{config, success, reason, chosen_demo}``;
+        ``replay.successes_with_held_goals``: successes that needed ``replay.hold_failed_goals``;
+        ``replay.per_trial``: per trial ``{config, success, reason, chosen_demo, held_goals}``
+        (``held_goals``: orders of the segments whose goal was held);
         ``replay.seconds_per_trial``: mean wall seconds of a trial;
         ``learn.num_demonstrations``, ``learn.num_labels``, ``learn.num_skills``;
         ``learn.skills``: list of ``{index, label, frame, num_examples}``, plus ``true_phase_steps``

@@ -51,7 +51,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -70,7 +70,8 @@ from lfud.task import check_success
 POLICY_SETTINGS = ("dt", "time_scale")
 #: Keys of ``conf/replay/*.yaml`` that describe the evaluation protocol, not the replayer.
 PROTOCOL_KEYS = ("num_configs", "config_seed")
-_REPLAYER_ARGUMENTS = ("translation_only", "max_gap_duration", "velocity_limit_scale", "settle_time", "ik_restarts", "seed", "demo_attempts")
+_REPLAYER_ARGUMENTS = ("translation_only", "max_gap_duration", "velocity_limit_scale", "settle_time", "ik_restarts", "seed", "demo_attempts",
+                       "hold_failed_goals")
 
 
 def novel_configurations(num_configs: int, config_seed: int) -> list[Any]:
@@ -103,6 +104,8 @@ class SegmentReport:
         ok: planned and solved (bridged gaps allowed).
         reason: why not ("" when ok).
         goal: ``(7,)`` re-targeted goal pose (torso frame), or ``None`` if not planned.
+        goal_held: the goal was left where it was demonstrated instead of moving with the frame
+            (``Replayer.hold_failed_goals``).
         plan_steps: Cartesian plan length (waypoints, including its start).
         plan_duration: seconds of the plan before re-timing.
         at_goal: the plan ended within the policy's goal threshold.
@@ -120,6 +123,7 @@ class SegmentReport:
     ok: bool = False
     reason: str = ""
     goal: np.ndarray | None = None
+    goal_held: bool = False
     plan_steps: int = 0
     plan_duration: float = 0.0
     at_goal: bool = False
@@ -150,8 +154,8 @@ class TrialResult:
         execution: summary of the execution log (``steps``, ``duration``, ``grasp_step``,
             ``releases``, ``contacts``, ``lift_height``, ``max_tracking_error``), empty if not executed.
         details: the success check's measured facts (strokes, contacts per box, ...).
-        failed_plans: nearer demonstrations whose plan failed before ``chosen_demo`` was planned
-            (``"demo d: reason"``; see ``Replayer.demo_attempts``).
+        failed_plans: plans that failed before the one replayed (``"demo d: reason"``; see
+            ``Replayer.demo_attempts`` and ``Replayer.hold_failed_goals``).
     """
 
     config_name: str
@@ -212,6 +216,7 @@ class TaskPlan:
         intervals: ``(N - 1,)`` planned seconds between consecutive waypoints (the plans' steps).
         ok: every segment planned and solved.
         reason: the first failing segment's reason ("" if ok).
+        failed_segment: that segment's order (``None`` if ok).
         seconds: wall time spent in the policies' planning (``plan``) and in IK (``ik``).
     """
 
@@ -224,6 +229,7 @@ class TaskPlan:
     intervals: np.ndarray
     ok: bool
     reason: str
+    failed_segment: int | None = None
     seconds: dict[str, float] = field(default_factory=dict)
 
 
@@ -399,6 +405,13 @@ class Replayer:
             trial gives up (1: the nearest only, as in the paper). Everything is planned before
             the robot moves, so a demonstration whose plan fails (unreachable goal, IK) costs
             nothing but planning time.
+        hold_failed_goals: when none of those plans works, plan the same demonstrations again,
+            nearest first, leaving the goal of each segment that fails in an object's frame where
+            it was demonstrated (relative to the robot) instead of moving it with the object, one
+            such segment at a time, until a plan works. This rescues a segment that ends in
+            mid-air near an object, e.g. part of a reach: moved with the object's rotation, its
+            goal can leave the workspace, while the next segment, which moves to the object
+            itself, still follows the object. Trials whose plans work without it are unchanged.
     """
 
     def __init__(
@@ -414,6 +427,7 @@ class Replayer:
         ik_restarts: int = 0,
         seed: int = 0,
         demo_attempts: int = 1,
+        hold_failed_goals: bool = False,
     ) -> None:
         self.library = library
         self.policy_settings = dict(policy_settings or {})
@@ -425,6 +439,7 @@ class Replayer:
         self.ik_restarts = ik_restarts
         self.seed = seed
         self.demo_attempts = demo_attempts
+        self.hold_failed_goals = hold_failed_goals
         self._check_params()
 
     def _check_params(self) -> None:
@@ -536,11 +551,12 @@ class Replayer:
 
     # ------------------------------------------------------------------ planning
     def plan_task(self, demo: int, observed: Mapping[str, np.ndarray], q_start: np.ndarray,
-                  gripper_start: float | None = None) -> TaskPlan:
+                  gripper_start: float | None = None, held_goals: frozenset[int] = frozenset()) -> TaskPlan:
         """Plan every segment of ``demo`` and solve its joints, starting from ``q_start`` ``(7,)``.
 
         ``gripper_start`` (opening now) is the gripper command of the start waypoint (default:
-        the first plan's first gripper value).
+        the first plan's first gripper value). The segments whose orders are in ``held_goals``
+        keep their demonstrated goal (see ``hold_failed_goals``).
         """
         lib, arm = self.library, self.arm
         segments = lib.replayed_segments(demo)
@@ -555,7 +571,7 @@ class Replayer:
         plans: list[Plan | None] = []
         reports = [SegmentReport(order=k, segment=lib.demos[demo].segments[s.order], skill=s.skill, label=s.label, frame=s.frame)
                    for k, s in enumerate(segments)]
-        failure = ""
+        failure, failed_segment = "", None
         timer = StageTimer()
         for k, (seg, rep) in enumerate(zip(segments, reports)):
             if failure:
@@ -563,7 +579,8 @@ class Replayer:
                 plans.append(None)
                 continue
             with timer("plan"):
-                rep.goal = self.retarget_goal(seg, observed)
+                rep.goal_held = k in held_goals
+                rep.goal = seg.goal if rep.goal_held else self.retarget_goal(seg, observed)
                 plan = self.plan_segment(seg, pose, rep.goal, observed)
             plans.append(plan)
             rep.plan_steps, rep.plan_duration, rep.at_goal = plan.num_steps, plan.duration, bool(plan.at_goal)
@@ -576,7 +593,7 @@ class Replayer:
             if bad_run is not None:
                 with timer("ik"):
                     rep.reason = self._describe_failure(targets, q_fill, ok_seg, bad_run, err, max_gap)
-                failure = f"segment {k} (skill {seg.skill}, label {seg.label}, frame {seg.frame}): {rep.reason}"
+                failure, failed_segment = f"segment {k} (skill {seg.skill}, label {seg.label}, frame {seg.frame}): {rep.reason}", k
                 continue
             rep.ok = True
             q_rows.append(q_fill)
@@ -592,7 +609,8 @@ class Replayer:
         gripper = np.concatenate(g_rows)
         gripper = _fill_nan_forward(gripper)
         return TaskPlan(demo=demo, plans=plans, reports=reports, joint_waypoints=np.vstack(q_rows), gripper=gripper,
-                        segment_of_waypoint=np.concatenate(owner), intervals=np.concatenate(steps) if steps else np.zeros(0), ok=not failure, reason=failure, seconds=dict(timer.seconds))
+                        segment_of_waypoint=np.concatenate(owner), intervals=np.concatenate(steps) if steps else np.zeros(0), ok=not failure, reason=failure,
+                        failed_segment=failed_segment, seconds=dict(timer.seconds))
 
     def _frame_now(self, segment: LibrarySegment, observed: Mapping[str, np.ndarray]) -> np.ndarray | None:
         """``(7,)`` pose of the segment's policy frame to plan in now (``None``: torso coordinates).
@@ -698,15 +716,24 @@ class Replayer:
             why = "; ".join(f"demo {d}: {r}" for d, r in sorted(choice.excluded.items())) or "the library has no demonstrations"
             return finish(TrialResult(name, False, f"no demonstration qualifies for replay ({why})"))
         q0, g0 = backend.joint_state()
-        # Nearest first; a failed plan moves on to the next qualifying demonstration (nothing has moved yet).
         failed: list[str] = []
-        for demo in choice.ranked[: int(self.demo_attempts)]:
-            task = self.plan_task(demo, observed, q0, gripper_start=g0)
+
+        def plan(demo: int, held: frozenset[int]) -> TaskPlan:
+            task = self.plan_task(demo, observed, q0, gripper_start=g0, held_goals=held)
             for stage, seconds in task.seconds.items():
                 timer.seconds[stage] = timer.seconds.get(stage, 0.0) + seconds
+            if not task.ok:
+                failed.append(f"demo {demo}{f' (goals of segments {sorted(held)} held)' if held else ''}: {task.reason}")
+            return task
+
+        # Nearest first; a failed plan moves on to the next qualifying demonstration (nothing has moved yet).
+        first_plans: dict[int, TaskPlan] = {}
+        for demo in choice.ranked[: int(self.demo_attempts)]:
+            task = first_plans[demo] = plan(demo, frozenset())
             if task.ok:
                 break
-            failed.append(f"demo {demo}: {task.reason}")
+        if not task.ok and self.hold_failed_goals:
+            task = self._plan_holding_failed_goals(first_plans, plan) or task
         result = TrialResult(name, False, task.reason, task.demo, float(choice.distances[task.demo]), task.reports,
                              failed_plans=failed if task.ok else failed[:-1])
         if not task.ok:
@@ -726,6 +753,23 @@ class Replayer:
             "lift_height": float(log.marker_lift_height), "max_tracking_error": float(log.max_tracking_error),
         }
         return finish(result)
+
+    def _plan_holding_failed_goals(self, first_plans: Mapping[int, TaskPlan], plan: Callable[[int, frozenset[int]], TaskPlan]) -> TaskPlan | None:
+        """``hold_failed_goals``: for each demonstration in ``first_plans`` (its failed plan, nearest
+        first), hold the goal of the segment that failed and plan again, one more segment each
+        time, while the failing segment is in an object's frame; the first plan that works, or None."""
+        for demo, task in first_plans.items():
+            segments = self.library.replayed_segments(demo)
+            held: frozenset[int] = frozenset()
+            while not task.ok:
+                k = task.failed_segment
+                if k is None or k in held or segments[k].frame in (None, TORSO_FRAME):
+                    break  # holding a torso-frame goal changes nothing
+                held = held | {k}
+                task = plan(demo, held)
+            if task.ok:
+                return task
+        return None
 
     def replay_trials(self, backend: Any, perception: Any, configs: Sequence[Any], progress: bool = True) -> list[TrialResult]:
         """:meth:`replay_trial` for each configuration; an exception fails that trial only.
@@ -750,7 +794,8 @@ class Replayer:
 
 
 def summarize_trials(results: Sequence[TrialResult]) -> dict[str, Any]:
-    """Success count and rate, failure-reason histogram, mean/max seconds per stage."""
+    """Success count and rate, failure-reason histogram, mean/max seconds per stage, and the
+    successes that needed a held goal (``Replayer.hold_failed_goals``)."""
     n = len(results)
     successes = sum(r.success for r in results)
     reasons: dict[str, int] = {}
@@ -763,7 +808,8 @@ def summarize_trials(results: Sequence[TrialResult]) -> dict[str, Any]:
                    "max": float(np.max([r.seconds.get(k, 0.0) for r in results]))} for k in stages} if n else {}
     return {"trials": n, "successes": successes, "success_rate": successes / n if n else float("nan"),
             "failure_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])), "seconds": seconds,
-            "chosen_demos": {str(d): sum(r.chosen_demo == d for r in results) for d in sorted({r.chosen_demo for r in results if r.chosen_demo is not None})}}
+            "chosen_demos": {str(d): sum(r.chosen_demo == d for r in results) for d in sorted({r.chosen_demo for r in results if r.chosen_demo is not None})},
+            "successes_with_held_goals": sum(r.success and any(s.goal_held for s in r.segments) for r in results)}
 
 
 def _reason_kind(reason: str) -> str:

@@ -271,6 +271,37 @@ def test_a_failed_plan_moves_on_to_the_next_nearest_demo(library):
         Replayer(lib, demo_attempts=0)
 
 
+def test_hold_failed_goals_keeps_an_unreachable_object_frame_goal_where_it_was_demonstrated(library):
+    far = moved_tag(dx=(3.0, 0.0, 0.0), yaw_deg=0.0)  # segment 0 (frame "tag") moved out of reach
+    backend = FakeBackend(far)
+    result = Replayer(library, hold_failed_goals=True).replay_trial(backend, FakePerception(), Config())
+    first, second = result.segments
+    assert first.ok and first.goal_held and not second.goal_held and second.ok
+    np.testing.assert_array_equal(first.goal, library.replayed_segments(0)[0].goal)
+    assert len(backend.executed) == 1  # planned with the held goal, then executed
+    assert len(result.failed_plans) == 1 and result.failed_plans[0].startswith("demo 0: segment 0") and "goal unreachable" in result.failed_plans[0]
+    assert summarize_trials([result])["successes_with_held_goals"] == 0  # the fake configuration's check fails
+    result.success = True
+    assert summarize_trials([result])["successes_with_held_goals"] == 1
+    # Off (the constructor default): nothing is held and nothing runs.
+    off = Replayer(library).replay_trial(FakeBackend(far), FakePerception(), Config())
+    assert not off.segments[0].ok and not off.segments[0].goal_held
+
+
+def test_hold_failed_goals_never_holds_a_torso_frame_goal(library):
+    lib = copy.deepcopy(library)
+    torso_segment = lib.segments[lib.demos[0].segments[1]]
+    assert torso_segment.frame == "torso"
+    torso_segment.poses[-1, 0] += 3.0  # its goal is out of reach wherever the tag is
+    backend = FakeBackend(TAG_DEMO)
+    result = Replayer(lib, hold_failed_goals=True).replay_trial(backend, FakePerception(), Config())
+    assert not result.success and backend.executed == []
+    assert result.reason.startswith("segment 1 (skill") and not any(s.goal_held for s in result.segments)
+    with pytest.raises(ValueError, match="unknown replay settings"):
+        Replayer.from_config(lib, {"hold_failed_goal": True})
+    assert Replayer.from_config(lib, {"hold_failed_goals": True}).hold_failed_goals
+
+
 def test_failure_runs_and_gap_bridging():
     ok = np.array([True, False, False, True, True, False, True])
     assert failure_runs(ok) == [(1, 2), (5, 5)]
