@@ -406,9 +406,10 @@ class Replayer:
             the robot moves, so a demonstration whose plan fails (unreachable goal, IK) costs
             nothing but planning time.
         hold_failed_goals: when none of those plans works, plan the same demonstrations again,
-            nearest first, leaving the goal of each segment that fails in an object's frame where
-            it was demonstrated (relative to the robot) instead of moving it with the object, one
-            such segment at a time, until a plan works. This rescues a segment that ends in
+            nearest first, leaving each segment that fails in an object's frame where it was
+            demonstrated (relative to the robot: its goal, and its policy planned in the object's
+            frame as it was at the demonstration) instead of moving it with the object, one such
+            segment at a time, until a plan works. This rescues a segment that ends in
             mid-air near an object, e.g. part of a reach: moved with the object's rotation, its
             goal can leave the workspace, while the next segment, which moves to the object
             itself, still follows the object. Trials whose plans work without it are unchanged.
@@ -581,7 +582,7 @@ class Replayer:
             with timer("plan"):
                 rep.goal_held = k in held_goals
                 rep.goal = seg.goal if rep.goal_held else self.retarget_goal(seg, observed)
-                plan = self.plan_segment(seg, pose, rep.goal, observed)
+                plan = self.plan_segment(seg, pose, rep.goal, observed, held=rep.goal_held)
             plans.append(plan)
             rep.plan_steps, rep.plan_duration, rep.at_goal = plan.num_steps, plan.duration, bool(plan.at_goal)
             targets = plan.poses[1:]
@@ -612,23 +613,27 @@ class Replayer:
                         segment_of_waypoint=np.concatenate(owner), intervals=np.concatenate(steps) if steps else np.zeros(0), ok=not failure, reason=failure,
                         failed_segment=failed_segment, seconds=dict(timer.seconds))
 
-    def _frame_now(self, segment: LibrarySegment, observed: Mapping[str, np.ndarray]) -> np.ndarray | None:
+    def _frame_now(self, segment: LibrarySegment, observed: Mapping[str, np.ndarray], held: bool = False) -> np.ndarray | None:
         """``(7,)`` pose of the segment's policy frame to plan in now (``None``: torso coordinates).
 
-        With ``translation_only`` the frame keeps its demonstrated orientation and only moves.
+        With ``translation_only`` the frame keeps its demonstrated orientation and only moves;
+        ``held`` (a held goal): the frame stays where it was at the demonstration.
         """
         name = segment.policy_frame
         if name == TORSO_FRAME:
             return None
+        if held:
+            return self.library.demos[segment.demo].object_poses[name]
         now = np.asarray(observed[name], dtype=np.float64)
         if self.translation_only:
             return np.concatenate([now[:3], self.library.demos[segment.demo].object_poses[name][3:]])
         return now
 
-    def plan_segment(self, segment: LibrarySegment, start: np.ndarray, goal: np.ndarray, observed: Mapping[str, np.ndarray]) -> Plan:
-        """The segment's policy planned from ``start`` to ``goal`` (torso frame), in its policy frame's coordinates."""
+    def plan_segment(self, segment: LibrarySegment, start: np.ndarray, goal: np.ndarray, observed: Mapping[str, np.ndarray], held: bool = False) -> Plan:
+        """The segment's policy planned from ``start`` to ``goal`` (torso frame), in its policy frame's
+        coordinates (``held``: that frame as it was at the demonstration, see ``hold_failed_goals``)."""
         tau = segment.duration * self.time_scale
-        frame = self._frame_now(segment, observed)
+        frame = self._frame_now(segment, observed, held)
         if frame is None:
             return segment.policy.plan(start, goal, dt=self._policy_dt, tau=tau)
         local = segment.policy.plan(relative_pose(frame, start), relative_pose(frame, goal), dt=self._policy_dt, tau=tau)

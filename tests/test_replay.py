@@ -283,6 +283,10 @@ def test_hold_failed_goals_keeps_an_unreachable_object_frame_goal_where_it_was_d
     assert summarize_trials([result])["successes_with_held_goals"] == 0  # the fake configuration's check fails
     result.success = True
     assert summarize_trials([result])["successes_with_held_goals"] == 1
+    # The held segment is planned as at the demonstration: the same plan as with the tag where it was then.
+    held = Replayer(library).plan_task(0, {"tag": far}, Q_START, held_goals=frozenset({0}))
+    at_demo = Replayer(library).plan_task(0, {"tag": TAG_DEMO}, Q_START)
+    np.testing.assert_allclose(held.plans[0].poses, at_demo.plans[0].poses, atol=1e-12)
     # Off (the constructor default): nothing is held and nothing runs.
     off = Replayer(library).replay_trial(FakeBackend(far), FakePerception(), Config())
     assert not off.segments[0].ok and not off.segments[0].goal_held

@@ -12,4 +12,4 @@ settle_time: 0.3              # s the final command is held after the motion
 ik_restarts: 0                # random IK restarts for a failed waypoint (0: warm start only)
 seed: 0                       # seed of the IK restarts
 demo_attempts: 3              # plan the nearest qualifying demos in turn until one plan works (1: nearest only, the paper)
-hold_failed_goals: false      # when every plan fails: keep a failing object-frame segment's goal where it was demonstrated, one segment at a time
+hold_failed_goals: true       # when every plan fails: leave a failing object-frame segment where it was demonstrated, one segment at a time (false: the paper)
