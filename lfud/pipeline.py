@@ -221,6 +221,16 @@ def replay_metrics(trials: list) -> dict[str, Any]:
     }
 
 
+def replay_summary_lines(metrics: dict[str, Any]) -> list[str]:
+    """The replay part of the printed summary: successes (and how many needed a held segment), failures by reason."""
+    successes, n = metrics["replay.successes"], metrics["replay.trials"]
+    held = metrics.get("replay.successes_with_held_goals", 0)
+    lines = [f"replay: {successes}/{n} novel configurations succeeded ({100 * metrics['replay.success_rate']:.0f} %)"
+             + (f", {held} of them with a segment held where it was demonstrated (replay.hold_failed_goals)" if held else "")]
+    lines += [f"  {count:>3} x {reason}" for reason, count in metrics["replay.failure_reasons"].items()]
+    return lines
+
+
 def run_metrics(learned: LearnResult, trials: list, seconds: dict[str, float]) -> dict[str, Any]:
     """The documented ``metrics.json`` of ``lfud-run``.
 
@@ -269,10 +279,7 @@ def run(cfg: DictConfig, out_dir: Path, viz: Any = None) -> str:
     trials = replay(cfg, learned.library, viz)
     seconds = {**learned.seconds, "replay": time.perf_counter() - start}
     metrics = run_metrics(learned, trials, seconds)
-    successes, n = metrics["replay.successes"], metrics["replay.trials"]
-    lines = [learned.summary(), f"replay: {successes}/{n} novel configurations succeeded ({100 * metrics['replay.success_rate']:.0f} %)"]
-    for reason, count in metrics["replay.failure_reasons"].items():
-        lines.append(f"  {count:>3} x {reason}")
+    lines = [learned.summary(), *replay_summary_lines(metrics)]
     lines.append("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items()) + f" (total {metrics['time.total']:.1f} s)")
     summary = "\n".join(lines)
     write_json_atomic(out_dir / "metrics.json", metrics)

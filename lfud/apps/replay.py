@@ -23,7 +23,7 @@ def main(cfg: DictConfig) -> None:
 
     from lfud.apps.common import output_dir
     from lfud.files import write_json_atomic
-    from lfud.pipeline import replay, replay_metrics
+    from lfud.pipeline import replay, replay_metrics, replay_summary_lines
     from lfud.skills import SkillLibrary
 
     library = SkillLibrary.load(repo_path(cfg.library))
@@ -31,9 +31,7 @@ def main(cfg: DictConfig) -> None:
         trials = replay(cfg, library, viz)
     metrics = replay_metrics(trials)
     write_json_atomic(output_dir() / "replay.json", metrics)
-    print(f"replay: {metrics['replay.successes']}/{metrics['replay.trials']} novel configurations succeeded")
-    for reason, count in metrics["replay.failure_reasons"].items():
-        print(f"  {count:>3} x {reason}")
+    print("\n".join(replay_summary_lines(metrics)))
 
 
 if __name__ == "__main__":
