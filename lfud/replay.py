@@ -104,8 +104,8 @@ class SegmentReport:
         ok: planned and solved (bridged gaps allowed).
         reason: why not ("" when ok).
         goal: ``(7,)`` re-targeted goal pose (torso frame), or ``None`` if not planned.
-        goal_held: the goal was left where it was demonstrated instead of moving with the frame
-            (``Replayer.hold_failed_goals``).
+        goal_held: the segment (goal and path) was left where it was demonstrated instead of
+            moving with its frame (``Replayer.hold_failed_goals``).
         plan_steps: Cartesian plan length (waypoints, including its start).
         plan_duration: seconds of the plan before re-timing.
         at_goal: the plan ended within the policy's goal threshold.
@@ -557,7 +557,7 @@ class Replayer:
 
         ``gripper_start`` (opening now) is the gripper command of the start waypoint (default:
         the first plan's first gripper value). The segments whose orders are in ``held_goals``
-        keep their demonstrated goal (see ``hold_failed_goals``).
+        are planned where they were demonstrated (see ``hold_failed_goals``).
         """
         lib, arm = self.library, self.arm
         segments = lib.replayed_segments(demo)
