@@ -545,7 +545,9 @@ class RerunVisualizer:
         """Per chain the log-likelihood trace ``diagnostics["log_likelihood_traces"]`` ``(C, I)`` (nats).
 
         The chosen chain (``diagnostics["chosen_chain"]``, else the best final value) is drawn
-        wide and coloured, the others thin and grey. A segmentation without traces logs nothing.
+        wide and coloured, the others thin and grey; the sample returned (``diagnostics["chosen_sweep"]``,
+        which the min-expected-Hamming rule may take before the last sweep) is a point on it,
+        ``sampler/chosen_sample``. A segmentation without traces logs nothing.
         """
         traces = segmentation.diagnostics.get("log_likelihood_traces")
         if traces is None:
@@ -569,6 +571,11 @@ class RerunVisualizer:
                      else rr.SeriesLines(names=f"chain {c}", colors=[150, 150, 150], widths=1.0))
             rec.log(f"sampler/chain_{c}", style, static=True)
             rec.send_columns(f"sampler/chain_{c}", indexes=iterations, columns=rr.Scalars.columns(scalars=trace))
+        sweep = segmentation.diagnostics.get("chosen_sweep")
+        if sweep is not None and 0 <= int(sweep) < traces.shape[1]:
+            rec.log("sampler/chosen_sample", rr.SeriesPoints(names="sample returned", colors=[214, 39, 40], marker_sizes=6.0), static=True)
+            rec.send_columns("sampler/chosen_sample", indexes=[rr.TimeColumn(SAMPLER_ITERATION, sequence=[int(sweep)])],
+                             columns=rr.Scalars.columns(scalars=[traces[chosen, int(sweep)]]))
         self._logged["sampler"].append("sampler")
 
     # ------------------------------------------------------------------ replay

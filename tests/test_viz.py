@@ -81,7 +81,7 @@ def learned():
                                    object_poses=OBJECT_POSES))
     pre = PreprocessedDemos(times, raws, raws, np.zeros(8), np.ones(8), times, DIMENSION_NAMES)
     traces = rng.normal(size=(3, 15)).cumsum(axis=1)
-    seg = Segmentation(list(LABELS), -1.0, {"log_likelihood_traces": traces, "chosen_chain": 1})
+    seg = Segmentation(list(LABELS), -1.0, {"log_likelihood_traces": traces, "chosen_chain": 1, "chosen_sweep": 9})
     assignment = FrameAssignment.from_frames(seg.segments, FRAMES)
     return demos, pre, seg, assignment
 
@@ -128,6 +128,8 @@ def test_recording_has_series_paths_frames_and_traces(learned, tmp_path, monkeyp
         assert temporal[f"/sampler/chain_{c}"] == traces.shape[1]
         np.testing.assert_array_equal(_flat(cols[f"/sampler/chain_{c}"]["Scalars:scalars"]), traces[c])
     assert cols["/sampler/chain_1"]["SeriesLines:names"] == [["chain 1 (chosen)"]]
+    assert temporal["/sampler/chosen_sample"] == 1  # the sample returned, on the chosen chain's trace
+    np.testing.assert_array_equal(_flat(cols["/sampler/chosen_sample"]["Scalars:scalars"]), [traces[1, 9]])
     from rerun.chunk import RrdReader
 
     assert [b.kind for b in RrdReader(path).blueprints()] == ["blueprint"]
