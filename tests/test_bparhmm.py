@@ -505,6 +505,13 @@ def test_affine_option_adds_an_intercept_column_and_recovers_drifting_states():
     assert scores[True] > 0.95 and scores[False] < 0.9  # the purely linear VAR cannot see the drift direction
 
 
+def _tiny_two_sequence_problem() -> tuple[ARSequences, MNIW]:
+    """Two 1-D sequences (16 and 12 steps), each a low-noise and a high-noise half, and a unit MNIW prior."""
+    rng = np.random.default_rng(0)
+    seqs = [np.r_[rng.normal(0, 1, 8), rng.normal(0, 3, 8)][:, None], np.r_[rng.normal(0, 3, 8), rng.normal(0, 1, 4)][:, None]]
+    return ARSequences.from_sequences(seqs, 1), MNIW(np.zeros((1, 1)), np.eye(1), np.eye(1), 3.0)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("selection", ["uniform", "split_bias_marglik"])
 def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on(selection):
@@ -512,10 +519,7 @@ def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on(selection):
     must reach the same posterior over F on a tiny two-sequence problem. (Before the transition
     weights' row sums were drawn from their prior law, the flip sampler owned ~0.1 too many shared features.)
     With ``split_bias_marglik`` the merge partners are ranked by the real collapsed marginals."""
-    rng = np.random.default_rng(0)
-    seqs = [np.r_[rng.normal(0, 1, 8), rng.normal(0, 3, 8)][:, None], np.r_[rng.normal(0, 3, 8), rng.normal(0, 1, 4)][:, None]]
-    prior = MNIW(np.zeros((1, 1)), np.eye(1), np.eye(1), 3.0)
-    data = ARSequences.from_sequences(seqs, 1)
+    data, prior = _tiny_two_sequence_problem()
 
     def shared_counts(split_merge, seed, sweeps=12000):
         settings = BPARHMMSettings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
@@ -548,10 +552,7 @@ def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on(selection):
 def test_unique_z_moves_agree_with_the_flip_sampler_with_the_likelihood_on():
     """zDD (collapsed, z_i redrawn) as the only unique-feature move, with the shared flips, must reach the
     posterior over F that the flips + uncollapsed births/deaths reach, on the tiny problem above."""
-    rng = np.random.default_rng(0)
-    seqs = [np.r_[rng.normal(0, 1, 8), rng.normal(0, 3, 8)][:, None], np.r_[rng.normal(0, 3, 8), rng.normal(0, 1, 4)][:, None]]
-    prior = MNIW(np.zeros((1, 1)), np.eye(1), np.eye(1), 3.0)
-    data = ARSequences.from_sequences(seqs, 1)
+    data, prior = _tiny_two_sequence_problem()
 
     def run(zdd, seed, sweeps=12000):
         settings = BPARHMMSettings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,

@@ -62,17 +62,21 @@ def test_selection_rejects_bad_settings():
     with pytest.raises(ValueError, match="needs kept samples"):
         select_chain([ChainResult(labels=[np.zeros(3, dtype=int)], log_likelihood_trace=np.zeros(2))], "min_expected_hamming")
     with pytest.raises(ValueError, match="selection_burn_in"):
-        kept_sweeps(100, 1.0, 10)
+        kept_sweeps("min_expected_hamming", 100, 1.0, 10)
     with pytest.raises(ValueError, match="selection_samples_per_chain"):
-        kept_sweeps(100, 0.5, 0)
+        kept_sweeps("min_expected_hamming", 100, 0.5, 0)
     with pytest.raises(ValueError, match="chain_selection must be one of"):
         BPARHMM(num_chains=1, num_iterations=1, chain_selection="oracle").segment([np.random.default_rng(0).normal(size=(20, 2))])
 
 
 def test_kept_sweeps_are_evenly_spaced_after_burn_in_and_end_at_the_last_sweep():
-    np.testing.assert_array_equal(kept_sweeps(1000, 0.5, 10), np.linspace(500, 999, 10).round().astype(int))
-    assert kept_sweeps(1000, 0.5, 1).tolist() == [999]
-    assert kept_sweeps(4, 0.0, 10).tolist() == [0, 1, 2, 3]  # fewer sweeps than samples: every sweep once
+    rule = "min_expected_hamming"
+    np.testing.assert_array_equal(kept_sweeps(rule, 1000, 0.5, 10), np.linspace(500, 999, 10).round().astype(int))
+    assert kept_sweeps(rule, 1000, 0.5, 1).tolist() == [999]
+    assert kept_sweeps(rule, 4, 0.0, 10).tolist() == [0, 1, 2, 3]  # fewer sweeps than samples: every sweep once
+    assert kept_sweeps("log_likelihood", 1000, 0.5, 10).size == 0  # the likelihood rule keeps nothing
+    with pytest.raises(ValueError, match="chain_selection must be one of"):
+        kept_sweeps("best_score", 1000, 0.5, 10)
 
 
 @pytest.mark.parametrize("segmenter_class", [BPARHMM, ARHMM])
@@ -82,7 +86,7 @@ def test_segmenters_return_the_chosen_sample(segmenter_class):
     seg = segmenter_class(seed=0, num_chains=2, num_iterations=12, chain_selection="min_expected_hamming", selection_burn_in=0.5, selection_samples_per_chain=3, **kwargs).segment(data.sequences)
     d = seg.diagnostics
     assert d["expected_hamming"].shape == (6,)
-    assert d["chosen_sweep"] in kept_sweeps(12, 0.5, 3)
+    assert d["chosen_sweep"] in kept_sweeps("min_expected_hamming", 12, 0.5, 3)
     assert seg.log_likelihood == d["log_likelihood_traces"][d["chosen_chain"], d["chosen_sweep"]]
     assert d["feature_matrix"].shape == (6, seg.num_labels)
     assert [z.shape for z in seg.labels] == [y.shape[:1] for y in data.sequences]

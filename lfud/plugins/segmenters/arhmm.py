@@ -28,7 +28,6 @@ from lfud.plugins.segmenters.ar_emissions import (
     transition_counts,
 )
 from lfud.plugins.segmenters.chains import (
-    CHAIN_SELECTIONS,
     ARSequences,
     build_mniw_prior,
     compact_labels,
@@ -248,9 +247,7 @@ class ARHMM:
             hyperparameter_mh_iterations=int(self.hyperparameter_mh_iterations),
             sample_transition_hyperparameters=bool(self.sample_transition_hyperparameters), init_window=int(self.init_window),
         )
-        if self.chain_selection not in CHAIN_SELECTIONS:
-            raise ValueError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {self.chain_selection!r}")
-        keep = kept_sweeps(self.num_iterations, self.selection_burn_in, self.selection_samples_per_chain) if self.chain_selection == "min_expected_hamming" else ()
+        keep = kept_sweeps(self.chain_selection, self.num_iterations, self.selection_burn_in, self.selection_samples_per_chain)
         start = time.perf_counter()
         results = run_chains(ARHMMChain, {"data": data, "prior": prior, "settings": settings}, self.seed, self.num_chains, self.num_iterations, self.n_jobs, self.progress, keep)
         choice = select_chain(results, self.chain_selection)

@@ -42,7 +42,6 @@ from lfud.plugins.segmenters.ar_emissions import (
     transition_counts,
 )
 from lfud.plugins.segmenters.chains import (
-    CHAIN_SELECTIONS,
     ARSequences,
     build_mniw_prior,
     compact_labels,
@@ -836,9 +835,7 @@ class BPARHMM:
             self.diagonal_sigma_scale, self.include_junction_differences, self.difference_ddof, self.affine,
         )
         settings = self._settings()
-        if self.chain_selection not in CHAIN_SELECTIONS:
-            raise ValueError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {self.chain_selection!r}")
-        keep = kept_sweeps(self.num_iterations, self.selection_burn_in, self.selection_samples_per_chain) if self.chain_selection == "min_expected_hamming" else ()
+        keep = kept_sweeps(self.chain_selection, self.num_iterations, self.selection_burn_in, self.selection_samples_per_chain)
         start = time.perf_counter()
         results = run_chains(BPARHMMChain, {"data": data, "prior": prior, "settings": settings}, self.seed, self.num_chains, self.num_iterations, self.n_jobs, self.progress, keep)
         choice = select_chain(results, self.chain_selection)

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from lfud.metrics import hamming_distance
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     first_difference_covariance,
@@ -176,14 +177,13 @@ class ChainResult:
         log_likelihood_trace: ``(num_iterations,)`` ``log p(y | F, pi, theta)`` after each sweep.
         extras: sampler-specific final state and traces (feature matrix, hyperparameter traces ...).
         seconds: wall time of the sweeps.
-        samples: the labels after each kept sweep (for :func:`select_chain`'s expected-Hamming rule).
+        samples: ``(sweep, per-sequence labels)`` after each kept sweep (for :func:`select_chain`'s expected-Hamming rule).
     """
 
     labels: list[np.ndarray]
     log_likelihood_trace: np.ndarray
     extras: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
-    #: ``(sweep index, per-sequence labels)`` of the sweeps in ``run_one_chain``'s ``keep_sweeps``
     samples: list[tuple[int, list[np.ndarray]]] = field(default_factory=list)
 
     @property
@@ -248,9 +248,14 @@ def run_chains(
 CHAIN_SELECTIONS = ("log_likelihood", "min_expected_hamming")
 
 
-def kept_sweeps(num_iterations: int, burn_in: float, samples_per_chain: int) -> np.ndarray:
-    """0-based sweeps at which each chain's labels are kept for the expected-Hamming rule: ``samples_per_chain``
-    evenly spaced sweeps after the first ``burn_in`` fraction, the last sweep always among them."""
+def kept_sweeps(rule: str, num_iterations: int, burn_in: float, samples_per_chain: int) -> np.ndarray:
+    """0-based sweeps at which each chain's labels are kept for :func:`select_chain`'s ``rule``: none for
+    ``"log_likelihood"``; for ``"min_expected_hamming"`` ``samples_per_chain`` evenly spaced sweeps
+    after the first ``burn_in`` fraction, the last sweep always among them."""
+    if rule not in CHAIN_SELECTIONS:
+        raise ValueError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {rule!r}")
+    if rule == "log_likelihood":
+        return np.zeros(0, dtype=np.int64)
     if not 0.0 <= burn_in < 1.0:
         raise ValueError(f"selection_burn_in must be in [0, 1), got {burn_in}")
     if samples_per_chain < 1:
@@ -296,8 +301,6 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
         finals = np.array([r.final_log_likelihood for r in results])
         c = int(np.argmax(finals))
         return ChainChoice(c, results[c].log_likelihood_trace.size - 1, results[c].labels, float(finals[c]))
-    from lfud.metrics import hamming_distance
-
     pool = [(c, sweep, labels) for c, r in enumerate(results) for sweep, labels in r.samples]
     if not pool:
         raise ValueError("min_expected_hamming needs kept samples: run the chains with keep_sweeps")
