@@ -1,4 +1,11 @@
-"""Choosing one state sequence from several chains (lfud.plugins.segmenters.chains.select_chain)."""
+"""Choosing one state sequence from several chains (lfud.plugins.segmenters.chains.select_chain), and the chain workers."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,3 +112,50 @@ def test_chain_final_labels_hold_the_log_likelihood_rules_pick():
     assert best == by_likelihood.diagnostics["chosen_chain"]
     np.testing.assert_array_equal(d["log_likelihood_traces"], by_likelihood.diagnostics["log_likelihood_traces"])  # keeping samples changes no chain
     assert hamming_distance(by_likelihood.labels, d["chain_final_labels"][best]) == 0.0
+
+
+def _child_pids(parent: int) -> list[int]:
+    """Pids of ``parent``'s children, from /proc (Linux)."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == parent:
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_chain_workers_exit_when_their_parent_is_killed():
+    # a killed parent never closes the workers' input: without the orphan check they would run their chain to the end
+    script = (
+        "from lfud.plugins.segmenters.bparhmm import BPARHMM\n"
+        "from lfud.synthetic import generate_synthetic_ar\n"
+        "data = generate_synthetic_ar(seed=3, num_sequences=4, length=60, num_states=2, dim=2)\n"
+        "BPARHMM(seed=0, num_chains=2, num_iterations=10**7, n_jobs=2).segment(data.sequences)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        deadline = time.monotonic() + 60
+        while len(workers := _child_pids(parent.pid)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert len(workers) == 2, "the segmenter did not start its two chain workers"
+    finally:
+        parent.kill()
+        parent.wait()
+    deadline = time.monotonic() + 15
+    while (alive := [pid for pid in workers if _running(pid)]) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    for pid in alive:  # leave no stray process behind when the check fails
+        os.kill(pid, signal.SIGKILL)
+    assert not alive, f"chain workers {alive} outlived their killed parent"
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` exists and is not a zombie."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False

@@ -341,7 +341,7 @@ def _run_in_worker_processes(jobs: list[tuple], n_workers: int) -> list[ChainRes
     env = _worker_environment()
 
     def serve() -> None:
-        with subprocess.Popen([sys.executable, "-m", "lfud.plugins.segmenters.chain_worker"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env) as worker:
+        with subprocess.Popen([sys.executable, "-m", "lfud.plugins.segmenters.chain_worker", str(os.getpid())], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env) as worker:
             try:
                 while not errors:
                     try:
