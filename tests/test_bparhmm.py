@@ -580,6 +580,56 @@ def test_unique_z_moves_agree_with_the_flip_sampler_with_the_likelihood_on():
         assert zdd[:, column].mean() == pytest.approx(reference[:, column].mean(), abs=0.06)
 
 
+def test_collapsed_feature_moves_agree_with_the_flips_in_a_short_run_with_the_likelihood_on():
+    """The default suite's short version of the slow agreement tests above: Hughes' moves, which integrate
+    eta and theta out (data-driven births/deaths, split-merge with his split-bias chooser, zDD), and Fox's
+    flips with prior births, which use them, must own as many features on the tiny problem. Drawing eta
+    as Fox's ``sample_dist.m`` does (``Gamma(alpha + kappa d_jk + n_jk)`` in every slot) moves the flips'
+    mean feature count by 0.17 here; the two correct samplers differ by 0.04."""
+    data, prior = _tiny_two_sequence_problem()
+    common = dict(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False)
+
+    def draws(chain: BPARHMMChain, step, sweeps: int = 3000) -> np.ndarray:
+        out = []
+        for sweep in range(sweeps):
+            step(chain)
+            if sweep >= 300:
+                out.append((int((chain.features.sum(axis=0) == 2).sum()), chain.num_features))
+        return np.array(out)
+
+    def collapsed_sweep(chain: BPARHMMChain) -> None:
+        for i in range(2):
+            chain._sample_unique_feature(i)
+        chain.sample_state_sequences()
+        for _ in range(chain.settings.split_merge_trials):
+            chain.split_merge.trial()
+        for i in range(2):
+            chain.sample_unique_feature_with_z(i)
+        chain.sample_transition_weights()
+        chain.sample_emission_parameters()
+
+    flips = draws(BPARHMMChain(np.random.default_rng(1), data, prior, BPARHMMSettings(**common, birth_proposal="prior")), BPARHMMChain.sweep)
+    hughes = draws(BPARHMMChain(np.random.default_rng(2), data, prior, BPARHMMSettings(
+        **common, birth_window=(3, 8), split_merge=True, split_merge_trials=3, split_merge_selection="split_bias_marglik", unique_z_moves=True)),
+        collapsed_sweep)
+    assert hughes[:, 0].mean() == pytest.approx(flips[:, 0].mean(), abs=0.06)  # features both sequences own
+    assert hughes[:, 1].mean() == pytest.approx(flips[:, 1].mean(), abs=0.1)  # features in all
+
+
+def test_transition_hyperparameter_target_is_the_sum_of_dirichlet_log_densities():
+    """``log_transition_target`` with a flat hyperprior equals scipy's Dirichlet log-density of every row
+    ``pi_j ~ Dir(alpha + kappa e_j)``, summed over the sequences' transition matrices."""
+    from scipy.stats import dirichlet
+
+    rng = np.random.default_rng(0)
+    pis = [np.stack([rng.dirichlet(1.0 + 4.0 * np.eye(K)[j]) for j in range(K)]) for K in (2, 3, 5)]
+    stats_ = TransitionRowStats.from_matrices(pis)
+    flat = ((1.0, 0.0), (1.0, 0.0))  # Gamma(1, 0): (shape - 1) log x - rate x = 0
+    for alpha, kappa in ((0.3, 1.0), (1.0, 5.0), (4.0, 20.0), (0.05, 0.5)):
+        exact = sum(dirichlet(alpha + kappa * np.eye(p.shape[0])[j]).logpdf(p[j]) for p in pis for j in range(p.shape[0]))
+        assert log_transition_target(alpha, kappa, stats_, *flat) == pytest.approx(exact, rel=1e-10)
+
+
 # ------------------------------------------------------------------------------------- annealing
 
 
