@@ -82,7 +82,7 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, install_dataset, load_demonstrations, open_lerobot_dataset, read_info, save_demonstrations
+from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, check_output, install_dataset, load_demonstrations, open_lerobot_dataset, read_info, save_demonstrations
 from lfud.demonstration import Demonstration
 from lfud.pr2 import ARM_JOINTS
 from lfud.segmentation import segments_from_labels
@@ -556,8 +556,7 @@ def convert_recordings(
     output_root = Path(output_root)
     files = recording_files(inputs)
     _refuse_output_over(output_root, [*files, Path(objects_yaml)], "input")
-    if output_root.exists() and not overwrite:
-        raise FileExistsError(f"{output_root} already exists; refusing to overwrite it (pass overwrite=True / --overwrite to replace it)")
+    check_output(output_root, overwrite, "overwrite=True / --overwrite")
 
     # Validate everything before writing anything.
     problems: list[str] = []
@@ -836,8 +835,7 @@ def export_skill_datasets(
     """
     dataset_root, output_dir = Path(dataset_root).absolute(), Path(output_dir).absolute()
     _refuse_output_over(output_dir, [dataset_root], "source dataset")
-    if output_dir.exists() and not overwrite:
-        raise FileExistsError(f"{output_dir} already exists; refusing to overwrite it (pass overwrite=True / --overwrite to replace it)")
+    check_output(output_dir, overwrite, "overwrite=True / --overwrite")
     if min_segment_frames < 1:
         raise ValueError(f"min_segment_frames must be >= 1, got {min_segment_frames}")
     demos = load_demonstrations(dataset_root)
@@ -956,8 +954,7 @@ def write_skill_labels(
 
     dataset_root, output_root = Path(dataset_root).absolute(), Path(output_root).absolute()
     _refuse_output_over(output_root, [dataset_root], "source dataset")
-    if output_root.exists() and not overwrite:
-        raise FileExistsError(f"{output_root} already exists; refusing to overwrite it (pass overwrite=True / --overwrite to replace it)")
+    check_output(output_root, overwrite, "overwrite=True / --overwrite")
     info = read_info(dataset_root)
     labels, names = check_labels(labels, _dataset_episode_lengths(dataset_root), skill_names)
     replace = [name for name in (SKILL_INDEX_FEATURE, *LANGUAGE_COLUMNS) if name in info["features"]]

@@ -170,7 +170,7 @@ def save_demonstrations(
     Returns:
         The absolute dataset path.
     Raises:
-        FileExistsError: ``root`` exists and ``overwrite`` is False.
+        FileExistsError: ``root`` exists and ``overwrite`` is False, or it is not a dataset (:func:`check_output`).
         ValueError: inconsistent demonstrations.
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -178,8 +178,7 @@ def save_demonstrations(
     root = Path(root).absolute()
     if not demos:
         raise ValueError("no demonstrations to write")
-    if root.exists() and not overwrite:
-        raise FileExistsError(f"{root} already exists; refusing to overwrite it (pass overwrite=True to replace it)")
+    check_output(root, overwrite)
     fps = _fps_as_int(demos)
     object_names = list(demos[0].object_poses)
     for k, d in enumerate(demos):
@@ -236,11 +235,43 @@ def _write_sidecar(root: Path, demos: Sequence[Demonstration], object_names: lis
     (root / SIDECAR_FILE).write_text(json.dumps(meta, indent=2) + "\n")
 
 
+def _replaceable(root: Path) -> bool:
+    """Whether ``overwrite`` may delete ``root``: an empty folder, a LeRobot dataset, or a folder of them (a skill export)."""
+    if not root.is_dir() or root.is_symlink():
+        return False
+    entries = list(root.iterdir())
+    is_dataset = lambda path: path.is_dir() and (path / "meta" / "info.json").is_file()
+    return is_dataset(root) or all(is_dataset(entry) for entry in entries)
+
+
+def check_output(root: Path, overwrite: bool, hint: str = "overwrite=True") -> None:
+    """Refuse to write a dataset to ``root`` if that would delete anything but an earlier output.
+
+    An existing ``root`` is refused without ``overwrite``; with it, only a LeRobot dataset (it has
+    ``meta/info.json``), a folder holding nothing but such datasets, or an empty folder may be
+    replaced. Anything else (a user's folder, ``.``, the repository, a file) is refused even with
+    ``overwrite``, because replacing it would delete what it holds.
+
+    Raises:
+        FileExistsError: naming ``root`` and why; ``hint`` says how to allow a replacement.
+    """
+    if not root.exists() and not root.is_symlink():
+        return
+    if not overwrite:
+        raise FileExistsError(f"{root} already exists; refusing to overwrite it (pass {hint} to replace it)")
+    if not _replaceable(root):
+        raise FileExistsError(
+            f"{root} exists and is not a LeRobot dataset (no meta/info.json), nor a folder of datasets, nor empty: "
+            "refusing to replace it even with overwrite, which would delete what it holds; remove it yourself or choose another output"
+        )
+
+
 def install_dataset(tmp_root: Path, root: Path, overwrite: bool) -> None:
-    """Move a complete dataset into place; an existing one is removed only after the move."""
+    """Move a complete dataset into place; an existing one (see :func:`check_output`) is removed only after the move."""
     if root.exists():
         if not overwrite:
             raise FileExistsError(f"{root} appeared while writing; refusing to overwrite it")
+        check_output(root, overwrite)
         trash = Path(tempfile.mkdtemp(prefix=f".{root.name}.old-", dir=root.parent))
         os.rename(root, trash / "dataset")
         try:

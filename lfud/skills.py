@@ -204,7 +204,8 @@ class SkillLibrary:
 
         Args:
             path: the folder to create.
-            overwrite: replace an existing folder; otherwise an existing ``path`` is an error.
+            overwrite: replace an existing skill library (or empty folder); otherwise an existing
+                ``path`` is an error. Any other existing folder or file is refused even with it.
         Returns:
             ``path`` as a :class:`~pathlib.Path`.
         Raises:
@@ -213,6 +214,9 @@ class SkillLibrary:
         path = Path(path)
         if path.exists() and not overwrite:
             raise FileExistsError(f"{path} exists; pass overwrite=True to replace the skill library there")
+        if path.exists() and not (path.is_dir() and ((path / _JSON_NAME).is_file() or not any(path.iterdir()))):
+            raise FileExistsError(f"{path} exists and is not a skill library (no {_JSON_NAME}) nor empty: refusing to replace it "
+                                  "even with overwrite, which would delete what it holds")
         payload, arrays = self._to_payload()
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))

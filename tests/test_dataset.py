@@ -125,6 +125,35 @@ def test_refuses_to_overwrite_and_keeps_original(demos, written, tmp_path):
     assert len(load_demonstrations(copy)) == 1
 
 
+def test_overwrite_replaces_only_a_dataset_never_a_users_folder(demos, tmp_path, monkeypatch):
+    """``overwrite`` deletes what it replaces, so it may replace only an earlier output: a dataset, a folder of
+    datasets or an empty folder; a user's folder, the working directory or a file is refused and left as it was."""
+    from lfud.dataset import check_output
+
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "important.txt").write_text("keep me")
+    with pytest.raises(FileExistsError, match="not a LeRobot dataset.*refusing to replace it even with overwrite"):
+        save_demonstrations(demos[:1], notes, overwrite=True)
+    assert [p.name for p in notes.iterdir()] == ["important.txt"]
+    monkeypatch.chdir(notes)
+    with pytest.raises(FileExistsError, match="refusing to replace"):
+        save_demonstrations(demos[:1], ".", overwrite=True)
+    assert (notes / "important.txt").read_text() == "keep me"
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    with pytest.raises(FileExistsError, match="refusing to replace"):
+        check_output(a_file, True)
+    (tmp_path / "empty").mkdir()
+    assert len(load_demonstrations(save_demonstrations(demos[:1], tmp_path / "empty", overwrite=True))) == 1
+    exports = tmp_path / "exports"  # the layout of a skill export: a folder of datasets
+    save_demonstrations(demos[:1], exports / "skill_a")
+    check_output(exports, True)
+    (exports / "readme.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="refusing to replace"):
+        check_output(exports, True)
+
+
 @pytest.mark.parametrize("overwrite", [False, True])
 def test_interrupted_write_leaves_destination_untouched(demos, written, tmp_path, monkeypatch, overwrite):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset

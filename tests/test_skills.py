@@ -167,6 +167,12 @@ def test_save_is_atomic_and_refuses_to_overwrite(library, tmp_path):
     library.save(path, overwrite=True)
     assert not marker.exists() and (path / "library.json").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["lib"]  # no temporary folders left
+    notes = tmp_path / "notes"  # overwrite replaces a skill library, never a folder of the user's
+    notes.mkdir()
+    (notes / "keep.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="not a skill library"):
+        library.save(notes, overwrite=True)
+    assert [p.name for p in notes.iterdir()] == ["keep.txt"]
 
 
 def test_policy_config_names_class_and_arguments():

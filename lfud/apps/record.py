@@ -22,13 +22,12 @@ from lfud.recording import record_demonstrations
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="record")
 def main(cfg: DictConfig) -> None:
-    from lfud.dataset import save_demonstrations, summarize
+    from lfud.dataset import check_output, save_demonstrations, summarize
 
     from hydra.utils import instantiate
 
     output = repo_path(cfg.output)
-    if output.exists() and not cfg.overwrite:  # say so before minutes of recording, not after
-        raise FileExistsError(f"{output} already exists; refusing to overwrite it (pass overwrite=true to replace it)")
+    check_output(output, bool(cfg.overwrite), "overwrite=true")  # say so before minutes of recording, not after
     backend = instantiate(cfg.robot)
     try:
         demos = record_demonstrations(backend, instantiate(cfg.perception), instantiate(cfg.demonstrator), seed=cfg.seed, progress=True)
