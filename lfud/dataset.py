@@ -35,7 +35,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Iterable, Protocol, Sequence, runtime_checkable
+from typing import Any, Iterable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -343,6 +343,21 @@ def open_lerobot_dataset(root: str | os.PathLike, *, episodes: Sequence[int] | N
         raise DatasetError(f"dataset {root}: lerobot could not open it: {type(err).__name__}: {err}") from err
 
 
+def _episode_selection(root: Path, episodes: Any) -> list[int]:
+    """The selected episode indices as ints: a non-empty sequence of whole numbers, none twice (a repeat would weigh one demonstration double)."""
+    if isinstance(episodes, (str, bytes)) or not isinstance(episodes, Sequence) and not hasattr(episodes, "__iter__"):
+        raise DatasetError(f"dataset {root}: episodes must be a list of episode indices, got {episodes!r}")
+    wanted = list(episodes)
+    if not all(isinstance(e, (int, np.integer)) and not isinstance(e, bool) for e in wanted):
+        raise DatasetError(f"dataset {root}: episodes must be whole numbers, got {wanted!r}")
+    if not wanted:
+        raise DatasetError(f"dataset {root}: the episode selection is empty (episodes=[]); leave it out to load every episode")
+    repeated = sorted({int(e) for e in wanted if wanted.count(e) > 1})
+    if repeated:
+        raise DatasetError(f"dataset {root}: episodes {repeated} are selected more than once in {wanted!r}")
+    return [int(e) for e in wanted]
+
+
 def load_demonstrations(root: str | os.PathLike, *, episodes: Sequence[int] | None = None) -> list[Demonstration]:
     """Read an lfud LeRobot dataset into :class:`Demonstration` objects, one per episode.
 
@@ -357,7 +372,7 @@ def load_demonstrations(root: str | os.PathLike, *, episodes: Sequence[int] | No
     features = info["features"]
     ds = open_lerobot_dataset(root)
     num_episodes = ds.meta.total_episodes
-    wanted = list(range(num_episodes)) if episodes is None else [int(e) for e in episodes]
+    wanted = list(range(num_episodes)) if episodes is None else _episode_selection(root, episodes)
     bad = [e for e in wanted if not 0 <= e < num_episodes]
     if bad:
         raise DatasetError(f"dataset {root}: episodes {bad} do not exist (it has {num_episodes}: 0..{num_episodes - 1})")

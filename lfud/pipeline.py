@@ -187,12 +187,20 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
     result.library.save(out_dir / "library", overwrite=True)
 
 
+def check_replay_config(cfg: DictConfig) -> None:
+    """Raise the error :func:`replay` would raise for a bad ``cfg.replay`` setting, without a library."""
+    from lfud.replay import Replayer, check_num_configs
+
+    Replayer.arguments_from_config(OmegaConf.to_container(cfg.replay, resolve=True))
+    check_num_configs(cfg.replay.num_configs)
+
+
 def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
     """Replay ``library`` in ``cfg.replay.num_configs`` novel configurations (seeded by ``cfg.replay.config_seed``)."""
     from lfud.replay import Replayer, novel_configurations
 
     replayer = Replayer.from_config(library, OmegaConf.to_container(cfg.replay, resolve=True))
-    configs = novel_configurations(int(cfg.replay.num_configs), int(cfg.replay.config_seed))
+    configs = novel_configurations(cfg.replay.num_configs, int(cfg.replay.config_seed))
     backend = build(cfg.robot)
     try:
         results = replayer.replay_trials(backend, build(cfg.perception, seed=cfg.seed), configs, progress=True)
@@ -224,6 +232,8 @@ def replay_metrics(trials: list) -> dict[str, Any]:
 def replay_summary_lines(metrics: dict[str, Any]) -> list[str]:
     """The replay part of the printed summary: successes (and how many needed a held segment), failures by reason."""
     successes, n = metrics["replay.successes"], metrics["replay.trials"]
+    if n == 0:
+        return ["replay: no configurations replayed (replay.num_configs=0)"]
     held = metrics.get("replay.successes_with_held_goals", 0)
     lines = [f"replay: {successes}/{n} novel configurations succeeded ({100 * metrics['replay.success_rate']:.0f} %)"
              + (f", {held} of them with a segment held where it was demonstrated (replay.hold_failed_goals)" if held else "")]
@@ -274,6 +284,7 @@ def run(cfg: DictConfig, out_dir: Path, viz: Any = None) -> str:
     """The main job: learn, replay in novel configurations, evaluate; writes metrics.json and summary.txt."""
     import time
 
+    check_replay_config(cfg)  # before minutes of learning, not after
     learned = learn(cfg, out_dir, viz)
     start = time.perf_counter()
     trials = replay(cfg, learned.library, viz)

@@ -83,9 +83,18 @@ def novel_configurations(num_configs: int, config_seed: int) -> list[Any]:
     """
     from lfud.task import sample_configuration
 
-    if int(num_configs) != num_configs or num_configs < 0:
+    return [sample_configuration(int(config_seed) + i) for i in range(check_num_configs(num_configs))]
+
+
+def check_num_configs(num_configs: Any) -> int:
+    """``num_configs`` as an int; a ValueError unless it is a whole number >= 0 (``1.5``, ``-3`` and ``"x"`` are refused)."""
+    try:
+        whole = int(num_configs) == num_configs and not isinstance(num_configs, bool)
+    except (TypeError, ValueError):
+        whole = False
+    if not whole or num_configs < 0:
         raise ValueError(f"num_configs must be an integer >= 0, got {num_configs!r}")
-    return [sample_configuration(int(config_seed) + i) for i in range(int(num_configs))]
+    return int(num_configs)
 
 
 # --------------------------------------------------------------------------------------------
@@ -383,6 +392,45 @@ def spline_trajectory(
 # --------------------------------------------------------------------------------------------
 
 
+_CHECKED_ARGUMENTS = ("max_gap_duration", "velocity_limit_scale", "settle_time", "ik_restarts", "demo_attempts")
+
+
+def _is_positive_number(value: Any) -> bool:
+    try:
+        return float(value) > 0
+    except (TypeError, ValueError):
+        return False
+
+
+def check_replayer_arguments(policy_settings: Mapping[str, Any], **arguments: Any) -> None:
+    """Check :class:`Replayer` settings: ``policy_settings`` and any of :data:`_CHECKED_ARGUMENTS` given.
+
+    Raises:
+        ValueError: naming the setting, its allowed range and the value given.
+    """
+    unknown = set(policy_settings) - set(POLICY_SETTINGS)
+    if unknown:
+        raise ValueError(f"unknown policy_settings {sorted(unknown)}; expected some of {POLICY_SETTINGS}")
+    for key in POLICY_SETTINGS:
+        if key in policy_settings and not (policy_settings[key] is None or _is_positive_number(policy_settings[key])):
+            raise ValueError(f"policy_settings[{key!r}] must be > 0, got {policy_settings[key]!r}")
+    checks = {
+        "max_gap_duration": (lambda v: v >= 0, "must be >= 0 s"),
+        "velocity_limit_scale": (lambda v: 0 < v <= 1, "must be in (0, 1]"),
+        "settle_time": (lambda v: v >= 0, "must be >= 0 s"),
+        "ik_restarts": (lambda v: int(v) == v and v >= 0, "must be an integer >= 0"),
+        "demo_attempts": (lambda v: int(v) == v and v >= 1, "must be an integer >= 1"),
+    }
+    for name, value in arguments.items():
+        ok, rule = checks[name]
+        try:
+            good = bool(ok(value))
+        except (TypeError, ValueError):
+            good = False
+        if not good:
+            raise ValueError(f"{name} {rule}, got {value!r}")
+
+
 class Replayer:
     """Replays the nearest demonstration of a skill library on a robot backend.
 
@@ -444,41 +492,40 @@ class Replayer:
         self._check_params()
 
     def _check_params(self) -> None:
-        unknown = set(self.policy_settings) - set(POLICY_SETTINGS)
-        if unknown:
-            raise ValueError(f"unknown policy_settings {sorted(unknown)}; expected some of {POLICY_SETTINGS}")
-        for key in POLICY_SETTINGS:
-            if key in self.policy_settings and not (self.policy_settings[key] is None or float(self.policy_settings[key]) > 0):
-                raise ValueError(f"policy_settings[{key!r}] must be > 0, got {self.policy_settings[key]!r}")
-        if not self.max_gap_duration >= 0:
-            raise ValueError(f"max_gap_duration must be >= 0 s, got {self.max_gap_duration}")
-        if not 0 < self.velocity_limit_scale <= 1:
-            raise ValueError(f"velocity_limit_scale must be in (0, 1], got {self.velocity_limit_scale}")
-        if not self.settle_time >= 0:
-            raise ValueError(f"settle_time must be >= 0 s, got {self.settle_time}")
-        if int(self.ik_restarts) != self.ik_restarts or self.ik_restarts < 0:
-            raise ValueError(f"ik_restarts must be an integer >= 0, got {self.ik_restarts}")
-        if int(self.demo_attempts) != self.demo_attempts or self.demo_attempts < 1:
-            raise ValueError(f"demo_attempts must be an integer >= 1, got {self.demo_attempts}")
+        check_replayer_arguments(
+            self.policy_settings, max_gap_duration=self.max_gap_duration, velocity_limit_scale=self.velocity_limit_scale,
+            settle_time=self.settle_time, ik_restarts=self.ik_restarts, demo_attempts=self.demo_attempts,
+        )
         if not isinstance(self.library, SkillLibrary):
             raise TypeError(f"library must be a lfud.skills.SkillLibrary, got {type(self.library).__name__}")
 
     @classmethod
     def from_config(cls, library: SkillLibrary, settings: Mapping[str, Any]) -> "Replayer":
-        """Build from the keys of ``conf/replay/<name>.yaml``.
+        """Build from the keys of ``conf/replay/<name>.yaml`` (see :meth:`arguments_from_config`)."""
+        policy_settings, kwargs = cls.arguments_from_config(settings)
+        return cls(library, policy_settings, **kwargs)
+
+    @staticmethod
+    def arguments_from_config(settings: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+        """``(policy_settings, keyword arguments)`` of the constructor from the keys of ``conf/replay/<name>.yaml``, checked.
 
         ``plan_dt`` and ``time_scale`` become ``policy_settings``; the evaluation-protocol keys
         :data:`PROTOCOL_KEYS` are ignored here (they say which configurations to replay in);
-        every other key is a constructor argument. An unknown key is an error.
+        every other key is a constructor argument. An unknown key or a bad value is an error
+        naming the key, so an app can check its replay settings before it spends minutes learning.
         """
         settings = dict(settings)
         allowed = {"plan_dt", "time_scale", *PROTOCOL_KEYS, *_REPLAYER_ARGUMENTS}
         unknown = sorted(set(settings) - allowed)
         if unknown:
             raise ValueError(f"unknown replay settings {unknown}; expected some of {sorted(allowed)}")
+        for key in ("plan_dt", "time_scale"):
+            if settings.get(key) is not None and not _is_positive_number(settings[key]):
+                raise ValueError(f"replay.{key} must be > 0, got {settings[key]!r}")
         policy_settings = {"dt": settings.get("plan_dt"), "time_scale": settings.get("time_scale")}
         kwargs = {k: settings[k] for k in _REPLAYER_ARGUMENTS if k in settings}
-        return cls(library, policy_settings, **kwargs)
+        check_replayer_arguments(policy_settings, **{k: v for k, v in kwargs.items() if k in _CHECKED_ARGUMENTS})
+        return policy_settings, kwargs
 
     @property
     def arm(self):

@@ -52,6 +52,17 @@ def test_missing_dataset_is_one_clear_line(tmp_path):
     assert (tmp_path / "out" / "error.txt").read_text().startswith("DatasetError:")
 
 
+def test_lfud_run_checks_replay_settings_before_learning(tmp_path):
+    """A bad replay value fails at once, naming the key, with nothing learned or written (it used to fail after the segmentation)."""
+    for bad, message in (("replay.velocity_limit_scale=0", "velocity_limit_scale must be in (0, 1]"),
+                         ("replay.num_configs=1.5", "num_configs must be an integer >= 0"),
+                         ("replay.time_scale=0", "replay.time_scale must be > 0")):
+        out = tmp_path / bad.split("=")[0]
+        res = _run([str(BIN / "lfud-run"), *FAST_SEGMENTER, bad, f"hydra.run.dir={out}"], tmp_path)
+        assert res.returncode != 0 and message in res.stderr, res.stderr[-2000:]
+        assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["error.txt", "run.log"], bad
+
+
 @pytest.mark.slow
 def test_lfud_record_writes_a_dataset_lerobot_and_lfud_can_read(tmp_path):
     out = tmp_path / "ds"
@@ -63,3 +74,9 @@ def test_lfud_record_writes_a_dataset_lerobot_and_lfud_can_read(tmp_path):
     assert len(demos) == 7 and demos[6].config_name == "config_b"
     res = _run([str(BIN / "lfud-record"), f"output={out}", f"hydra.run.dir={tmp_path / 'rec2'}"], tmp_path)
     assert res.returncode != 0 and "refusing to overwrite" in res.stderr
+
+
+def test_replay_summary_of_no_trials_says_so():
+    from lfud.pipeline import replay_metrics, replay_summary_lines
+
+    assert replay_summary_lines(replay_metrics([])) == ["replay: no configurations replayed (replay.num_configs=0)"]

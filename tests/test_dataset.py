@@ -78,6 +78,15 @@ def test_episode_subset(written, demos):
     assert back[0].num_steps == demos[2].num_steps
     with pytest.raises(DatasetError, match=r"episodes \[7\] do not exist"):
         load_demonstrations(written, episodes=[7])
+    # a repeat would weigh one demonstration double; an empty or non-numeric selection is a typo
+    with pytest.raises(DatasetError, match=r"episodes \[0\] are selected more than once"):
+        load_demonstrations(written, episodes=[0, 2, 0])
+    with pytest.raises(DatasetError, match="the episode selection is empty"):
+        load_demonstrations(written, episodes=[])
+    with pytest.raises(DatasetError, match="must be a list of episode indices, got 'foo'"):
+        load_demonstrations(written, episodes="foo")
+    with pytest.raises(DatasetError, match="must be whole numbers"):
+        load_demonstrations(written, episodes=[0, 1.5])
 
 
 def test_lerobot_own_loader_opens_it(written, demos):

@@ -22,4 +22,4 @@ class LeRobotDemonstrations:
         self.episodes = episodes
 
     def load(self) -> list[Demonstration]:
-        return load_demonstrations(self.root, episodes=None if self.episodes is None else list(self.episodes))
+        return load_demonstrations(self.root, episodes=self.episodes)
