@@ -31,6 +31,7 @@ the dataset in a temporary sibling folder and renames it into place only once co
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import tempfile
@@ -336,11 +337,50 @@ def open_lerobot_dataset(root: str | os.PathLike, *, episodes: Sequence[int] | N
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     root = Path(root).absolute()
-    read_info(root)
+    info = read_info(root)
+    problem = _missing_parts(root)  # lerobot would look for them on the Hub and blame the network
+    if problem:
+        raise DatasetError(f"dataset {root}: {problem}")
+    hf_log = logging.getLogger("datasets")
+    level = hf_log.level
+    hf_log.setLevel(logging.CRITICAL)  # a broken file is logged by HF datasets at length; the DatasetError below names it
     try:
         return LeRobotDataset(repo_id or DEFAULT_REPO_ID, root=root, episodes=list(episodes) if episodes is not None else None, video_backend="pyav")
     except Exception as err:  # lerobot/pyarrow raise many types; give one clear message
-        raise DatasetError(f"dataset {root}: lerobot could not open it: {type(err).__name__}: {err}") from err
+        cause = _unreadable_part(root, info)
+        raise DatasetError(f"dataset {root}: {cause or 'lerobot could not open it'}: {type(err).__name__}: {err}") from err
+    finally:
+        hf_log.setLevel(level)
+
+
+def _missing_parts(root: Path) -> str | None:
+    """What a LeRobot v3.0 dataset lacks beside ``meta/info.json``, or None."""
+    for folder, what in (("meta/episodes", "the episode index"), ("data", "the frames")):
+        if not any((root / folder).rglob("*.parquet")):
+            return f"{folder}/ has no parquet files ({what}); the dataset is incomplete"
+    if not (root / "meta" / "tasks.parquet").is_file():
+        return "meta/tasks.parquet is missing; the dataset is incomplete"
+    return None
+
+
+def _unreadable_part(root: Path, info: dict) -> str | None:
+    """The first parquet file pyarrow cannot read, or a data file whose columns disagree with ``info.json``, or None."""
+    import pyarrow.parquet as pq
+
+    declared = {name for name, spec in info["features"].items() if spec.get("dtype") not in ("image", "video")}
+    for path in sorted(root.rglob("*.parquet")):
+        rel = path.relative_to(root)
+        try:
+            columns = set(pq.read_schema(path).names)
+            pq.read_table(path)
+        except Exception as err:  # noqa: BLE001 - any failure to read is the answer
+            return f"{rel} cannot be read ({type(err).__name__}: {err})"
+        if rel.parts[0] == "data" and columns != declared:
+            extra, missing = sorted(columns - declared), sorted(declared - columns)
+            return (f"{rel} does not match meta/info.json"
+                    + (f"; columns not declared as features: {extra}" if extra else "")
+                    + (f"; declared features it lacks: {missing}" if missing else ""))
+    return None
 
 
 def _episode_selection(root: Path, episodes: Any) -> list[int]:

@@ -89,6 +89,27 @@ def test_episode_subset(written, demos):
         load_demonstrations(written, episodes=[0, 1.5])
 
 
+def test_a_damaged_dataset_names_the_broken_file(written, tmp_path):
+    """A truncated data file, a missing episode index, or data columns that info.json does not declare each give
+    one DatasetError naming the file (lerobot alone says "An error occurred while generating the dataset", or
+    asks the Hub for the missing index and blames the network)."""
+    truncated, no_index, undeclared = (tmp_path / name for name in ("truncated", "no_index", "undeclared"))
+    for copy in (truncated, no_index, undeclared):
+        shutil.copytree(written, copy)
+    data_file = next((truncated / "data").rglob("*.parquet"))
+    data_file.write_bytes(data_file.read_bytes()[: data_file.stat().st_size // 2])
+    with pytest.raises(DatasetError, match=r"data/chunk-000/file-000.parquet cannot be read"):
+        load_demonstrations(truncated)
+    shutil.rmtree(no_index / "meta" / "episodes")
+    with pytest.raises(DatasetError, match=r"meta/episodes/ has no parquet files"):
+        load_demonstrations(no_index)
+    info = json.loads((undeclared / "meta" / "info.json").read_text())
+    del info["features"]["observation.ee_pose"]
+    (undeclared / "meta" / "info.json").write_text(json.dumps(info))
+    with pytest.raises(DatasetError, match=r"file-000.parquet does not match meta/info.json; columns not declared as features: \['observation.ee_pose'\]"):
+        load_demonstrations(undeclared)
+
+
 def test_lerobot_own_loader_opens_it(written, demos):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -234,15 +255,6 @@ def test_wrong_feature_shape(written, tmp_path):
     info["features"]["observation.state"]["shape"] = [6]
     (bad / "meta/info.json").write_text(json.dumps(info))
     with pytest.raises(DatasetError, match=r"feature 'observation.state' is float32 of shape \(6,\), expected float32 of shape \(8,\)"):
-        load_demonstrations(bad)
-
-
-def test_corrupt_data_file_is_a_clear_error(written, tmp_path):
-    bad = tmp_path / "corrupt"
-    shutil.copytree(written, bad)
-    data_file = next((bad / "data").rglob("*.parquet"))
-    data_file.write_bytes(b"not parquet at all")
-    with pytest.raises(DatasetError, match=rf"dataset {bad}: lerobot could not open it"):
         load_demonstrations(bad)
 
 
