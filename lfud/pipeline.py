@@ -120,6 +120,7 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
     ``segment`` replaces ``cfg.segmenter`` (e.g. :func:`lfud.skills.true_phase_segmentation`, the
     oracle that benchmarks use to test replay on its own).
     """
+    check_seed(cfg.seed, "seed")
     timer = StageTimer()
     with timer("load"):
         demos = build(cfg.dataset).load()
@@ -187,20 +188,29 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
     result.library.save(out_dir / "library", overwrite=True)
 
 
+def check_seed(value: Any, name: str) -> None:
+    """A seed must be a whole number >= 0 (numpy's own message, "expected non-negative integer", names no option)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+
+
 def check_replay_config(cfg: DictConfig) -> None:
-    """Raise the error :func:`replay` would raise for a bad ``cfg.replay`` setting, without a library."""
+    """Raise the error :func:`replay` would raise for a bad ``cfg.replay`` setting or seed, without a library."""
     from lfud.replay import Replayer, check_num_configs
 
     Replayer.arguments_from_config(OmegaConf.to_container(cfg.replay, resolve=True))
     check_num_configs(cfg.replay.num_configs)
+    check_seed(cfg.replay.config_seed, "replay.config_seed")
+    check_seed(cfg.seed, "seed")
 
 
 def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
     """Replay ``library`` in ``cfg.replay.num_configs`` novel configurations (seeded by ``cfg.replay.config_seed``)."""
     from lfud.replay import Replayer, novel_configurations
 
+    check_replay_config(cfg)
     replayer = Replayer.from_config(library, OmegaConf.to_container(cfg.replay, resolve=True))
-    configs = novel_configurations(cfg.replay.num_configs, int(cfg.replay.config_seed))
+    configs = novel_configurations(cfg.replay.num_configs, cfg.replay.config_seed)
     backend = build(cfg.robot)
     try:
         results = replayer.replay_trials(backend, build(cfg.perception, seed=cfg.seed), configs, progress=True)

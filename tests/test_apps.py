@@ -56,7 +56,9 @@ def test_lfud_run_checks_replay_settings_before_learning(tmp_path):
     """A bad replay value fails at once, naming the key, with nothing learned or written (it used to fail after the segmentation)."""
     for bad, message in (("replay.velocity_limit_scale=0", "velocity_limit_scale must be in (0, 1]"),
                          ("replay.num_configs=1.5", "num_configs must be an integer >= 0"),
-                         ("replay.time_scale=0", "replay.time_scale must be > 0")):
+                         ("replay.time_scale=0", "replay.time_scale must be > 0"),
+                         ("seed=-1", "seed must be an integer >= 0, got -1"),
+                         ("replay.config_seed=foo", "replay.config_seed must be an integer >= 0, got 'foo'")):
         out = tmp_path / bad.split("=")[0]
         res = _run([str(BIN / "lfud-run"), *FAST_SEGMENTER, bad, f"hydra.run.dir={out}"], tmp_path)
         assert res.returncode != 0 and message in res.stderr, res.stderr[-2000:]

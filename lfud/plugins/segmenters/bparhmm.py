@@ -615,6 +615,10 @@ class BPARHMM:
         sigma_scale: ``E[Sigma_k] = sigma_scale * cov(first differences)`` under the prior.
         diagonal_sigma_scale: zero the off-diagonals of that covariance (Niekum).
         precision_scale: column precision ``K = precision_scale * I`` of the matrix-normal prior on ``A_k``.
+            It is in the data's units (the noise prior is scaled from the data, this is not), so the
+            model is not scale-invariant: give it dimensions of order-one spread or larger (lfud's
+            preprocessing standardises them; Mocap6 in degrees is fine). On data of tiny scale
+            (e.g. 1e-6) the prior pulls every ``A_k`` to 0 and the states merge.
         dof_offset: inverse-Wishart degrees of freedom ``d + dof_offset``.
         include_junction_differences: count the jumps between concatenated sequences as first
             differences (Niekum's code; off by default, see ``reference/bparhmm.md`` §3).
