@@ -227,7 +227,7 @@ def _is_number(text: str) -> bool:
 def _read_npz_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
     """The required columns of an NPZ recording as float64 arrays, and each sample's "sample i"."""
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:  # our handle: numpy leaks its own on a bad zip
             arrays = {name: npz[name] for name in npz.files}
     except ValueError as err:  # object arrays need pickle, which we never enable for user files
         raise ConversionError([f"{path}: cannot be read without pickle ({err}); store plain numeric arrays"]) from err
@@ -484,6 +484,10 @@ def _check_same_objects(path: Path, recordings: list[Path], facts: list[EpisodeF
 # ============================================================================ (a) conversion
 
 
+#: a gap between samples longer than this (and than 10 median steps) is warned about when converting
+GAP_WARNING_SECONDS = 1.0
+
+
 def recording_files(inputs: str | os.PathLike | Sequence[str | os.PathLike]) -> list[Path]:
     """The recording files named by ``inputs``: a folder (its ``*.csv`` / ``*.npz``, natural name order) or files."""
     if isinstance(inputs, (str, os.PathLike)):
@@ -503,6 +507,10 @@ def recording_files(inputs: str | os.PathLike | Sequence[str | os.PathLike]) -> 
     duplicated = sorted({str(f) for f in resolved if resolved.count(f) > 1})
     if duplicated:
         raise ConversionError([f"recording(s) given more than once: {duplicated}"])
+    stems = [(f.parent, f.stem.lower()) for f in resolved]
+    twins = sorted({str(f) for f, key in zip(files, stems) if stems.count(key) > 1})
+    if twins:  # most likely one recording exported twice; as two episodes it would weigh double
+        raise ConversionError([f"recordings with the same name in two formats: {twins}; keep one of each (or rename one if both are real demonstrations)"])
     return files
 
 
@@ -595,6 +603,10 @@ def _demonstration(rec: Recording, facts: EpisodeFacts, fps: int) -> Demonstrati
 
     joints, gripper, resampled = resample(rec, fps)
     steps = np.diff(rec.timestamps)
+    gap = int(np.argmax(steps))
+    if steps[gap] > max(GAP_WARNING_SECONDS, 10 * np.median(steps)):  # dropped samples, or two recordings in one file
+        warnings.warn(f"{rec.path}: {steps[gap]:.3g} s between samples {gap} and {gap + 1} (t = {rec.timestamps[gap]:.3f} s; median step "
+                      f"{np.median(steps):.3g} s); the motion across it is a straight-line interpolation", UserWarning, stacklevel=2)
     if resampled:
         log.info(
             "%s: %d samples over %.3f s (steps %.4g-%.4g s) resampled to %d frames at %d Hz by linear interpolation",
@@ -636,7 +648,7 @@ def load_segmentation_labels(path: str | os.PathLike) -> tuple[list[np.ndarray],
     if not path.is_file():
         raise ConversionError([f"{path}: no such labels file"])
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:  # our handle: numpy leaks its own on a bad zip
             arrays = {name: npz[name] for name in npz.files}
     except Exception as err:
         raise ConversionError([f"{path}: not a readable .npz of plain arrays ({type(err).__name__}: {err})"]) from err

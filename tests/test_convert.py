@@ -474,3 +474,27 @@ def test_clis_export_and_label_from_a_segmentation_file(segmented, tmp_path, cap
 def test_tool_scripts_run(script):
     done = subprocess.run([sys.executable, str(REPO / "tools" / script), "--help"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and "usage:" in done.stdout
+
+
+def test_one_recording_in_two_formats_is_refused(recordings, tmp_path):
+    """``demo1.csv`` beside ``demo1.npz`` is most likely one demonstration exported twice (two episodes would weigh it double)."""
+    from lfud.convert import recording_files
+
+    table = np.loadtxt(recordings / "demo1.csv", delimiter=",", skiprows=1)
+    np.savez(recordings / "demo1.npz", **{name: table[:, k] for k, name in enumerate(COLUMNS)})
+    with pytest.raises(ConversionError, match=r"same name in two formats: .*demo1.csv.*demo1.npz"):
+        recording_files(recordings)
+    (recordings / "demo1.npz").rename(recordings / "demo3.npz")
+    assert [f.name for f in recording_files(recordings)] == ["demo1.csv", "demo2.csv", "demo3.npz"]
+
+
+def test_a_long_gap_between_samples_is_warned_about(tmp_path):
+    """Dropped samples (or two takes in one file) are interpolated as a straight line: say so, with where."""
+    folder = tmp_path / "rec"
+    folder.mkdir()
+    table = _tiny_table(np.arange(12) * 0.1)
+    table[10:, 0] = [4.0, 4.1]  # 3.1 s with no sample between t = 0.9 s and 4.0 s
+    _write_csv(folder / "gappy.csv", table)
+    (folder / "objects.yaml").write_text("objects:\n  whiteboard: [0.75, 0.10, -0.05, 0.0, 0.0, 0.0, 1.0]\n")
+    with pytest.warns(UserWarning, match=r"gappy.csv: 3.1 s between samples 9 and 10"):
+        convert_recordings(folder, folder / "objects.yaml", tmp_path / "out", fps=10)
