@@ -289,10 +289,13 @@ class SkillLibrary:
                 names the file and the field).
         """
         path = Path(path)
+        if path.name == _JSON_NAME and path.is_file():
+            path = path.parent  # the library's own JSON file names its folder
         json_path, npz_path = path / _JSON_NAME, path / _ARRAYS_NAME
         for p in (json_path, npz_path):
             if not p.is_file():
-                raise FileNotFoundError(f"{p} not found: {path} is not a skill library folder (expected {_JSON_NAME} and {_ARRAYS_NAME})")
+                hint = f"; did you mean {path / 'library'} (the library inside that run's output)?" if (path / "library" / _JSON_NAME).is_file() else ""
+                raise FileNotFoundError(f"{p} not found: {path} is not a skill library folder (expected {_JSON_NAME} and {_ARRAYS_NAME}){hint}")
         try:
             payload = json.loads(json_path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as e:

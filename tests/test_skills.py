@@ -175,6 +175,14 @@ def test_save_is_atomic_and_refuses_to_overwrite(library, tmp_path):
     assert [p.name for p in notes.iterdir()] == ["keep.txt"]
 
 
+
+def test_load_accepts_the_json_file_and_points_from_a_run_folder_to_its_library(library, tmp_path):
+    path = library.save(tmp_path / "run" / "library")
+    assert len(SkillLibrary.load(path / "library.json").segments) == len(library.segments)
+    with pytest.raises(FileNotFoundError, match=r"did you mean .*run/library"):
+        SkillLibrary.load(tmp_path / "run")
+
+
 def test_policy_config_names_class_and_arguments():
     cfg = policy_config(DMPPolicy(K=64.0, approximator="rbf", goal_threshold=[0.01] * 7))
     assert cfg["_target_"] == "lfud.plugins.policies.dmp.DMPPolicy"
