@@ -234,6 +234,8 @@ def test_bad_input_is_rejected_with_a_clear_message():
         BPARHMM(num_chains=1, num_iterations=1).segment([good, good[:, :1]])
     with pytest.raises(ValueError, match="birth_proposal"):
         BPARHMM(num_chains=1, num_iterations=1, birth_proposal="magic").segment([good])
+    with pytest.raises(ValueError, match="kappa must be a number > 0, got 'foo'"):  # as a Hydra override types it
+        BPARHMM(num_chains=1, num_iterations=1, kappa="foo").segment([good])
 
 
 @pytest.mark.parametrize("name", ["bparhmm", "bparhmm_niekum2013", "bparhmm_mocap6"])

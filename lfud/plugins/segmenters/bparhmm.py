@@ -799,8 +799,8 @@ class BPARHMM:
             raise ValueError(f"birth_prior_weight must be in [0, 1), got {self.birth_prior_weight}")
         for name in ("alpha", "kappa", "gamma", "ibp_concentration"):
             value = getattr(self, name)
-            if not value > 0:
-                raise ValueError(f"{name} must be > 0, got {value}")
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not value > 0:
+                raise ValueError(f"{name} must be a number > 0, got {value!r}")
         return BPARHMMSettings(
             alpha=float(self.alpha),
             kappa=float(self.kappa),
