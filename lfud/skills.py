@@ -53,6 +53,7 @@ import math
 import os
 import shutil
 import tempfile
+import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -310,12 +311,13 @@ class SkillLibrary:
             raise SkillLibraryFormatError(
                 f"{json_path}: field 'format_version' is {version!r}; this lfud reads version {FORMAT_VERSION} only"
             )
+        if not zipfile.is_zipfile(npz_path):  # else numpy tries it as a pickle and says "pickled (object) data"
+            raise SkillLibraryFormatError(f"{npz_path}: not a .npz archive (no zip structure); it must be the arrays.npz that SkillLibrary.save wrote")
         try:
-            npz = np.load(npz_path, allow_pickle=False)
+            with open(npz_path, "rb") as f, np.load(f, allow_pickle=False) as npz:  # our handle: numpy leaks its own on a bad zip
+                arrays = {k: npz[k] for k in npz.files}
         except Exception as e:  # zipfile / numpy format errors
             raise SkillLibraryFormatError(f"{npz_path}: not a readable .npz archive ({type(e).__name__}: {e})") from None
-        with npz:
-            arrays = {k: npz[k] for k in npz.files}
         r.arrays = arrays
 
         rate_hz = r.number(payload, "rate_hz", positive=True)
@@ -381,10 +383,14 @@ class SkillLibrary:
             if policy_frame != TORSO_FRAME and policy_frame not in demos[demo].object_poses:
                 raise SkillLibraryFormatError(f"{json_path}: field '{where}.policy_frame' is {policy_frame!r}, which is neither "
                                               f"{TORSO_FRAME!r} nor an object of demos[{demo}].object_poses")
+            label, frame = r.integer(item, "label", where), r.frame(item, "frame", where)
+            if (label, frame) != (skills[skill].label, skills[skill].frame):  # a skill is (label, frame): both must agree
+                raise SkillLibraryFormatError(f"{json_path}: '{where}' has label {label} and frame {frame!r}, but its skill "
+                                              f"skills[{skill}] has label {skills[skill].label} and frame {skills[skill].frame!r}")
             segments.append(LibrarySegment(
                 demo=demo, order=r.integer(item, "order", where, minimum=0), start=r.integer(item, "start", where, minimum=0),
-                end=r.integer(item, "end", where, minimum=1), label=r.integer(item, "label", where), skill=skill,
-                frame=r.frame(item, "frame", where), times=times, poses=poses, gripper=gripper, policy=policy,
+                end=r.integer(item, "end", where, minimum=1), label=label, skill=skill,
+                frame=frame, times=times, poses=poses, gripper=gripper, policy=policy,
                 policy_frame=policy_frame,
             ))
         return cls(skills=skills, demos=demos, segments=segments, labels=labels, rate_hz=rate_hz,

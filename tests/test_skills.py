@@ -210,6 +210,7 @@ def _edit_json(path, edit):
         (lambda p: p["policy"].update(_target_="os.path.join"), r"field 'policy\._target_' names 'os.path.join', which is not a policy class"),
         (lambda p: p["policy"].update(approximator="linear"), r"'segments\[0\]\.policy_state': DMP state was learned with approximator='fourier'"),
         (lambda p: p["segments"][0]["policy_state"].pop("tau"), r"'segments\[0\]\.policy_state': DMP state lacks 'tau'"),
+        (lambda p: p["segments"][0].update(frame="robot_bx"), r"'segments\[0\]' has label \d+ and frame 'robot_bx', but its skill"),
     ],
 )
 def test_malformed_library_json_names_file_and_field(library, tmp_path, edit, message):
@@ -237,7 +238,10 @@ def test_broken_files_give_clear_errors(library, tmp_path):
     with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: array 'labels/1' is missing"):
         SkillLibrary.load(path)
     (path / "arrays.npz").write_bytes(b"garbage")
-    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: not a readable \.npz archive"):
+    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: not a \.npz archive \(no zip structure\)"):
+        SkillLibrary.load(path)
+    (path / "arrays.npz").write_bytes(b"PK\x05\x06" + b"\x00" * 18)  # an empty zip: readable, but no arrays
+    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: array 'labels/0' is missing"):
         SkillLibrary.load(path)
     shutil.rmtree(path)
 
