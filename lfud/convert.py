@@ -84,6 +84,7 @@ import numpy as np
 
 from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, check_output, install_dataset, load_demonstrations, open_lerobot_dataset, read_info, save_demonstrations
 from lfud.demonstration import Demonstration
+from lfud.files import read_npz_arrays
 from lfud.pr2 import ARM_JOINTS
 from lfud.segmentation import segments_from_labels
 
@@ -227,8 +228,7 @@ def _is_number(text: str) -> bool:
 def _read_npz_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
     """The required columns of an NPZ recording as float64 arrays, and each sample's "sample i"."""
     try:
-        with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:  # our handle: numpy leaks its own on a bad zip
-            arrays = {name: npz[name] for name in npz.files}
+        arrays = read_npz_arrays(path)
     except ValueError as err:  # object arrays need pickle, which we never enable for user files
         raise ConversionError([f"{path}: cannot be read without pickle ({err}); store plain numeric arrays"]) from err
     except Exception as err:  # zipfile.BadZipFile, OSError, EOFError ...
@@ -648,8 +648,7 @@ def load_segmentation_labels(path: str | os.PathLike) -> tuple[list[np.ndarray],
     if not path.is_file():
         raise ConversionError([f"{path}: no such labels file"])
     try:
-        with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:  # our handle: numpy leaks its own on a bad zip
-            arrays = {name: npz[name] for name in npz.files}
+        arrays = read_npz_arrays(path)
     except Exception as err:
         raise ConversionError([f"{path}: not a readable .npz of plain arrays ({type(err).__name__}: {err})"]) from err
     episodes = {}

@@ -385,7 +385,7 @@ def _unreadable_part(root: Path, info: dict) -> str | None:
 
 def _episode_selection(root: Path, episodes: Any) -> list[int]:
     """The selected episode indices as ints: a non-empty sequence of whole numbers, none twice (a repeat would weigh one demonstration double)."""
-    if isinstance(episodes, (str, bytes)) or not isinstance(episodes, Sequence) and not hasattr(episodes, "__iter__"):
+    if isinstance(episodes, (str, bytes)) or not hasattr(episodes, "__iter__"):
         raise DatasetError(f"dataset {root}: episodes must be a list of episode indices, got {episodes!r}")
     wanted = list(episodes)
     if not all(isinstance(e, (int, np.integer)) and not isinstance(e, bool) for e in wanted):

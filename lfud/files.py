@@ -1,4 +1,4 @@
-"""Small file helpers: atomic writes, so a failure never leaves a half-written output."""
+"""Small file helpers: atomic writes, so a failure never leaves a half-written output; reading user ``.npz`` files safely."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import math
 import os
 import tempfile
 import time
+import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
@@ -29,6 +30,20 @@ def atomic_output(path: Path) -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def read_npz_arrays(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` at ``path``, never unpickling (files come from users).
+
+    Raises:
+        zipfile.BadZipFile: not a zip at all ("no zip structure"; numpy alone would try it as a
+            pickle and say "pickled (object) data"), or a broken one.
+        ValueError: an object array (it needs pickle); OSError.
+    """
+    if not zipfile.is_zipfile(path):
+        raise zipfile.BadZipFile("no zip structure")
+    with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:  # our handle: numpy leaks its own on a bad zip
+        return {name: npz[name] for name in npz.files}
 
 
 def json_ready(obj: Any) -> Any:

@@ -194,22 +194,24 @@ def check_seed(value: Any, name: str) -> None:
         raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
 
 
-def check_replay_config(cfg: DictConfig) -> None:
-    """Raise the error :func:`replay` would raise for a bad ``cfg.replay`` setting or seed, without a library."""
+def check_replay_config(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Raise the error :func:`replay` would raise for a bad ``cfg.replay`` setting or seed, without a library;
+    return the ``Replayer``'s ``(policy_settings, keyword arguments)``."""
     from lfud.replay import Replayer, check_num_configs
 
-    Replayer.arguments_from_config(OmegaConf.to_container(cfg.replay, resolve=True))
+    arguments = Replayer.arguments_from_config(OmegaConf.to_container(cfg.replay, resolve=True))
     check_num_configs(cfg.replay.num_configs)
     check_seed(cfg.replay.config_seed, "replay.config_seed")
     check_seed(cfg.seed, "seed")
+    return arguments
 
 
 def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
     """Replay ``library`` in ``cfg.replay.num_configs`` novel configurations (seeded by ``cfg.replay.config_seed``)."""
     from lfud.replay import Replayer, novel_configurations
 
-    check_replay_config(cfg)
-    replayer = Replayer.from_config(library, OmegaConf.to_container(cfg.replay, resolve=True))
+    policy_settings, arguments = check_replay_config(cfg)
+    replayer = Replayer(library, policy_settings, **arguments)
     configs = novel_configurations(cfg.replay.num_configs, cfg.replay.config_seed)
     backend = build(cfg.robot)
     try:

@@ -392,7 +392,14 @@ def spline_trajectory(
 # --------------------------------------------------------------------------------------------
 
 
-_CHECKED_ARGUMENTS = ("max_gap_duration", "velocity_limit_scale", "settle_time", "ik_restarts", "demo_attempts")
+#: the rule each checked :class:`Replayer` argument must meet, and how it is said
+_ARGUMENT_RULES = {
+    "max_gap_duration": (lambda v: v >= 0, "must be >= 0 s"),
+    "velocity_limit_scale": (lambda v: 0 < v <= 1, "must be in (0, 1]"),
+    "settle_time": (lambda v: v >= 0, "must be >= 0 s"),
+    "ik_restarts": (lambda v: int(v) == v and v >= 0, "must be an integer >= 0"),
+    "demo_attempts": (lambda v: int(v) == v and v >= 1, "must be an integer >= 1"),
+}
 
 
 def _is_positive_number(value: Any) -> bool:
@@ -403,7 +410,7 @@ def _is_positive_number(value: Any) -> bool:
 
 
 def check_replayer_arguments(policy_settings: Mapping[str, Any], **arguments: Any) -> None:
-    """Check :class:`Replayer` settings: ``policy_settings`` and any of :data:`_CHECKED_ARGUMENTS` given.
+    """Check :class:`Replayer` settings: ``policy_settings`` and those ``arguments`` that :data:`_ARGUMENT_RULES` has a rule for.
 
     Raises:
         ValueError: naming the setting, its allowed range and the value given.
@@ -414,15 +421,10 @@ def check_replayer_arguments(policy_settings: Mapping[str, Any], **arguments: An
     for key in POLICY_SETTINGS:
         if key in policy_settings and not (policy_settings[key] is None or _is_positive_number(policy_settings[key])):
             raise ValueError(f"policy_settings[{key!r}] must be > 0, got {policy_settings[key]!r}")
-    checks = {
-        "max_gap_duration": (lambda v: v >= 0, "must be >= 0 s"),
-        "velocity_limit_scale": (lambda v: 0 < v <= 1, "must be in (0, 1]"),
-        "settle_time": (lambda v: v >= 0, "must be >= 0 s"),
-        "ik_restarts": (lambda v: int(v) == v and v >= 0, "must be an integer >= 0"),
-        "demo_attempts": (lambda v: int(v) == v and v >= 1, "must be an integer >= 1"),
-    }
     for name, value in arguments.items():
-        ok, rule = checks[name]
+        if name not in _ARGUMENT_RULES:
+            continue
+        ok, rule = _ARGUMENT_RULES[name]
         try:
             good = bool(ok(value))
         except (TypeError, ValueError):
@@ -492,10 +494,7 @@ class Replayer:
         self._check_params()
 
     def _check_params(self) -> None:
-        check_replayer_arguments(
-            self.policy_settings, max_gap_duration=self.max_gap_duration, velocity_limit_scale=self.velocity_limit_scale,
-            settle_time=self.settle_time, ik_restarts=self.ik_restarts, demo_attempts=self.demo_attempts,
-        )
+        check_replayer_arguments(self.policy_settings, **{name: getattr(self, name) for name in _ARGUMENT_RULES})
         if not isinstance(self.library, SkillLibrary):
             raise TypeError(f"library must be a lfud.skills.SkillLibrary, got {type(self.library).__name__}")
 
@@ -524,7 +523,7 @@ class Replayer:
                 raise ValueError(f"replay.{key} must be > 0, got {settings[key]!r}")
         policy_settings = {"dt": settings.get("plan_dt"), "time_scale": settings.get("time_scale")}
         kwargs = {k: settings[k] for k in _REPLAYER_ARGUMENTS if k in settings}
-        check_replayer_arguments(policy_settings, **{k: v for k, v in kwargs.items() if k in _CHECKED_ARGUMENTS})
+        check_replayer_arguments(policy_settings, **kwargs)
         return policy_settings, kwargs
 
     @property

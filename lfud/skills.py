@@ -62,6 +62,7 @@ from typing import Any
 import numpy as np
 
 from lfud.demonstration import Demonstration
+from lfud.files import read_npz_arrays
 from lfud.frames import TORSO_FRAME, FrameAssignment, Skill
 from lfud.geometry import relative_pose
 from lfud.policy import Policy
@@ -311,12 +312,11 @@ class SkillLibrary:
             raise SkillLibraryFormatError(
                 f"{json_path}: field 'format_version' is {version!r}; this lfud reads version {FORMAT_VERSION} only"
             )
-        if not zipfile.is_zipfile(npz_path):  # else numpy tries it as a pickle and says "pickled (object) data"
-            raise SkillLibraryFormatError(f"{npz_path}: not a .npz archive (no zip structure); it must be the arrays.npz that SkillLibrary.save wrote")
         try:
-            with open(npz_path, "rb") as f, np.load(f, allow_pickle=False) as npz:  # our handle: numpy leaks its own on a bad zip
-                arrays = {k: npz[k] for k in npz.files}
-        except Exception as e:  # zipfile / numpy format errors
+            arrays = read_npz_arrays(npz_path)
+        except zipfile.BadZipFile as e:
+            raise SkillLibraryFormatError(f"{npz_path}: not a .npz archive ({e}); it must be the arrays.npz that SkillLibrary.save wrote") from None
+        except Exception as e:  # numpy format errors
             raise SkillLibraryFormatError(f"{npz_path}: not a readable .npz archive ({type(e).__name__}: {e})") from None
         r.arrays = arrays
 
