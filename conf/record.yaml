@@ -13,7 +13,7 @@ demonstrator:
   time_scale: 1.0          # < 1 records faster, shorter demonstrations
 
 seed: 0                    # variability of the demonstrations (same seed, same dataset)
-output: ${hydra:runtime.output_dir}/dataset   # relative paths are taken from the repository root
+output: ${hydra:runtime.output_dir}/dataset   # relative paths are taken from the current directory
 overwrite: false           # refuse to replace an existing dataset unless true
 repo_id: lfud/whiteboard_survey
 

@@ -11,7 +11,7 @@ defaults:
   - preprocess: default
   - _self_
 
-output: null      # .rrd path (relative: from the repository root); null: <hydra output dir>/lfud.rrd (none with spawn=true)
+output: null      # .rrd path (relative: from the current directory); null: <hydra output dir>/lfud.rrd (none with spawn=true)
 spawn: false      # stream to a rerun viewer (started if none runs)
 learn_dir: null   # an lfud-learn output directory, or null
 cameras: true     # log each demonstration's first head-camera frame

@@ -84,6 +84,7 @@ import numpy as np
 
 from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, check_output, install_dataset, load_demonstrations, open_lerobot_dataset, read_info, save_demonstrations
 from lfud.demonstration import Demonstration
+from lfud.errors import InputError
 from lfud.files import read_npz_arrays
 from lfud.pr2 import ARM_JOINTS
 from lfud.segmentation import segments_from_labels
@@ -108,7 +109,7 @@ SKILLS_SIDECAR_FILE = f"{SIDECAR_DIR}/skills.json"
 MAX_PROBLEMS = 20
 
 
-class ConversionError(ValueError):
+class ConversionError(InputError):
     """Bad input to a conversion tool; ``problems`` lists every problem found, one line each."""
 
     def __init__(self, problems: Sequence[str]):

@@ -41,6 +41,7 @@ from typing import Any, Iterable, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from lfud.demonstration import Demonstration
+from lfud.errors import InputError, OutputExistsError
 from lfud.pr2 import ARM_JOINTS
 
 CODEBASE_VERSION = "v3.0"
@@ -58,7 +59,7 @@ REQUIRED_FEATURES: dict[str, tuple[str, tuple[int, ...] | None]] = {
 }
 
 
-class DatasetError(ValueError):
+class DatasetError(InputError):
     """A dataset is missing, is not a LeRobot v3.0 dataset, or does not have the lfud schema."""
 
 
@@ -259,9 +260,9 @@ def check_output(root: Path, overwrite: bool, hint: str = "overwrite=True") -> N
     if not root.exists() and not root.is_symlink():
         return
     if not overwrite:
-        raise FileExistsError(f"{root} already exists; refusing to overwrite it (pass {hint} to replace it)")
+        raise OutputExistsError(f"{root} already exists; refusing to overwrite it (pass {hint} to replace it)")
     if not _replaceable(root):
-        raise FileExistsError(
+        raise OutputExistsError(
             f"{root} exists and is not a LeRobot dataset (no meta/info.json), nor a folder of datasets, nor empty: "
             "refusing to replace it even with overwrite, which would delete what it holds; remove it yourself or choose another output"
         )
@@ -271,7 +272,7 @@ def install_dataset(tmp_root: Path, root: Path, overwrite: bool) -> None:
     """Move a complete dataset into place; an existing one (see :func:`check_output`) is removed only after the move."""
     if root.exists():
         if not overwrite:
-            raise FileExistsError(f"{root} appeared while writing; refusing to overwrite it")
+            raise OutputExistsError(f"{root} appeared while writing; refusing to overwrite it")
         check_output(root, overwrite)
         trash = Path(tempfile.mkdtemp(prefix=f".{root.name}.old-", dir=root.parent))
         os.rename(root, trash / "dataset")

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
+from lfud.errors import ConfigError
+
 if TYPE_CHECKING:  # pragma: no cover
     from lfud.robot import CameraFrame, RobotBackend
 
@@ -39,7 +41,7 @@ class ObjectObservation:
         if self.pose is not None:
             self.pose = np.asarray(self.pose, dtype=np.float64).reshape(7)
         if not 0.0 <= self.quality <= 1.0:
-            raise ValueError(f"quality must be in [0, 1], got {self.quality}")
+            raise ConfigError(f"quality must be in [0, 1], got {self.quality}")
 
     @property
     def found(self) -> bool:

@@ -10,17 +10,18 @@ Every stage's plugin is built with ``hydra.utils.instantiate`` from its config g
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hydra.utils import instantiate
+from hydra.utils import get_object, instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from lfud.files import StageTimer, write_json_atomic
 from lfud.demonstration import Demonstration
+from lfud.errors import ConfigError, InputError, check_option_types
+from lfud.files import StageTimer, write_json_atomic
 from lfud.frames import FrameAssignment
 from lfud.preprocess import PreprocessedDemos
 from lfud.segmentation import Segmentation
@@ -29,9 +30,17 @@ from lfud.skills import SkillLibrary, build_library
 log = logging.getLogger("lfud.pipeline")
 
 
-def build(node: DictConfig, **runtime: Any) -> Any:
-    """Instantiate a plugin config, filling in runtime arguments the plugin accepts (e.g. ``seed``)."""
+def build(cfg: DictConfig, group: str, **runtime: Any) -> Any:
+    """Instantiate the plugin configured at ``cfg.<group>``, filling in runtime arguments it accepts (e.g. ``seed``).
+
+    The options' types are checked against the plugin's constructor first, so ``segmenter.kappa=foo``
+    is refused by name (:func:`lfud.errors.check_option_types`) instead of failing later inside it.
+    """
+    node = cfg[group]
     overrides = {k: v for k, v in runtime.items() if k in node}
+    if "_target_" in node:
+        options = {k: v for k, v in OmegaConf.to_container(node, resolve=True).items() if not k.startswith("_")}
+        check_option_types(get_object(node._target_), options | overrides, group)
     return instantiate(node, **overrides)
 
 
@@ -123,25 +132,25 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
     check_seed(cfg.seed, "seed")
     timer = StageTimer()
     with timer("load"):
-        demos = build(cfg.dataset).load()
+        demos = build(cfg, "dataset").load()
     if not demos:
-        raise ValueError("the dataset has no demonstrations")
+        raise InputError("the dataset has no demonstrations")
     with timer("preprocess"):
-        pre = build(cfg.preprocess).transform(demos)
+        pre = build(cfg, "preprocess").transform(demos)
         # Smoothing helps the segmenter but moves where a skill really ends (the default 1 s
         # window lifts the grasp point by ~3 cm): frame endpoints and skill examples are cut
         # from the same steps without smoothing.
-        unsmoothed = build(cfg.preprocess, smoothing_radius=0).transform(demos)
+        unsmoothed = build(cfg, "preprocess", smoothing_radius=0).transform(demos)
     with timer("segment"):
         if segment is None:
-            segmentation = build(cfg.segmenter, seed=cfg.seed).segment(pre.normalized)
+            segmentation = build(cfg, "segmenter", seed=cfg.seed).segment(pre.normalized)
         else:
             segmentation = segment(demos, pre)
     with timer("frames"):
         ee_poses = [series[:, :7] for series in unsmoothed.raw]
-        assignment = build(cfg.frames).infer(segmentation, ee_poses, [d.object_poses for d in demos])
+        assignment = build(cfg, "frames").infer(segmentation, ee_poses, [d.object_poses for d in demos])
     with timer("skills"):
-        library = build_library(demos, pre, segmentation, assignment, lambda: build(cfg.policy), examples=unsmoothed)
+        library = build_library(demos, pre, segmentation, assignment, lambda: build(cfg, "policy"), examples=unsmoothed)
     labels_original = [pre.labels_to_original(lab, i) for i, lab in enumerate(segmentation.labels)]
     result = LearnResult(demos, pre, segmentation, labels_original, assignment, library, timer.seconds,
                          evaluate_against_phases(demos, labels_original), skill_phase_steps(demos, pre, assignment))
@@ -191,7 +200,7 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
 def check_seed(value: Any, name: str) -> None:
     """A seed must be a whole number >= 0 (numpy's own message, "expected non-negative integer", names no option)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+        raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
 
 
 def check_replay_config(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -213,9 +222,9 @@ def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
     policy_settings, arguments = check_replay_config(cfg)
     replayer = Replayer(library, policy_settings, **arguments)
     configs = novel_configurations(cfg.replay.num_configs, cfg.replay.config_seed)
-    backend = build(cfg.robot)
+    backend = build(cfg, "robot")
     try:
-        results = replayer.replay_trials(backend, build(cfg.perception, seed=cfg.seed), configs, progress=True)
+        results = replayer.replay_trials(backend, build(cfg, "perception", seed=cfg.seed), configs, progress=True)
     finally:
         backend.close()
     if viz is not None:

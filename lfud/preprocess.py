@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from lfud.demonstration import Demonstration
+from lfud.errors import ConfigError
 from lfud.geometry import make_quaternions_continuous, normalize_quaternions
 
 #: Names of the preprocessed dimensions (the first seven without the gripper).
@@ -316,6 +317,6 @@ class Preprocessor:
 
     def _check_params(self) -> None:
         if self.rate_hz is not None and not self.rate_hz > 0:
-            raise ValueError(f"rate_hz must be > 0 or None, got {self.rate_hz}")
+            raise ConfigError(f"rate_hz must be > 0 or None, got {self.rate_hz}")
         if self.smoothing_radius < 0 or int(self.smoothing_radius) != self.smoothing_radius:
-            raise ValueError(f"smoothing_radius must be an integer >= 0, got {self.smoothing_radius}")
+            raise ConfigError(f"smoothing_radius must be an integer >= 0, got {self.smoothing_radius}")

@@ -12,12 +12,13 @@ from typing import Sequence
 
 from lfud.demonstration import Demonstration
 from lfud.demonstrator import DemonstrationSpec, ScriptedDemonstrator, default_demonstration_plan
+from lfud.errors import LfudError
 from lfud.perception import Perception
 from lfud.robot import CameraFrame, RobotBackend
 from lfud.task import named_configurations
 
 
-class MissingObjectError(RuntimeError):
+class MissingObjectError(LfudError, RuntimeError):
     """Perception did not find an object that a demonstration needs."""
 
 

@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from lfud.errors import ConfigError
 from lfud.files import StageTimer, json_ready
 from lfud.frames import TORSO_FRAME, transfer_pose
 from lfud.geometry import compose_poses, pose_to_matrix, relative_pose
@@ -93,7 +94,7 @@ def check_num_configs(num_configs: Any) -> int:
     except (TypeError, ValueError):
         whole = False
     if not whole or num_configs < 0:
-        raise ValueError(f"num_configs must be an integer >= 0, got {num_configs!r}")
+        raise ConfigError(f"num_configs must be an integer >= 0, got {num_configs!r}")
     return int(num_configs)
 
 
@@ -417,10 +418,10 @@ def check_replayer_arguments(policy_settings: Mapping[str, Any], **arguments: An
     """
     unknown = set(policy_settings) - set(POLICY_SETTINGS)
     if unknown:
-        raise ValueError(f"unknown policy_settings {sorted(unknown)}; expected some of {POLICY_SETTINGS}")
+        raise ConfigError(f"unknown policy_settings {sorted(unknown)}; expected some of {POLICY_SETTINGS}")
     for key in POLICY_SETTINGS:
         if key in policy_settings and not (policy_settings[key] is None or _is_positive_number(policy_settings[key])):
-            raise ValueError(f"policy_settings[{key!r}] must be > 0, got {policy_settings[key]!r}")
+            raise ConfigError(f"policy_settings[{key!r}] must be > 0, got {policy_settings[key]!r}")
     for name, value in arguments.items():
         if name not in _ARGUMENT_RULES:
             continue
@@ -430,7 +431,7 @@ def check_replayer_arguments(policy_settings: Mapping[str, Any], **arguments: An
         except (TypeError, ValueError):
             good = False
         if not good:
-            raise ValueError(f"{name} {rule}, got {value!r}")
+            raise ConfigError(f"{name} {rule}, got {value!r}")
 
 
 class Replayer:
@@ -517,10 +518,10 @@ class Replayer:
         allowed = {"plan_dt", "time_scale", *PROTOCOL_KEYS, *_REPLAYER_ARGUMENTS}
         unknown = sorted(set(settings) - allowed)
         if unknown:
-            raise ValueError(f"unknown replay settings {unknown}; expected some of {sorted(allowed)}")
+            raise ConfigError(f"unknown replay settings {unknown}; expected some of {sorted(allowed)}")
         for key in ("plan_dt", "time_scale"):
             if settings.get(key) is not None and not _is_positive_number(settings[key]):
-                raise ValueError(f"replay.{key} must be > 0, got {settings[key]!r}")
+                raise ConfigError(f"replay.{key} must be > 0, got {settings[key]!r}")
         policy_settings = {"dt": settings.get("plan_dt"), "time_scale": settings.get("time_scale")}
         kwargs = {k: settings[k] for k in _REPLAYER_ARGUMENTS if k in settings}
         check_replayer_arguments(policy_settings, **kwargs)

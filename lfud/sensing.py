@@ -30,6 +30,7 @@ import numbers
 import cv2
 import numpy as np
 
+from lfud.errors import ConfigError
 from lfud.robot import CameraFrame
 
 #: Kinect-v1 axial noise model ``σ(z) = a + b (z − z0)²``: a (m), b (1/m), z0 (m).
@@ -93,14 +94,14 @@ class SensorNoise:
     def _check(self) -> tuple[float, float, float, float]:
         shift = _pair(self.misregistration_px)
         if shift is None or not np.all(np.isfinite(shift)):
-            raise ValueError(f"misregistration_px must be a finite (du, dv) pair of pixels, got {self.misregistration_px!r}")
+            raise ConfigError(f"misregistration_px must be a finite (du, dv) pair of pixels, got {self.misregistration_px!r}")
         near_far = _pair(self.depth_range_m)
         if near_far is None or not 0.0 <= near_far[0] < near_far[1]:
-            raise ValueError(f"depth_range_m must be (near, far) with 0 <= near < far (m), got {self.depth_range_m!r}")
+            raise ConfigError(f"depth_range_m must be (near, far) with 0 <= near < far (m), got {self.depth_range_m!r}")
         for name in ("depth_quantum_m", "rgb_noise_std", "edge_dropout_m"):
             value = getattr(self, name)
             if not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+                raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
         return float(shift[0]), float(shift[1]), float(near_far[0]), float(near_far[1])
 
     def reset(self, key: int | None = None) -> None:

@@ -62,6 +62,7 @@ from typing import Any
 import numpy as np
 
 from lfud.demonstration import Demonstration
+from lfud.errors import InputError, InputNotFoundError, OutputExistsError
 from lfud.files import read_npz_arrays
 from lfud.frames import TORSO_FRAME, FrameAssignment, Skill
 from lfud.geometry import relative_pose
@@ -79,7 +80,7 @@ _JSON_NAME = "library.json"
 _ARRAYS_NAME = "arrays.npz"
 
 
-class SkillLibraryFormatError(ValueError):
+class SkillLibraryFormatError(InputError):
     """A skill library folder that cannot be read: the message names the file and the field."""
 
 
@@ -215,9 +216,9 @@ class SkillLibrary:
         """
         path = Path(path)
         if path.exists() and not overwrite:
-            raise FileExistsError(f"{path} exists; pass overwrite=True to replace the skill library there")
+            raise OutputExistsError(f"{path} exists; pass overwrite=True to replace the skill library there")
         if path.exists() and not (path.is_dir() and ((path / _JSON_NAME).is_file() or not any(path.iterdir()))):
-            raise FileExistsError(f"{path} exists and is not a skill library (no {_JSON_NAME}) nor empty: refusing to replace it "
+            raise OutputExistsError(f"{path} exists and is not a skill library (no {_JSON_NAME}) nor empty: refusing to replace it "
                                   "even with overwrite, which would delete what it holds")
         payload, arrays = self._to_payload()
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -297,7 +298,7 @@ class SkillLibrary:
         for p in (json_path, npz_path):
             if not p.is_file():
                 hint = f"; did you mean {path / 'library'} (the library inside that run's output)?" if (path / "library" / _JSON_NAME).is_file() else ""
-                raise FileNotFoundError(f"{p} not found: {path} is not a skill library folder (expected {_JSON_NAME} and {_ARRAYS_NAME}){hint}")
+                raise InputNotFoundError(f"{p} not found: {path} is not a skill library folder (expected {_JSON_NAME} and {_ARRAYS_NAME}){hint}")
         try:
             payload = json.loads(json_path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
@@ -324,6 +325,8 @@ class SkillLibrary:
         policy_config = r.get(payload, "policy", dict)
         policy_class = _policy_class(policy_config, r)
         dimension_names = tuple(r.get(payload, "dimension_names", list))
+        if not all(isinstance(name, str) for name in dimension_names):
+            raise SkillLibraryFormatError(f"{json_path}: field 'dimension_names' must be a list of strings, got {list(dimension_names)!r}")
         skills = []
         for k, item in enumerate(r.get(payload, "skills", list)):
             where = f"skills[{k}]"
@@ -393,8 +396,22 @@ class SkillLibrary:
                 frame=frame, times=times, poses=poses, gripper=gripper, policy=policy,
                 policy_frame=policy_frame,
             ))
+        _check_rate(rate_hz, segments, json_path, npz_path)
         return cls(skills=skills, demos=demos, segments=segments, labels=labels, rate_hz=rate_hz,
                    policy_config=policy_config, dimension_names=dimension_names)
+
+
+def _check_rate(rate_hz: float, segments: list[LibrarySegment], json_path: Path, npz_path: Path) -> None:
+    """``rate_hz`` must be the rate the segments' example times were sampled at (replay steps by ``1 / rate_hz``)."""
+    steps = [np.diff(s.times) for s in segments if s.times.size > 1]
+    if not steps:
+        return
+    step = float(np.median(np.concatenate(steps)))
+    if not step > 0:
+        raise SkillLibraryFormatError(f"{npz_path}: the segments' sample times must increase")
+    if not math.isclose(step * rate_hz, 1.0, rel_tol=0.01):
+        raise SkillLibraryFormatError(f"{json_path}: field 'rate_hz' is {rate_hz:g} Hz, but the segments' sample times in "
+                                      f"{npz_path} are {step:g} s apart ({1.0 / step:g} Hz)")
 
 
 class _Reader:

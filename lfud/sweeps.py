@@ -22,6 +22,8 @@ launching process, not into the job's folder: :class:`RecordFailure` (a Hydra ca
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import math
 import os
@@ -38,6 +40,7 @@ import pandas as pd
 import yaml
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
+from lfud.errors import InputError
 from lfud.files import atomic_output
 
 #: The file :class:`RecordFailure` writes into a failed job's output directory.
@@ -55,7 +58,7 @@ CONFIG_PREFIX = "config."
 _DELETED = "<deleted>"
 
 
-class SweepError(ValueError):
+class SweepError(InputError):
     """A sweep directory, table or plot request that cannot be used as asked."""
 
 
@@ -91,7 +94,10 @@ class RecordFailure(Callback):
         if job_return.status != JobStatus.FAILED:
             return
         try:
-            job_return.return_value  # the public way to get the exception: accessing it re-raises
+            # The public way to get the exception: accessing it re-raises. It also prints "Error executing
+            # job ..." to stderr, which Hydra prints itself right after: keep that one.
+            with contextlib.redirect_stderr(io.StringIO()):
+                job_return.return_value
         except Exception as exc:  # noqa: BLE001 - whatever the job raised is what we record
             write_error_file(_job_output_dir(config), exc)
 

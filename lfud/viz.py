@@ -80,6 +80,8 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from lfud.errors import ConfigError
+
 if TYPE_CHECKING:  # pragma: no cover
     from lfud.demonstration import Demonstration
     from lfud.frames import FrameAssignment
@@ -88,8 +90,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from lfud.preprocess import PreprocessedDemos
     from lfud.replay import TaskPlan, TrialResult
     from lfud.robot import CameraFrame, ExecutionLog
-    from lfud.skills import SkillLibrary
     from lfud.segmentation import Segmentation
+    from lfud.skills import SkillLibrary
     from lfud.task import TaskConfiguration
 
 log = logging.getLogger("lfud.viz")
@@ -307,7 +309,7 @@ class RerunVisualizer:
         if self._rec is not None:
             raise RuntimeError("this RerunVisualizer is already open")
         if "/" in self.application_id:
-            raise ValueError(f"application_id must not contain '/', got {self.application_id!r}")
+            raise ConfigError(f"application_id must not contain '/', got {self.application_id!r}")
         rec = rr.RecordingStream(self.application_id, recording_id=self.recording_id)
         self._rec = rec
         self._logged = {"demos": [], "cameras": [], "trials": [], "sampler": []}

@@ -52,6 +52,28 @@ def test_missing_dataset_is_one_clear_line(tmp_path):
     assert (tmp_path / "out" / "error.txt").read_text().startswith("DatasetError:")
 
 
+def test_a_user_error_is_one_line_naming_the_setting(tmp_path):
+    """Without HYDRA_FULL_ERROR, a mistake in the input prints `<app>: error: <message>`, no traceback, exit 1."""
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    for bad, message in (("segmenter.kappa=-1", "lfud-learn: error: segmenter.kappa must be a number > 0, got -1"),
+                         ("segmenter.sigma_scale=foo", "lfud-learn: error: segmenter.sigma_scale must be a number, got 'foo'"),
+                         (f"dataset.root={tmp_path / 'nope'}", f"lfud-learn: error: dataset {tmp_path / 'nope'}: not found")):
+        out = tmp_path / bad.split("=")[0]
+        res = subprocess.run([str(BIN / "lfud-learn"), "segmenter.num_chains=1", "segmenter.num_iterations=5", bad, f"hydra.run.dir={out}"],
+                             capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+        assert res.returncode == 1, res.stderr[-2000:]
+        assert res.stderr.strip().splitlines()[-1].startswith(message), res.stderr[-2000:]
+        assert "Traceback" not in res.stderr and "Error executing job" not in res.stderr
+        assert "Traceback" in (out / "error.txt").read_text()  # the traceback is kept for a bug report
+    # a relative path is taken from the current directory, as Hydra's outputs/ is
+    res = subprocess.run([str(BIN / "lfud-replay"), "library=outputs/nope", f"hydra.run.dir={tmp_path / 'replay'}"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+    assert res.returncode == 1 and f"lfud-replay: error: {tmp_path / 'outputs' / 'nope' / 'library.json'} not found" in res.stderr, res.stderr
+    # HYDRA_FULL_ERROR=1 shows the traceback as before
+    res = _run([str(BIN / "lfud-learn"), "segmenter.kappa=-1", f"hydra.run.dir={tmp_path / 'full'}"], tmp_path)
+    assert res.returncode == 1 and "Traceback" in res.stderr and "ConfigError: kappa must be a number > 0" in res.stderr
+
+
 def test_lfud_run_checks_replay_settings_before_learning(tmp_path):
     """A bad replay value fails at once, naming the key, with nothing learned or written (it used to fail after the segmentation)."""
     for bad, message in (("replay.velocity_limit_scale=0", "velocity_limit_scale must be in (0, 1]"),

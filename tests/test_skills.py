@@ -206,6 +206,8 @@ def _edit_json(path, edit):
         (lambda p: p["demos"][0]["object_poses"].update(cup=[1, 2]), r"field 'demos\[0\]\.object_poses\.cup' must be a list of 7 numbers"),
         (lambda p: p["demos"][1].update(segments=[3, 99]), r"field 'demos\[1\]\.segments\[1\]' must index 'segments'"),
         (lambda p: p.update(rate_hz=-1), r"field 'rate_hz' must be > 0"),
+        (lambda p: p.update(rate_hz=20), r"field 'rate_hz' is 20 Hz, but the segments' sample times in .*arrays\.npz are 0\.1 s apart \(10 Hz\)"),
+        (lambda p: p.update(dimension_names=["x", 3]), r"field 'dimension_names' must be a list of strings"),
         (lambda p: p["segments"][1].update(policy_frame="lamp"), r"field 'segments\[1\]\.policy_frame' is 'lamp', which is neither"),
         (lambda p: p["policy"].update(_target_="os.path.join"), r"field 'policy\._target_' names 'os.path.join', which is not a policy class"),
         (lambda p: p["policy"].update(approximator="linear"), r"'segments\[0\]\.policy_state': DMP state was learned with approximator='fourier'"),

@@ -251,6 +251,11 @@ def test_record_failure_callback_keeps_the_other_jobs(tmp_path, launcher):
                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert not (sweep / "1" / "error.txt").exists()
+    # a single run that raises: Hydra's report once (the callback reads the exception without repeating it)
+    proc = subprocess.run([sys.executable, str(app), "+x=-1", f"hydra.run.dir={sweep / '1'}", RECORD_FAILURE],
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode != 0 and proc.stderr.count("Error executing job") == 1, proc.stderr
+    assert (sweep / "1" / "error.txt").read_text().startswith("ValueError: x must be >= 0, got -1")
 
 
 def test_example_sweep_config_composes(tmp_path):

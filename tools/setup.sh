@@ -35,6 +35,10 @@ else
         echo "lfud: updating .venv (pyproject.toml changed)"
     else
         echo "lfud: creating .venv with $PY ($("$PY" --version 2>&1)); the first install downloads about 4 GB (torch and its CUDA libraries) and takes 3-6 minutes"
+        free_kb="$(df --output=avail -k . 2>/dev/null | tail -n 1 | tr -d ' ')"
+        if [[ "$free_kb" =~ ^[0-9]+$ ]] && (( free_kb < 8 * 1024 * 1024 )); then
+            echo "lfud: warning: only $((free_kb / 1024 / 1024)) GB free on $(df --output=target . | tail -n 1); .venv needs about 7 GB" >&2
+        fi
         rm -rf .venv
         "$PY" -m venv .venv
     fi

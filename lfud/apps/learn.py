@@ -26,13 +26,13 @@ log = logging.getLogger("lfud.learn")
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="learn")
 def main(cfg: DictConfig) -> None:
-    from lfud.apps.common import output_dir
+    from lfud.apps.common import output_dir, user_errors_reported
+    from lfud.pipeline import build
 
-    from hydra.utils import instantiate
-
-    with instantiate(cfg.viz) as viz:
-        result = learn(cfg, output_dir(), viz)
-    print(result.summary())
+    with user_errors_reported(cfg):
+        with build(cfg, "viz") as viz:
+            result = learn(cfg, output_dir(), viz)
+        print(result.summary())
 
 
 if __name__ == "__main__":

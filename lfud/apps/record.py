@@ -16,30 +16,31 @@ import lfud.apps  # noqa: F401  (process environment first)
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR, repo_path
+from lfud.apps.common import CONFIG_DIR, user_path
 from lfud.recording import record_demonstrations
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="record")
 def main(cfg: DictConfig) -> None:
+    from lfud.apps.common import user_errors_reported
     from lfud.dataset import check_output, save_demonstrations, summarize
+    from lfud.pipeline import build
 
-    from hydra.utils import instantiate
-
-    output = repo_path(cfg.output)
-    check_output(output, bool(cfg.overwrite), "overwrite=true")  # say so before minutes of recording, not after
-    backend = instantiate(cfg.robot)
-    try:
-        demos = record_demonstrations(backend, instantiate(cfg.perception), instantiate(cfg.demonstrator), seed=cfg.seed, progress=True)
-    finally:
-        backend.close()
-    with instantiate(cfg.viz) as viz:
-        for k, demo in enumerate(demos):
-            if demo.camera:
-                viz.log_camera(demo.camera, object_poses=demo.object_poses, name=f"demo_{k}")
-    root = save_demonstrations(demos, output, repo_id=cfg.repo_id, overwrite=cfg.overwrite, progress=False)
-    print(summarize(demos))
-    print(f"dataset written to {root}")
+    with user_errors_reported(cfg):
+        output = user_path(cfg.output)
+        check_output(output, bool(cfg.overwrite), "overwrite=true")  # say so before minutes of recording, not after
+        backend = build(cfg, "robot")
+        try:
+            demos = record_demonstrations(backend, build(cfg, "perception"), build(cfg, "demonstrator"), seed=cfg.seed, progress=True)
+        finally:
+            backend.close()
+        with build(cfg, "viz") as viz:
+            for k, demo in enumerate(demos):
+                if demo.camera:
+                    viz.log_camera(demo.camera, object_poses=demo.object_poses, name=f"demo_{k}")
+        root = save_demonstrations(demos, output, repo_id=cfg.repo_id, overwrite=cfg.overwrite, progress=False)
+        print(summarize(demos))
+        print(f"dataset written to {root}")
 
 
 if __name__ == "__main__":

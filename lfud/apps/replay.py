@@ -14,24 +14,23 @@ import lfud.apps  # noqa: F401  (process environment first)
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR, repo_path
+from lfud.apps.common import CONFIG_DIR, user_path
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="replay_app")
 def main(cfg: DictConfig) -> None:
-    from hydra.utils import instantiate
-
-    from lfud.apps.common import output_dir
+    from lfud.apps.common import output_dir, user_errors_reported
     from lfud.files import write_json_atomic
-    from lfud.pipeline import replay, replay_metrics, replay_summary_lines
+    from lfud.pipeline import build, replay, replay_metrics, replay_summary_lines
     from lfud.skills import SkillLibrary
 
-    library = SkillLibrary.load(repo_path(cfg.library))
-    with instantiate(cfg.viz) as viz:
-        trials = replay(cfg, library, viz)
-    metrics = replay_metrics(trials)
-    write_json_atomic(output_dir() / "replay.json", metrics)
-    print("\n".join(replay_summary_lines(metrics)))
+    with user_errors_reported(cfg):
+        library = SkillLibrary.load(user_path(cfg.library))
+        with build(cfg, "viz") as viz:
+            trials = replay(cfg, library, viz)
+        metrics = replay_metrics(trials)
+        write_json_atomic(output_dir() / "replay.json", metrics)
+        print("\n".join(replay_summary_lines(metrics)))
 
 
 if __name__ == "__main__":

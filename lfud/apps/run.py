@@ -19,16 +19,15 @@ from lfud.apps.common import CONFIG_DIR
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="run")
 def main(cfg: DictConfig) -> None:
-    from lfud.apps.common import output_dir
-    from lfud.pipeline import run
+    from lfud.apps.common import output_dir, user_errors_reported
+    from lfud.pipeline import build, run
 
-    from hydra.utils import instantiate
-
-    out = output_dir()
-    with instantiate(cfg.viz) as viz:
-        summary = run(cfg, out, viz)
-    print(summary)
-    print(f"outputs in {out}")
+    with user_errors_reported(cfg):
+        out = output_dir()
+        with build(cfg, "viz") as viz:
+            summary = run(cfg, out, viz)
+        print(summary)
+        print(f"outputs in {out}")
 
 
 if __name__ == "__main__":

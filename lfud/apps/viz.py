@@ -43,8 +43,9 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed) -> tuple:
         ``(Segmentation, FrameAssignment)``, the assignment keeping the run's skill indices (so
         colours match the run's reports).
     Raises:
-        FileNotFoundError / ValueError: a file is missing, or does not fit the demonstrations.
+        InputNotFoundError / InputError: a file is missing, or does not fit the demonstrations.
     """
+    from lfud.errors import InputError, InputNotFoundError
     from lfud.frames import FrameAssignment, Skill
     from lfud.segmentation import Segment, Segmentation
 
@@ -52,17 +53,17 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed) -> tuple:
     npz_path, json_path = learn_dir / "segmentation.npz", learn_dir / "learn.json"
     for path in (npz_path, json_path):
         if not path.is_file():
-            raise FileNotFoundError(f"learn_dir {learn_dir} has no {path.name}: expected the output folder of an lfud-learn run")
+            raise InputNotFoundError(f"learn_dir {learn_dir} has no {path.name}: expected the output folder of an lfud-learn run")
     with np.load(npz_path) as npz:
         arrays = {k: npz[k] for k in npz.files}
     labels = []
     for i, demo in enumerate(demos):
         key = f"episode_{demo.episode_index}_resampled"
         if key not in arrays:
-            raise ValueError(f"{npz_path} has no {key!r}: episode {demo.episode_index} was not in that lfud-learn run")
+            raise InputError(f"{npz_path} has no {key!r}: episode {demo.episode_index} was not in that lfud-learn run")
         lab = np.asarray(arrays[key], dtype=np.int64)
         if lab.shape != (preprocessed.raw[i].shape[0],):
-            raise ValueError(f"{npz_path} {key!r} has {lab.shape[0]} labels but the preprocessed episode has "
+            raise InputError(f"{npz_path} {key!r} has {lab.shape[0]} labels but the preprocessed episode has "
                              f"{preprocessed.raw[i].shape[0]} steps: use the preprocess options of that run")
         labels.append(lab)
     learned = json.loads(json_path.read_text())
@@ -80,34 +81,34 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed) -> tuple:
         frames = [r["frame"] for r in rows]
         segment_skill = np.array([int(r["skill"]) for r in rows], dtype=np.int64)
     except (KeyError, TypeError) as e:
-        raise ValueError(f"{json_path} is not an lfud-learn learn.json (missing or bad field {e})") from e
+        raise InputError(f"{json_path} is not an lfud-learn learn.json (missing or bad field {e})") from e
     segments_sorted = sorted(range(len(segments)), key=lambda j: (segments[j].sequence, segments[j].start))
     segments = [segments[j] for j in segments_sorted]
     frames = [frames[j] for j in segments_sorted]
     segment_skill = segment_skill[segments_sorted]
     if segments != segmentation.segments:
-        raise ValueError(f"the segments of {json_path} do not match the labels of {npz_path}")
+        raise InputError(f"the segments of {json_path} do not match the labels of {npz_path}")
     if any(not 0 <= k < len(skills) or skills[k].index != k for k in range(len(skills))) or (segment_skill.size and segment_skill.max() >= len(skills)):
-        raise ValueError(f"{json_path} skills must be indexed 0..{len(skills) - 1} and every segment's skill one of them")
+        raise InputError(f"{json_path} skills must be indexed 0..{len(skills) - 1} and every segment's skill one of them")
     return segmentation, FrameAssignment(segments, frames, skills, segment_skill)
 
 
 def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     """Load, preprocess, (read the learned segmentation), log; returns the ``.rrd`` written, if any."""
-    from hydra.utils import instantiate
-
-    from lfud.apps.common import repo_path
+    from lfud.apps.common import user_path
+    from lfud.errors import InputError
+    from lfud.pipeline import build
     from lfud.viz import RerunVisualizer
 
-    demos = instantiate(cfg.dataset).load()
+    demos = build(cfg, "dataset").load()
     if not demos:
-        raise ValueError("the dataset has no demonstrations")
-    preprocessed = instantiate(cfg.preprocess).transform(demos)
+        raise InputError("the dataset has no demonstrations")
+    preprocessed = build(cfg, "preprocess").transform(demos)
     segmentation = assignment = None
     if cfg.learn_dir:
-        segmentation, assignment = load_learned(repo_path(cfg.learn_dir), demos, preprocessed)
+        segmentation, assignment = load_learned(user_path(cfg.learn_dir), demos, preprocessed)
     if cfg.output:
-        path = repo_path(cfg.output)
+        path = user_path(cfg.output)
     else:
         path = None if cfg.spawn else default_output
     with RerunVisualizer(path=path, spawn=bool(cfg.spawn), application_id="lfud") as viz:
@@ -119,13 +120,14 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="viz_app")
 def main(cfg: DictConfig) -> None:
-    from lfud.apps.common import output_dir
+    from lfud.apps.common import output_dir, user_errors_reported
 
-    path = visualize(cfg, output_dir() / "lfud.rrd")
-    if path is not None and path.is_file():
-        print(f"recording written to {path}  (open it with: rerun {path})")
-    elif path is not None:
-        print(f"nothing recorded to {path}: rerun logging is disabled (RERUN=off)")
+    with user_errors_reported(cfg):
+        path = visualize(cfg, output_dir() / "lfud.rrd")
+        if path is not None and path.is_file():
+            print(f"recording written to {path}  (open it with: rerun {path})")
+        elif path is not None:
+            print(f"nothing recorded to {path}: rerun logging is disabled (RERUN=off)")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ class LeRobotDemonstrations:
     """Demonstrations read from a local LeRobot dataset with the lfud schema.
 
     Args:
-        root: the dataset folder (absolute, or relative to the current directory).
+        root: the dataset folder (absolute, or relative to the current directory; ``~`` is expanded).
         episodes: episode indices to use (default: all).
     """
 
@@ -22,4 +22,4 @@ class LeRobotDemonstrations:
         self.episodes = episodes
 
     def load(self) -> list[Demonstration]:
-        return load_demonstrations(self.root, episodes=self.episodes)
+        return load_demonstrations(Path(self.root).expanduser(), episodes=self.episodes)

@@ -54,6 +54,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
+from lfud.errors import ConfigError
 from lfud.frames import FrameAssignment, endpoints_in_frames, pairwise_pose_distances
 from lfud.segmentation import Segmentation
 
@@ -112,13 +113,13 @@ class EndpointClusterFrames:
 
     def _check_params(self) -> None:
         if not (np.isfinite(self.distance_threshold) and self.distance_threshold > 0):
-            raise ValueError(f"distance_threshold must be a positive distance in metres, got {self.distance_threshold!r}")
+            raise ConfigError(f"distance_threshold must be a positive distance in metres, got {self.distance_threshold!r}")
         if not (np.isfinite(self.orientation_weight) and self.orientation_weight >= 0):
-            raise ValueError(f"orientation_weight must be >= 0 (metres per radian), got {self.orientation_weight!r}")
+            raise ConfigError(f"orientation_weight must be >= 0 (metres per radian), got {self.orientation_weight!r}")
         if int(self.min_cluster_size) != self.min_cluster_size or self.min_cluster_size < 2:
-            raise ValueError(f"min_cluster_size must be an integer >= 2, got {self.min_cluster_size!r}")
+            raise ConfigError(f"min_cluster_size must be an integer >= 2, got {self.min_cluster_size!r}")
         if not (np.isfinite(self.arrangement_tolerance) and self.arrangement_tolerance >= 0):
-            raise ValueError(f"arrangement_tolerance must be >= 0 (metres), got {self.arrangement_tolerance!r}")
+            raise ConfigError(f"arrangement_tolerance must be >= 0 (metres), got {self.arrangement_tolerance!r}")
 
     def infer(
         self,

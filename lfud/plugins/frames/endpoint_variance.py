@@ -32,6 +32,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from lfud.errors import ConfigError
 from lfud.frames import FrameAssignment, endpoints_in_frames
 from lfud.geometry import quaternion_angle
 from lfud.segmentation import Segmentation
@@ -58,11 +59,11 @@ class EndpointVarianceFrames:
 
     def _check_params(self) -> None:
         if not (np.isfinite(self.max_spread) and self.max_spread > 0):
-            raise ValueError(f"max_spread must be a positive distance in metres, got {self.max_spread!r}")
+            raise ConfigError(f"max_spread must be a positive distance in metres, got {self.max_spread!r}")
         if not (np.isfinite(self.orientation_weight) and self.orientation_weight >= 0):
-            raise ValueError(f"orientation_weight must be >= 0 (metres per radian), got {self.orientation_weight!r}")
+            raise ConfigError(f"orientation_weight must be >= 0 (metres per radian), got {self.orientation_weight!r}")
         if int(self.min_segments) != self.min_segments or self.min_segments < 2:
-            raise ValueError(f"min_segments must be an integer >= 2, got {self.min_segments!r}")
+            raise ConfigError(f"min_segments must be an integer >= 2, got {self.min_segments!r}")
 
     def _spread(self, poses: np.ndarray) -> float:
         """RMS spread (m) of ``(N, 7)`` endpoint poses about their mean."""

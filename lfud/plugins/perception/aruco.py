@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from lfud.errors import ConfigError
 from lfud.geometry import matrix_to_pose, pose_to_matrix
 from lfud.perception import ObjectObservation
 
@@ -112,7 +113,7 @@ def fit_plane_robust(points: np.ndarray, outlier_sigma: float = 2.5, max_iterati
     if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] < 3:
         raise ValueError(f"points must be (N, 3) with N >= 3, got shape {points.shape}")
     if not outlier_sigma > 0:
-        raise ValueError(f"outlier_sigma must be > 0, got {outlier_sigma}")
+        raise ConfigError(f"outlier_sigma must be > 0, got {outlier_sigma}")
     if initial is None:
         initial = np.ones(len(points), dtype=bool)
     initial = np.asarray(initial, dtype=bool)
@@ -256,18 +257,18 @@ class ArucoPerception:
         if self.tag_table_ is not None and self._tag_table_source == id(self.tags):
             return self.tag_table_
         if not isinstance(self.tags, Mapping) or not self.tags:
-            raise ValueError(f"tags must be a non-empty mapping object name -> {{id, size_m}}, got {self.tags!r}")
+            raise ConfigError(f"tags must be a non-empty mapping object name -> {{id, size_m}}, got {self.tags!r}")
         table: dict[int, TagSpec] = {}
         for name, row in self.tags.items():
             if not isinstance(row, Mapping) or set(row) != {"id", "size_m"}:
-                raise ValueError(f"tags[{name!r}] must have exactly the keys 'id' and 'size_m', got {row!r}")
+                raise ConfigError(f"tags[{name!r}] must have exactly the keys 'id' and 'size_m', got {row!r}")
             tag_id, size = row["id"], row["size_m"]
             if isinstance(tag_id, bool) or not isinstance(tag_id, (int, np.integer)) or tag_id < 0:
-                raise ValueError(f"tags[{name!r}]['id'] must be an int >= 0, got {tag_id!r}")
+                raise ConfigError(f"tags[{name!r}]['id'] must be an int >= 0, got {tag_id!r}")
             if isinstance(size, bool) or not isinstance(size, (int, float)) or not 0 < size < 1:
-                raise ValueError(f"tags[{name!r}]['size_m'] must be the black square's side in metres, in (0, 1), got {size!r}")
+                raise ConfigError(f"tags[{name!r}]['size_m'] must be the black square's side in metres, in (0, 1), got {size!r}")
             if int(tag_id) in table:
-                raise ValueError(f"tag id {tag_id} is given to both {table[int(tag_id)].name!r} and {name!r}")
+                raise ConfigError(f"tag id {tag_id} is given to both {table[int(tag_id)].name!r} and {name!r}")
             table[int(tag_id)] = TagSpec(str(name), int(tag_id), float(size))
         self.tag_table_, self._tag_table_source = table, id(self.tags)
         return table
@@ -280,23 +281,23 @@ class ArucoPerception:
         dict_id = getattr(cv2.aruco, str(self.dictionary), None)
         if not str(self.dictionary).startswith("DICT_") or not isinstance(dict_id, int):
             known = sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_"))
-            raise ValueError(f"unknown ArUco dictionary {self.dictionary!r}; expected one of {known}")
+            raise ConfigError(f"unknown ArUco dictionary {self.dictionary!r}; expected one of {known}")
         method = getattr(cv2.aruco, f"CORNER_REFINE_{self.corner_refinement}", None)
         if not isinstance(method, int):
             known = sorted(n[len("CORNER_REFINE_"):] for n in dir(cv2.aruco) if n.startswith("CORNER_REFINE_"))
-            raise ValueError(f"unknown corner_refinement {self.corner_refinement!r}; expected one of {known}")
+            raise ConfigError(f"unknown corner_refinement {self.corner_refinement!r}; expected one of {known}")
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = method
         for name, value in overrides.items():
             if name == "cornerRefinementMethod":
-                raise ValueError("set the corner refinement with corner_refinement, not detector_parameters")
+                raise ConfigError("set the corner refinement with corner_refinement, not detector_parameters")
             if name.startswith("_") or not hasattr(params, name):
                 known = sorted(n for n in dir(params) if not n.startswith("_"))
-                raise ValueError(f"detector_parameters: cv2.aruco.DetectorParameters has no field {name!r}; expected one of {known}")
+                raise ConfigError(f"detector_parameters: cv2.aruco.DetectorParameters has no field {name!r}; expected one of {known}")
             try:
                 setattr(params, name, value)
             except TypeError as err:
-                raise ValueError(f"detector_parameters[{name!r}] = {value!r} has the wrong type for "
+                raise ConfigError(f"detector_parameters[{name!r}] = {value!r} has the wrong type for "
                                  f"cv2.aruco.DetectorParameters.{name} ({type(getattr(params, name)).__name__})") from err
         self.detector_ = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(dict_id), params)
         self._detector_key = key
@@ -304,13 +305,13 @@ class ArucoPerception:
 
     def _check_settings(self) -> None:
         if not 0 < self.mask_shrink <= 1:
-            raise ValueError(f"mask_shrink must be in (0, 1], got {self.mask_shrink}")
+            raise ConfigError(f"mask_shrink must be in (0, 1], got {self.mask_shrink}")
         if not self.outlier_sigma > 0:
-            raise ValueError(f"outlier_sigma must be > 0, got {self.outlier_sigma}")
+            raise ConfigError(f"outlier_sigma must be > 0, got {self.outlier_sigma}")
         if int(self.max_refits) != self.max_refits or self.max_refits < 0:
-            raise ValueError(f"max_refits must be an int >= 0, got {self.max_refits}")
+            raise ConfigError(f"max_refits must be an int >= 0, got {self.max_refits}")
         if int(self.min_depth_points) != self.min_depth_points or self.min_depth_points < 3:
-            raise ValueError(f"min_depth_points must be an int >= 3 (a plane needs 3 points), got {self.min_depth_points}")
+            raise ConfigError(f"min_depth_points must be an int >= 3 (a plane needs 3 points), got {self.min_depth_points}")
 
     # ------------------------------------------------------------------ perception
     def perceive(self, backend, frame=None) -> dict[str, ObjectObservation]:

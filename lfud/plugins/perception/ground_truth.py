@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lfud.errors import ConfigError
 from lfud.perception import ObjectObservation
 from lfud.task import OBJECT_NAMES
 
@@ -23,7 +24,7 @@ class GroundTruthPerception:
     def perceive(self, backend, frame=None) -> dict[str, ObjectObservation]:
         """One :class:`~lfud.perception.ObjectObservation` per object (``frame`` is not needed)."""
         if self.position_noise < 0:
-            raise ValueError(f"position_noise must be >= 0 m, got {self.position_noise}")
+            raise ConfigError(f"position_noise must be >= 0 m, got {self.position_noise}")
         poses = backend.object_poses()
         missing = [n for n in OBJECT_NAMES if n not in poses]
         if missing:

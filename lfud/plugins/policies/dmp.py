@@ -94,6 +94,7 @@ import math
 
 import numpy as np
 
+from lfud.errors import ConfigError
 from lfud.geometry import make_quaternions_continuous, normalize_quaternions
 from lfud.policy import Plan
 
@@ -326,27 +327,27 @@ class DMPPolicy:
 
     def _check_params(self) -> None:
         if not (np.isfinite(self.K) and self.K > 0):
-            raise ValueError(f"K must be a positive gain, got {self.K!r}")
+            raise ConfigError(f"K must be a positive gain, got {self.K!r}")
         if not (np.isfinite(self.damping) and self.damping >= 0):
-            raise ValueError(f"D must be a non-negative gain or None, got {self.D!r}")
+            raise ConfigError(f"D must be a non-negative gain or None, got {self.D!r}")
         for name, value, allowed in (
             ("approximator", self.approximator, APPROXIMATORS),
             ("orientation", self.orientation, ORIENTATIONS),
             ("integrator", self.integrator, INTEGRATORS),
         ):
             if value not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+                raise ConfigError(f"{name} must be one of {allowed}, got {value!r}")
         if self.approximator != "linear":
             minimum = 2 if self.approximator == "rbf" else 0
             if int(self.num_bases) != self.num_bases or self.num_bases < minimum:
-                raise ValueError(f"num_bases must be an integer >= {minimum} for {self.approximator!r}, got {self.num_bases!r}")
+                raise ConfigError(f"num_bases must be an integer >= {minimum} for {self.approximator!r}, got {self.num_bases!r}")
         if int(self.integrate_iter) != self.integrate_iter or self.integrate_iter < 1:
-            raise ValueError(f"integrate_iter must be an integer >= 1, got {self.integrate_iter!r}")
+            raise ConfigError(f"integrate_iter must be an integer >= 1, got {self.integrate_iter!r}")
         if not (np.isfinite(self.max_duration_factor) and self.max_duration_factor >= 1.0):
-            raise ValueError(f"max_duration_factor must be >= 1 (plans last at least tau), got {self.max_duration_factor!r}")
+            raise ConfigError(f"max_duration_factor must be >= 1 (plans last at least tau), got {self.max_duration_factor!r}")
         thr = np.asarray(self.goal_threshold, dtype=np.float64)
         if thr.shape not in ((), (7,)) or not np.all(np.isfinite(thr)):
-            raise ValueError(f"goal_threshold must be a finite scalar or a (7,) list, got {self.goal_threshold!r}")
+            raise ConfigError(f"goal_threshold must be a finite scalar or a (7,) list, got {self.goal_threshold!r}")
 
     # ---------------------------------------------------------------- learning
 

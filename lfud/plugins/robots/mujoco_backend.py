@@ -32,6 +32,7 @@ import zlib  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from lfud.errors import ConfigError
 from lfud.geometry import compose_poses, invert_pose, matrix_to_pose  # noqa: E402
 from lfud.robot import ARM_JOINTS, CameraFrame, ExecutionLog  # noqa: E402
 from lfud.sensing import SensorNoise  # noqa: E402
@@ -102,7 +103,7 @@ class MujocoBackend:
             raise TypeError(f"reset expects a lfud.task.TaskConfiguration, got {type(config).__name__}")
         substeps = self.physics_timestep * self.control_rate_hz
         if self.physics_timestep <= 0 or abs(1.0 / substeps - round(1.0 / substeps)) > 1e-9:
-            raise ValueError(f"physics_timestep {self.physics_timestep} s must divide the control period 1/{self.control_rate_hz} s")
+            raise ConfigError(f"physics_timestep {self.physics_timestep} s must divide the control period 1/{self.control_rate_hz} s")
         self._close_renderer()
         self.model_, self.index_ = build_scene(config, width=self.width, height=self.height, gravity=self.gravity,
                                                timestep=self.physics_timestep)

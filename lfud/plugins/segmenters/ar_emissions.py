@@ -38,6 +38,8 @@ from math import lgamma
 import numba
 import numpy as np
 
+from lfud.errors import ConfigError
+
 LOG_2PI = float(np.log(2.0 * np.pi))
 LOG_PI = float(np.log(np.pi))
 
@@ -56,7 +58,7 @@ def lagged_regressors(sequence: np.ndarray, order: int) -> tuple[np.ndarray, np.
     if y.ndim != 2:
         raise ValueError(f"a sequence must be a (T, D) array, got shape {y.shape}")
     if order < 1:
-        raise ValueError(f"ar_order must be >= 1, got {order}")
+        raise ConfigError(f"ar_order must be >= 1, got {order}")
     T = y.shape[0]
     if T <= order:
         raise ValueError(f"sequence of length {T} is too short for AR order {order}")

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfud.errors import ConfigError
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     ARGaussianEmissions,
@@ -231,9 +232,9 @@ class ARHMM:
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
         """Segment ``(T_i, D)`` sequences into at most ``num_states`` shared labels."""
         if self.num_states < 1:
-            raise ValueError(f"num_states must be >= 1, got {self.num_states}")
+            raise ConfigError(f"num_states must be >= 1, got {self.num_states}")
         if not (self.alpha > 0 and self.kappa >= 0):
-            raise ValueError(f"need alpha > 0 and kappa >= 0, got {self.alpha}, {self.kappa}")
+            raise ConfigError(f"need alpha > 0 and kappa >= 0, got {self.alpha}, {self.kappa}")
         data = ARSequences.from_sequences(sequences, self.ar_order, self.affine)
         prior = build_mniw_prior(
             sequences, self.ar_order, self.sigma_scale, self.precision_scale, self.dof_offset,

@@ -29,6 +29,7 @@ from math import log
 
 import numpy as np
 
+from lfud.errors import ConfigError
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     ARGaussianEmissions,
@@ -177,7 +178,7 @@ class BPARHMMChain:
         """Each sequence cut into ``init_blocks`` equal blocks, each block its own unique feature."""
         n_seq, blocks = self.data.num_sequences, self.settings.init_blocks
         if blocks < 1:
-            raise ValueError(f"init_blocks must be >= 1, got {blocks}")
+            raise ConfigError(f"init_blocks must be >= 1, got {blocks}")
         self.z = []
         for i in range(n_seq):
             steps = self.data.num_steps(i)
@@ -780,27 +781,27 @@ class BPARHMM:
 
     def _settings(self) -> BPARHMMSettings:
         if self.birth_proposal not in ("data_driven", "prior"):
-            raise ValueError(f"birth_proposal must be 'data_driven' or 'prior', got {self.birth_proposal!r}")
+            raise ConfigError(f"birth_proposal must be 'data_driven' or 'prior', got {self.birth_proposal!r}")
         if not 1 <= self.birth_window_min <= self.birth_window_max:
-            raise ValueError(f"need 1 <= birth_window_min <= birth_window_max, got {self.birth_window_min}, {self.birth_window_max}")
+            raise ConfigError(f"need 1 <= birth_window_min <= birth_window_max, got {self.birth_window_min}, {self.birth_window_max}")
         if self.split_merge_trials < 0:
-            raise ValueError(f"split_merge_trials must be >= 0, got {self.split_merge_trials}")
+            raise ConfigError(f"split_merge_trials must be >= 0, got {self.split_merge_trials}")
         if self.split_merge_selection not in SELECTIONS:
-            raise ValueError(f"split_merge_selection must be one of {SELECTIONS}, got {self.split_merge_selection!r}")
+            raise ConfigError(f"split_merge_selection must be one of {SELECTIONS}, got {self.split_merge_selection!r}")
         if self.anneal not in ("none", "linear"):
-            raise ValueError(f"anneal must be 'none' or 'linear', got {self.anneal!r}")
+            raise ConfigError(f"anneal must be 'none' or 'linear', got {self.anneal!r}")
         if self.anneal != "none":
             if not 0 <= self.anneal_start < self.anneal_end:
-                raise ValueError(f"need 0 <= anneal_start < anneal_end, got {self.anneal_start}, {self.anneal_end}")
+                raise ConfigError(f"need 0 <= anneal_start < anneal_end, got {self.anneal_start}, {self.anneal_end}")
             if self.anneal_end >= self.num_iterations:
-                raise ValueError(f"anneal_end ({self.anneal_end}) must be below num_iterations ({self.num_iterations}): "
+                raise ConfigError(f"anneal_end ({self.anneal_end}) must be below num_iterations ({self.num_iterations}): "
                                  "annealed split-merge is not a valid MCMC until the inverse temperature reaches 1")
         if not 0.0 <= self.birth_prior_weight < 1.0:
-            raise ValueError(f"birth_prior_weight must be in [0, 1), got {self.birth_prior_weight}")
+            raise ConfigError(f"birth_prior_weight must be in [0, 1), got {self.birth_prior_weight}")
         for name in ("alpha", "kappa", "gamma", "ibp_concentration"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not value > 0:
-                raise ValueError(f"{name} must be a number > 0, got {value!r}")
+                raise ConfigError(f"{name} must be a number > 0, got {value!r}")
         return BPARHMMSettings(
             alpha=float(self.alpha),
             kappa=float(self.kappa),

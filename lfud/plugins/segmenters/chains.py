@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from lfud.errors import ConfigError
 from lfud.metrics import hamming_distance
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
@@ -128,9 +129,9 @@ def build_mniw_prior(
     """
     d = np.asarray(sequences[0]).shape[1]
     if dof_offset <= 1:
-        raise ValueError(f"dof_offset must be > 1 so that E[Sigma] exists, got {dof_offset}")
+        raise ConfigError(f"dof_offset must be > 1 so that E[Sigma] exists, got {dof_offset}")
     if sigma_scale <= 0 or precision_scale <= 0:
-        raise ValueError(f"sigma_scale and precision_scale must be > 0, got {sigma_scale}, {precision_scale}")
+        raise ConfigError(f"sigma_scale and precision_scale must be > 0, got {sigma_scale}, {precision_scale}")
     cov = first_difference_covariance(sequences, include_junctions=include_junction_differences, ddof=difference_ddof)
     if diagonal_sigma:
         cov = np.diag(np.diag(cov))
@@ -234,9 +235,9 @@ def run_chains(
     ``factory_kwargs`` must then be picklable, the factory importable at module level).
     """
     if num_chains < 1 or num_iterations < 1:
-        raise ValueError(f"num_chains and num_iterations must be >= 1, got {num_chains}, {num_iterations}")
+        raise ConfigError(f"num_chains and num_iterations must be >= 1, got {num_chains}, {num_iterations}")
     if n_jobs < 1:
-        raise ValueError(f"n_jobs must be >= 1, got {n_jobs}")
+        raise ConfigError(f"n_jobs must be >= 1, got {n_jobs}")
     seeds = np.random.SeedSequence(seed).spawn(num_chains)
     if n_jobs == 1 or num_chains == 1:
         return [run_one_chain(chain_factory, factory_kwargs, s, num_iterations, c, progress, keep_sweeps) for c, s in enumerate(seeds)]
@@ -253,13 +254,13 @@ def kept_sweeps(rule: str, num_iterations: int, burn_in: float, samples_per_chai
     ``"log_likelihood"``; for ``"min_expected_hamming"`` ``samples_per_chain`` evenly spaced sweeps
     after the first ``burn_in`` fraction, the last sweep always among them."""
     if rule not in CHAIN_SELECTIONS:
-        raise ValueError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {rule!r}")
+        raise ConfigError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {rule!r}")
     if rule == "log_likelihood":
         return np.zeros(0, dtype=np.int64)
     if not 0.0 <= burn_in < 1.0:
-        raise ValueError(f"selection_burn_in must be in [0, 1), got {burn_in}")
+        raise ConfigError(f"selection_burn_in must be in [0, 1), got {burn_in}")
     if samples_per_chain < 1:
-        raise ValueError(f"selection_samples_per_chain must be >= 1, got {samples_per_chain}")
+        raise ConfigError(f"selection_samples_per_chain must be >= 1, got {samples_per_chain}")
     first = int(burn_in * num_iterations)
     return np.unique(np.linspace(num_iterations - 1, first, samples_per_chain).round().astype(np.int64))
 
@@ -296,7 +297,7 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
       deterministic).
     """
     if rule not in CHAIN_SELECTIONS:
-        raise ValueError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {rule!r}")
+        raise ConfigError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {rule!r}")
     if rule == "log_likelihood":
         finals = np.array([r.final_log_likelihood for r in results])
         c = int(np.argmax(finals))

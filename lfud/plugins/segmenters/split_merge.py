@@ -47,6 +47,7 @@ from math import lgamma, log
 import numba
 import numpy as np
 
+from lfud.errors import ConfigError
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     ARStats,
@@ -167,7 +168,7 @@ class SplitMerge:
 
     def __init__(self, chain, selection: str = "uniform") -> None:
         if selection not in SELECTIONS:
-            raise ValueError(f"split-merge selection must be one of {SELECTIONS}, got {selection!r}")
+            raise ConfigError(f"split-merge selection must be one of {SELECTIONS}, got {selection!r}")
         self.chain = chain
         self.selection = selection
         self.proposed = {"split": 0, "merge": 0}

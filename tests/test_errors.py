@@ -1,0 +1,49 @@
+"""lfud.errors: which exceptions count as the user's, and the type check of plugin options."""
+
+from __future__ import annotations
+
+import pytest
+
+from lfud.errors import ConfigError, InputError, LfudError, check_option_types, user_error_in
+
+
+class _Plugin:
+    def __init__(self, rate_hz: float = 10.0, steps: int = 3, name: str = "a", flag: bool = False,
+                 limit: float | None = None, untyped=1.5, anything: list | None = None):
+        pass
+
+
+@pytest.mark.parametrize("options", [
+    {"rate_hz": 10}, {"rate_hz": 2.5}, {"steps": 4}, {"name": "b"}, {"flag": True}, {"limit": None}, {"limit": 3},
+    {"untyped": 2}, {"anything": [1, "x"]}, {"not_an_argument": "left to the plugin"},
+])
+def test_option_types_that_fit_pass(options):
+    check_option_types(_Plugin, options, "group")
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"rate_hz": "foo"}, "group.rate_hz must be a number, got 'foo'"),
+    ({"rate_hz": True}, "group.rate_hz must be a number, got True"),
+    ({"steps": 2.5}, "group.steps must be an integer, got 2.5"),
+    ({"name": 3}, "group.name must be a string, got 3"),
+    ({"flag": 1}, "group.flag must be true or false, got 1"),
+    ({"limit": "x"}, "group.limit must be a number or null, got 'x'"),
+    ({"untyped": "x"}, "group.untyped must be a number, got 'x'"),  # from the default's type
+])
+def test_option_types_that_do_not_fit_name_the_option(options, message):
+    with pytest.raises(ConfigError) as info:
+        check_option_types(_Plugin, options, "group")
+    assert str(info.value) == message
+    assert isinstance(info.value, ValueError)  # callers that catch ValueError keep working
+
+
+def test_the_user_error_is_found_through_wrapping_exceptions():
+    try:
+        try:
+            raise InputError("bad file")
+        except InputError as err:
+            raise RuntimeError("Error in call to target") from err
+    except RuntimeError as outer:
+        found = user_error_in(outer)
+    assert isinstance(found, LfudError) and str(found) == "bad file"
+    assert user_error_in(ValueError("a bug")) is None
