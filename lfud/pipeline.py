@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -31,17 +32,22 @@ log = logging.getLogger("lfud.pipeline")
 
 
 def build(cfg: DictConfig, group: str, **runtime: Any) -> Any:
-    """Instantiate the plugin configured at ``cfg.<group>``, filling in runtime arguments it accepts (e.g. ``seed``).
+    """Instantiate the plugin configured at ``cfg.<group>`` (see :func:`plugin_config`)."""
+    return instantiate(plugin_config(cfg, group, **runtime))
 
-    The options' types are checked against the plugin's constructor first, so ``segmenter.kappa=foo``
-    is refused by name (:func:`lfud.errors.check_option_types`) instead of failing later inside it.
+
+def plugin_config(cfg: DictConfig, group: str, **runtime: Any) -> dict[str, Any]:
+    """``cfg.<group>`` as a plain dict for ``hydra.utils.instantiate``, interpolations resolved, with the
+    runtime arguments the plugin accepts (e.g. ``seed``) filled in.
+
+    The options' types are checked against the plugin's constructor, so ``segmenter.kappa=foo`` is
+    refused by name (:func:`lfud.errors.check_option_types`) instead of failing later inside it.
     """
-    node = cfg[group]
-    overrides = {k: v for k, v in runtime.items() if k in node}
+    node = OmegaConf.to_container(cfg[group], resolve=True)
+    node.update({k: v for k, v in runtime.items() if k in node})
     if "_target_" in node:
-        options = {k: v for k, v in OmegaConf.to_container(node, resolve=True).items() if not k.startswith("_")}
-        check_option_types(get_object(node._target_), options | overrides, group)
-    return instantiate(node, **overrides)
+        check_option_types(get_object(node["_target_"]), {k: v for k, v in node.items() if not k.startswith("_")}, group)
+    return node
 
 
 @dataclass
@@ -203,6 +209,14 @@ def check_seed(value: Any, name: str) -> None:
         raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
 
 
+def replay_jobs(cfg: DictConfig) -> int:
+    """``cfg.replay.n_jobs``, the number of worker processes replaying trials (1: in this process; absent: 1)."""
+    n_jobs = cfg.replay.get("n_jobs", 1)
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
+        raise ConfigError(f"replay.n_jobs must be an integer >= 1, got {n_jobs!r}")
+    return n_jobs
+
+
 def check_replay_config(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     """Raise the error :func:`replay` would raise for a bad ``cfg.replay`` setting or seed, without a library;
     return the ``Replayer``'s ``(policy_settings, keyword arguments)``."""
@@ -210,6 +224,7 @@ def check_replay_config(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]
 
     arguments = Replayer.arguments_from_config(OmegaConf.to_container(cfg.replay, resolve=True))
     check_num_configs(cfg.replay.num_configs)
+    replay_jobs(cfg)
     check_seed(cfg.replay.config_seed, "replay.config_seed")
     check_seed(cfg.seed, "seed")
     return arguments
@@ -222,11 +237,16 @@ def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
     policy_settings, arguments = check_replay_config(cfg)
     replayer = Replayer(library, policy_settings, **arguments)
     configs = novel_configurations(cfg.replay.num_configs, cfg.replay.config_seed)
-    backend = build(cfg, "robot")
-    try:
-        results = replayer.replay_trials(backend, build(cfg, "perception", seed=cfg.seed), configs, progress=True)
-    finally:
-        backend.close()
+    robot, perception = plugin_config(cfg, "robot"), plugin_config(cfg, "perception", seed=cfg.seed)
+    n_jobs = min(replay_jobs(cfg), len(configs))
+    if n_jobs > 1:
+        results = replayer.replay_trials_in_workers(partial(instantiate, robot), partial(instantiate, perception), configs, n_jobs)
+    else:
+        backend = instantiate(robot)
+        try:
+            results = replayer.replay_trials(backend, instantiate(perception), configs, progress=True)
+        finally:
+            backend.close()
     if viz is not None:
         for i, (result, config) in enumerate(zip(results, configs)):
             viz.log_trial(result, library=library, config=config, trial=f"{i:03d}_{config.name}")

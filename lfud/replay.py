@@ -69,8 +69,9 @@ from lfud.task import check_success
 
 #: Keys accepted in ``policy_settings``.
 POLICY_SETTINGS = ("dt", "time_scale")
-#: Keys of ``conf/replay/*.yaml`` that describe the evaluation protocol, not the replayer.
-PROTOCOL_KEYS = ("num_configs", "config_seed")
+#: Keys of ``conf/replay/*.yaml`` that describe the evaluation protocol (which configurations, in how
+#: many worker processes), not the replayer.
+PROTOCOL_KEYS = ("num_configs", "config_seed", "n_jobs")
 _REPLAYER_ARGUMENTS = ("translation_only", "max_gap_duration", "velocity_limit_scale", "settle_time", "ik_restarts", "seed", "demo_attempts",
                        "hold_failed_goals")
 
@@ -828,21 +829,67 @@ class Replayer:
 
         With ``progress``, one line per trial goes to stderr.
         """
-        results = []
-        for i, config in enumerate(configs):
-            t0 = time.perf_counter()
-            try:
-                result = self.replay_trial(backend, perception, config)
-            except Exception as e:  # one broken trial must not stop the evaluation
-                result = TrialResult(getattr(config, "name", str(config)), False, f"{type(e).__name__}: {e}",
-                                     seconds={"total": time.perf_counter() - t0})
-            results.append(result)
+        results: list[TrialResult] = []
+        for config in configs:
+            results.append(self._replay_or_fail(backend, perception, config))
             if progress:
-                done = sum(r.success for r in results)
-                print(f"[replay {i + 1}/{len(configs)}] {result.config_name}: {'ok  ' if result.success else 'FAIL'} "
-                      f"demo {result.chosen_demo} {result.seconds.get('total', 0.0):.1f} s  ({done}/{len(results)} ok)"
-                      + ("" if result.success else f"  {result.reason}"), file=sys.stderr, flush=True)
+                _print_progress(results, len(configs))
         return results
+
+    def replay_trials_in_workers(self, make_backend: Callable[[], Any], make_perception: Callable[[], Any], configs: Sequence[Any],
+                                 n_jobs: int, progress: bool = True) -> list[TrialResult]:
+        """:meth:`replay_trials` on ``n_jobs`` worker processes (:func:`lfud.workers.run_in_workers`), each
+        with its own backend and perception from ``make_backend()`` and ``make_perception()``.
+
+        The factories and this replayer must pickle (e.g. ``functools.partial(hydra.utils.instantiate,
+        <plugin config dict>)``). A trial depends only on its configuration (the backend's sensor
+        noise restarts from the configuration's name, IK restarts from ``seed``), so the results are
+        those of :meth:`replay_trials`, in the order of ``configs``. Progress lines come in the order
+        the trials finish.
+        """
+        from lfud.workers import run_in_workers
+
+        done: list[TrialResult] = []
+
+        def report(index: int, result: TrialResult) -> None:
+            done.append(result)
+            if progress:
+                _print_progress(done, len(configs))
+
+        jobs = [(_replay_in_worker, (config,)) for config in configs]
+        return run_in_workers(jobs, n_jobs, initializer=(_start_replay_worker, (self, make_backend, make_perception)), on_result=report)
+
+    def _replay_or_fail(self, backend: Any, perception: Any, config: Any) -> TrialResult:
+        start = time.perf_counter()
+        try:
+            return self.replay_trial(backend, perception, config)
+        except Exception as e:  # one broken trial must not stop the evaluation
+            return TrialResult(getattr(config, "name", str(config)), False, f"{type(e).__name__}: {e}",
+                               seconds={"total": time.perf_counter() - start})
+
+
+def _print_progress(results: Sequence[TrialResult], total: int) -> None:
+    """One stderr line for the last of ``results``, the trials done so far."""
+    result, done = results[-1], sum(r.success for r in results)
+    print(f"[replay {len(results)}/{total}] {result.config_name}: {'ok  ' if result.success else 'FAIL'} "
+          f"demo {result.chosen_demo} {result.seconds.get('total', 0.0):.1f} s  ({done}/{len(results)} ok)"
+          + ("" if result.success else f"  {result.reason}"), file=sys.stderr, flush=True)
+
+
+#: a replay worker's replayer, backend and perception (:meth:`Replayer.replay_trials_in_workers`)
+_worker: dict[str, Any] = {}
+
+
+def _start_replay_worker(replayer: Replayer, make_backend: Callable[[], Any], make_perception: Callable[[], Any]) -> None:
+    import atexit
+
+    backend = make_backend()
+    atexit.register(backend.close)
+    _worker.update(replayer=replayer, backend=backend, perception=make_perception())
+
+
+def _replay_in_worker(config: Any) -> TrialResult:
+    return _worker["replayer"]._replay_or_fail(_worker["backend"], _worker["perception"], config)
 
 
 def summarize_trials(results: Sequence[TrialResult]) -> dict[str, Any]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 
 import numpy as np
 import pytest
@@ -428,9 +429,20 @@ def test_learned_library_draws_the_x_in_a_novel_configuration(tmp_path):
     loaded = SkillLibrary.load(library.save(tmp_path / "library"))
     config = sample_configuration(4242)
     result = Replayer(loaded).replay_trial(backend, GroundTruthPerception(), config)
-    backend.close()
     assert result.success, (result.reason, [s.as_dict() for s in result.segments])
     assert result.execution["grasp_step"] >= 0 and result.execution["contacts"] > 0
+
+    # in two worker processes, each with its own simulator: the same trials, in the same order
+    configs = [sample_configuration(seed) for seed in (4242, 7, 99)]
+    serial = Replayer(loaded).replay_trials(backend, GroundTruthPerception(), configs, progress=False)
+    backend.close()
+    make_backend = functools.partial(MujocoBackend, width=160, height=120, render_depth=False)
+    parallel = Replayer(loaded).replay_trials_in_workers(make_backend, GroundTruthPerception, configs, n_jobs=2, progress=False)
+
+    def comparable(r):
+        return {k: v for k, v in r.as_dict().items() if k != "seconds"}
+
+    assert [comparable(r) for r in parallel] == [comparable(r) for r in serial]
 
 
 def test_replayer_builds_from_its_yaml(library):

@@ -49,3 +49,4 @@ segmenter:
 # Each job replays in a few novel configurations instead of the 100 of the full protocol:
 replay:
   num_configs: 5
+  n_jobs: 1          # one simulator process per job, as for the segmenter

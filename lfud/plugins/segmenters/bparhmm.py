@@ -602,7 +602,7 @@ class BPARHMM:
         num_chains: independent chains; the one with the highest final log-likelihood is returned.
         num_iterations: sweeps per chain.
         ar_order: VAR order ``r``; the first ``r`` steps of each sequence get the label of step ``r``.
-        n_jobs: chains run in this many worker processes (:mod:`~lfud.plugins.segmenters.chain_worker`; 1: in-process).
+        n_jobs: chains run in this many worker processes (:func:`lfud.workers.run_in_workers`; 1: in-process).
         progress: show a tqdm bar per chain.
         alpha, kappa, gamma, ibp_concentration: initial transition concentration, sticky weight,
             IBP mass and IBP concentration ``c``.

@@ -12,16 +12,9 @@
 
 from __future__ import annotations
 
-import os
-import pickle
-import queue
-import subprocess
-import sys
-import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,6 +26,7 @@ from lfud.plugins.segmenters.ar_emissions import (
     first_difference_covariance,
     lagged_regressors,
 )
+from lfud.workers import run_in_workers
 
 
 @dataclass
@@ -231,7 +225,7 @@ def run_chains(
     ``chain_factory(rng=Generator, **factory_kwargs)`` builds a chain with ``sweep()``,
     ``log_likelihood()``, ``labels()`` and ``summary()``. Chain ``c`` is seeded with child ``c``
     of ``SeedSequence(seed)``, so results do not depend on ``n_jobs``. ``n_jobs > 1`` runs chains in
-    that many worker processes (:mod:`lfud.plugins.segmenters.chain_worker`; ``chain_factory`` and
+    that many worker processes (:func:`lfud.workers.run_in_workers`; ``chain_factory`` and
     ``factory_kwargs`` must then be picklable, the factory importable at module level).
     """
     if num_chains < 1 or num_iterations < 1:
@@ -241,8 +235,8 @@ def run_chains(
     seeds = np.random.SeedSequence(seed).spawn(num_chains)
     if n_jobs == 1 or num_chains == 1:
         return [run_one_chain(chain_factory, factory_kwargs, s, num_iterations, c, progress, keep_sweeps) for c, s in enumerate(seeds)]
-    jobs = [(chain_factory, factory_kwargs, s, num_iterations, c, progress, tuple(keep_sweeps)) for c, s in enumerate(seeds)]
-    return _run_in_worker_processes(jobs, min(n_jobs, num_chains))
+    jobs = [(run_one_chain, (chain_factory, factory_kwargs, s, num_iterations, c, progress, tuple(keep_sweeps))) for c, s in enumerate(seeds)]
+    return run_in_workers(jobs, n_jobs)
 
 
 #: the rules of :func:`select_chain`
@@ -316,58 +310,3 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
     return ChainChoice(c, sweep, labels, float(results[c].log_likelihood_trace[sweep]), expected)
 
 
-def _worker_environment() -> dict[str, str]:
-    """The parent's environment, one BLAS/OpenMP thread per worker, and the parent's copy of ``lfud`` importable first."""
-    import lfud
-
-    env = dict(os.environ)
-    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        env[name] = "1"
-    package_root = str(Path(lfud.__file__).resolve().parents[1])
-    env["PYTHONPATH"] = os.pathsep.join([package_root, *filter(None, [env.get("PYTHONPATH")])])
-    return env
-
-
-def _run_in_worker_processes(jobs: list[tuple], n_workers: int) -> list[ChainResult]:
-    """Run ``jobs`` (arguments of :func:`run_one_chain`) on ``n_workers`` fresh ``chain_worker`` processes, in any order.
-
-    Each worker takes the next job as soon as it finishes one; results come back in job order.
-    A failed chain stops the run with a RuntimeError carrying the worker's traceback.
-    """
-    pending: queue.Queue = queue.Queue()
-    for index in range(len(jobs)):
-        pending.put(index)
-    results: list[ChainResult | None] = [None] * len(jobs)
-    errors: list[str] = []
-    env = _worker_environment()
-
-    def serve() -> None:
-        with subprocess.Popen([sys.executable, "-m", "lfud.plugins.segmenters.chain_worker", str(os.getpid())], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env) as worker:
-            try:
-                while not errors:
-                    try:
-                        index = pending.get_nowait()
-                    except queue.Empty:
-                        break
-                    pickle.dump(jobs[index], worker.stdin, protocol=pickle.HIGHEST_PROTOCOL)
-                    worker.stdin.flush()
-                    try:
-                        status, payload = pickle.load(worker.stdout)
-                    except EOFError:
-                        errors.append(f"chain worker {worker.pid} exited with code {worker.wait()} before answering job {index}")
-                        break
-                    if status == "ok":
-                        results[index] = payload
-                    else:
-                        errors.append(f"chain {index} failed in worker {worker.pid}:\n{payload}")
-            finally:
-                worker.stdin.close()
-
-    threads = [threading.Thread(target=serve, daemon=True) for _ in range(n_workers)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
-    if errors:
-        raise RuntimeError(errors[0])
-    return [r for r in results if r is not None]
