@@ -109,6 +109,12 @@ SKILLS_SIDECAR_FILE = f"{SIDECAR_DIR}/skills.json"
 MAX_PROBLEMS = 20
 
 
+def _some(names: Sequence[str], limit: int = 10) -> str:
+    """``names`` as a list for a message, the first ``limit`` of them and how many more."""
+    shown = ", ".join(repr(n) for n in names[:limit])
+    return f"[{shown}{f', ... and {len(names) - limit} more' if len(names) > limit else ''}]"
+
+
 class ConversionError(InputError):
     """Bad input to a conversion tool; ``problems`` lists every problem found, one line each."""
 
@@ -245,7 +251,7 @@ def _read_npz_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
     if missing:
         raise ConversionError([
             f"{path}: missing array(s) {missing}; expected 'timestamp', 'gripper' and either 'joints' (T, 7) "
-            f"or one (T,) array per joint {list(ARM_JOINTS)} (has {sorted(arrays)})"
+            f"or one (T,) array per joint {list(ARM_JOINTS)} (has {_some(sorted(arrays))})"
         ])
     problems = [
         f"{path}: array '{name}' has dtype {arrays[name].dtype}, expected numbers (float or int)" for name in layout if arrays[name].dtype.kind not in "iuf"
@@ -658,11 +664,11 @@ def load_segmentation_labels(path: str | os.PathLike) -> tuple[list[np.ndarray],
         if m:
             episodes[int(m.group(1))] = arrays[name]
     if not episodes:
-        raise ConversionError([f"{path}: no 'episode_<k>' arrays; expected one (T_k,) integer label array per dataset episode (has {sorted(arrays)})"])
+        raise ConversionError([f"{path}: no 'episode_<k>' arrays; expected one (T_k,) integer label array per dataset episode (has {_some(sorted(arrays))})"])
     expected = list(range(len(episodes)))
     if sorted(episodes) != expected:
         gaps = sorted(set(range(max(episodes) + 1)) - set(episodes))
-        raise ConversionError([f"{path}: episode arrays must be episode_0 .. episode_{max(episodes)} without gaps; missing {[f'episode_{g}' for g in gaps]}"])
+        raise ConversionError([f"{path}: episode arrays must be episode_0 .. episode_{max(episodes)} without gaps; missing {_some([f'episode_{g}' for g in gaps])}"])
     names = None
     if "skill_names" in arrays:
         raw = arrays["skill_names"]

@@ -199,6 +199,11 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
         "segmenter": OmegaConf.to_container(cfg.segmenter, resolve=True),
         "seed": cfg.seed,
     }
+    for group in ("dataset", "preprocess"):  # what lfud-viz checks before it shows these segments on a dataset
+        if group in cfg:
+            payload[group] = plugin_config(cfg, group)
+    if isinstance(payload.get("dataset", {}).get("root"), str):
+        payload["dataset"]["root"] = str(Path(payload["dataset"]["root"]).expanduser().absolute())
     write_json_atomic(out_dir / "learn.json", payload)
     result.library.save(out_dir / "library", overwrite=True)
 

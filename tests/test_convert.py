@@ -444,6 +444,9 @@ def test_segmentation_file_round_trip_and_errors(tmp_path):
     np.savez(tmp_path / "none.npz", labels=LABELS[0])
     with pytest.raises(ConversionError, match="no 'episode_<k>' arrays"):
         load_segmentation_labels(tmp_path / "none.npz")
+    np.savez(tmp_path / "many.npz", **{f"demo_{k:03d}": LABELS[0] for k in range(412)})  # a long listing is cut short
+    with pytest.raises(ConversionError, match=r"\(has \['demo_000', .*, 'demo_009', \.\.\. and 402 more\]\)$"):
+        load_segmentation_labels(tmp_path / "many.npz")
 
 
 # ------------------------------------------------------------------------ command lines

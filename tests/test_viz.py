@@ -12,6 +12,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from lfud.demonstration import Demonstration
+from lfud.errors import InputError
 from lfud.frames import FrameAssignment
 from lfud.perception import ObjectObservation
 from lfud.policy import Plan
@@ -347,7 +348,7 @@ def _small_dataset(root: Path) -> list[Demonstration]:
     return demos
 
 
-def _learn_outputs(out_dir: Path, demos: list[Demonstration]) -> FrameAssignment:
+def _learn_outputs(out_dir: Path, demos: list[Demonstration], inputs: dict | None = None) -> FrameAssignment:
     """segmentation.npz + learn.json as lfud-learn writes them (lfud.pipeline.save_learn_outputs)."""
     from lfud.pipeline import LearnResult, save_learn_outputs
 
@@ -364,7 +365,7 @@ def _learn_outputs(out_dir: Path, demos: list[Demonstration]) -> FrameAssignment
     assignment = FrameAssignment.from_frames(seg.segments, ["marker_holder", "torso", "robot_box"] * len(demos))
     library = build_library(demos, pre, seg, assignment, DMPPolicy)
     result = LearnResult(demos, pre, seg, [np.zeros(d.num_steps, int) for d in demos], assignment, library)
-    save_learn_outputs(result, out_dir, OmegaConf.create({"segmenter": {"_target_": "x"}, "seed": 0}))
+    save_learn_outputs(result, out_dir, OmegaConf.create({"segmenter": {"_target_": "x"}, "seed": 0, **(inputs or {})}))
     with np.load(out_dir / "segmentation.npz") as npz:
         arrays = dict(npz)
     np.savez(out_dir / "segmentation.npz", **arrays, log_likelihood_traces=np.arange(20.0).reshape(2, 10), chosen_chain=1)
@@ -413,6 +414,23 @@ def test_load_learned_rejects_a_run_of_other_demonstrations(tmp_path):
         load_learned(tmp_path, demos, short)
     with pytest.raises(FileNotFoundError, match="no segmentation.npz"):
         load_learned(tmp_path / "nowhere", demos, pre)
+
+
+def test_load_learned_names_the_dataset_or_preprocess_option_that_differs(tmp_path):
+    from lfud.apps.viz import load_learned
+
+    demos = [Demonstration(np.zeros((31, 7)), np.ones(31), 10.0, object_poses=OBJECT_POSES, episode_index=0)]
+    dataset = {"_target_": "lfud.plugins.datasets.lerobot_dataset.LeRobotDemonstrations", "root": str(tmp_path / "ds"), "episodes": None}
+    preprocess = {"_target_": "lfud.preprocess.Preprocessor", "rate_hz": 10.0, "smoothing_radius": 2}
+    _learn_outputs(tmp_path / "learn", demos, {"dataset": dataset, "preprocess": preprocess})
+    times = [resample_times(d.duration, 10.0) for d in demos]
+    pre = PreprocessedDemos(times, [np.zeros((len(t), 8)) for t in times], [np.zeros((len(t), 8)) for t in times], np.zeros(8), np.ones(8), times, DIMENSION_NAMES)
+    # the same inputs (a subset of the episodes is fine)
+    load_learned(tmp_path / "learn", demos, pre, {"dataset": {**dataset, "episodes": [0]}, "preprocess": preprocess})
+    with pytest.raises(InputError, match=r"was learned with preprocess\.rate_hz=10\.0 \(here 20\.0\): pass the same"):
+        load_learned(tmp_path / "learn", demos, pre, {"dataset": dataset, "preprocess": {**preprocess, "rate_hz": 20.0}})
+    with pytest.raises(InputError, match=rf"was learned with dataset\.root='{tmp_path / 'ds'}' \(here '{tmp_path / 'other'}'\)"):
+        load_learned(tmp_path / "learn", demos, pre, {"dataset": {**dataset, "root": str(tmp_path / "other")}, "preprocess": preprocess})
 
 
 def test_trial_outcome_and_retargeted_goals(tmp_path, monkeypatch):

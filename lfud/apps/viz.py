@@ -28,7 +28,7 @@ from omegaconf import DictConfig
 from lfud.apps.common import CONFIG_DIR
 
 
-def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed) -> tuple:
+def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: dict[str, dict] | None = None) -> tuple:
     """The segmentation and frame assignment an ``lfud-learn`` run wrote, for ``demos``.
 
     Args:
@@ -39,6 +39,9 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed) -> tuple:
             ``frame``; ``log_likelihood``).
         demos: the demonstrations to show (their ``episode_index`` selects the labels).
         preprocessed: their :class:`~lfud.preprocess.PreprocessedDemos` (lengths are checked).
+        inputs: the ``dataset`` and ``preprocess`` plugin configs ``demos`` and ``preprocessed``
+            came from (:func:`lfud.pipeline.plugin_config`); if given, they must be those the run
+            recorded in ``learn.json`` (runs older than that record are not checked).
     Returns:
         ``(Segmentation, FrameAssignment)``, the assignment keeping the run's skill indices (so
         colours match the run's reports).
@@ -54,6 +57,12 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed) -> tuple:
     for path in (npz_path, json_path):
         if not path.is_file():
             raise InputNotFoundError(f"learn_dir {learn_dir} has no {path.name}: expected the output folder of an lfud-learn run")
+    try:
+        learned = json.loads(json_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise InputError(f"{json_path}: not valid JSON ({e})") from None
+    if inputs is not None and isinstance(learned, dict):
+        _check_same_inputs(learned, inputs, learn_dir)
     with np.load(npz_path) as npz:
         arrays = {k: npz[k] for k in npz.files}
     labels = []
@@ -66,7 +75,6 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed) -> tuple:
             raise InputError(f"{npz_path} {key!r} has {lab.shape[0]} labels but the preprocessed episode has "
                              f"{preprocessed.raw[i].shape[0]} steps: use the preprocess options of that run")
         labels.append(lab)
-    learned = json.loads(json_path.read_text())
     diagnostics = {}
     if "log_likelihood_traces" in arrays:
         diagnostics["log_likelihood_traces"] = arrays["log_likelihood_traces"]
@@ -93,20 +101,45 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed) -> tuple:
     return segmentation, FrameAssignment(segments, frames, skills, segment_skill)
 
 
+def _check_same_inputs(learned: dict, inputs: dict[str, dict], learn_dir: Path) -> None:
+    """The dataset and preprocess options ``learn.json`` recorded must be ``inputs``: other data or another
+    resampling would not fit the labels (and would fail later with a less telling message)."""
+    from lfud.errors import InputError
+
+    differences = []
+    for group, now in inputs.items():
+        then = learned.get(group)
+        if not isinstance(then, dict):
+            continue  # written before lfud recorded it
+        # options both record (one written by another lfud version may lack some); a subset of the run's episodes is fine
+        for key in sorted((set(then) & set(now)) - {"episodes"}):
+            if _comparable(key, then[key]) != _comparable(key, now[key]):
+                differences.append(f"{group}.{key}={then[key]!r} (here {now[key]!r})")
+    if differences:
+        raise InputError(f"learn_dir {learn_dir} was learned with {', '.join(differences)}: pass the same to show its segments")
+
+
+def _comparable(key: str, value: object) -> object:
+    return str(Path(value).expanduser().absolute()) if key == "root" and isinstance(value, str) else value
+
+
 def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     """Load, preprocess, (read the learned segmentation), log; returns the ``.rrd`` written, if any."""
     from lfud.apps.common import user_path
     from lfud.errors import InputError
-    from lfud.pipeline import build
+    from hydra.utils import instantiate
+
+    from lfud.pipeline import plugin_config
     from lfud.viz import RerunVisualizer
 
-    demos = build(cfg, "dataset").load()
+    inputs = {group: plugin_config(cfg, group) for group in ("dataset", "preprocess")}
+    demos = instantiate(inputs["dataset"]).load()
     if not demos:
         raise InputError("the dataset has no demonstrations")
-    preprocessed = build(cfg, "preprocess").transform(demos)
+    preprocessed = instantiate(inputs["preprocess"]).transform(demos)
     segmentation = assignment = None
     if cfg.learn_dir:
-        segmentation, assignment = load_learned(user_path(cfg.learn_dir), demos, preprocessed)
+        segmentation, assignment = load_learned(user_path(cfg.learn_dir), demos, preprocessed, inputs)
     if cfg.output:
         path = user_path(cfg.output)
     else:
