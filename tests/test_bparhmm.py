@@ -232,6 +232,10 @@ def test_bad_input_is_rejected_with_a_clear_message():
         BPARHMM(num_chains=1, num_iterations=1).segment([bad])
     with pytest.raises(ValueError, match="dimensions"):
         BPARHMM(num_chains=1, num_iterations=1).segment([good, good[:, :1]])
+    with pytest.raises(ValueError, match="sequence 1 must hold real numbers, got dtype complex128"):  # numpy would drop the imaginary part
+        BPARHMM(num_chains=1, num_iterations=1).segment([good, good + 1j])
+    with pytest.raises(ValueError, match="sequence 0 must hold real numbers, got dtype <U"):
+        BPARHMM(num_chains=1, num_iterations=1).segment([good.astype(str)])
     with pytest.raises(ValueError, match="birth_proposal"):
         BPARHMM(num_chains=1, num_iterations=1, birth_proposal="magic").segment([good])
     with pytest.raises(ValueError, match="kappa must be a number > 0, got 'foo'"):  # as a Hydra override types it

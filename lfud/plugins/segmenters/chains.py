@@ -84,7 +84,11 @@ def validate_sequences(sequences: Sequence[np.ndarray], order: int) -> list[np.n
     """Check the input of ``segment``: a non-empty list of finite ``(T_i, D)`` arrays, same D, ``T_i > order``."""
     if isinstance(sequences, np.ndarray) and sequences.ndim == 2:
         raise ValueError("segment() takes a list of (T_i, D) arrays, got a single 2-D array; wrap it in a list")
-    arrays = [np.asarray(s, dtype=np.float64) for s in sequences]
+    raw = [np.asarray(s) for s in sequences]
+    for i, y in enumerate(raw):
+        if np.iscomplexobj(y) or not (np.issubdtype(y.dtype, np.number) or y.dtype == bool):
+            raise ValueError(f"sequence {i} must hold real numbers, got dtype {y.dtype}")
+    arrays = [y.astype(np.float64) for y in raw]
     if not arrays:
         raise ValueError("segment() needs at least one sequence, got none")
     dim = None
