@@ -43,3 +43,44 @@ def test_short_sequence_is_rejected():
 def test_hydra_instantiates_the_yaml():
     segmenter = hydra.utils.instantiate(OmegaConf.load(CONF / "arhmm.yaml"))
     assert type(segmenter) is ARHMM and segmenter.num_states == 12
+
+
+def test_state_and_transition_steps_visit_each_state_sequence_with_its_exact_posterior_probability():
+    """Emission parameters held fixed: the z (FFBS) and pi (Dirichlet) Gibbs steps must target p(z | y, theta),
+    pi integrated out (a Dirichlet-multinomial per row), computed here by enumerating all K^T sequences."""
+    import itertools
+
+    from scipy.special import gammaln
+
+    from lfud.plugins.segmenters.ar_emissions import transition_counts
+    from lfud.plugins.segmenters.arhmm import ARHMMChain, ARHMMSettings
+    from lfud.plugins.segmenters.chains import ARSequences, build_mniw_prior
+
+    y = [np.random.default_rng(5).standard_normal((7, 1))]
+    data = ARSequences.from_sequences(y, 1)
+    prior = build_mniw_prior(y, 1, 1.0, 1.0, 2.0, False, False, 1)
+    settings = ARHMMSettings(num_states=2, alpha=0.8, kappa=2.0)
+    chain = ARHMMChain(np.random.default_rng(0), data, prior, settings)
+    chain.emissions.a = np.array([[[0.6]], [[-0.4]]])  # (K, d, d r)
+    chain.emissions.sigma = np.array([[[0.5]], [[1.5]]])
+    chain.log_lik = chain.emissions.log_likelihoods()
+
+    k, steps = 2, data.num_steps(0)
+    conc = settings.alpha + settings.kappa * np.eye(k)
+    exact = {}
+    for z in itertools.product(range(k), repeat=steps):
+        n = transition_counts(np.array(z), k)
+        rows = gammaln(conc.sum(1)) - gammaln(conc.sum(1) + n.sum(1)) + (gammaln(conc + n) - gammaln(conc)).sum(1)
+        exact[z] = rows.sum() + chain.log_lik[np.arange(steps), list(z)].sum()
+    top = max(exact.values())
+    total = sum(np.exp(v - top) for v in exact.values())
+    exact = {z: np.exp(v - top) / total for z, v in exact.items()}
+
+    sweeps, visits = 40000, {}
+    for _ in range(sweeps):
+        chain.sample_state_sequences()
+        chain.sample_transitions()
+        z = tuple(int(s) for s in chain.z[0])
+        visits[z] = visits.get(z, 0) + 1
+    total_variation = 0.5 * sum(abs(visits.get(z, 0) / sweeps - p) for z, p in exact.items())
+    assert total_variation < 0.025, total_variation
