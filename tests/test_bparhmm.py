@@ -134,15 +134,16 @@ class FlatEmissions:
         self.a, self.sigma = np.delete(self.a, k, 0), np.delete(self.sigma, k, 0)
 
 
-def _ibp_reference(rng, n_rows, mass, samples):
-    """Generative IBP(mass, 1) draws, rejecting matrices with an empty row: (K+, row-sum) samples."""
+def _ibp_reference(rng, n_rows, mass, samples, concentration=1.0):
+    """Generative two-parameter IBP(mass, c) draws (row i takes feature k with probability m_k / (c + i - 1)
+    and Poisson(mass c / (c + i - 1)) new ones), rejecting matrices with an empty row: (K+, row-sum) samples."""
     k_plus, ones = [], []
     while len(k_plus) < samples:
         counts = []
         row_sums = []
         for i in range(1, n_rows + 1):
-            taken = [rng.random() < m / i for m in counts]
-            new = rng.poisson(mass / i)
+            taken = [rng.random() < m / (concentration + i - 1) for m in counts]
+            new = rng.poisson(mass * concentration / (concentration + i - 1))
             counts = [m + t for m, t in zip(counts, taken)] + [1] * new
             row_sums.append(sum(taken) + new)
         if min(row_sums) > 0:
@@ -151,8 +152,8 @@ def _ibp_reference(rng, n_rows, mass, samples):
     return np.array(k_plus), np.array(ones)
 
 
-@pytest.mark.parametrize("birth_proposal", ["prior", "data_driven"])
-def test_feature_moves_leave_the_ibp_prior_invariant(birth_proposal):
+@pytest.mark.parametrize("birth_proposal, concentration", [("prior", 1.0), ("data_driven", 1.0), ("data_driven", 3.0)])
+def test_feature_moves_leave_the_ibp_prior_invariant(birth_proposal, concentration):
     """Likelihood switched off: F must follow IBP(gamma) (rows non-empty) and the theta of live
     features the MNIW prior, even when births propose theta far from it (data-driven Hastings factor)."""
     rng = np.random.default_rng(1)
@@ -160,7 +161,8 @@ def test_feature_moves_leave_the_ibp_prior_invariant(birth_proposal):
     sequences = [10.0 * rng.standard_normal((40, 1)) for _ in range(n_rows)]  # data variance 100, prior mean 0.5
     prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
     data = ARSequences.from_sequences(sequences, 1)
-    settings = BPARHMMSettings(gamma=mass, sample_ibp_mass=False, birth_proposal=birth_proposal, birth_window=(15, 30))
+    settings = BPARHMMSettings(gamma=mass, ibp_concentration=concentration, sample_ibp_mass=False, birth_proposal=birth_proposal,
+                               birth_window=(15, 30))
     chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
     k_plus, ones, log_sigma = [], [], []
     for sweep in range(3000):
@@ -169,7 +171,7 @@ def test_feature_moves_leave_the_ibp_prior_invariant(birth_proposal):
             k_plus.append(chain.num_features)
             ones.append(int(chain.features.sum()))
             log_sigma.extend(np.log(chain.emissions.sigma[:, 0, 0]))
-    ref_k, ref_ones = _ibp_reference(np.random.default_rng(2), n_rows, mass, 40000)
+    ref_k, ref_ones = _ibp_reference(np.random.default_rng(2), n_rows, mass, 40000, concentration)
     assert np.mean(k_plus) == pytest.approx(ref_k.mean(), rel=0.05)
     assert np.mean(ones) == pytest.approx(ref_ones.mean(), rel=0.05)
     hist = np.bincount(k_plus, minlength=15)[:15] / len(k_plus)
