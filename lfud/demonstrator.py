@@ -26,7 +26,6 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
 
 from lfud.demonstration import Demonstration  # noqa: E402
-from lfud.errors import ConfigError
 from lfud.geometry import compose_poses, invert_pose, matrix_to_pose, transform_points  # noqa: E402
 from lfud.plugins.robots.mujoco_scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder  # noqa: E402
 from lfud.robot import ARM_JOINTS  # noqa: E402
@@ -279,7 +278,7 @@ class ScriptedDemonstrator:
         would use their eyes; ``config`` gives the box to draw in.
         """
         if variant not in ("draw", "lift_overhead"):
-            raise ConfigError(f"variant must be 'draw' or 'lift_overhead', got {variant!r}")
+            raise ValueError(f"variant must be 'draw' or 'lift_overhead', got {variant!r}")
         rate = backend.control_rate_hz
 
         def dur(nominal: float) -> float:

@@ -47,7 +47,8 @@ def user_error_in(err: BaseException) -> LfudError | None:
         if isinstance(current, LfudError):
             return current
         seen.add(id(current))
-        current = current.__cause__ or current.__context__
+        # ``raise ... from e`` sets the cause; an error raised while handling one keeps it as context unless ``from None``
+        current = current.__cause__ or (None if current.__suppress_context__ else current.__context__)
     return None
 
 
@@ -99,6 +100,8 @@ def _simple_kind(annotation: Any, default: Any) -> tuple[type | None, bool]:
         return (annotation if annotation in _KINDS else None), default is None
     if default is inspect.Parameter.empty or default is None:
         return None, True
+    if type(default) is int:  # unannotated ``x=1`` is as often meant as a number as an integer
+        return float, False
     return (type(default) if type(default) in _KINDS else None), False
 
 

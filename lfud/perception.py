@@ -13,8 +13,6 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-from lfud.errors import ConfigError
-
 if TYPE_CHECKING:  # pragma: no cover
     from lfud.robot import CameraFrame, RobotBackend
 
@@ -41,7 +39,7 @@ class ObjectObservation:
         if self.pose is not None:
             self.pose = np.asarray(self.pose, dtype=np.float64).reshape(7)
         if not 0.0 <= self.quality <= 1.0:
-            raise ConfigError(f"quality must be in [0, 1], got {self.quality}")
+            raise ValueError(f"quality must be in [0, 1], got {self.quality}")
 
     @property
     def found(self) -> bool:

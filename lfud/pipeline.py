@@ -223,8 +223,8 @@ def replay_jobs(cfg: DictConfig) -> int:
 
 
 def check_replay_config(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Raise the error :func:`replay` would raise for a bad ``cfg.replay`` setting or seed, without a library;
-    return the ``Replayer``'s ``(policy_settings, keyword arguments)``."""
+    """Raise the error :func:`replay` would raise for a bad ``cfg.replay`` setting, seed or robot/perception
+    option type, without a library; return the ``Replayer``'s ``(policy_settings, keyword arguments)``."""
     from lfud.replay import Replayer, check_num_configs
 
     arguments = Replayer.arguments_from_config(OmegaConf.to_container(cfg.replay, resolve=True))
@@ -232,11 +232,20 @@ def check_replay_config(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]
     replay_jobs(cfg)
     check_seed(cfg.replay.config_seed, "replay.config_seed")
     check_seed(cfg.seed, "seed")
+    plugin_config(cfg, "robot")  # the option types of the plugins replay builds, before any learning
+    plugin_config(cfg, "perception", seed=cfg.seed)
     return arguments
 
 
 def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
-    """Replay ``library`` in ``cfg.replay.num_configs`` novel configurations (seeded by ``cfg.replay.config_seed``)."""
+    """Replay ``library`` in ``cfg.replay.num_configs`` novel configurations (seeded by ``cfg.replay.config_seed``).
+
+    With ``cfg.replay.n_jobs > 1`` the trials run in that many worker processes
+    (:meth:`lfud.replay.Replayer.replay_trials_in_workers`), each building the robot and perception
+    plugins from their configs: their ``_target_`` classes must then be importable in a fresh
+    interpreter (not defined in ``__main__``), and what they log goes to the workers' stderr, not
+    to the app's log file. ``replay.n_jobs=1`` replays in this process.
+    """
     from lfud.replay import Replayer, novel_configurations
 
     policy_settings, arguments = check_replay_config(cfg)

@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from lfud.errors import ConfigError
+from lfud.errors import ConfigError, check_option_types
 from lfud.files import StageTimer, json_ready
 from lfud.frames import TORSO_FRAME, transfer_pose
 from lfud.geometry import compose_poses, pose_to_matrix, relative_pose
@@ -401,6 +401,7 @@ _ARGUMENT_RULES = {
     "settle_time": (lambda v: v >= 0, "must be >= 0 s"),
     "ik_restarts": (lambda v: int(v) == v and v >= 0, "must be an integer >= 0"),
     "demo_attempts": (lambda v: int(v) == v and v >= 1, "must be an integer >= 1"),
+    "seed": (lambda v: int(v) == v and v >= 0, "must be an integer >= 0"),
 }
 
 
@@ -525,7 +526,11 @@ class Replayer:
                 raise ConfigError(f"replay.{key} must be > 0, got {settings[key]!r}")
         policy_settings = {"dt": settings.get("plan_dt"), "time_scale": settings.get("time_scale")}
         kwargs = {k: settings[k] for k in _REPLAYER_ARGUMENTS if k in settings}
-        check_replayer_arguments(policy_settings, **kwargs)
+        check_option_types(Replayer, kwargs, "replay")
+        try:
+            check_replayer_arguments(policy_settings, **kwargs)
+        except ConfigError as err:  # its messages start with the argument's name: give it its config key
+            raise ConfigError(f"replay.{err}") from None
         return policy_settings, kwargs
 
     @property

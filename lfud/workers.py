@@ -7,14 +7,15 @@ only this module, then whatever the jobs' functions need when it unpickles them.
 
 Protocol (pickle over the standard streams): the parent writes first the ``initializer``
 (``None`` or ``(function, args)``, called once), then one job per message, ``(function, args)``;
-the worker answers the initializer and each job with ``("ok", value)`` or ``("error", traceback
-text)``, and exits at end of input. Anything a job prints goes to stderr, so stdout carries only
-the answers. A worker whose parent dies (killed, so it never closes the input) exits within a
-second instead of finishing its job.
+the worker answers the initializer and each job with ``("ok", value, None)`` or ``("error",
+traceback text, the exception or None if it does not pickle)``, and exits at end of input.
+Anything a job prints goes to stderr, so stdout carries only the answers. A worker whose parent
+dies (killed, so it never closes the input) exits within a second instead of finishing its job.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import queue
@@ -45,51 +46,68 @@ def run_in_workers(jobs: Sequence[Job], n_workers: int, *, initializer: Job | No
     one call at a time). The workers get :func:`worker_environment`.
 
     Raises:
-        WorkerError: the first job or initializer that raised, with the worker's traceback; the
-            other workers stop after their current job.
+        WorkerError: the first failure: a job or the initializer raised (with the worker's
+            traceback; the exception itself is its ``__cause__`` when it pickles), a worker died, a
+            job did not pickle, or ``on_result`` raised. The other workers are stopped at once.
     """
     pending: queue.Queue[int] = queue.Queue()
     for index in range(len(jobs)):
         pending.put(index)
-    results: list[Any] = [None] * len(jobs)
-    errors: list[str] = []
-    report = threading.Lock()
+    unfinished = object()
+    results: list[Any] = [unfinished] * len(jobs)
+    errors: list[tuple[str, BaseException | None]] = []
+    lock = threading.Lock()  # guards errors, workers and on_result
+    workers: list[subprocess.Popen] = []
     command = [sys.executable, "-m", "lfud.workers", str(os.getpid())]
     env = worker_environment()
 
+    def fail(message: str, cause: BaseException | None = None) -> None:
+        with lock:
+            if not errors:  # the first failure is the one to report; stop everyone else's work
+                errors.append((message, cause))
+                for worker in workers:
+                    worker.kill()
+
+    def ask(worker: subprocess.Popen, message: Any, what: str) -> tuple[bool, Any]:
+        try:
+            pickle.dump(message, worker.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            worker.stdin.flush()
+            answer = pickle.load(worker.stdout)
+        except (EOFError, OSError, pickle.UnpicklingError):  # died (or was stopped) before or while answering
+            if not errors:
+                fail(f"worker {worker.pid} exited with code {worker.wait()} before answering {what}")
+            return False, None
+        status, payload, cause = answer
+        if status != "ok":
+            fail(f"{what} failed in worker {worker.pid}:\n{payload}", cause)
+            return False, None
+        return True, payload
+
     def serve() -> None:
-        with subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env) as worker:
-
-            def ask(message: Any, what: str) -> tuple[bool, Any]:
-                pickle.dump(message, worker.stdin, protocol=pickle.HIGHEST_PROTOCOL)
-                worker.stdin.flush()
+        try:
+            with subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env) as worker:
+                with lock:
+                    workers.append(worker)
                 try:
-                    status, payload = pickle.load(worker.stdout)
-                except EOFError:
-                    errors.append(f"worker {worker.pid} exited with code {worker.wait()} before answering {what}")
-                    return False, None
-                if status != "ok":
-                    errors.append(f"{what} failed in worker {worker.pid}:\n{payload}")
-                    return False, None
-                return True, payload
-
-            try:
-                if not ask(initializer, "the initializer")[0]:
-                    return
-                while not errors:
-                    try:
-                        index = pending.get_nowait()
-                    except queue.Empty:
-                        break
-                    ok, value = ask(jobs[index], f"job {index}")
-                    if not ok:
-                        break
-                    results[index] = value
-                    if on_result is not None:
-                        with report:
-                            on_result(index, value)
-            finally:
-                worker.stdin.close()
+                    if not ask(worker, initializer, "the initializer")[0]:
+                        return
+                    while not errors:
+                        try:
+                            index = pending.get_nowait()
+                        except queue.Empty:
+                            return
+                        ok, value = ask(worker, jobs[index], f"job {index}")
+                        if not ok:
+                            return
+                        results[index] = value
+                        if on_result is not None:
+                            with lock:
+                                on_result(index, value)
+                finally:
+                    with contextlib.suppress(OSError):
+                        worker.stdin.close()
+        except BaseException as exc:  # noqa: BLE001 - e.g. a job that does not pickle, or on_result raising
+            fail(f"the parent's side of a worker failed:\n{traceback.format_exc()}", exc)
 
     threads = [threading.Thread(target=serve, daemon=True) for _ in range(max(1, min(n_workers, len(jobs))))]
     for thread in threads:
@@ -97,7 +115,10 @@ def run_in_workers(jobs: Sequence[Job], n_workers: int, *, initializer: Job | No
     for thread in threads:
         thread.join()
     if errors:
-        raise WorkerError(errors[0])
+        message, cause = errors[0]
+        raise WorkerError(message) from cause
+    if any(r is unfinished for r in results):  # cannot happen without an error above; never return a hole
+        raise WorkerError(f"jobs {[i for i, r in enumerate(results) if r is unfinished]} were not run")
     return results
 
 
@@ -129,17 +150,29 @@ def main() -> None:
     while True:
         try:
             message = pickle.load(messages)  # imports the modules the function and its arguments need
-            if message is None:  # no initializer
-                answer = ("ok", None)
-            else:
-                function, args = message
-                answer = ("ok", function(*args))
-        except EOFError:
+        except (EOFError, KeyboardInterrupt):  # the parent is done, or Ctrl-C reached the whole group
             return
-        except BaseException:  # noqa: BLE001 - reported to the parent, which raises
-            answer = ("error", traceback.format_exc())
-        pickle.dump(answer, answers, protocol=pickle.HIGHEST_PROTOCOL)
-        answers.flush()
+        except BaseException as exc:  # noqa: BLE001 - e.g. a module the job needs does not import here
+            _answer(answers, ("error", traceback.format_exc(), exc))
+            return  # the rest of the input stream cannot be trusted
+        try:
+            answer = ("ok", None if message is None else message[0](*message[1]), None)  # None: no initializer
+        except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
+            answer = ("error", traceback.format_exc(), exc)
+        _answer(answers, answer)
+
+
+def _answer(stream: Any, answer: tuple[str, Any, BaseException | None]) -> None:
+    """Send ``(status, payload, exception)``; an exception that does not survive pickling is sent as None
+    (its traceback text is in the payload)."""
+    try:
+        data = pickle.dumps(answer, protocol=pickle.HIGHEST_PROTOCOL)
+        if answer[2] is not None:
+            pickle.loads(data)  # an exception class whose constructor takes other arguments fails only here
+    except Exception:  # noqa: BLE001 - an exception object carrying something unpicklable
+        data = pickle.dumps(answer[:2] + (None,), protocol=pickle.HIGHEST_PROTOCOL)
+    stream.write(data)
+    stream.flush()
 
 
 if __name__ == "__main__":

@@ -47,3 +47,23 @@ def test_the_user_error_is_found_through_wrapping_exceptions():
         found = user_error_in(outer)
     assert isinstance(found, LfudError) and str(found) == "bad file"
     assert user_error_in(ValueError("a bug")) is None
+
+
+def test_an_error_raised_from_none_while_handling_a_user_error_is_not_the_users():
+    try:
+        try:
+            raise InputError("bad file")
+        except InputError:
+            raise RuntimeError("a bug in the handler") from None
+    except RuntimeError as outer:
+        assert user_error_in(outer) is None
+
+
+def test_an_unannotated_integer_default_takes_a_number():
+    class Plugin:
+        def __init__(self, scale=1):
+            pass
+
+    check_option_types(Plugin, {"scale": 0.5}, "group")
+    with pytest.raises(ConfigError, match="group.scale must be a number"):
+        check_option_types(Plugin, {"scale": "x"}, "group")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -429,6 +430,11 @@ def test_load_learned_names_the_dataset_or_preprocess_option_that_differs(tmp_pa
     load_learned(tmp_path / "learn", demos, pre, {"dataset": {**dataset, "episodes": [0]}, "preprocess": preprocess})
     with pytest.raises(InputError, match=r"was learned with preprocess\.rate_hz=10\.0 \(here 20\.0\): pass the same"):
         load_learned(tmp_path / "learn", demos, pre, {"dataset": dataset, "preprocess": {**preprocess, "rate_hz": 20.0}})
+    # another folder: refused if it holds another dataset, accepted if it holds a copy (a run from another clone)
+    for name, episodes in (("ds", 2), ("copy", 2), ("other", 3)):
+        (tmp_path / name / "meta").mkdir(parents=True)
+        (tmp_path / name / "meta" / "info.json").write_text(json.dumps({"total_episodes": episodes}))
+    load_learned(tmp_path / "learn", demos, pre, {"dataset": {**dataset, "root": str(tmp_path / "copy")}, "preprocess": preprocess})
     with pytest.raises(InputError, match=rf"was learned with dataset\.root='{tmp_path / 'ds'}' \(here '{tmp_path / 'other'}'\)"):
         load_learned(tmp_path / "learn", demos, pre, {"dataset": {**dataset, "root": str(tmp_path / "other")}, "preprocess": preprocess})
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import time
+
 import pytest
 
 from lfud.workers import WorkerError, run_in_workers
@@ -25,3 +28,31 @@ def test_a_failing_initializer_stops_before_any_job():
     with pytest.raises(WorkerError, match=r"(?s)the initializer failed.*ZeroDivisionError"):
         run_in_workers([(abs, (-2,))], 2, initializer=(divmod, (1, 0)), on_result=lambda i, v: seen.append(i))
     assert seen == []
+
+
+def test_a_user_error_in_a_worker_is_the_cause_so_the_apps_report_it_in_one_line():
+    from lfud.errors import ConfigError, user_error_in
+    from lfud.replay import check_num_configs
+
+    with pytest.raises(WorkerError) as info:
+        run_in_workers([(check_num_configs, (-1,))], 1)
+    assert isinstance(info.value.__cause__, ConfigError)
+    assert str(user_error_in(info.value)) == "num_configs must be an integer >= 0, got -1"
+
+
+def test_failures_on_the_parents_side_raise_instead_of_leaving_holes():
+    with pytest.raises(WorkerError, match="(?s)parent's side.*(PicklingError|AttributeError)"):  # a lambda does not pickle
+        run_in_workers([(abs, (-1,)), (lambda: 1, ())], 1)
+
+    def broken_report(index, value):
+        raise RuntimeError("report failed")
+
+    with pytest.raises(WorkerError, match="(?s)parent's side.*report failed"):
+        run_in_workers([(abs, (-1,)), (abs, (-2,))], 2, on_result=broken_report)
+
+
+def test_a_dying_worker_is_reported_and_the_others_are_stopped_at_once():
+    start = time.monotonic()
+    with pytest.raises(WorkerError, match=r"worker \d+ exited with code 3 before answering job 1"):
+        run_in_workers([(time.sleep, (60,)), (os._exit, (3,))], 2)
+    assert time.monotonic() - start < 30  # the sleeping worker was stopped, not waited for

@@ -86,9 +86,10 @@ def user_errors_reported(cfg: DictConfig) -> Iterator[None]:
 
 
 def with_config_group(message: str, cfg: DictConfig) -> str:
-    """``message`` with ``<group>.`` before its first word if that word is an option of exactly one group of ``cfg``."""
+    """``message`` with ``<group>.`` before its first word if that word is an option of exactly one group of
+    ``cfg`` and not a top-level option too (``seed`` is both, and a plugin's ``seed`` comes from it)."""
     match = re.match(r"[A-Za-z_]\w*", message)
-    if match is None:
+    if match is None or match.group() in cfg:
         return message
     groups = [key for key, node in cfg.items() if isinstance(node, DictConfig) and match.group() in node]
     return f"{groups[0]}.{message}" if len(groups) == 1 else message

@@ -113,14 +113,25 @@ def _check_same_inputs(learned: dict, inputs: dict[str, dict], learn_dir: Path) 
             continue  # written before lfud recorded it
         # options both record (one written by another lfud version may lack some); a subset of the run's episodes is fine
         for key in sorted((set(then) & set(now)) - {"episodes"}):
-            if _comparable(key, then[key]) != _comparable(key, now[key]):
+            same = _same_dataset_root(then[key], now[key]) if key == "root" else then[key] == now[key]
+            if not same:
                 differences.append(f"{group}.{key}={then[key]!r} (here {now[key]!r})")
     if differences:
         raise InputError(f"learn_dir {learn_dir} was learned with {', '.join(differences)}: pass the same to show its segments")
 
 
-def _comparable(key: str, value: object) -> object:
-    return str(Path(value).expanduser().absolute()) if key == "root" and isinstance(value, str) else value
+def _same_dataset_root(then: object, now: object) -> bool:
+    """The same folder, or (a run from another clone or machine) a dataset with the same ``meta/info.json``;
+    a learned root that is not here cannot be compared and passes (the label lengths are still checked)."""
+    if not (isinstance(then, str) and isinstance(now, str)):
+        return then == now
+    then_path, now_path = Path(then).expanduser().absolute(), Path(now).expanduser().absolute()
+    if then_path == now_path or not (then_path / "meta" / "info.json").is_file():
+        return True
+    try:
+        return json.loads((then_path / "meta" / "info.json").read_text()) == json.loads((now_path / "meta" / "info.json").read_text())
+    except (OSError, ValueError):
+        return False
 
 
 def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
