@@ -69,7 +69,7 @@ class LearnResult:
     #: per skill, ``{phase name: steps}`` of the true phases its examples cover (evaluation only; empty without true phases)
     skill_phases: list[dict[str, int]] = field(default_factory=list)
 
-    def summary(self) -> str:
+    def summary(self, times: bool = True) -> str:
         seg = self.segmentation
         lines = [f"segmented {len(self.demos)} demonstrations into {seg.num_labels} skill labels (log-likelihood {seg.log_likelihood:.1f})"]
         for i, (demo, labels) in enumerate(zip(self.demos, seg.labels)):
@@ -80,7 +80,7 @@ class LearnResult:
         for skill in self.assignment.skills:
             examples = self.assignment.segments_of(skill.index)
             mean_s = np.mean([self.preprocessed.timestamps[e.sequence][e.end - 1] - self.preprocessed.timestamps[e.sequence][e.start] for e in examples])
-            line = f"  skill {skill.index:>2}: label {skill.label:>2}, frame {skill.frame or 'unassigned':<14} {len(examples):>2} examples, mean {mean_s:4.1f} s"
+            line = f"  skill {skill.index:>2}: label {skill.label:>2}, frame {skill.frame or 'unassigned':<14} {len(examples):>2} example{'s' if len(examples) != 1 else ' '}, mean {mean_s:4.1f} s"
             if self.skill_phases:
                 phases = self.skill_phases[skill.index]
                 total = max(sum(phases.values()), 1)
@@ -89,7 +89,8 @@ class LearnResult:
         if self.evaluation:
             ev = ", ".join(f"{k} {v:.3f}" for k, v in self.evaluation.items())
             lines.append(f"against the true phases (evaluation only): {ev}")
-        lines.append("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in self.seconds.items()))
+        if times:
+            lines.append("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in self.seconds.items()))
         return "\n".join(lines)
 
 
@@ -292,7 +293,16 @@ def replay_summary_lines(metrics: dict[str, Any]) -> list[str]:
     held = metrics.get("replay.successes_with_held_goals", 0)
     lines = [f"replay: {successes}/{n} novel configurations succeeded ({100 * metrics['replay.success_rate']:.0f} %)"
              + (f", {held} of them with a segment held where it was demonstrated (replay.hold_failed_goals)" if held else "")]
-    lines += [f"  {count:>3} x {reason}" for reason, count in metrics["replay.failure_reasons"].items()]
+    from lfud.replay import failure_kind
+
+    first = {}  # the numbers are stripped from a kind of failure to count alike ones together: show one in full
+    for trial in metrics.get("replay.per_trial", []):
+        if not trial["success"]:
+            first.setdefault(failure_kind(trial["reason"]), trial)
+    for kind, count in metrics["replay.failure_reasons"].items():
+        lines.append(f"  {count:>3} x {kind}")
+        if kind in first and first[kind]["reason"] != kind:
+            lines.append(f"        e.g. {first[kind]['config']}: {first[kind]['reason']}")
     return lines
 
 
@@ -345,7 +355,7 @@ def run(cfg: DictConfig, out_dir: Path, viz: Any = None) -> str:
     trials = replay(cfg, learned.library, viz)
     seconds = {**learned.seconds, "replay": time.perf_counter() - start}
     metrics = run_metrics(learned, trials, seconds)
-    lines = [learned.summary(), *replay_summary_lines(metrics)]
+    lines = [learned.summary(times=False), *replay_summary_lines(metrics)]  # one times line, with replay
     lines.append("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items()) + f" (total {metrics['time.total']:.1f} s)")
     summary = "\n".join(lines)
     write_json_atomic(out_dir / "metrics.json", metrics)

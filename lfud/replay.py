@@ -905,7 +905,7 @@ def summarize_trials(results: Sequence[TrialResult]) -> dict[str, Any]:
     reasons: dict[str, int] = {}
     for r in results:
         if not r.success:
-            key = _reason_kind(r.reason)
+            key = failure_kind(r.reason)
             reasons[key] = reasons.get(key, 0) + 1
     stages = sorted({k for r in results for k in r.seconds})
     seconds = {k: {"mean": float(np.mean([r.seconds.get(k, 0.0) for r in results])),
@@ -916,7 +916,7 @@ def summarize_trials(results: Sequence[TrialResult]) -> dict[str, Any]:
             "successes_with_held_goals": sum(r.success and any(s.goal_held for s in r.segments) for r in results)}
 
 
-def _reason_kind(reason: str) -> str:
+def failure_kind(reason: str) -> str:
     """A failure reason without its numbers, to count like failures together."""
     import re
 

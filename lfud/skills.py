@@ -222,8 +222,10 @@ class SkillLibrary:
                                   "even with overwrite, which would delete what it holds")
         payload, arrays = self._to_payload()
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
+        staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
+        tmp = staging / path.name  # made by mkdir, so it gets the user's umask (mkdtemp's own folder is 0700)
         try:
+            tmp.mkdir()
             with open(tmp / _JSON_NAME, "w") as f:
                 json.dump(payload, f, indent=1, allow_nan=False)
                 f.write("\n")
@@ -235,9 +237,8 @@ class SkillLibrary:
                 shutil.rmtree(old, ignore_errors=True)
             else:
                 os.replace(tmp, path)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
         return path
 
     def _to_payload(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -295,6 +296,8 @@ class SkillLibrary:
         if path.name == _JSON_NAME and path.is_file():
             path = path.parent  # the library's own JSON file names its folder
         json_path, npz_path = path / _JSON_NAME, path / _ARRAYS_NAME
+        if not path.exists():
+            raise InputNotFoundError(f"skill library {path} does not exist")
         for p in (json_path, npz_path):
             if not p.is_file():
                 hint = f"; did you mean {path / 'library'} (the library inside that run's output)?" if (path / "library" / _JSON_NAME).is_file() else ""

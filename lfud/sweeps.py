@@ -568,7 +568,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             x = args.plot.removeprefix("x=")
             selected = filter_table(table, _parse_where(args.where))
             png = plot_sweep(selected, x, args.y, args.hue, args.plot_out or args.sweep_dir / "sweep.png", args.spread, args.title)
-            print(f"plot: {png} ({choose_metric(selected, args.y)} against {x})")
+            metric = choose_metric(selected, args.y)
+            if args.y is not None and metric != args.y:  # a typo and a metric these jobs never wrote look alike: say so
+                print(f"lfud-sweep-collect: warning: no job has values of {args.y!r}; plotted {metric!r} instead", file=sys.stderr)
+            print(f"plot: {png} ({metric} against {x})")
     except SweepError as exc:
         print(f"lfud-sweep-collect: error: {exc}", file=sys.stderr)
         return 2

@@ -73,7 +73,9 @@ Rerun quaternions are scalar-last ``(x, y, z, w)`` like the project's; none is c
 from __future__ import annotations
 
 import logging
+import os
 import re
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
@@ -269,6 +271,20 @@ class NullVisualizer:
         return None
 
 
+def _check_viewer_can_start() -> None:
+    """Before ``spawn``: a Linux viewer needs a display (without one it dies and the stream waits for it),
+    and rerun looks for its ``rerun`` executable on ``PATH`` only: use the one beside this interpreter."""
+    import shutil
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ConfigError("spawning the rerun viewer needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set: record to an "
+                          ".rrd file instead (lfud-viz without spawn=true, or viz=rerun without viz.spawn=true) and open it with "
+                          "'rerun <file>' where there is a screen")
+    here = Path(sys.executable).parent
+    if shutil.which("rerun") is None and (here / "rerun").is_file():
+        os.environ["PATH"] = os.pathsep.join([str(here), os.environ.get("PATH", "")])
+
+
 class RerunVisualizer:
     """Records the pipeline's data with rerun.
 
@@ -324,6 +340,7 @@ class RerunVisualizer:
             path.parent.mkdir(parents=True, exist_ok=True)
             rec.save(path)
         if self.spawn:
+            _check_viewer_can_start()
             rec.spawn()
         if self.path is None and not self.spawn:
             self._memory = rec.memory_recording()  # a sink must exist, or rerun buffers without bound

@@ -68,7 +68,10 @@ def test_a_user_error_is_one_line_naming_the_setting(tmp_path):
     # a relative path is taken from the current directory, as Hydra's outputs/ is
     res = subprocess.run([str(BIN / "lfud-replay"), "library=outputs/nope", f"hydra.run.dir={tmp_path / 'replay'}"],
                          capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
-    assert res.returncode == 1 and f"lfud-replay: error: {tmp_path / 'outputs' / 'nope' / 'library.json'} not found" in res.stderr, res.stderr
+    assert res.returncode == 1 and f"lfud-replay: error: skill library {tmp_path / 'outputs' / 'nope'} does not exist" in res.stderr, res.stderr
+    # a required setting left out
+    res = subprocess.run([str(BIN / "lfud-replay"), f"hydra.run.dir={tmp_path / 'nolib'}"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+    assert res.returncode == 1 and "lfud-replay: error: library is required: add library=... to the command line" in res.stderr, res.stderr
     # HYDRA_FULL_ERROR=1 shows the traceback as before
     res = _run([str(BIN / "lfud-learn"), "segmenter.kappa=-1", f"hydra.run.dir={tmp_path / 'full'}"], tmp_path)
     assert res.returncode == 1 and "Traceback" in res.stderr and "ConfigError: kappa must be a number > 0" in res.stderr
@@ -104,3 +107,15 @@ def test_replay_summary_of_no_trials_says_so():
     from lfud.pipeline import replay_metrics, replay_summary_lines
 
     assert replay_summary_lines(replay_metrics([])) == ["replay: no configurations replayed (replay.num_configs=0)"]
+
+
+def test_replay_summary_shows_one_failure_of_each_kind_in_full():
+    from lfud.pipeline import replay_metrics, replay_summary_lines
+    from lfud.replay import TrialResult
+
+    trials = [TrialResult("sampled_1", False, "segment 2 (skill 4): goal unreachable (position error 0.031 m)"),
+              TrialResult("sampled_2", False, "segment 3 (skill 4): goal unreachable (position error 0.052 m)"),
+              TrialResult("sampled_3", True, "drew the X")]
+    lines = replay_summary_lines(replay_metrics(trials))
+    assert lines[1:] == ["    2 x segment # (skill #): goal unreachable",
+                         "        e.g. sampled_1: segment 2 (skill 4): goal unreachable (position error 0.031 m)"]

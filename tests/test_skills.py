@@ -222,9 +222,25 @@ def test_malformed_library_json_names_file_and_field(library, tmp_path, edit, me
         SkillLibrary.load(path)
 
 
+def test_a_saved_library_has_the_permissions_of_any_new_folder(library, tmp_path):
+    import os
+    import stat
+
+    umask = os.umask(0o022)
+    try:
+        path = library.save(tmp_path / "lib")
+    finally:
+        os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o755  # not mkdtemp's 0700: others on a shared machine can read it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lib"]  # no staging folder left
+
+
 def test_broken_files_give_clear_errors(library, tmp_path):
-    with pytest.raises(FileNotFoundError, match="not a skill library folder"):
+    with pytest.raises(FileNotFoundError, match="skill library .*nowhere does not exist"):
         SkillLibrary.load(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="not a skill library folder"):
+        SkillLibrary.load(tmp_path / "empty")
     path = library.save(tmp_path / "lib")
     (path / "library.json").write_text("{not json")
     with pytest.raises(SkillLibraryFormatError, match=r"library\.json: not valid JSON"):

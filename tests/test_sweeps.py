@@ -197,6 +197,8 @@ def test_cli_writes_tables_and_plot_and_reports_failed_jobs(sweep, capsys):
     assert (sweep / "sweep.png").read_bytes()[:8] == PNG_MAGIC
     assert main([str(sweep / "nope")]) == 2
     assert "does not exist" in capsys.readouterr().err
+    assert main([str(sweep), "--plot", "x=segmenter.kappa", "--y", "replay.sucess_rate", "--where", "seed=0"]) == 0  # a typo
+    assert "warning: no job has values of 'replay.sucess_rate'; plotted 'replay.success_rate' instead" in capsys.readouterr().err
 
 
 def test_write_error_file_first_line_is_type_and_message(tmp_path):
@@ -266,7 +268,8 @@ def test_example_sweep_config_composes(tmp_path):
         cfg = compose("run", overrides=["+sweep=example"], return_hydra_config=True)
     assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
     params = dict(cfg.hydra.sweeper.params)
-    assert params["segmenter"] == "bparhmm,arhmm" and params["seed"] == "0,1,2"
+    # 2 x 2 x 3 = 12 jobs, as the file and the README say; collecting them by frames.distance_threshold and segmenter pools only seeds
+    assert params == {"segmenter": "bparhmm,arhmm", "frames.distance_threshold": "0.03,0.05", "seed": "0,1,2"}
     assert cfg.hydra.callbacks.record_failure._target_ == "lfud.sweeps.RecordFailure"
     assert cfg.segmenter.num_chains == 2 and cfg.segmenter.num_iterations == 100 and cfg.segmenter.n_jobs == 1
     assert "distance_threshold" in cfg.frames  # the swept key exists in the default frames option

@@ -13,7 +13,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from lfud.demonstration import Demonstration
-from lfud.errors import InputError
+from lfud.errors import ConfigError, InputError
 from lfud.frames import FrameAssignment
 from lfud.perception import ObjectObservation
 from lfud.policy import Plan
@@ -413,8 +413,10 @@ def test_load_learned_rejects_a_run_of_other_demonstrations(tmp_path):
     short = PreprocessedDemos(times, [np.zeros((5, 8)), np.zeros((3, 8))], [], np.zeros(8), np.ones(8), times, DIMENSION_NAMES)
     with pytest.raises(ValueError, match="use the preprocess options of that run"):
         load_learned(tmp_path, demos, short)
-    with pytest.raises(FileNotFoundError, match="no segmentation.npz"):
+    with pytest.raises(FileNotFoundError, match="learn_dir .*nowhere does not exist"):
         load_learned(tmp_path / "nowhere", demos, pre)
+    with pytest.raises(FileNotFoundError, match=rf"library has no segmentation.npz: .*; did you mean {tmp_path} \(the run that holds it\)"):
+        load_learned(tmp_path / "library", demos, pre)
 
 
 def test_load_learned_names_the_dataset_or_preprocess_option_that_differs(tmp_path):
@@ -481,3 +483,12 @@ def test_viz_configs_name_the_visualisers_and_their_arguments():
     params = set(inspect.signature(RerunVisualizer).parameters)
     assert set(rerun_cfg) - {"_target_"} <= params and set(none_cfg) == {"_target_"}
     assert OmegaConf.to_container(rerun_cfg)["path"] == "${hydra:runtime.output_dir}/lfud.rrd" and rerun_cfg.spawn is False
+
+
+def test_spawning_the_viewer_without_a_display_is_a_clear_error(monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    with pytest.raises(ConfigError, match="spawning the rerun viewer needs a display"):
+        RerunVisualizer(spawn=True).open()

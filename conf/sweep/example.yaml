@@ -33,7 +33,6 @@ hydra:
       segmenter: bparhmm,arhmm
       frames.distance_threshold: 0.03,0.05   # m, endpoint clustering link distance
       seed: 0,1,2
-      policy.K: 50,100                       # DMP spring gain
   callbacks:
     # a failed job's exception goes into its own error.txt (lfud.sweeps.RecordFailure)
     record_failure:

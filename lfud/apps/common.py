@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue
 
 from lfud.errors import ConfigError
 from lfud.plugins import register_entry_point_plugins
@@ -58,7 +59,7 @@ def user_errors_reported(cfg: DictConfig) -> Iterator[None]:
     """Around a Hydra task function's body: a user's mistake is reported in one line, not a traceback.
 
     An :class:`lfud.errors.LfudError` (or an error raised from one, as ``hydra.utils.instantiate``
-    wraps a constructor's) prints ``<program>: error: <message>`` on stderr, is written into the
+    wraps a constructor's), or a required setting left out (``???`` in the config), prints ``<program>: error: <message>`` on stderr, is written into the
     run's ``error.txt`` as :class:`lfud.sweeps.RecordFailure` would, and exits with status 1.
     A plugin names its own option (``kappa must be ...``); where that name is an option of just one
     config group of ``cfg``, the message gets the group (``segmenter.kappa must be ...``).
@@ -74,12 +75,14 @@ def user_errors_reported(cfg: DictConfig) -> Iterator[None]:
         from lfud.errors import user_error_in
         from lfud.sweeps import write_error_file
 
-        user_error = user_error_in(err)
+        user_error = err if isinstance(err, MissingMandatoryValue) else user_error_in(err)
         if user_error is None or os.environ.get("HYDRA_FULL_ERROR") == "1" or HydraConfig.get().mode == RunMode.MULTIRUN:
             raise
         write_error_file(output_dir(), err)
         message = str(user_error)
-        if isinstance(user_error, ConfigError):
+        if isinstance(user_error, MissingMandatoryValue):  # a ``???`` in the app's config
+            message = f"{user_error.full_key} is required: add {user_error.full_key}=... to the command line"
+        elif isinstance(user_error, ConfigError):
             message = with_config_group(message, cfg)
         print(f"{Path(sys.argv[0]).name}: error: {message}", file=sys.stderr)
         raise SystemExit(1) from None

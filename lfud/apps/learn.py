@@ -33,6 +33,7 @@ def main(cfg: DictConfig) -> None:
         with build(cfg, "viz") as viz:
             result = learn(cfg, output_dir(), viz)
         print(result.summary())
+        print(f"outputs in {output_dir()}")
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ def main(cfg: DictConfig) -> None:
         metrics = replay_metrics(trials)
         write_json_atomic(output_dir() / "replay.json", metrics)
         print("\n".join(replay_summary_lines(metrics)))
+        print(f"outputs in {output_dir()}")
 
 
 if __name__ == "__main__":

@@ -54,9 +54,12 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: d
 
     learn_dir = Path(learn_dir)
     npz_path, json_path = learn_dir / "segmentation.npz", learn_dir / "learn.json"
+    if not learn_dir.exists():
+        raise InputNotFoundError(f"learn_dir {learn_dir} does not exist")
     for path in (npz_path, json_path):
         if not path.is_file():
-            raise InputNotFoundError(f"learn_dir {learn_dir} has no {path.name}: expected the output folder of an lfud-learn run")
+            hint = f"; did you mean {learn_dir.parent} (the run that holds it)?" if (learn_dir.parent / path.name).is_file() else ""
+            raise InputNotFoundError(f"learn_dir {learn_dir} has no {path.name}: expected the output folder of an lfud-learn run{hint}")
     try:
         learned = json.loads(json_path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:

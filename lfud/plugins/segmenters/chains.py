@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -203,7 +204,8 @@ def run_one_chain(
     if progress:
         from tqdm.auto import tqdm
 
-        sweeps = tqdm(sweeps, desc=f"chain {position}", position=position, leave=False)
+        # into a log file rather than a terminal, redraw every 30 s, not ten times a second
+        sweeps = tqdm(sweeps, desc=f"chain {position}", position=position, leave=False, mininterval=0.1 if sys.stderr.isatty() else 30.0)
     start = time.perf_counter()
     for it in sweeps:
         chain.sweep()
@@ -232,8 +234,9 @@ def run_chains(
     that many worker processes (:func:`lfud.workers.run_in_workers`; ``chain_factory`` and
     ``factory_kwargs`` must then be picklable, the factory importable at module level).
     """
-    if num_chains < 1 or num_iterations < 1:
-        raise ConfigError(f"num_chains and num_iterations must be >= 1, got {num_chains}, {num_iterations}")
+    for name, value in (("num_chains", num_chains), ("num_iterations", num_iterations)):
+        if value < 1:
+            raise ConfigError(f"{name} must be >= 1, got {value}")
     if n_jobs < 1:
         raise ConfigError(f"n_jobs must be >= 1, got {n_jobs}")
     seeds = np.random.SeedSequence(seed).spawn(num_chains)
