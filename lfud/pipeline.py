@@ -36,6 +36,13 @@ def build(cfg: DictConfig, group: str, **runtime: Any) -> Any:
     return instantiate(plugin_config(cfg, group, **runtime))
 
 
+def check_params(plugin: Any) -> None:
+    """Call the plugin's optional ``check_params()`` (options checked without data, raising a ConfigError)."""
+    check = getattr(plugin, "check_params", None)
+    if callable(check):
+        check()
+
+
 def plugin_config(cfg: DictConfig, group: str, **runtime: Any) -> dict[str, Any]:
     """``cfg.<group>`` as a plain dict for ``hydra.utils.instantiate``, interpolations resolved, with the
     runtime arguments the plugin accepts (e.g. ``seed``) filled in.
@@ -137,25 +144,28 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
     oracle that benchmarks use to test replay on its own).
     """
     check_seed(cfg.seed, "seed")
+    # Every plugin is built, and its options checked, before any data is read: a bad value fails at once.
+    preprocessor = build(cfg, "preprocess")
+    segmenter = build(cfg, "segmenter", seed=cfg.seed) if segment is None else None
+    frame_inferer = build(cfg, "frames")
+    for plugin in (preprocessor, segmenter, frame_inferer, build(cfg, "policy")):
+        check_params(plugin)
     timer = StageTimer()
     with timer("load"):
         demos = build(cfg, "dataset").load()
     if not demos:
         raise InputError("the dataset has no demonstrations")
     with timer("preprocess"):
-        pre = build(cfg, "preprocess").transform(demos)
+        pre = preprocessor.transform(demos)
         # Smoothing helps the segmenter but moves where a skill really ends (the default 1 s
         # window lifts the grasp point by ~3 cm): frame endpoints and skill examples are cut
         # from the same steps without smoothing.
         unsmoothed = build(cfg, "preprocess", smoothing_radius=0).transform(demos)
     with timer("segment"):
-        if segment is None:
-            segmentation = build(cfg, "segmenter", seed=cfg.seed).segment(pre.normalized)
-        else:
-            segmentation = segment(demos, pre)
+        segmentation = segmenter.segment(pre.normalized) if segment is None else segment(demos, pre)
     with timer("frames"):
         ee_poses = [series[:, :7] for series in unsmoothed.raw]
-        assignment = build(cfg, "frames").infer(segmentation, ee_poses, [d.object_poses for d in demos])
+        assignment = frame_inferer.infer(segmentation, ee_poses, [d.object_poses for d in demos])
     with timer("skills"):
         library = build_library(demos, pre, segmentation, assignment, lambda: build(cfg, "policy"), examples=unsmoothed)
     labels_original = [pre.labels_to_original(lab, i) for i, lab in enumerate(segmentation.labels)]

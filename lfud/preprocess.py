@@ -246,7 +246,7 @@ class Preprocessor:
             statistics: ``(mean (D,), scale (D,))`` to normalise with (e.g. a previous result's
                 :attr:`PreprocessedDemos.statistics`); ``None`` computes them from ``demos``.
         """
-        self._check_params()
+        self.check_params()
         if len(demos) == 0:
             raise ValueError("need at least one demonstration")
         original_times, times, raw = [], [], []
@@ -315,7 +315,7 @@ class Preprocessor:
             )
         return default_arm().forward(demo.joint_positions)
 
-    def _check_params(self) -> None:
+    def check_params(self) -> None:
         if self.rate_hz is not None and not self.rate_hz > 0:
             raise ConfigError(f"rate_hz must be > 0 or None, got {self.rate_hz}")
         if self.smoothing_radius < 0 or int(self.smoothing_radius) != self.smoothing_radius:

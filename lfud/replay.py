@@ -494,9 +494,9 @@ class Replayer:
         self.seed = seed
         self.demo_attempts = demo_attempts
         self.hold_failed_goals = hold_failed_goals
-        self._check_params()
+        self.check_params()
 
-    def _check_params(self) -> None:
+    def check_params(self) -> None:
         check_replayer_arguments(self.policy_settings, **{name: getattr(self, name) for name in _ARGUMENT_RULES})
         if not isinstance(self.library, SkillLibrary):
             raise TypeError(f"library must be a lfud.skills.SkillLibrary, got {type(self.library).__name__}")

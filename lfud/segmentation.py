@@ -115,6 +115,8 @@ class Segmenter(Protocol):
 
     Constructor arguments are hyperparameters only (``seed``, ``num_chains``,
     ``num_iterations``, ...); ``segment`` does the work and is deterministic for a given seed.
+    Optionally, ``check_params()`` raises a :class:`lfud.errors.ConfigError` for a bad option
+    without any data; the apps call it (on every plugin that has it) before loading the dataset.
     """
 
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:

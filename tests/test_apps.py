@@ -69,6 +69,10 @@ def test_a_user_error_is_one_line_naming_the_setting(tmp_path):
     res = subprocess.run([str(BIN / "lfud-replay"), "library=outputs/nope", f"hydra.run.dir={tmp_path / 'replay'}"],
                          capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
     assert res.returncode == 1 and f"lfud-replay: error: skill library {tmp_path / 'outputs' / 'nope'} does not exist" in res.stderr, res.stderr
+    # options are checked before any data is read: the bad value is reported, not the missing dataset
+    res = subprocess.run([str(BIN / "lfud-learn"), "segmenter.kappa=-1", f"dataset.root={tmp_path / 'nope'}", f"hydra.run.dir={tmp_path / 'early'}"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+    assert res.returncode == 1 and "lfud-learn: error: segmenter.kappa must be a number > 0, got -1" in res.stderr, res.stderr
     # a required setting left out
     res = subprocess.run([str(BIN / "lfud-replay"), f"hydra.run.dir={tmp_path / 'nolib'}"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
     assert res.returncode == 1 and "lfud-replay: error: library is required: add library=... to the command line" in res.stderr, res.stderr

@@ -84,3 +84,16 @@ def test_state_and_transition_steps_visit_each_state_sequence_with_its_exact_pos
         visits[z] = visits.get(z, 0) + 1
     total_variation = 0.5 * sum(abs(visits.get(z, 0) / sweeps - p) for z, p in exact.items())
     assert total_variation < 0.025, total_variation
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"num_states": 0}, "num_states must be >= 1"), ({"kappa": -1.0}, "kappa must be >= 0"), ({"alpha": 0.0}, "alpha must be > 0"),
+    ({"num_chains": 0}, "num_chains must be >= 1"), ({"ar_order": 0}, "ar_order must be >= 1"),
+    ({"sigma_scale": 0.0}, "sigma_scale must be > 0"), ({"chain_selection": "best"}, "chain_selection must be one of"),
+])
+def test_check_params_names_the_bad_option_without_data(options, message):
+    from lfud.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=message):
+        ARHMM(**options).check_params()
+    ARHMM().check_params()  # the defaults pass

@@ -111,7 +111,7 @@ class EndpointClusterFrames:
         self.min_cluster_size = min_cluster_size
         self.arrangement_tolerance = arrangement_tolerance
 
-    def _check_params(self) -> None:
+    def check_params(self) -> None:
         if not (np.isfinite(self.distance_threshold) and self.distance_threshold > 0):
             raise ConfigError(f"distance_threshold must be a positive distance in metres, got {self.distance_threshold!r}")
         if not (np.isfinite(self.orientation_weight) and self.orientation_weight >= 0):
@@ -128,7 +128,7 @@ class EndpointClusterFrames:
         candidate_frames: Sequence[Mapping[str, np.ndarray]],
     ) -> FrameAssignment:
         """Assign frames by endpoint clustering; see the module docstring for the rule."""
-        self._check_params()
+        self.check_params()
         table = endpoints_in_frames(segmentation, ee_poses, candidate_frames)
         labels, available = table.labels, table.available()
         arrangement = arrangement_ids(candidate_frames, self.arrangement_tolerance)

@@ -57,7 +57,7 @@ class EndpointVarianceFrames:
         self.orientation_weight = orientation_weight
         self.min_segments = min_segments
 
-    def _check_params(self) -> None:
+    def check_params(self) -> None:
         if not (np.isfinite(self.max_spread) and self.max_spread > 0):
             raise ConfigError(f"max_spread must be a positive distance in metres, got {self.max_spread!r}")
         if not (np.isfinite(self.orientation_weight) and self.orientation_weight >= 0):
@@ -82,7 +82,7 @@ class EndpointVarianceFrames:
         candidate_frames: Sequence[Mapping[str, np.ndarray]],
     ) -> FrameAssignment:
         """Assign each label's segments the frame of lowest endpoint spread (or ``None``)."""
-        self._check_params()
+        self.check_params()
         table = endpoints_in_frames(segmentation, ee_poses, candidate_frames)
         labels, available = table.labels, table.available()
         frames: list[str | None] = [None] * len(table.segments)

@@ -325,7 +325,7 @@ class DMPPolicy:
         """The damping gain actually used: ``D``, or ``2√K``."""
         return 2.0 * math.sqrt(self.K) if self.D is None else float(self.D)
 
-    def _check_params(self) -> None:
+    def check_params(self) -> None:
         if not (np.isfinite(self.K) and self.K > 0):
             raise ConfigError(f"K must be a positive gain, got {self.K!r}")
         if not (np.isfinite(self.damping) and self.damping >= 0):
@@ -362,7 +362,7 @@ class DMPPolicy:
         Returns:
             ``self``.
         """
-        self._check_params()
+        self.check_params()
         times = np.asarray(times, dtype=np.float64)
         poses = np.asarray(poses, dtype=np.float64)
         if times.ndim != 1 or times.size < 3:
@@ -627,7 +627,7 @@ class DMPPolicy:
             ValueError: naming the key, when a key is missing, has the wrong shape or type, or the
                 state was learned with another ``approximator`` / ``orientation`` than this policy's.
         """
-        self._check_params()
+        self.check_params()
         for key in ("approximator", "orientation"):
             if key not in state:
                 raise ValueError(f"DMP state lacks {key!r}")

@@ -31,6 +31,7 @@ from lfud.plugins.segmenters.ar_emissions import (
 from lfud.plugins.segmenters.chains import (
     ARSequences,
     build_mniw_prior,
+    check_common_options,
     compact_labels,
     kept_sweeps,
     labels_for_all_steps,
@@ -229,12 +230,19 @@ class ARHMM:
         self.selection_burn_in = selection_burn_in
         self.selection_samples_per_chain = selection_samples_per_chain
 
-    def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
-        """Segment ``(T_i, D)`` sequences into at most ``num_states`` shared labels."""
+    def check_params(self) -> None:
+        """Raise a ConfigError naming the first bad option; needs no data (the apps call it before loading any)."""
+        check_common_options(self)
         if self.num_states < 1:
             raise ConfigError(f"num_states must be >= 1, got {self.num_states}")
-        if not (self.alpha > 0 and self.kappa >= 0):
-            raise ConfigError(f"need alpha > 0 and kappa >= 0, got {self.alpha}, {self.kappa}")
+        if not self.alpha > 0:
+            raise ConfigError(f"alpha must be > 0, got {self.alpha}")
+        if not self.kappa >= 0:
+            raise ConfigError(f"kappa must be >= 0, got {self.kappa}")
+
+    def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
+        """Segment ``(T_i, D)`` sequences into at most ``num_states`` shared labels."""
+        self.check_params()
         data = ARSequences.from_sequences(sequences, self.ar_order, self.affine)
         prior = build_mniw_prior(
             sequences, self.ar_order, self.sigma_scale, self.precision_scale, self.dof_offset,

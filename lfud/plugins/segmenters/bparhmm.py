@@ -45,6 +45,7 @@ from lfud.plugins.segmenters.ar_emissions import (
 from lfud.plugins.segmenters.chains import (
     ARSequences,
     build_mniw_prior,
+    check_common_options,
     compact_labels,
     kept_sweeps,
     labels_for_all_steps,
@@ -832,8 +833,14 @@ class BPARHMM:
             unique_z_moves=bool(self.unique_z_moves),
         )
 
+    def check_params(self) -> None:
+        """Raise a ConfigError naming the first bad option; needs no data (the apps call it before loading any)."""
+        check_common_options(self)
+        self._settings()
+
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
         """Segment ``(T_i, D)`` sequences into labels shared across sequences (see class docstring)."""
+        self.check_params()
         data = ARSequences.from_sequences(sequences, self.ar_order, self.affine)
         prior = build_mniw_prior(
             sequences, self.ar_order, self.sigma_scale, self.precision_scale, self.dof_offset,

@@ -108,6 +108,25 @@ def validate_sequences(sequences: Sequence[np.ndarray], order: int) -> list[np.n
     return arrays
 
 
+def check_prior_scaling(sigma_scale: float, precision_scale: float, dof_offset: float) -> None:
+    """The options of :func:`build_mniw_prior` that need no data."""
+    if dof_offset <= 1:
+        raise ConfigError(f"dof_offset must be > 1 so that E[Sigma] exists, got {dof_offset}")
+    for name, value in (("sigma_scale", sigma_scale), ("precision_scale", precision_scale)):
+        if not value > 0:
+            raise ConfigError(f"{name} must be > 0, got {value}")
+
+
+def check_common_options(segmenter: Any) -> None:
+    """The options the AR-HMM and the BP-AR-HMM share, checked without data (their ``check_params``):
+    chain counts, AR order, prior scaling, chain selection."""
+    check_chain_counts(segmenter.num_chains, segmenter.num_iterations, segmenter.n_jobs)
+    if segmenter.ar_order < 1:
+        raise ConfigError(f"ar_order must be >= 1, got {segmenter.ar_order}")
+    check_prior_scaling(segmenter.sigma_scale, segmenter.precision_scale, segmenter.dof_offset)
+    kept_sweeps(segmenter.chain_selection, segmenter.num_iterations, segmenter.selection_burn_in, segmenter.selection_samples_per_chain)
+
+
 def build_mniw_prior(
     sequences: Sequence[np.ndarray],
     order: int,
@@ -127,10 +146,7 @@ def build_mniw_prior(
     ``Scoef * cov`` at ``dof_offset = 2``). Needs ``dof_offset > 1`` so the mean exists.
     """
     d = np.asarray(sequences[0]).shape[1]
-    if dof_offset <= 1:
-        raise ConfigError(f"dof_offset must be > 1 so that E[Sigma] exists, got {dof_offset}")
-    if sigma_scale <= 0 or precision_scale <= 0:
-        raise ConfigError(f"sigma_scale and precision_scale must be > 0, got {sigma_scale}, {precision_scale}")
+    check_prior_scaling(sigma_scale, precision_scale, dof_offset)
     cov = first_difference_covariance(sequences, include_junctions=include_junction_differences, ddof=difference_ddof)
     if diagonal_sigma:
         cov = np.diag(np.diag(cov))
@@ -216,6 +232,13 @@ def run_one_chain(
     return ChainResult(labels=chain.labels(), log_likelihood_trace=trace, extras=chain.summary(), seconds=seconds, samples=samples)
 
 
+def check_chain_counts(num_chains: int, num_iterations: int, n_jobs: int) -> None:
+    """The counts of :func:`run_chains`: each at least 1."""
+    for name, value in (("num_chains", num_chains), ("num_iterations", num_iterations), ("n_jobs", n_jobs)):
+        if value < 1:
+            raise ConfigError(f"{name} must be >= 1, got {value}")
+
+
 def run_chains(
     chain_factory: Callable[..., Any],
     factory_kwargs: dict,
@@ -234,11 +257,7 @@ def run_chains(
     that many worker processes (:func:`lfud.workers.run_in_workers`; ``chain_factory`` and
     ``factory_kwargs`` must then be picklable, the factory importable at module level).
     """
-    for name, value in (("num_chains", num_chains), ("num_iterations", num_iterations)):
-        if value < 1:
-            raise ConfigError(f"{name} must be >= 1, got {value}")
-    if n_jobs < 1:
-        raise ConfigError(f"n_jobs must be >= 1, got {n_jobs}")
+    check_chain_counts(num_chains, num_iterations, n_jobs)
     seeds = np.random.SeedSequence(seed).spawn(num_chains)
     if n_jobs == 1 or num_chains == 1:
         return [run_one_chain(chain_factory, factory_kwargs, s, num_iterations, c, progress, keep_sweeps) for c, s in enumerate(seeds)]
