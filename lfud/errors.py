@@ -10,6 +10,7 @@ traceback too. Each class also derives from the built-in exception that fits (``
 
 from __future__ import annotations
 
+import difflib
 import inspect
 import numbers
 import types
@@ -64,10 +65,11 @@ def check_option_types(target: Any, options: Mapping[str, Any], prefix: str) -> 
     An argument annotated (or defaulting to) ``bool``, ``int``, ``float`` or ``str``, or an
     ``Optional`` of one, must get a value of that type: an int passes for a float, a bool for
     nothing but a bool. Other annotations (lists, mappings, unions) are left to ``target``.
-    Names in messages are ``<prefix>.<argument>``.
+    Names in messages are ``<prefix>.<argument>``. An option ``target`` does not take (and it takes
+    no ``**kwargs``) is an error too, with the closest option name as a suggestion.
 
     Raises:
-        ConfigError: naming the first argument whose value has the wrong type.
+        ConfigError: naming the first unknown option, or the first whose value has the wrong type.
     """
     try:
         params = inspect.signature(target).parameters
@@ -77,9 +79,15 @@ def check_option_types(target: Any, options: Mapping[str, Any], prefix: str) -> 
         hints = typing.get_type_hints(target.__init__ if inspect.isclass(target) else target)
     except Exception:  # noqa: BLE001 - an annotation that does not evaluate: fall back to the defaults
         hints = {}
+    takes_any = any(p.kind == p.VAR_KEYWORD for p in params.values())
     for name, value in options.items():
         param = params.get(name)
         if param is None:
+            if not takes_any:  # ``+segmenter.kapa=5`` passes Hydra's own check; the constructor would raise a TypeError
+                known = [n for n, p in params.items() if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+                close = difflib.get_close_matches(name, known, n=1)
+                hint = f"did you mean {prefix}.{close[0]}?" if close else f"its options: {', '.join(known)}"
+                raise ConfigError(f"{prefix}.{name} is not an option of {getattr(target, '__qualname__', target)}; {hint}")
             continue
         kind, optional = _simple_kind(hints.get(name), param.default)
         if kind is None or (value is None and optional):

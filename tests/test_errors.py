@@ -15,7 +15,7 @@ class _Plugin:
 
 @pytest.mark.parametrize("options", [
     {"rate_hz": 10}, {"rate_hz": 2.5}, {"steps": 4}, {"name": "b"}, {"flag": True}, {"limit": None}, {"limit": 3},
-    {"untyped": 2}, {"anything": [1, "x"]}, {"not_an_argument": "left to the plugin"},
+    {"untyped": 2}, {"anything": [1, "x"]},
 ])
 def test_option_types_that_fit_pass(options):
     check_option_types(_Plugin, options, "group")
@@ -67,3 +67,16 @@ def test_an_unannotated_integer_default_takes_a_number():
     check_option_types(Plugin, {"scale": 0.5}, "group")
     with pytest.raises(ConfigError, match="group.scale must be a number"):
         check_option_types(Plugin, {"scale": "x"}, "group")
+
+
+def test_an_option_the_plugin_does_not_take_is_named_with_the_closest_one():
+    with pytest.raises(ConfigError, match=r"group\.rate_hs is not an option of .*_Plugin; did you mean group\.rate_hz\?$"):
+        check_option_types(_Plugin, {"rate_hs": 10.0}, "group")
+    with pytest.raises(ConfigError, match=r"group\.zzz is not an option of .*_Plugin; its options: rate_hz, steps, name, flag"):
+        check_option_types(_Plugin, {"zzz": 10.0}, "group")
+
+    class TakesAnything:
+        def __init__(self, **options):
+            pass
+
+    check_option_types(TakesAnything, {"whatever": 1}, "group")
