@@ -18,6 +18,8 @@ from __future__ import annotations
 import lfud.apps  # noqa: F401  (process environment first)
 
 import json
+import shutil
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -172,7 +174,8 @@ def main(cfg: DictConfig) -> None:
     with user_errors_reported(cfg):
         path = visualize(cfg, output_dir() / "lfud.rrd")
         if path is not None and path.is_file():
-            print(f"recording written to {path}  (open it with: rerun {path})")
+            viewer = shutil.which("rerun") or Path(sys.executable).parent / "rerun"  # the venv's, when it is not activated
+            print(f"recording written to {path}  (open it with: {viewer} {path})")
         elif path is not None:
             print(f"nothing recorded to {path}: rerun logging is disabled (RERUN=off)")
 
