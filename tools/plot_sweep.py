@@ -3,7 +3,7 @@
 Runs, on the embedded whiteboard-survey demonstrations, with the joblib launcher:
 
     lfud-run --multirun segmenter=bparhmm,arhmm segmenter.num_iterations=10,30,100,300 seed=0,1,2
-             segmenter.num_chains=2 segmenter.n_jobs=1 segmenter.progress=false   (24 jobs)
+             segmenter.num_chains=2 segmenter.n_jobs=1 segmenter.progress=false replay.n_jobs=1   (24 jobs)
 
 then collects the jobs (lfud.sweeps.collect_sweep), writes sweep.csv / sweep.parquet into the
 sweep directory and plots ``--y`` (default replay.success_rate) against the number of Gibbs
@@ -34,6 +34,7 @@ SWEEP = [
     "segmenter.n_jobs=1",
     "segmenter.progress=false",
     "replay.num_configs=10",
+    "replay.n_jobs=1",  # the jobs run two at a time already: one process each
 ]
 
 
