@@ -32,6 +32,12 @@ def atomic_output(path: Path) -> Iterator[Path]:
         raise
 
 
+def user_path(path: str | os.PathLike) -> Path:
+    """A path a user gave: ``~`` expanded, a relative one taken from the current directory (the apps never
+    change directory), so that it means the same when it is recorded and read back elsewhere."""
+    return Path(path).expanduser().absolute()
+
+
 def read_npz_arrays(path: Path) -> dict[str, np.ndarray]:
     """Every array of the ``.npz`` at ``path``, never unpickling (files come from users).
 

@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from lfud.demonstration import Demonstration
 from lfud.errors import ConfigError, InputError, check_option_types
-from lfud.files import StageTimer, write_json_atomic
+from lfud.files import StageTimer, user_path, write_json_atomic
 from lfud.frames import FrameAssignment
 from lfud.preprocess import PreprocessedDemos
 from lfud.segmentation import Segmentation
@@ -214,23 +214,22 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
         if group in cfg:
             payload[group] = plugin_config(cfg, group)
     if isinstance(payload.get("dataset", {}).get("root"), str):
-        payload["dataset"]["root"] = str(Path(payload["dataset"]["root"]).expanduser().absolute())
+        payload["dataset"]["root"] = str(user_path(payload["dataset"]["root"]))
     write_json_atomic(out_dir / "learn.json", payload)
     result.library.save(out_dir / "library", overwrite=True)
 
 
-def check_seed(value: Any, name: str) -> None:
-    """A seed must be a whole number >= 0 (numpy's own message, "expected non-negative integer", names no option)."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
+def check_seed(value: Any, name: str, minimum: int = 0) -> int:
+    """``value`` if it is a whole number >= ``minimum`` (a seed: numpy's own message, "expected non-negative
+    integer", names no option; also a count such as ``replay.n_jobs``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
 
 
 def replay_jobs(cfg: DictConfig) -> int:
     """``cfg.replay.n_jobs``, the number of worker processes replaying trials (1: in this process; absent: 1)."""
-    n_jobs = cfg.replay.get("n_jobs", 1)
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
-        raise ConfigError(f"replay.n_jobs must be an integer >= 1, got {n_jobs!r}")
-    return n_jobs
+    return check_seed(cfg.replay.get("n_jobs", 1), "replay.n_jobs", minimum=1)
 
 
 def check_replay_config(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:

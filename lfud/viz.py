@@ -271,18 +271,25 @@ class NullVisualizer:
         return None
 
 
-def _check_viewer_can_start() -> None:
-    """Before ``spawn``: a Linux viewer needs a display (without one it dies and the stream waits for it),
-    and rerun looks for its ``rerun`` executable on ``PATH`` only: use the one beside this interpreter."""
+def rerun_viewer() -> Path:
+    """The ``rerun`` viewer executable: the one on ``PATH``, else the one beside this interpreter (the
+    virtual environment's, when it is not activated)."""
     import shutil
 
+    found = shutil.which("rerun")
+    return Path(found) if found else Path(sys.executable).parent / "rerun"
+
+
+def _check_viewer_can_start() -> None:
+    """Before ``spawn``: a Linux viewer needs a display (without one it dies and the stream waits for it),
+    and rerun looks for its ``rerun`` executable on ``PATH`` only: put the one :func:`rerun_viewer` finds there."""
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise ConfigError("spawning the rerun viewer needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set: record to an "
                           ".rrd file instead (lfud-viz without spawn=true, or viz=rerun without viz.spawn=true) and open it with "
                           "'rerun <file>' where there is a screen")
-    here = Path(sys.executable).parent
-    if shutil.which("rerun") is None and (here / "rerun").is_file():
-        os.environ["PATH"] = os.pathsep.join([str(here), os.environ.get("PATH", "")])
+    viewer = rerun_viewer()
+    if viewer.is_file() and str(viewer.parent) not in os.environ.get("PATH", "").split(os.pathsep):
+        os.environ["PATH"] = os.pathsep.join([str(viewer.parent), os.environ.get("PATH", "")])
 
 
 class RerunVisualizer:

@@ -30,12 +30,6 @@ def repo_path(path: str | Path) -> Path:
     return path if path.is_absolute() else REPO_ROOT / path
 
 
-def user_path(path: str | Path) -> Path:
-    """A path the user gave on the command line: ``~`` expanded, relative ones from the current directory
-    (as ``dataset.root`` and Hydra's ``outputs/`` are: the apps never change directory)."""
-    return Path(path).expanduser().absolute()
-
-
 if not OmegaConf.has_resolver("lfud_path"):  # ${lfud_path:datasets/x} in configs
     OmegaConf.register_new_resolver("lfud_path", lambda relative: str(repo_path(relative)))
 

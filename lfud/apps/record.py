@@ -16,7 +16,8 @@ import lfud.apps  # noqa: F401  (process environment first)
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR, user_path
+from lfud.apps.common import CONFIG_DIR
+from lfud.files import user_path
 from lfud.recording import record_demonstrations
 
 

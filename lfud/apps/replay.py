@@ -14,7 +14,8 @@ import lfud.apps  # noqa: F401  (process environment first)
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR, user_path
+from lfud.apps.common import CONFIG_DIR
+from lfud.files import user_path
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="replay_app")

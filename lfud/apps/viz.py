@@ -18,8 +18,6 @@ from __future__ import annotations
 import lfud.apps  # noqa: F401  (process environment first)
 
 import json
-import shutil
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -128,9 +126,11 @@ def _check_same_inputs(learned: dict, inputs: dict[str, dict], learn_dir: Path) 
 def _same_dataset_root(then: object, now: object) -> bool:
     """The same folder, or (a run from another clone or machine) a dataset with the same ``meta/info.json``;
     a learned root that is not here cannot be compared and passes (the label lengths are still checked)."""
+    from lfud.files import user_path
+
     if not (isinstance(then, str) and isinstance(now, str)):
         return then == now
-    then_path, now_path = Path(then).expanduser().absolute(), Path(now).expanduser().absolute()
+    then_path, now_path = user_path(then), user_path(now)
     if then_path == now_path or not (then_path / "meta" / "info.json").is_file():
         return True
     try:
@@ -141,7 +141,7 @@ def _same_dataset_root(then: object, now: object) -> bool:
 
 def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     """Load, preprocess, (read the learned segmentation), log; returns the ``.rrd`` written, if any."""
-    from lfud.apps.common import user_path
+    from lfud.files import user_path
     from lfud.errors import InputError
     from hydra.utils import instantiate
 
@@ -174,8 +174,9 @@ def main(cfg: DictConfig) -> None:
     with user_errors_reported(cfg):
         path = visualize(cfg, output_dir() / "lfud.rrd")
         if path is not None and path.is_file():
-            viewer = shutil.which("rerun") or Path(sys.executable).parent / "rerun"  # the venv's, when it is not activated
-            print(f"recording written to {path}  (open it with: {viewer} {path})")
+            from lfud.viz import rerun_viewer
+
+            print(f"recording written to {path}  (open it with: {rerun_viewer()} {path})")
         elif path is not None:
             print(f"nothing recorded to {path}: rerun logging is disabled (RERUN=off)")
 

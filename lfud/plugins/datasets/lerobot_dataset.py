@@ -7,6 +7,7 @@ from typing import Sequence
 
 from lfud.dataset import load_demonstrations
 from lfud.demonstration import Demonstration
+from lfud.files import user_path
 
 
 class LeRobotDemonstrations:
@@ -22,4 +23,4 @@ class LeRobotDemonstrations:
         self.episodes = episodes
 
     def load(self) -> list[Demonstration]:
-        return load_demonstrations(Path(self.root).expanduser(), episodes=self.episodes)
+        return load_demonstrations(user_path(self.root), episodes=self.episodes)
