@@ -12,6 +12,7 @@ Units: positions in metres, quaternions scalar-last, gripper opening in ``[0, 1]
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -19,7 +20,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from lfud.demonstration import Demonstration
-from lfud.errors import ConfigError
+from lfud.errors import ConfigError, InputError
 from lfud.geometry import make_quaternions_continuous, normalize_quaternions
 
 #: Names of the preprocessed dimensions (the first seven without the gripper).
@@ -93,9 +94,9 @@ def first_difference_scale(series: Sequence[np.ndarray], *, across_junctions: bo
             formula, differences of the concatenation, which also counts the jump from the end
             of one sequence to the start of the next (bparhmm.md §3 "Known flaw").
 
-    Dimensions whose differences have no spread (all equal up to rounding, relative 1e-9 of
-    their magnitude; e.g. a gripper never used) get scale 1, so normalising centres them
-    instead of dividing by (almost) zero.
+    Dimensions that never move (:func:`still_dimensions` in every sequence; e.g. a gripper never
+    used), or whose differences have no spread (all equal up to rounding), get scale 1, so
+    normalising centres them instead of dividing by round-off (values of about ±268 came out).
     """
     arrays = [np.asarray(s, dtype=np.float64) for s in series]
     if across_junctions:
@@ -105,8 +106,51 @@ def first_difference_scale(series: Sequence[np.ndarray], *, across_junctions: bo
     if differences.shape[0] < 2:
         raise ValueError(f"need at least 2 first differences to estimate the scale, got {differences.shape[0]} (sequences too short)")
     scale = np.std(differences, axis=0, ddof=1)
-    spread = scale > 1e-9 * np.max(np.abs(differences), axis=0)
+    spread = (scale > 1e-9 * np.max(np.abs(differences), axis=0)) & ~still_dimensions(arrays).all(axis=0)
     return np.where(spread, scale, 1.0)
+
+
+#: A dimension of a series is still when its range is at most this fraction of its magnitude (at least 1).
+#: Forward kinematics, slerp and smoothing of a constant leave round-off of ~1e-16 relative (float64
+#: epsilon 2.2e-16, a few operations deep); 1e-9 is a million times that and still far below any
+#: real motion in lfud's units (1 nm, 1e-9 of a unit quaternion, 1e-9 of the gripper's range). The
+#: floor of 1 on the magnitude is for values near 0 (qx of an upright tool), whose round-off comes
+#: from computations on values of order 1.
+STILL_TOLERANCE = 1e-9
+
+
+def still_dimensions(series: Sequence[np.ndarray]) -> np.ndarray:
+    """``(N, D)`` bool: per ``(T_i, D)`` series, which dimensions never move (range <= :data:`STILL_TOLERANCE` x max(1, max |value|))."""
+    rows = []
+    for s in series:
+        s = np.asarray(s, dtype=np.float64)
+        rows.append(np.ptp(s, axis=0) <= STILL_TOLERANCE * np.maximum(1.0, np.max(np.abs(s), axis=0)))
+    return np.array(rows, dtype=bool).reshape(len(rows), -1)
+
+
+def check_motion(series: Sequence[np.ndarray], demos: Sequence[Demonstration], names: Sequence[str]) -> None:
+    """Refuse a demonstration in which nothing moves; warn about a dimension that moves in none.
+
+    Raises:
+        InputError: naming the episodes (``Demonstration.episode_index``) whose every dimension is still.
+    Warns:
+        UserWarning: naming each dimension still in every demonstration (it gets scale 1 and
+        carries no information for the segmenter).
+    """
+    still = still_dimensions(series)
+    episodes = [d.episode_index if d.episode_index >= 0 else f"#{i}" for i, d in enumerate(demos)]
+    frozen = [str(e) for e, row in zip(episodes, still) if row.all()]
+    if frozen:
+        raise InputError(
+            f"episode{'s' if len(frozen) > 1 else ''} {', '.join(frozen)}: no motion at all (every dimension of "
+            f"{', '.join(names)} stays within {STILL_TOLERANCE:g} of its magnitude); a demonstration must move: leave it out (dataset.episodes=[...])"
+        )
+    for d in np.flatnonzero(still.all(axis=0)):
+        warnings.warn(
+            f"dimension '{names[d]}' never moves in episodes {', '.join(str(e) for e in episodes)} (range within "
+            f"{STILL_TOLERANCE:g} of its magnitude): it is centred, not scaled, and tells the segmenter nothing",
+            UserWarning, stacklevel=2,  # one place (Preprocessor.transform): shown once though learn() preprocesses twice
+        )
 
 
 @dataclass(frozen=True)
@@ -271,7 +315,8 @@ class Preprocessor:
                 )
         elif self.normalize:
             mean = np.concatenate(raw, axis=0).mean(axis=0)
-            scale = first_difference_scale(raw, across_junctions=self.junction_differences)
+            scale = first_difference_scale(raw, across_junctions=self.junction_differences)  # first: "too short" says more than "still"
+            check_motion(raw, demos, DIMENSION_NAMES[:dims])
         else:
             mean, scale = np.zeros(dims), np.ones(dims)
         normalized = [(series - mean) / scale for series in raw]

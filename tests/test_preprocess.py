@@ -9,6 +9,7 @@ from omegaconf import OmegaConf
 from scipy.spatial.transform import Rotation
 
 from lfud.demonstration import Demonstration
+from lfud.errors import InputError
 from lfud.geometry import quaternion_angle
 from lfud.preprocess import (
     DIMENSION_NAMES,
@@ -163,9 +164,41 @@ def test_normalisation_zero_mean_unit_within_sequence_difference_std():
     # A dimension that never changes is centred but not scaled (no division by zero).
     for demo in demos:
         demo.gripper[:] = 0.5
-    constant = Preprocessor(use_recorded_ee_pose=True).transform(demos)
+    with pytest.warns(UserWarning, match="dimension 'gripper' never moves"):
+        constant = Preprocessor(use_recorded_ee_pose=True).transform(demos)
     assert constant.scale[7] == 1.0
     np.testing.assert_allclose(np.concatenate(constant.normalized)[:, 7], 0.0, atol=1e-15)
+
+
+def _joint_demo(joints: np.ndarray, episode: int, gripper: float = 0.4) -> Demonstration:
+    """A demonstration from its ``(T, 7)`` arm joints (the default pose source: FK), a constant gripper."""
+    return Demonstration(joint_positions=joints, gripper=np.full(len(joints), gripper), fps=30.0, episode_index=episode)
+
+
+def _moving_joints(phase: float) -> np.ndarray:
+    t = np.linspace(0.0, 3.0, 90)[:, None]
+    return np.array([0.3, 0.2, 1.0, -1.2, 0.5, -0.8, 0.1]) + 0.3 * np.sin(t + phase + np.arange(7))
+
+
+def test_a_demonstration_without_motion_is_refused_naming_its_episode():
+    """Every frame equal to the first: FK, slerp and smoothing leave only round-off, which must not be segmented."""
+    still = _joint_demo(np.tile(_moving_joints(0.0)[0], (80, 1)), episode=2)
+    with pytest.raises(InputError, match=r"^episode 2: no motion at all \(every dimension of x, y, z, qx, qy, qz, qw, gripper"):
+        Preprocessor().transform([_joint_demo(_moving_joints(0.0), episode=0), still])
+
+
+def test_a_dimension_that_never_moves_warns_and_is_centred_not_scaled_by_round_off():
+    demos = [_joint_demo(_moving_joints(0.0), episode=0), _joint_demo(_moving_joints(1.0), episode=5)]
+    with pytest.warns(UserWarning, match=r"dimension 'gripper' never moves in episodes 0, 5"):
+        result = Preprocessor().transform(demos)
+    assert result.scale[7] == 1.0  # not the ~1e-17 spread of the smoothing's round-off
+    assert np.abs(np.concatenate(result.normalized)[:, 7]).max() < 1e-12
+    assert np.all(result.scale[:7] < 0.1)  # the moving dimensions keep their own scale
+    # round-off around a constant is still; the smallest real motion is not
+    noise = 0.4 + np.random.default_rng(0).normal(0.0, 1e-16, (50, 1))
+    np.testing.assert_allclose(first_difference_scale([noise]), [1.0])
+    step = 0.4 + 1e-6 * np.sin(np.arange(50.0))[:, None]
+    assert first_difference_scale([step])[0] < 1e-5
 
 
 def test_first_difference_scale_junction_variant_on_two_sequences():
