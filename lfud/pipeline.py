@@ -4,7 +4,9 @@
     skill library + robot + perception --replay--> trials --success check--> metrics.json
 
 Every stage's plugin is built with ``hydra.utils.instantiate`` from its config group; the one
-``seed`` of the config is passed to every plugin that takes one, so ``seed=S`` reproduces a run.
+``seed`` of the config seeds every plugin that takes one (``seed: ${seed}`` in its config, or
+``???`` filled in by :func:`plugin_config`), so ``seed=S`` reproduces a run; ``segmenter.seed=5``
+seeds that plugin alone.
 """
 
 from __future__ import annotations
@@ -45,13 +47,23 @@ def check_params(plugin: Any) -> None:
 
 def plugin_config(cfg: DictConfig, group: str, **runtime: Any) -> dict[str, Any]:
     """``cfg.<group>`` as a plain dict for ``hydra.utils.instantiate``, interpolations resolved, with the
-    runtime arguments the plugin accepts (e.g. ``seed``) filled in.
+    runtime arguments (e.g. ``seed=cfg.seed``) filled in where the plugin's config leaves them to the run.
 
-    The options' types are checked against the plugin's constructor, so ``segmenter.kappa=foo`` is
-    refused by name (:func:`lfud.errors.check_option_types`) instead of failing later inside it.
+    A plugin's own value wins: the shipped configs say ``seed: ${seed}`` (the run's seed), so
+    ``segmenter.seed=5`` seeds the segmenter alone and a sweep over it gives different jobs. A
+    runtime argument fills only an option given as ``???``; the value used is logged when it is not
+    the runtime one. The options' types are checked against the plugin's constructor, so
+    ``segmenter.kappa=foo`` is refused by name (:func:`lfud.errors.check_option_types`) instead of
+    failing later inside it.
     """
     node = OmegaConf.to_container(cfg[group], resolve=True)
-    node.update({k: v for k, v in runtime.items() if k in node})
+    for key, value in runtime.items():
+        if key not in node:  # the plugin does not take it
+            continue
+        if OmegaConf.is_missing(cfg[group], key):
+            node[key] = value
+        elif node[key] != value:
+            log.info("%s.%s=%r is used (set for this plugin), not the run's %s=%r", group, key, node[key], key, value)
     if "_target_" in node:
         check_option_types(get_object(node["_target_"]), {k: v for k, v in node.items() if not k.startswith("_")}, group)
     return node
@@ -160,7 +172,7 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
         # Smoothing helps the segmenter but moves where a skill really ends (the default 1 s
         # window lifts the grasp point by ~3 cm): frame endpoints and skill examples are cut
         # from the same steps without smoothing.
-        unsmoothed = build(cfg, "preprocess", smoothing_radius=0).transform(demos)
+        unsmoothed = instantiate({**plugin_config(cfg, "preprocess"), "smoothing_radius": 0}).transform(demos)
     with timer("segment"):
         segmentation = segmenter.segment(pre.normalized) if segment is None else segment(demos, pre)
     with timer("frames"):
@@ -207,7 +219,7 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
         "labels_used": {str(d.episode_index): u.tolist() for d, u in zip(result.demos, seg.labels_used())},
         "seconds": result.seconds,
         "evaluation": result.evaluation,
-        "segmenter": OmegaConf.to_container(cfg.segmenter, resolve=True),
+        "segmenter": plugin_config(cfg, "segmenter", seed=cfg.seed),  # as built: the seed it used
         "seed": cfg.seed,
     }
     for group in ("dataset", "preprocess"):  # what lfud-viz checks before it shows these segments on a dataset

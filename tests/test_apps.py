@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -123,3 +124,55 @@ def test_replay_summary_shows_one_failure_of_each_kind_in_full():
     lines = replay_summary_lines(replay_metrics(trials))
     assert lines[1:] == ["    2 x segment # (skill #): goal unreachable",
                          "        e.g. sampled_1: segment 2 (skill 4): goal unreachable (position error 0.031 m)"]
+
+
+# --------------------------------------------------------------------------- seeds a plugin takes
+
+def _compose(config_name: str, overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    import lfud.apps.common  # noqa: F401  (the lfud_path resolver)
+
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(version_base="1.3", config_dir=str(REPO / "conf")):
+            return compose(config_name, overrides=overrides)
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def test_a_plugins_own_seed_wins_over_the_runs_seed():
+    """segmenter.seed=N seeds the segmenter (a sweep over it gives different jobs); without it, seed=N does."""
+    from lfud.pipeline import plugin_config
+
+    def seed_of(config_name, group, *overrides):
+        cfg = _compose(config_name, list(overrides))
+        return plugin_config(cfg, group, seed=cfg.seed)["seed"]
+
+    assert seed_of("learn", "segmenter", "seed=3") == 3
+    assert [seed_of("learn", "segmenter", f"segmenter.seed={s}") for s in (1, 2)] == [1, 2]  # the jobs of segmenter.seed=1,2
+    assert seed_of("learn", "segmenter", "seed=3", "segmenter.seed=5") == 5
+    assert seed_of("learn", "segmenter", "seed=4", "segmenter.seed=???") == 4  # left to the run: filled in
+    assert seed_of("run", "perception", "perception=ground_truth", "seed=2") == 2
+    assert seed_of("run", "perception", "perception=ground_truth", "seed=2", "perception.seed=7") == 7
+
+
+def test_learn_json_records_the_seed_the_segmenter_used(tmp_path):
+    from lfud.dataset import save_demonstrations
+    from lfud.pipeline import learn
+    from test_dataset import make_demo
+
+    rng = np.random.default_rng(3)
+    root = save_demonstrations([make_demo(rng, T, f"config_{i % 2}") for i, T in enumerate((60, 70, 55))], tmp_path / "ds")
+    tiny = [f"dataset.root={root}", "segmenter=arhmm", "segmenter.num_states=4", "segmenter.num_chains=1", "segmenter.num_iterations=5",
+            "segmenter.n_jobs=1", "segmenter.progress=false"]
+    runs = {}
+    for name, overrides in (("own", ["segmenter.seed=5"]), ("run5", ["seed=5"]), ("run0", [])):
+        runs[name] = learn(_compose("learn", tiny + overrides), tmp_path / name)
+    written = json.loads((tmp_path / "own" / "learn.json").read_text())
+    assert written["segmenter"]["seed"] == 5 and written["seed"] == 0
+    assert json.loads((tmp_path / "run5" / "learn.json").read_text())["segmenter"]["seed"] == 5
+    labels = {name: np.concatenate(r.segmentation.labels) for name, r in runs.items()}
+    assert np.array_equal(labels["own"], labels["run5"])  # seeded with 5, as learn.json says
+    assert not np.array_equal(labels["own"], labels["run0"])

@@ -41,7 +41,7 @@ def test_short_sequence_is_rejected():
 
 
 def test_hydra_instantiates_the_yaml():
-    segmenter = hydra.utils.instantiate(OmegaConf.load(CONF / "arhmm.yaml"))
+    segmenter = hydra.utils.instantiate(OmegaConf.load(CONF / "arhmm.yaml"), seed=0)  # seed: ${seed}, the run's
     assert type(segmenter) is ARHMM and segmenter.num_states == 12
 
 

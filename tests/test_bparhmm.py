@@ -246,7 +246,7 @@ def test_bad_input_is_rejected_with_a_clear_message():
 
 @pytest.mark.parametrize("name", ["bparhmm", "bparhmm_niekum2013", "bparhmm_mocap6"])
 def test_hydra_instantiates_the_yaml(name):
-    segmenter = hydra.utils.instantiate(OmegaConf.load(CONF / f"{name}.yaml"))
+    segmenter = hydra.utils.instantiate(OmegaConf.load(CONF / f"{name}.yaml"), seed=0)  # seed: ${seed}, the run's
     assert type(segmenter) is BPARHMM
     segmenter._settings()  # the options validate
     if name == "bparhmm_mocap6":  # bparhmm.yaml except the inverse-Wishart dof (tuned on Mocap6 itself)

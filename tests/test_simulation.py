@@ -150,7 +150,7 @@ def test_configs_instantiate_the_plugins():
     conf = Path(__file__).resolve().parents[1] / "conf"
     robot = hydra.utils.instantiate(OmegaConf.load(conf / "robot" / "mujoco.yaml"))
     assert isinstance(robot, MujocoBackend) and robot.control_rate_hz == 100.0 and robot.width == 640
-    perception = hydra.utils.instantiate(OmegaConf.load(conf / "perception" / "ground_truth.yaml"))
+    perception = hydra.utils.instantiate(OmegaConf.load(conf / "perception" / "ground_truth.yaml"), seed=0)
     assert isinstance(perception, GroundTruthPerception) and perception.position_noise == 0.0
     robot.reset(named_configurations()["config_c"])
     noisy = GroundTruthPerception(position_noise=0.01, seed=5)

@@ -54,8 +54,8 @@ def whiteboard_sequences(path: Path) -> list[np.ndarray]:
 
 def one_chain_rate(cfg, sequences: list[np.ndarray], iterations: int) -> float:
     """Sweeps per second of one in-process chain with the YAML settings (warm-up run first)."""
-    instantiate(cfg, num_chains=1, num_iterations=3, n_jobs=1, progress=False).segment(sequences)
-    seg = instantiate(cfg, num_chains=1, num_iterations=iterations, n_jobs=1, progress=False).segment(sequences)
+    instantiate(cfg, seed=0, num_chains=1, num_iterations=3, n_jobs=1, progress=False).segment(sequences)
+    seg = instantiate(cfg, seed=0, num_chains=1, num_iterations=iterations, n_jobs=1, progress=False).segment(sequences)
     return float(seg.diagnostics["iterations_per_second"][0])
 
 

@@ -1,7 +1,7 @@
 # Fixed-K sticky AR-HMM, Gibbs sampled, same emissions and prior scaling as bparhmm (sigma_scale chosen there, on the whiteboard data).
 _target_: lfud.plugins.segmenters.arhmm.ARHMM
 num_states: 12
-seed: 0
+seed: ${seed}               # the run's seed (seed=N); segmenter.seed=N seeds the segmenter alone
 num_chains: 10
 num_iterations: 1000
 ar_order: 1

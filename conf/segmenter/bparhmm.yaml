@@ -7,7 +7,7 @@
 # for 8 phases); split-merge on with 2 trials per sweep (Hughes: 5; on the whiteboard 2 and 5 scored
 # the same, 0.395 vs 0.406 median Hamming over 3 seeds, at half the cost); everything else Hughes' defaults.
 _target_: lfud.plugins.segmenters.bparhmm.BPARHMM
-seed: 0
+seed: ${seed}               # the run's seed (seed=N); segmenter.seed=N seeds the segmenter alone
 num_chains: 10
 num_iterations: 1000
 ar_order: 1

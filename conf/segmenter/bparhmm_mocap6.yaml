@@ -8,7 +8,7 @@
 # (tools/results/segmentation_mocap6.md). The new moves below were screened too and stay off:
 # none improved the Hamming distance there, and each costs time.
 _target_: lfud.plugins.segmenters.bparhmm.BPARHMM
-seed: 0
+seed: ${seed}               # the run's seed (seed=N); segmenter.seed=N seeds the segmenter alone
 num_chains: 10
 num_iterations: 1000
 ar_order: 1

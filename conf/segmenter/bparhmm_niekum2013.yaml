@@ -4,7 +4,7 @@
 # ("Don't ever change these") and initial values, prior birth proposals, 2 initial blocks per
 # sequence, 10 chains of 500 sweeps, the chain with the highest final log-likelihood kept.
 _target_: lfud.plugins.segmenters.bparhmm.BPARHMM
-seed: 0
+seed: ${seed}               # the run's seed (seed=N); segmenter.seed=N seeds the segmenter alone
 num_chains: 10
 num_iterations: 500
 ar_order: 1

@@ -32,7 +32,7 @@ def main(cfg: DictConfig) -> None:
         check_output(output, bool(cfg.overwrite), "overwrite=true")  # say so before minutes of recording, not after
         backend = build(cfg, "robot")
         try:
-            demos = record_demonstrations(backend, build(cfg, "perception"), build(cfg, "demonstrator"), seed=cfg.seed, progress=True)
+            demos = record_demonstrations(backend, build(cfg, "perception", seed=cfg.seed), build(cfg, "demonstrator"), seed=cfg.seed, progress=True)
         finally:
             backend.close()
         with build(cfg, "viz") as viz:
