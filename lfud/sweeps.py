@@ -6,6 +6,8 @@ folder per job under the sweep directory::
     <sweep_dir>/<job_num>/.hydra/overrides.yaml   the job's own overrides (``seed=1``, ...)
     <sweep_dir>/<job_num>/.hydra/config.yaml      its composed config
     <sweep_dir>/<job_num>/metrics.json            written by ``lfud-run`` when the job succeeded
+    <sweep_dir>/<job_num>/learn.json              ... by ``lfud-learn`` (``lfud-run`` writes it too, before metrics.json)
+    <sweep_dir>/<job_num>/replay.json             ... by ``lfud-replay``
     <sweep_dir>/<job_num>/error.txt               written by :class:`RecordFailure` when it raised
     <sweep_dir>/<job_num>/<task_name>.log         Hydra's job log
 
@@ -47,6 +49,8 @@ from lfud.files import atomic_output
 ERROR_FILE = "error.txt"
 #: The metrics file of ``lfud-run``.
 METRICS_FILE = "metrics.json"
+#: The file each app writes when its job succeeded, by Hydra job name (the app's module, ``hydra.job.name``).
+RESULT_FILES = {"run": METRICS_FILE, "replay": "replay.json", "learn": "learn.json"}
 #: Job status values in the ``status`` column.
 STATUS_OK, STATUS_FAILED, STATUS_MISSING = "ok", "failed", "missing"
 #: Metric plotted when the requested one is absent, in order of preference.
@@ -183,9 +187,13 @@ def _cell(value: Any) -> Any:
 def read_job(job_dir: str | Path, sweep_dir: str | Path | None = None, config_keys: Iterable[str] = ()) -> dict[str, Any]:
     """One job's row: ``job``, ``job.num``, ``status``, ``error``, ``override.<key>``, metrics, ``config.<key>``.
 
-    ``status`` is ``"ok"`` (``metrics.json``, no ``error.txt``), ``"failed"`` (``error.txt``: the
-    job raised; ``error`` is its first line; or an unreadable ``metrics.json``) or ``"missing"`` (neither: the job was killed, crashed
+    ``status`` is ``"ok"`` (the app's result file, no ``error.txt``), ``"failed"`` (``error.txt``: the
+    job raised; ``error`` is its first line; or an unreadable result file) or ``"missing"`` (neither: the job was killed, crashed
     without :class:`RecordFailure`, or is still running; ``error`` is the last error in its log, if any).
+    The result file is the one of the app that ran the job (:data:`RESULT_FILES`: ``metrics.json``
+    of ``lfud-run``, ``replay.json`` of ``lfud-replay``, ``learn.json`` of ``lfud-learn``, whose
+    numbers get the names ``lfud-run`` gives them, see :func:`learn_metrics`); for a job name not
+    listed there, the first of them present.
     """
     job_dir = Path(job_dir)
     hydra_dir = job_dir / ".hydra"
@@ -199,7 +207,7 @@ def read_job(job_dir: str | Path, sweep_dir: str | Path | None = None, config_ke
         "job": str(job_dir.relative_to(sweep_dir)) if sweep_dir is not None else str(job_dir),
         "job.num": num if isinstance(num, int) else None,
     }
-    error_file, metrics_file = job_dir / ERROR_FILE, job_dir / METRICS_FILE
+    error_file, metrics_file = job_dir / ERROR_FILE, _result_file(job_dir, job_cfg.get("name"))
     metrics, bad_metrics = _read_metrics(metrics_file)
     if error_file.is_file():
         row["status"], row["error"] = STATUS_FAILED, _first_line(error_file.read_text()) or "error.txt is empty"
@@ -245,6 +253,31 @@ def collect_sweep(sweep_dir: str | Path, config_keys: Iterable[str] = ()) -> pd.
     return table.astype({"job.num": "Int64"})
 
 
+def _result_file(job_dir: Path, task_name: Any) -> Path:
+    """The result file of the app that ran the job (:data:`RESULT_FILES`), or for another job name the first present."""
+    if task_name in RESULT_FILES:
+        return job_dir / RESULT_FILES[task_name]
+    return next((job_dir / name for name in RESULT_FILES.values() if (job_dir / name).is_file()), job_dir / METRICS_FILE)
+
+
+def learn_metrics(learned: Mapping[str, Any]) -> dict[str, Any]:
+    """The numbers of an ``lfud-learn`` job's ``learn.json`` under the names of ``lfud-run``'s ``metrics.json``:
+    ``learn.num_demonstrations``, ``learn.num_labels``, ``learn.num_skills``, ``learn.log_likelihood``,
+    ``learn.evaluation``, ``time.<stage>`` and ``time.total`` (so learn and run sweeps plot alike)."""
+    seconds = learned.get("seconds") or {}
+    metrics = {
+        "learn.num_demonstrations": len(learned.get("labels_used") or {}),
+        "learn.num_labels": learned.get("num_labels"),
+        "learn.num_skills": len(learned.get("skills") or []),
+        "learn.log_likelihood": learned.get("log_likelihood"),
+        "learn.evaluation": learned.get("evaluation") or {},
+        **{f"time.{stage}": t for stage, t in seconds.items()},
+    }
+    if all(isinstance(t, (int, float)) for t in seconds.values()):
+        metrics["time.total"] = float(sum(seconds.values()))
+    return metrics
+
+
 def _read_metrics(path: Path) -> tuple[dict[str, Any], str | None]:
     """The flattened metrics of ``path`` (empty if absent), and what is wrong with the file, if anything."""
     if not path.is_file():
@@ -255,7 +288,7 @@ def _read_metrics(path: Path) -> tuple[dict[str, Any], str | None]:
         return {}, f"{path.name} is not valid JSON ({exc})"
     if not isinstance(loaded, dict):
         return {}, f"{path.name} holds a JSON {type(loaded).__name__}, expected an object of metrics"
-    return flatten_metrics(loaded), None
+    return flatten_metrics(learn_metrics(loaded) if path.name == RESULT_FILES["learn"] else loaded), None
 
 
 def _read_yaml(path: Path, default: Any) -> Any:

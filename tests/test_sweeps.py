@@ -37,15 +37,15 @@ RECORD_FAILURE = "++hydra.callbacks.record_failure._target_=lfud.sweeps.RecordFa
 
 
 def make_job(sweep: Path, rel: str, overrides: list[str], metrics: dict | None = None, error: str | None = None,
-             log: str | None = None, num: int | None = None) -> Path:
-    """A job folder as Hydra and lfud-run leave it."""
+             log: str | None = None, num: int | None = None, app: str = "run", results: str = "metrics.json") -> Path:
+    """A job folder as Hydra and lfud-``app`` leave it (``metrics`` written into ``results``)."""
     job = sweep / rel
     (job / ".hydra").mkdir(parents=True)
     (job / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
-    (job / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump({"hydra": {"job": {"name": "run", "num": num}}}))
+    (job / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump({"hydra": {"job": {"name": app, "num": num}}}))
     (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump({"segmenter": {"kappa": 25.0, "_target_": "x.ARHMM"}, "seed": 0}))
     if metrics is not None:
-        (job / "metrics.json").write_text(json.dumps(metrics))
+        (job / results).write_text(json.dumps(metrics))
     if error is not None:
         (job / "error.txt").write_text(error)
     if log is not None:
@@ -108,6 +108,43 @@ def test_collect_sweep_rows_status_errors_and_columns(sweep):
     assert json.loads(table["learn.skills"].iloc[0]) == [{"index": 0, "frame": "torso"}]
     assert (table["config.segmenter._target_"] == "x.ARHMM").all() and table["config.no.such.key"].isna().all()
     assert list(table.columns[:6]) == ["job", "job.num", "status", "error", "override.seed", "override.segmenter.kappa"]
+
+
+LEARN_JSON = {"num_labels": 5, "log_likelihood": -12.5, "segments": [{"episode": 0, "start": 0, "end": 9, "label": 0}],
+              "skills": [{"index": 0, "label": 0, "frame": "torso"}, {"index": 1, "label": 1, "frame": "male_box"}],
+              "labels_used": {"0": [0, 1], "1": [1]}, "seconds": {"load": 1.0, "segment": 2.5},
+              "evaluation": {"nmi": 0.5}, "segmenter": {"seed": 1, "kappa": 25.0}, "seed": 0}
+
+
+def test_every_apps_sweep_is_collected(tmp_path):
+    """lfud-learn jobs (learn.json) and lfud-replay jobs (replay.json) are ok, with the names lfud-run uses;
+    an lfud-run job killed after learn.json but before metrics.json is missing, not ok."""
+    learn = tmp_path / "learn"
+    make_job(learn, "0", ["segmenter.seed=1"], LEARN_JSON, app="learn", results="learn.json")
+    make_job(learn, "1", ["segmenter.seed=2"], app="learn")
+    table = collect_sweep(learn)
+    assert list(table["status"]) == ["ok", "missing"]
+    row = table.iloc[0]
+    assert (row["learn.num_labels"], row["learn.num_skills"], row["learn.num_demonstrations"]) == (5, 2, 2)
+    assert row["learn.log_likelihood"] == -12.5 and row["learn.evaluation.nmi"] == 0.5
+    assert row["time.segment"] == 2.5 and row["time.total"] == 3.5
+    assert choose_metric(table, "replay.success_rate") == "learn.evaluation.nmi"  # plots without naming --y
+
+    replay = tmp_path / "replay"
+    make_job(replay, "0", ["replay.translation_only=true"], {"replay.success_rate": 0.5, "replay.trials": 2}, app="replay", results="replay.json")
+    make_job(replay, "1", ["replay.translation_only=false"], {"replay.success_rate": 1.0, "replay.trials": 2}, app="replay", results="replay.json")
+    assert collect_sweep(replay)["replay.success_rate"].tolist() == [0.5, 1.0]
+
+    run = tmp_path / "run"
+    make_job(run, "0", ["seed=0"], metrics_of(0.5, 0.4))
+    (run / "0" / "learn.json").write_text(json.dumps(LEARN_JSON))
+    make_job(run, "1", ["seed=1"], LEARN_JSON, results="learn.json")  # killed during replay
+    table = collect_sweep(run)
+    assert list(table["status"]) == ["ok", "missing"] and table["replay.success_rate"].iloc[0] == 0.5
+    assert table["learn.num_skills"].iloc[0] == 3  # from metrics.json, not learn.json
+
+    (learn / "0" / "learn.json").write_text("{not json")
+    assert collect_sweep(learn)["error"].iloc[0].startswith("learn.json is not valid JSON")
 
 
 def test_collect_sweep_bad_input_is_named(tmp_path):
