@@ -431,6 +431,7 @@ def load_demonstrations(root: str | os.PathLike, *, episodes: Sequence[int] | No
         if rows.size == 0:
             raise DatasetError(f"dataset {root}: episode {e} has no frames")
         col = {c: np.asarray(data[c])[rows] for c in columns}
+        _check_finite(root, e, col, features)
         state = col["observation.state"].astype(np.float64)
         poses0 = col["observation.object_poses"][0].astype(np.float64).reshape(-1, 7)
         demo = Demonstration(
@@ -459,6 +460,31 @@ def load_demonstrations(root: str | os.PathLike, *, episodes: Sequence[int] | No
                 demo.camera = {k: npz[k] for k in npz.files}
         demos.append(demo)
     return demos
+
+
+def _check_finite(root: Path, episode: int, columns: dict[str, np.ndarray], features: dict) -> None:
+    """Refuse a NaN or infinity in any float feature of one episode, naming the frame and the element.
+
+    Checked once, at load, so no later stage (FK, preprocessing, segmentation, frames) meets one.
+    ``columns``: feature -> ``(T, ...)`` values of the episode's frames.
+
+    Raises:
+        DatasetError: ``dataset <root>: episode <e>, frame <f>: <feature> element '<name>' is nan ...``.
+    """
+    frames = columns.get("frame_index")
+    for name, values in columns.items():
+        if values.dtype.kind != "f":
+            continue
+        flat = values.reshape(len(values), -1)
+        bad = np.argwhere(~np.isfinite(flat))
+        if bad.size == 0:
+            continue
+        row, element = (int(i) for i in bad[0])
+        names = features.get(name, {}).get("names")
+        label = f"element '{names[element]}'" if isinstance(names, list) and len(names) == flat.shape[1] else f"element {element}"
+        frame = int(np.asarray(frames).reshape(-1)[row]) if frames is not None else row
+        count = f" ({len(bad)} non-finite values in the episode)" if len(bad) > 1 else ""
+        raise DatasetError(f"dataset {root}: episode {episode}, frame {frame}: {name} {label} is {flat[row, element]} (expected a finite number){count}")
 
 
 def _read_sidecar(root: Path) -> dict:

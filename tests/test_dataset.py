@@ -269,3 +269,20 @@ def test_inconsistent_demonstrations_rejected(demos, tmp_path):
 def test_summary_lists_phases(demos):
     text = summarize(demos)
     assert "reach > grasp > draw" in text and "3 demonstrations" in text
+
+
+@pytest.mark.parametrize("where, element", [("joints", "l_elbow_flex_joint"), ("gripper", "gripper")])
+def test_a_non_finite_value_is_refused_at_load_naming_episode_frame_and_element(tmp_path, where, element):
+    """Named by the dataset's episode_index (not the position in the selection), its frame_index and the element."""
+    rng = np.random.default_rng(1)
+    demos = [make_demo(rng, 30, "config_a") for _ in range(3)]
+    if where == "joints":
+        demos[2].joint_positions[7, 3] = np.nan
+    else:
+        demos[2].gripper[7] = np.inf
+        demos[2].action[7, 7] = np.inf
+    root = save_demonstrations(demos, tmp_path / "ds")
+    value = "nan" if where == "joints" else "inf"
+    with pytest.raises(DatasetError, match=rf"^dataset .*ds: episode 2, frame 7: observation.state element '{element}' is {value} \(expected a finite number\)"):
+        load_demonstrations(root, episodes=[2, 0])
+    assert len(load_demonstrations(root, episodes=[0, 1])) == 2  # the other episodes still load
