@@ -27,7 +27,7 @@ from lfud.errors import ConfigError, InputError, check_option_types
 from lfud.files import StageTimer, user_path, write_json_atomic
 from lfud.frames import FrameAssignment
 from lfud.preprocess import PreprocessedDemos
-from lfud.segmentation import Segmentation
+from lfud.segmentation import Segmentation, SequenceError
 from lfud.skills import SkillLibrary, build_library
 
 log = logging.getLogger("lfud.pipeline")
@@ -174,7 +174,12 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
         # from the same steps without smoothing.
         unsmoothed = instantiate({**plugin_config(cfg, "preprocess"), "smoothing_radius": 0}).transform(demos)
     with timer("segment"):
-        segmentation = segmenter.segment(pre.normalized) if segment is None else segment(demos, pre)
+        try:
+            segmentation = segmenter.segment(pre.normalized) if segment is None else segment(demos, pre)
+        except SequenceError as err:  # the segmenter knows sequence i; the user knows episodes
+            demo, steps = demos[err.sequence], len(pre.timestamps[err.sequence])
+            raise InputError(f"episode {demo.episode_index} ({demo.num_steps} frames, {steps} step{'s' * (steps != 1)} after "
+                             f"preprocessing) {err.problem}; leave it out (dataset.episodes=[...])") from err
     with timer("frames"):
         ee_poses = [series[:, :7] for series in unsmoothed.raw]
         assignment = frame_inferer.infer(segmentation, ee_poses, [d.object_poses for d in demos])

@@ -139,7 +139,8 @@ def check_motion(series: Sequence[np.ndarray], demos: Sequence[Demonstration], n
     """
     still = still_dimensions(series)
     episodes = [d.episode_index if d.episode_index >= 0 else f"#{i}" for i, d in enumerate(demos)]
-    frozen = [str(e) for e, row in zip(episodes, still) if row.all()]
+    # a single step cannot move: too short, which the segmenter says (with the length it needs)
+    frozen = [str(e) for e, row, s in zip(episodes, still, series) if row.all() and len(s) > 1]
     if frozen:
         raise InputError(
             f"episode{'s' if len(frozen) > 1 else ''} {', '.join(frozen)}: no motion at all (every dimension of "

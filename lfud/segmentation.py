@@ -13,6 +13,21 @@ from typing import Any, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from lfud.errors import InputError
+
+
+class SequenceError(InputError):
+    """One input sequence of a segmenter cannot be segmented (too short, non-finite, wrong shape).
+
+    ``sequence`` is its index in the list given to ``segment``; ``problem`` the rest of the message
+    (``str(err)`` is ``"sequence <i> <problem>"``), so a caller that knows which episode the
+    sequence came from can name that instead (:func:`lfud.pipeline.learn` does).
+    """
+
+    def __init__(self, sequence: int, problem: str) -> None:
+        super().__init__(f"sequence {sequence} {problem}")
+        self.sequence, self.problem = int(sequence), problem
+
 
 @dataclass(frozen=True)
 class Segment:

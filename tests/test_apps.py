@@ -176,3 +176,18 @@ def test_learn_json_records_the_seed_the_segmenter_used(tmp_path):
     labels = {name: np.concatenate(r.segmentation.labels) for name, r in runs.items()}
     assert np.array_equal(labels["own"], labels["run5"])  # seeded with 5, as learn.json says
     assert not np.array_equal(labels["own"], labels["run0"])
+
+
+def test_an_episode_too_short_for_the_ar_order_is_named_by_its_episode_index(tmp_path):
+    from lfud.dataset import save_demonstrations
+    from lfud.errors import InputError
+    from lfud.pipeline import learn
+    from test_dataset import make_demo
+
+    rng = np.random.default_rng(4)
+    root = save_demonstrations([make_demo(rng, T, "config_a") for T in (60, 70, 5)], tmp_path / "ds")  # 5 frames at 100 Hz: 1 step at 10 Hz
+    cfg = _compose("learn", [f"dataset.root={root}", "dataset.episodes=[2,0,1]", "segmenter=arhmm", "segmenter.num_chains=1",
+                             "segmenter.num_iterations=2", "segmenter.n_jobs=1", "segmenter.progress=false"])
+    with pytest.raises(InputError, match=r"^episode 2 \(5 frames, 1 step after preprocessing\) has length 1, which is not longer than "
+                                         r"the AR order 1 \(ar_order; at least 2 steps needed\); leave it out"):
+        learn(cfg)

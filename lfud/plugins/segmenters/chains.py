@@ -27,6 +27,7 @@ from lfud.plugins.segmenters.ar_emissions import (
     first_difference_covariance,
     lagged_regressors,
 )
+from lfud.segmentation import SequenceError
 from lfud.workers import run_in_workers
 
 
@@ -88,23 +89,23 @@ def validate_sequences(sequences: Sequence[np.ndarray], order: int) -> list[np.n
     raw = [np.asarray(s) for s in sequences]
     for i, y in enumerate(raw):
         if np.iscomplexobj(y) or not (np.issubdtype(y.dtype, np.number) or y.dtype == bool):
-            raise ValueError(f"sequence {i} must hold real numbers, got dtype {y.dtype}")
+            raise SequenceError(i, f"must hold real numbers, got dtype {y.dtype}")
     arrays = [y.astype(np.float64) for y in raw]
     if not arrays:
         raise ValueError("segment() needs at least one sequence, got none")
     dim = None
     for i, y in enumerate(arrays):
         if y.ndim != 2:
-            raise ValueError(f"sequence {i} must be a (T, D) array, got shape {y.shape}")
+            raise SequenceError(i, f"must be a (T, D) array, got shape {y.shape}")
         if dim is None:
             dim = y.shape[1]
         elif y.shape[1] != dim:
-            raise ValueError(f"sequence {i} has {y.shape[1]} dimensions, sequence 0 has {dim}")
+            raise SequenceError(i, f"has {y.shape[1]} dimensions, sequence 0 has {dim}")
         if y.shape[0] <= order:
-            raise ValueError(f"sequence {i} has length {y.shape[0]}, which is not longer than the AR order {order}")
+            raise SequenceError(i, f"has length {y.shape[0]}, which is not longer than the AR order {order} (ar_order; at least {order + 1} steps needed)")
         if not np.all(np.isfinite(y)):
             bad = np.argwhere(~np.isfinite(y))[0]
-            raise ValueError(f"sequence {i} contains a non-finite value at step {bad[0]}, dimension {bad[1]}")
+            raise SequenceError(i, f"contains a non-finite value at step {bad[0]}, dimension {bad[1]}")
     return arrays
 
 
