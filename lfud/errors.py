@@ -15,7 +15,7 @@ import inspect
 import numbers
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 
@@ -85,15 +85,21 @@ def check_option_types(target: Any, options: Mapping[str, Any], prefix: str) -> 
         if param is None:
             if not takes_any:  # ``+segmenter.kapa=5`` passes Hydra's own check; the constructor would raise a TypeError
                 known = [n for n, p in params.items() if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
-                close = difflib.get_close_matches(name, known, n=1)
-                hint = f"did you mean {prefix}.{close[0]}?" if close else f"its options: {', '.join(known)}"
-                raise ConfigError(f"{prefix}.{name} is not an option of {getattr(target, '__qualname__', target)}; {hint}")
+                raise unknown_option(prefix, name, known, getattr(target, "__qualname__", target))
             continue
         kind, optional = _simple_kind(hints.get(name), param.default)
         if kind is None or (value is None and optional):
             continue
         if not _is_kind(value, kind):
             raise ConfigError(f"{prefix}.{name} must be {_KINDS[kind]}{' or null' if optional else ''}, got {value!r}")
+
+
+def unknown_option(prefix: str, name: str, known: Sequence[str], owner: Any) -> ConfigError:
+    """``<prefix>.<name> is not an option of <owner>; did you mean <prefix>.<closest>?`` (or its options, if none is close)."""
+    dotted = f"{prefix}.{{}}" if prefix else "{}"
+    close = difflib.get_close_matches(name, list(known), n=1)
+    hint = f"did you mean {dotted.format(close[0])}?" if close else f"its options: {', '.join(known)}"
+    return ConfigError(f"{dotted.format(name)} is not an option of {owner}; {hint}")
 
 
 def _simple_kind(annotation: Any, default: Any) -> tuple[type | None, bool]:

@@ -191,3 +191,21 @@ def test_an_episode_too_short_for_the_ar_order_is_named_by_its_episode_index(tmp
     with pytest.raises(InputError, match=r"^episode 2 \(5 frames, 1 step after preprocessing\) has length 1, which is not longer than "
                                          r"the AR order 1 \(ar_order; at least 2 steps needed\); leave it out"):
         learn(cfg)
+
+
+def test_a_misspelled_option_without_plus_gets_the_closest_option(tmp_path):
+    """Hydra's own hint for segmenter.num_chain=2 is "use +segmenter.num_chain", which would add a misspelled option."""
+    from lfud.apps.common import misspelled_option
+
+    assert misspelled_option("learn", ["segmenter.num_chain=2"]) == "segmenter.num_chain is not an option of segmenter; did you mean segmenter.num_chains?"
+    assert misspelled_option("learn", ["--multirun", "segmenter=arhmm,bparhmm", "segmenter.num_state=1,2"]).startswith(
+        "segmenter.num_state is not an option of segmenter; did you mean segmenter.num_states?")  # the chosen group's options
+    assert misspelled_option("run", ["replay.num_config=2"]).endswith("did you mean replay.num_configs?")
+    assert misspelled_option("learn", ["segmenterr.kappa=2"]) == "segmenterr is not an option of learn; did you mean segmenter?"
+    for fine in (["segmenter.num_chains=2", "seed=1"], ["+segmenter.extra=1"], ["hydra.job.chdir=false"], ["segmenter=no_such_option", "segmenter.x=1"]):
+        assert misspelled_option("learn", fine) is None, fine  # right, added, Hydra's own, or Hydra's to report
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    res = subprocess.run([str(BIN / "lfud-learn"), "segmenter.num_chain=2", f"hydra.run.dir={tmp_path / 'out'}"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+    assert res.returncode == 1 and res.stderr.strip() == (
+        "lfud-learn: error: segmenter.num_chain is not an option of segmenter; did you mean segmenter.num_chains?"), res.stderr

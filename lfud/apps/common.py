@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import os
 import re
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue
@@ -39,6 +41,69 @@ logging.getLogger("OpenGL.acceleratesupport").setLevel(logging.WARNING)
 # Pattern A: third-party plugins register their configs before @hydra.main composes anything.
 # A top-level call, so launcher workers that unpickle the task function register them too.
 register_entry_point_plugins()
+
+
+def misspelled_option(config_name: str, arguments: Sequence[str]) -> str | None:
+    """The first plain override (``segmenter.num_chain=2``, no ``+``) of a key that the composed config lacks, as
+    ``segmenter.num_chain is not an option of segmenter; did you mean segmenter.num_chains?``; None if there is none.
+
+    Hydra refuses such an override while composing, before any task function runs, with the hint
+    "To append to your config use +segmenter.num_chain=2", which would add a misspelled option. The
+    config is composed here with the group choices of ``arguments`` (the first value of a sweep) and
+    every plain dotted key looked up in it. Anything this check cannot compose is left to Hydra.
+    """
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.core.override_parser.types import OverrideType
+
+    from lfud.errors import unknown_option
+
+    try:
+        overrides = OverridesParser.create().parse_overrides([a for a in arguments if "=" in a and not a.startswith("-")])
+    except Exception:  # noqa: BLE001 - a syntax error is Hydra's to report
+        return None
+    plain = [o for o in overrides if o.type == OverrideType.CHANGE and "." in o.key_or_group and not o.key_or_group.startswith("hydra.")]
+    if not plain:
+        return None
+    choices = [f"{o.key_or_group}={next(iter(o.sweep_string_iterator()), '') if o.is_sweep_override() else o.get_value_element_as_str()}"
+               for o in overrides if "." not in o.key_or_group and not o.key_or_group.startswith("hydra") and o.package is None
+               and o.type != OverrideType.DEL]
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(version_base="1.3", config_dir=CONFIG_DIR):
+            cfg = compose(config_name, overrides=choices)
+    except Exception:  # noqa: BLE001 - Hydra reports a bad group choice itself
+        return None
+    finally:
+        GlobalHydra.instance().clear()
+    for override in plain:
+        parent, _, name = override.key_or_group.rpartition(".")
+        node = OmegaConf.select(cfg, parent, default=None)
+        if node is None:  # a misspelled group (segmenterr.kappa): name the top-level key
+            first = override.key_or_group.split(".")[0]
+            if first not in cfg:
+                return str(unknown_option("", first, [str(k) for k in cfg], config_name))
+            continue
+        if isinstance(node, DictConfig) and name not in node:
+            return str(unknown_option(parent, name, [str(k) for k in node], parent))
+    return None
+
+
+def check_overrides(config_name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Decorate an app's ``@hydra.main`` function: a misspelled plain override is named with the closest option
+    (:func:`misspelled_option`), ``<program>: error: ...`` and exit 1, before Hydra composes."""
+    def decorate(hydra_main: Callable[..., Any]) -> Callable[..., Any]:
+        @functools.wraps(hydra_main)
+        def main(*args: Any, **kwargs: Any) -> Any:
+            if not args and not kwargs and os.environ.get("HYDRA_FULL_ERROR") != "1":
+                problem = misspelled_option(config_name, sys.argv[1:])
+                if problem:
+                    print(f"{Path(sys.argv[0]).name}: error: {problem}", file=sys.stderr)
+                    raise SystemExit(1)
+            return hydra_main(*args, **kwargs)
+        return main
+    return decorate
 
 
 def output_dir() -> Path:

@@ -18,12 +18,13 @@ import logging
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR
+from lfud.apps.common import CONFIG_DIR, check_overrides
 from lfud.pipeline import learn
 
 log = logging.getLogger("lfud.learn")
 
 
+@check_overrides("learn")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="learn")
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import output_dir, user_errors_reported

@@ -16,11 +16,12 @@ import lfud.apps  # noqa: F401  (process environment first)
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR
+from lfud.apps.common import CONFIG_DIR, check_overrides
 from lfud.files import user_path
 from lfud.recording import record_demonstrations
 
 
+@check_overrides("record")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="record")
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import user_errors_reported

@@ -14,10 +14,11 @@ import lfud.apps  # noqa: F401  (process environment first)
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR
+from lfud.apps.common import CONFIG_DIR, check_overrides
 from lfud.files import user_path
 
 
+@check_overrides("replay_app")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="replay_app")
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import output_dir, user_errors_reported

@@ -14,9 +14,10 @@ import lfud.apps  # noqa: F401  (process environment first)
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR
+from lfud.apps.common import CONFIG_DIR, check_overrides
 
 
+@check_overrides("run")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="run")
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import output_dir, user_errors_reported

@@ -25,7 +25,7 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR
+from lfud.apps.common import CONFIG_DIR, check_overrides
 
 
 def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: dict[str, dict] | None = None) -> tuple:
@@ -167,6 +167,7 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     return path
 
 
+@check_overrides("viz_app")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="viz_app")
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import output_dir, user_errors_reported
