@@ -298,19 +298,30 @@ def _check_samples(rec: Recording) -> None:
         raise ConversionError(problems)
 
 
-def joint_limit_problems(rec: Recording) -> list[str]:
-    """One message per joint of ``rec`` that leaves its URDF limits (:meth:`ArmKinematics.joint_limits`), at its first offending sample."""
+#: rad a joint may pass its URDF limit before a recording is refused. lfud's own simulator presses
+#: past the shoulder-lift stop (MuJoCo's joint limits are soft constraints, and the PD loop pushes into
+#: them, the harder the faster): 2.8 mrad in datasets/whiteboard_survey, 3.2 mrad with lfud-record
+#: seed=1, 3.6 mrad with seed=2 demonstrator.time_scale=0.8, 5.1 mrad with seed=3 time_scale=0.5.
+#: 20 mrad (1.1°) passes those with a margin of 4x, and is still far below a real mistake (degrees
+#: for radians, columns in the wrong order, a wrong URDF).
+JOINT_LIMIT_TOLERANCE = 0.02
+
+
+def joint_limit_problems(rec: Recording, tolerance: float = JOINT_LIMIT_TOLERANCE) -> list[str]:
+    """One message per joint of ``rec`` that leaves its URDF limits (:meth:`ArmKinematics.joint_limits`) by more than
+    ``tolerance`` (rad), at its first offending sample."""
     from lfud.kinematics import default_arm
 
     lower, upper = default_arm().joint_limits()
     problems = []
     for k, joint in enumerate(ARM_JOINTS):
-        outside = np.flatnonzero((rec.joints[:, k] < lower[k]) | (rec.joints[:, k] > upper[k]))
+        outside = np.flatnonzero((rec.joints[:, k] < lower[k] - tolerance) | (rec.joints[:, k] > upper[k] + tolerance))
         if outside.size:
             i = outside[0]
             problems.append(
                 f"{rec.path} {rec.locations[i]}, column '{joint}': {rec.joints[i, k]:g} rad is outside the joint's "
-                f"limits [{lower[k]:g}, {upper[k]:g}] rad" + (f" ({outside.size} samples outside)" if outside.size > 1 else "")
+                f"limits [{lower[k]:g}, {upper[k]:g}] rad by more than {tolerance:g} rad"
+                + (f" ({outside.size} samples outside)" if outside.size > 1 else "")
             )
     return problems
 
@@ -543,6 +554,7 @@ def convert_recordings(
     fps: int | None = None,
     overwrite: bool = False,
     joint_limits: str = "error",
+    joint_limit_tolerance: float = JOINT_LIMIT_TOLERANCE,
     repo_id: str = DEFAULT_REPO_ID,
 ) -> Path:
     """Convert plain recordings into a LeRobot dataset with the lfud schema.
@@ -556,6 +568,8 @@ def convert_recordings(
         overwrite: replace an existing dataset at ``output_root``.
         joint_limits: ``"error"`` (default) rejects samples outside the arm's URDF joint limits;
             ``"warn"`` issues a :class:`UserWarning` per offending joint and keeps the values.
+        joint_limit_tolerance: rad a joint may pass its limit unremarked (:data:`JOINT_LIMIT_TOLERANCE`,
+            what lfud's own simulated recordings need; 0: the URDF's limits exactly).
         repo_id: stored in the dataset metadata.
     Returns:
         The absolute dataset path. The end-effector pose ``observation.ee_pose`` is the forward
@@ -566,6 +580,8 @@ def convert_recordings(
     """
     if joint_limits not in ("error", "warn"):
         raise ValueError(f"joint_limits must be 'error' or 'warn', got {joint_limits!r}")
+    if not joint_limit_tolerance >= 0:
+        raise ConversionError([f"the joint-limit tolerance must be >= 0 rad, got {joint_limit_tolerance!r}"])
     if fps is not None and (isinstance(fps, bool) or not float(fps).is_integer() or fps < 1):
         raise ConversionError([f"fps must be a positive integer (LeRobot datasets need one), got {fps!r}"])
     output_root = Path(output_root)
@@ -587,7 +603,7 @@ def convert_recordings(
         problems.extend(err.problems)
     if problems:
         raise ConversionError(problems)
-    limit_problems = [p for rec in recordings for p in joint_limit_problems(rec)]
+    limit_problems = [p for rec in recordings for p in joint_limit_problems(rec, joint_limit_tolerance)]
     if limit_problems and joint_limits == "error":
         raise ConversionError(limit_problems + ["(pass joint_limits='warn' / --joint-limits warn to keep such values)"])
     for p in limit_problems:
@@ -1027,6 +1043,8 @@ def convert_main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--output", required=True, help="dataset folder to create")
     parser.add_argument("--fps", type=int, default=None, help="dataset rate in Hz (default: inferred from the median time step)")
     parser.add_argument("--joint-limits", choices=("error", "warn"), default="error", help="what to do with joint angles outside the URDF limits")
+    parser.add_argument("--joint-limit-tolerance", type=float, default=JOINT_LIMIT_TOLERANCE, metavar="RAD",
+                        help=f"how far (rad) a joint may pass its limit (default {JOINT_LIMIT_TOLERANCE:g}: lfud's simulator overshoots by up to ~5 mrad)")
     parser.add_argument("--repo-id", default=DEFAULT_REPO_ID, help="repository id stored in the metadata")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing output dataset")
     args = parser.parse_args(argv)
@@ -1035,7 +1053,8 @@ def convert_main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("always")
             warnings.showwarning = lambda message, *a, **k: print(f"lfud-convert: warning: {message}", file=sys.stderr)
-            root = convert_recordings(args.inputs, args.objects, args.output, fps=args.fps, overwrite=args.overwrite, joint_limits=args.joint_limits, repo_id=args.repo_id)
+            root = convert_recordings(args.inputs, args.objects, args.output, fps=args.fps, overwrite=args.overwrite, joint_limits=args.joint_limits,
+                                      joint_limit_tolerance=args.joint_limit_tolerance, repo_id=args.repo_id)
         print(f"wrote {root}")
 
     return _run_cli("lfud-convert", body)

@@ -220,6 +220,21 @@ def test_joint_limits_can_be_downgraded_to_a_warning(recordings, tmp_path):
     assert load_demonstrations(root)[1].num_steps == 24
 
 
+def test_lfuds_own_simulator_overshoot_passes_the_joint_limits_by_default(recordings, tmp_path, capsys):
+    """The simulator presses the shoulder lift up to ~5 mrad past its URDF stop (-0.5236 rad); 0.02 rad is allowed."""
+    _damage_csv(recordings, line=6, column="l_shoulder_lift_joint", value="-0.5287")  # 5.1 mrad past
+    root = convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
+    assert len(load_demonstrations(root)) == 2
+    with pytest.raises(ConversionError, match=r"demo2.csv line 6, column 'l_shoulder_lift_joint': -0.5287 rad is outside the joint's "
+                                              r"limits \[-0.5236, 1.3963\] rad by more than 0 rad"):
+        convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "exact", joint_limit_tolerance=0.0)
+    _damage_csv(recordings, line=6, column="l_shoulder_lift_joint", value="-0.5736")  # 50 mrad past: a real problem
+    with pytest.raises(ConversionError, match=r"-0.5736 rad is outside the joint's limits \[-0.5236, 1.3963\] rad by more than 0.02 rad"):
+        convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "far")
+    assert convert_main([str(recordings), "--objects", str(recordings / "objects.yaml"), "--output", str(tmp_path / "cli"),
+                         "--joint-limit-tolerance", "0.06"]) == 0
+
+
 def test_bad_npz_is_reported(tmp_path):
     raw = read_csv(EXAMPLES / "demo1.csv")
     np.savez(tmp_path / "a.npz", timestamp=raw[:, 0], joints=raw[:, 1:7], gripper=raw[:, 8])
