@@ -292,6 +292,30 @@ def _check_viewer_can_start() -> None:
         os.environ["PATH"] = os.pathsep.join([str(viewer.parent), os.environ.get("PATH", "")])
 
 
+def _log_examples(rec: Any, trial: str, skills: Sequence[int], poses: Sequence[np.ndarray]) -> None:
+    """``world/replay/<trial>/examples``: demonstrated segments (``(n, 7)`` torso-frame poses each), dimmed skill colours."""
+    import rerun as rr
+
+    colors = skill_colors(skills)
+    rec.log(f"world/replay/{trial}/examples", rr.LineStrips3D([p[:, :3] for p in poses], colors=colors // 2 + 100, radii=rr.Radius.ui_points(1.0),
+                                                                labels=[f"skill {k}" for k in skills], show_labels=False), static=True)
+
+
+def _log_checkboxes(rec: Any, trial: str, config: TaskConfiguration) -> None:
+    """``world/replay/<trial>/checkboxes``: the outlines of the configuration's checkboxes, the "robot" box green."""
+    import rerun as rr
+
+    from lfud.geometry import transform_points
+    from lfud.task import CHECKBOX_SIDE
+
+    h = CHECKBOX_SIDE / 2
+    square = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0], [-h, -h, 0.0]])
+    labels = list(config.checkbox_poses)
+    if labels:
+        rec.log(f"world/replay/{trial}/checkboxes", rr.LineStrips3D([transform_points(config.checkbox_poses[b], square) for b in labels], labels=labels,
+                                                                    colors=[[0, 170, 0] if b == "robot" else [120, 120, 120] for b in labels]), static=True)
+
+
 class RerunVisualizer:
     """Records the pipeline's data with rerun.
 
@@ -316,7 +340,7 @@ class RerunVisualizer:
         self._rec: Any = None
         self._memory: Any = None
         self._segmented: set[str] = set()
-        self._logged: dict[str, list[str]] = {"demos": [], "cameras": [], "trials": [], "sampler": []}
+        self._logged: dict[str, list[str]] = {"demos": [], "cameras": [], "trials": [], "trial_series": [], "sampler": []}
         self._tool_positions: list[np.ndarray] = []  # (n, 3) blocks, to aim the 3-D views
 
     # ------------------------------------------------------------------ lifecycle
@@ -335,7 +359,7 @@ class RerunVisualizer:
             raise ConfigError(f"application_id must not contain '/', got {self.application_id!r}")
         rec = rr.RecordingStream(self.application_id, recording_id=self.recording_id)
         self._rec = rec
-        self._logged = {"demos": [], "cameras": [], "trials": [], "sampler": []}
+        self._logged = {"demos": [], "cameras": [], "trials": [], "trial_series": [], "sampler": []}
         self._segmented = set()
         self._tool_positions = []
         if not rec.is_enabled():  # RERUN=off: stay silent instead of one warning per call
@@ -638,8 +662,7 @@ class RerunVisualizer:
         planned = [(k, p, et, ep, eg) for k, p, et, ep, eg in rows if p is not None]
         colors = skill_colors([k for k, *_ in planned])
         labels = [f"skill {k}" for k, *_ in planned]
-        rec.log(f"world/replay/{t}/examples", rr.LineStrips3D([ep[:, :3] for _, _, _, ep, _ in planned], colors=colors // 2 + 100,
-                                                              radii=rr.Radius.ui_points(1.0), labels=labels, show_labels=False), static=True)
+        _log_examples(rec, t, [k for k, *_ in planned], [ep for _, _, _, ep, _ in planned])
         rec.log(f"world/replay/{t}/plans", rr.LineStrips3D([p.poses[:, :3] for _, p, *_ in planned], colors=colors, radii=rr.Radius.ui_points(2.5), labels=labels,
                                                            show_labels=False), static=True)
         rec.log(f"world/replay/{t}/plan_ends", rr.Points3D([p.poses[-1, :3] for _, p, *_ in planned], colors=colors, radii=rr.Radius.ui_points(5.0), labels=labels,
@@ -663,8 +686,7 @@ class RerunVisualizer:
                 color = DIMENSION_COLORS[d] if kind == "plan" else DIMENSION_COLORS[d] // 2 + 64  # examples dimmer, under the plans
                 rec.log(entity, rr.SeriesLines(names=f"{kind} {dim}", colors=color, widths=2.5 if kind == "plan" else 1.0), static=True)
                 rec.send_columns(entity, indexes=[rr.TimeColumn(PLAN_TIME, duration=times)], columns=rr.Scalars.columns(scalars=values[:, d]))
-        if t not in self._logged["trials"]:
-            self._logged["trials"].append(t)
+        self._note_trial(t, series=True)
 
     def log_execution(self, execution: ExecutionLog, *, trial: str = "0", config: TaskConfiguration | None = None) -> None:
         """The executed replay: tool path and position per control step, pen contacts, gripper, events.
@@ -686,19 +708,11 @@ class RerunVisualizer:
         if not execution.rate_hz > 0:
             raise ValueError(f"execution.rate_hz must be > 0, got {execution.rate_hz}")
         contact_colors = np.tile(_CONTACT_UNKNOWN, (contacts.shape[0], 1))
-        outlines: list[np.ndarray] = []
-        box_labels: list[str] = []
         if config is not None:
-            from lfud.geometry import transform_points
-            from lfud.task import CHECKBOX_SIDE, box_of_point
+            from lfud.task import box_of_point
 
             inside = np.array([box_of_point(config, p) == "robot" for p in contacts], dtype=bool)
             contact_colors = np.where(inside[:, None], _CONTACT_IN_ROBOT_BOX, _CONTACT_OUTSIDE).astype(np.uint8)
-            h = CHECKBOX_SIDE / 2
-            square = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0], [-h, -h, 0.0]])
-            for label, pose in config.checkbox_poses.items():
-                outlines.append(transform_points(pose, square))
-                box_labels.append(label)
         rec = self._stream()
         if rec is None:
             return
@@ -712,9 +726,8 @@ class RerunVisualizer:
         rec.log(f"world/replay/{t}/tool", rr.Points3D.from_fields(radii=rr.Radius.ui_points(6.0), colors=[_TOOL_COLOR]), static=True)
         rec.send_columns(f"world/replay/{t}/tool", indexes=index, columns=rr.Points3D.columns(positions=tool[:, :3]))
         rec.log(f"world/replay/{t}/contacts", rr.Points3D(contacts, colors=contact_colors, radii=rr.Radius.ui_points(2.0)), static=True)
-        if outlines:
-            rec.log(f"world/replay/{t}/checkboxes", rr.LineStrips3D(outlines, labels=box_labels,
-                                                                    colors=[[0, 170, 0] if b == "robot" else [120, 120, 120] for b in box_labels]), static=True)
+        if config is not None:
+            _log_checkboxes(rec, t, config)
         series = {"gripper": np.asarray(execution.gripper, dtype=np.float64)}
         commanded = np.asarray(execution.commanded, dtype=np.float64)
         if commanded.ndim == 2 and commanded.shape[1] >= 8:
@@ -731,24 +744,29 @@ class RerunVisualizer:
             rec.send_columns(f"replay/{t}/events", indexes=[rr.TimeColumn(REPLAY_TIME, duration=ev_steps / execution.rate_hz),
                                                             rr.TimeColumn(REPLAY_STEP, sequence=ev_steps)],
                              columns=rr.TextLog.columns(text=[text for _, text in execution.events]))
-        if t not in self._logged["trials"]:
-            self._logged["trials"].append(t)
+        self._note_trial(t, series=True)
 
     def log_trial(self, result: TrialResult, *, plan: TaskPlan | None = None, library: SkillLibrary | None = None,
                   execution: ExecutionLog | None = None, config: TaskConfiguration | None = None, trial: str | None = None) -> None:
         """One replay trial: its outcome, re-targeted goals, and (when given) plans and execution.
 
+        A :class:`~lfud.replay.TrialResult` holds the outcome and each segment's goal, not the plans
+        or the execution (they stay in the replaying process); what the caller has beyond it is
+        logged too.
+
         Args:
             result: the :class:`~lfud.replay.TrialResult`.
-            plan: the trial's :class:`~lfud.replay.TaskPlan`; with ``library`` its plans are
-                logged against their examples (:meth:`log_plans`).
-            library: the :class:`~lfud.skills.SkillLibrary` replayed (gives the examples).
+            plan: the trial's :class:`~lfud.replay.TaskPlan`; its plans are logged against their
+                examples (:meth:`log_plans`); needs ``library``.
+            library: the :class:`~lfud.skills.SkillLibrary` replayed: gives the examples of the
+                plans, or without ``plan`` the chosen demonstration's examples (3-D), beside the goals.
             execution: the executed :class:`~lfud.robot.ExecutionLog` (:meth:`log_execution`).
-            config: the trial's task configuration (contacts in or out of the "robot" box).
+            config: the trial's task configuration: the checkboxes are drawn (and with
+                ``execution`` the contacts coloured in or out of the "robot" box).
             trial: the ``<trial>`` of the entity paths (default: ``result.config_name``).
         """
-        if (plan is None) != (library is None):
-            raise ValueError("plan and library go together: the library gives the plans' examples")
+        if plan is not None and library is None:
+            raise ValueError("a plan needs the library: the library gives the plans' examples")
         if plan is not None and plan.demo != result.chosen_demo:
             raise ValueError(f"the plan replays demonstration {plan.demo} but the trial chose {result.chosen_demo}")
         t = _entity_name(trial if trial is not None else result.config_name)
@@ -765,12 +783,22 @@ class RerunVisualizer:
                 labels = [f"segment {r.order}: skill {r.skill} ({r.frame or 'no frame'}) " + ("ok" if r.ok else r.reason) for r in reached]
                 rec.log(f"world/replay/{t}/goals", rr.Points3D(goals, colors=skill_colors([r.skill for r in reached]), radii=rr.Radius.ui_points(6.0),
                                                                labels=labels, show_labels=False), static=True)
-            if t not in self._logged["trials"]:
-                self._logged["trials"].append(t)
+            if plan is None and library is not None and result.chosen_demo is not None:
+                examples = library.replayed_segments(result.chosen_demo)
+                _log_examples(rec, t, [s.skill for s in examples], [np.asarray(s.poses, dtype=np.float64) for s in examples])
+            if config is not None and execution is None:
+                _log_checkboxes(rec, t, config)
+            self._note_trial(t)
         if plan is not None:
             self.log_plans(plan.plans, library.replayed_segments(plan.demo), trial=t)
         if execution is not None:
             self.log_execution(execution, trial=t, config=config)
+
+    def _note_trial(self, trial: str, series: bool = False) -> None:
+        """Remember a logged trial for the blueprint (``series``: it has plans or execution over time)."""
+        for key, add in (("trials", True), ("trial_series", series)):
+            if add and trial not in self._logged[key]:
+                self._logged[key].append(trial)
 
     # ------------------------------------------------------------------ layout
     def _demo_view(self, rrb: Any, key: str) -> Any:
@@ -822,12 +850,15 @@ class RerunVisualizer:
         if self._logged["sampler"]:
             tabs.append(rrb.TimeSeriesView(origin="sampler", name=f"sampler log-likelihood ({SAMPLER_ITERATION})"))
         for t in self._logged["trials"]:
+            world = rrb.Spatial3DView(origin="world", contents=["+ $origin", f"+ world/replay/{t}/**", "+ world/frames/torso/**"],
+                                      name=f"replay {t} 3-D", eye_controls=eye)
+            if t not in self._logged["trial_series"]:  # outcome and goals only (lfud-run, lfud-replay): no empty time series
+                tabs.append(rrb.Horizontal(world, name=f"replay {t}"))
+                continue
             plans = rrb.TimeSeriesView(origin=f"replay/{t}", contents=[f"+ replay/{t}/plan/**", f"+ replay/{t}/example/**"],
                                        name=f"plans vs examples ({PLAN_TIME})")
             execution = rrb.TimeSeriesView(origin=f"replay/{t}", contents=["+ $origin/**", f"- replay/{t}/plan/**", f"- replay/{t}/example/**"],
                                            name=f"execution ({REPLAY_TIME})")
-            world = rrb.Spatial3DView(origin="world", contents=["+ $origin", f"+ world/replay/{t}/**", "+ world/frames/torso/**"],
-                                      name=f"replay {t} 3-D", eye_controls=eye)
             tabs.append(rrb.Horizontal(world, rrb.Vertical(plans, execution), name=f"replay {t} ({PLAN_TIME} / {REPLAY_TIME})"))
         return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=active_tab), rrb.TimePanel(timeline=STEP, state="collapsed"), rrb.BlueprintPanel(state="collapsed"),
                              rrb.SelectionPanel(state="collapsed"))

@@ -452,7 +452,7 @@ def test_trial_outcome_and_retargeted_goals(tmp_path, monkeypatch):
     path = tmp_path / "trial.rrd"
     with RerunVisualizer(path) as viz:
         viz.log_trial(result)
-        with pytest.raises(ValueError, match="plan and library go together"):
+        with pytest.raises(ValueError, match="a plan needs the library"):
             viz.log_trial(result, plan=object())
     _, static, cols = read_rows(path)
     assert cols["/replay/config_b/outcome"]["TextLog:text"] == [["FAILED: segment 1 (skill 4): goal unreachable (demo 2, distance 0.050 m)"]]
@@ -461,6 +461,45 @@ def test_trial_outcome_and_retargeted_goals(tmp_path, monkeypatch):
     assert cols["/world/replay/config_b/goals"]["Points3D:labels"][0] == [
         "segment 0: skill 2 (marker_holder) ok", "segment 1: skill 4 (robot_box) goal unreachable"]
 
+
+
+class _Library:
+    """What log_trial reads of a SkillLibrary: the replayed segments of a demonstration."""
+
+    def __init__(self, segments: dict[int, list]):
+        self.segments = segments
+
+    def replayed_segments(self, demo: int) -> list:
+        return self.segments[demo]
+
+
+def test_trial_as_the_pipeline_logs_it_result_library_and_config(tmp_path, monkeypatch):
+    """lfud-run / lfud-replay viz=rerun: a TrialResult holds no plan or execution, only the library and the
+    configuration are at hand; the chosen demonstration's examples and the checkboxes are drawn beside the goals."""
+    monkeypatch.delenv("RERUN", raising=False)
+    from lfud.replay import SegmentReport, TrialResult
+    from lfud.task import named_configurations
+
+    config = named_configurations()["config_a"]
+    goal = np.array([0.5, 0.2, -0.2, 0, 0, 0, 1.0])
+    result = TrialResult("config_a", True, "X drawn", chosen_demo=1, demo_distance=0.02,
+                         segments=[SegmentReport(0, 3, skill=2, label=1, frame="marker_holder", ok=True, goal=goal)])
+    example = _Example(np.arange(4) * 0.1, np.tile(goal, (4, 1)), None, 2)
+    library = _Library({0: [], 1: [example, _Example(np.arange(2) * 0.1, np.tile(goal, (2, 1)), None, 5)]})
+    path = tmp_path / "trial.rrd"
+    with RerunVisualizer(path) as viz:
+        viz.log_trial(result, library=library, config=config, trial="000_config_a")
+        viz.log_trial(TrialResult("config_b", False, "no demonstration qualifies"), library=library, config=config, trial="001_config_b")
+        tabs = [tab.name for tab in viz.blueprint().root_container.contents]
+    _, static, cols = read_rows(path)
+    assert cols["/replay/000_config_a/outcome"]["TextLog:text"] == [["success: X drawn (demo 1, distance 0.020 m)"]]
+    assert len(cols["/world/replay/000_config_a/examples"]["LineStrips3D:strips"][0]) == 2
+    assert cols["/world/replay/000_config_a/examples"]["LineStrips3D:labels"][0] == ["skill 2", "skill 5"]
+    assert len(cols["/world/replay/000_config_a/checkboxes"]["LineStrips3D:strips"][0]) == 3
+    assert "/world/replay/001_config_b/examples" not in static  # no demonstration chosen: no examples
+    assert "/replay/001_config_b/outcome" in static
+    # no plans or execution logged: the trial's tab is its 3-D view, without empty time-series views
+    assert tabs[-2:] == ["replay 000_config_a", "replay 001_config_b"]
 
 def test_memory_recording_and_lifecycle(learned, monkeypatch):
     monkeypatch.delenv("RERUN", raising=False)
