@@ -2,8 +2,9 @@
 import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 import sys, timeit
+from pathlib import Path
 import numpy as np
-sys.path.insert(0, "/work/main/tests")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the test module's demo segment, from this checkout
 from test_dmp import demo
 from lfud.plugins.policies.dmp import DMPPolicy
 
