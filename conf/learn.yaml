@@ -9,6 +9,7 @@ defaults:
   - _self_
 
 seed: 0
+overwrite: false           # true: replace an earlier run's outputs in this run folder (hydra.run.dir=...), all together
 
 hydra:
   job:

@@ -82,10 +82,10 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, check_output, install_dataset, load_demonstrations, open_lerobot_dataset, read_info, save_demonstrations
+from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, check_output, install_dataset, load_demonstrations, mark_dataset, mark_export, open_lerobot_dataset, read_info, save_demonstrations
 from lfud.demonstration import Demonstration
 from lfud.errors import InputError
-from lfud.files import read_npz_arrays
+from lfud.files import read_npz_arrays, staging_folder
 from lfud.pr2 import ARM_JOINTS
 from lfud.segmentation import segments_from_labels
 
@@ -731,17 +731,6 @@ def _dataset_episode_lengths(root: Path) -> list[int]:
 
 
 @contextlib.contextmanager
-def _staging_beside(target: Path) -> Iterator[Path]:
-    """A temporary folder next to ``target`` (same file system, so the final rename is atomic), always removed."""
-    target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
-    try:
-        yield staging
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-
-
-@contextlib.contextmanager
 def _quiet_lerobot_reopen() -> Iterator[None]:
     """Hide the ~100-line torchcodec warning lerobot logs when ``dataset_tools`` reopens a dataset without a video backend."""
     logger = logging.getLogger("lerobot.utils.import_utils")
@@ -842,9 +831,11 @@ def export_skill_datasets(
         labels: one ``(T_i,)`` integer label array per episode at the dataset's rate.
         output_dir: the folder to create, holding one dataset folder per skill, named after the
             skill (``skill_<k>`` by default; other characters than letters, digits, ``-``, ``_``
-            become ``_``).
+            become ``_``), and ``lfud_export.json`` (:data:`lfud.dataset.EXPORT_MARKER`: lfud's
+            mark, listing the files it wrote, so that ``overwrite`` may replace the folder later).
         skill_names: names of labels ``0 .. S-1``; default ``skill_<k>``.
-        overwrite: replace an existing ``output_dir`` (removed only once the new one is complete).
+        overwrite: replace an existing ``output_dir`` that lfud wrote (removed only once the new one
+            is complete; see :func:`lfud.dataset.check_output`).
         min_segment_frames: segments shorter than this many frames are left out.
     Returns:
         The skill dataset paths, in label order (labels with no kept segment get none).
@@ -867,7 +858,7 @@ def export_skill_datasets(
         raise ConversionError([f"no segment has at least {min_segment_frames} frames; nothing to export"])
     info = read_info(dataset_root)
     written: list[Path] = []
-    with _staging_beside(output_dir) as staging:
+    with staging_folder(output_dir) as staging:
         built = staging / "out"
         built.mkdir()
         for label in sorted({s.label for s in segments}):
@@ -886,7 +877,9 @@ def export_skill_datasets(
                 repo_id=f"{DEFAULT_REPO_ID}_{folders[label]}",
             )
             shutil.rmtree(plain)
+            mark_dataset(built / folders[label], "lfud.convert.export_skill_datasets")  # the copied sidecar's mark listed plain's files
             written.append(output_dir / folders[label])
+        mark_export(built, "lfud.convert.export_skill_datasets")
         install_dataset(built, output_dir, overwrite)
     return written
 
@@ -976,13 +969,14 @@ def write_skill_labels(
     info = read_info(dataset_root)
     labels, names = check_labels(labels, _dataset_episode_lengths(dataset_root), skill_names)
     replace = [name for name in (SKILL_INDEX_FEATURE, *LANGUAGE_COLUMNS) if name in info["features"]]
-    with _staging_beside(output_root) as staging:
+    with staging_folder(output_root) as staging:
         built = staging / "dataset"
         _copy_with_frame_features(dataset_root, built, {SKILL_INDEX_FEATURE: labels}, replace=replace)
         _write_language_columns(built, labels, names)
         (built / SKILLS_SIDECAR_FILE).parent.mkdir(parents=True, exist_ok=True)
         (built / SKILLS_SIDECAR_FILE).write_text(json.dumps({"skill_names": names}, indent=2) + "\n")
         open_lerobot_dataset(built)  # refuse to install a copy lerobot cannot read back
+        mark_dataset(built, "lfud.convert.write_skill_labels")
         install_dataset(built, output_root, overwrite)
     return output_root
 

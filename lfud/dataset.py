@@ -25,7 +25,9 @@ first-frame head camera images live in a sidecar under ``meta/lfud/``; lerobot i
 and a dataset without it still loads (phases are then named ``phase_<k>``).
 
 Writing never clobbers: it refuses an existing destination unless ``overwrite=True``, builds
-the dataset in a temporary sibling folder and renames it into place only once complete.
+the dataset in a temporary sibling folder and renames it into place only once complete. Every
+dataset lfud writes is marked as its own (:data:`WRITTEN_BY_FILE` lists the files it wrote), and
+``overwrite`` replaces nothing else (:func:`check_output`).
 """
 
 from __future__ import annotations
@@ -33,8 +35,6 @@ from __future__ import annotations
 import json
 import logging
 import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any, Iterable, Protocol, Sequence, runtime_checkable
 
@@ -42,12 +42,17 @@ import numpy as np
 
 from lfud.demonstration import Demonstration
 from lfud.errors import InputError, OutputExistsError
+from lfud.files import check_replaceable, install, read_manifest, staging_folder, write_manifest
 from lfud.pr2 import ARM_JOINTS
 
 CODEBASE_VERSION = "v3.0"
 SCHEMA_VERSION = 1
 SIDECAR_DIR = "meta/lfud"
 SIDECAR_FILE = "meta/lfud/dataset.json"
+#: lfud's mark on a dataset it wrote: who wrote it, and the files it wrote (:func:`lfud.files.write_manifest`)
+WRITTEN_BY_FILE = "meta/lfud/written_by.json"
+#: lfud's mark on a folder of datasets it wrote (``lfud-export-skills``): every file in it
+EXPORT_MARKER = "lfud_export.json"
 POSE_ELEMENTS = ("x", "y", "z", "qx", "qy", "qz", "qw")
 STATE_NAMES = (*ARM_JOINTS, "gripper")
 DEFAULT_REPO_ID = "lfud/demonstrations"
@@ -190,10 +195,8 @@ def save_demonstrations(
     phase_names = next((d.phase_names for d in demos if d.phase_names), [])
     _quiet_lerobot()
 
-    root.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{root.name}.partial-", dir=root.parent))
-    tmp_root = staging / "dataset"
-    try:
+    with staging_folder(root) as staging:
+        tmp_root = staging / "dataset"
         ds = LeRobotDataset.create(
             repo_id, fps=fps, features=dataset_features(object_names, with_ground_truth=with_ground_truth),
             root=tmp_root, robot_type=robot_type, use_videos=False, video_backend="pyav",
@@ -211,9 +214,8 @@ def save_demonstrations(
         finally:
             ds.finalize()
         _write_sidecar(tmp_root, demos, object_names, phase_names)
+        mark_dataset(tmp_root, "lfud.dataset.save_demonstrations")
         install_dataset(tmp_root, root, overwrite)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     return root
 
 
@@ -237,54 +239,43 @@ def _write_sidecar(root: Path, demos: Sequence[Demonstration], object_names: lis
     (root / SIDECAR_FILE).write_text(json.dumps(meta, indent=2) + "\n")
 
 
-def _replaceable(root: Path) -> bool:
-    """Whether ``overwrite`` may delete ``root``: an empty folder, a LeRobot dataset, or a folder of them (a skill export)."""
-    if not root.is_dir() or root.is_symlink():
-        return False
-    entries = list(root.iterdir())
-    is_dataset = lambda path: path.is_dir() and (path / "meta" / "info.json").is_file()
-    return is_dataset(root) or all(is_dataset(entry) for entry in entries)
+def mark_dataset(root: Path, writer: str) -> None:
+    """Mark the complete dataset at ``root`` as lfud's (:data:`WRITTEN_BY_FILE`, listing its files); ``writer``: the function."""
+    write_manifest(root, WRITTEN_BY_FILE, writer)
+
+
+def mark_export(root: Path, writer: str) -> None:
+    """Mark a complete folder of (marked) datasets as lfud's (:data:`EXPORT_MARKER`, listing every file in it)."""
+    write_manifest(root, EXPORT_MARKER, writer)
+
+
+def _written_by_lfud(root: Path) -> set[str] | None:
+    """The files lfud wrote under ``root``, a dataset or a folder of them it marked; None if it marked neither."""
+    return read_manifest(root, WRITTEN_BY_FILE) or read_manifest(root, EXPORT_MARKER)
 
 
 def check_output(root: Path, overwrite: bool, hint: str = "overwrite=True") -> None:
-    """Refuse to write a dataset to ``root`` if that would delete anything but an earlier output.
+    """Refuse to write a dataset to ``root`` if that would delete anything but an earlier output of lfud's.
 
-    An existing ``root`` is refused without ``overwrite``; with it, only a LeRobot dataset (it has
-    ``meta/info.json``), a folder holding nothing but such datasets, or an empty folder may be
-    replaced. Anything else (a user's folder, ``.``, the repository, a file) is refused even with
-    ``overwrite``, because replacing it would delete what it holds.
+    An existing ``root`` is refused without ``overwrite``; with it, only an empty folder, or a
+    dataset or folder of datasets that lfud wrote (marked by :data:`WRITTEN_BY_FILE` or
+    :data:`EXPORT_MARKER`) and that holds nothing else, may be replaced. Anything else (a user's
+    folder, a dataset recorded elsewhere, a folder of the user's datasets, ``.``, a file, or an
+    lfud dataset with the user's own ``NOTES.md`` in it) is refused even with ``overwrite``,
+    naming what replacing it would delete (:func:`lfud.files.check_replaceable`).
 
     Raises:
         FileExistsError: naming ``root`` and why; ``hint`` says how to allow a replacement.
     """
-    if not root.exists() and not root.is_symlink():
-        return
-    if not overwrite:
-        raise OutputExistsError(f"{root} already exists; refusing to overwrite it (pass {hint} to replace it)")
-    if not _replaceable(root):
-        raise OutputExistsError(
-            f"{root} exists and is not a LeRobot dataset (no meta/info.json), nor a folder of datasets, nor empty: "
-            "refusing to replace it even with overwrite, which would delete what it holds; remove it yourself or choose another output"
-        )
+    check_replaceable(root, overwrite, hint, _written_by_lfud, "a dataset or a skill export")
 
 
 def install_dataset(tmp_root: Path, root: Path, overwrite: bool) -> None:
     """Move a complete dataset into place; an existing one (see :func:`check_output`) is removed only after the move."""
-    if root.exists():
-        if not overwrite:
-            raise OutputExistsError(f"{root} appeared while writing; refusing to overwrite it")
-        check_output(root, overwrite)
-        trash = Path(tempfile.mkdtemp(prefix=f".{root.name}.old-", dir=root.parent))
-        os.rename(root, trash / "dataset")
-        try:
-            os.rename(tmp_root, root)
-        except BaseException:
-            os.rename(trash / "dataset", root)
-            raise
-        finally:
-            shutil.rmtree(trash, ignore_errors=True)
-    else:
-        os.rename(tmp_root, root)
+    if (root.exists() or root.is_symlink()) and not overwrite:
+        raise OutputExistsError(f"{root} appeared while writing; refusing to overwrite it")
+    check_output(root, overwrite)  # again: it may have changed while the new one was written
+    install(tmp_root, root)
 
 
 def read_info(root: str | os.PathLike) -> dict:

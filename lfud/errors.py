@@ -35,6 +35,10 @@ class OutputExistsError(LfudError, FileExistsError):
     """An output path exists and may not be replaced."""
 
 
+class OutputError(LfudError, OSError):
+    """An output cannot be written where asked (a read-only folder, a file where a folder must be)."""
+
+
 class InputNotFoundError(LfudError, FileNotFoundError):
     """An input path the user named does not exist or lacks a file it needs."""
 

@@ -1,35 +1,268 @@
-"""Small file helpers: atomic writes, so a failure never leaves a half-written output; reading user ``.npz`` files safely."""
+"""Small file helpers: atomic writes, so a failure never leaves a half-written output; reading user ``.npz`` files safely.
+
+Every output is written beside its destination under a temporary name and renamed into place
+(:func:`atomic_output` for a file, :func:`staging_folder` + :func:`install` for a folder). The
+temporary names are lfud's own, ``.<name>.lfud-<kind>-<pid>-<host>-<8 hex digits>[<suffix>]``
+(``kind``: ``partial`` being written, ``old`` a replaced output set aside, ``tmp`` a file), so
+what a killed process leaves behind is recognised, and removed by the next write to the same
+destination (:func:`remove_stale_temporaries`). ``overwrite`` replaces only what lfud wrote
+(:func:`check_replaceable`).
+"""
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
-import tempfile
+import re
+import secrets
+import shutil
+import socket
 import time
 import zipfile
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
 
+from lfud.errors import OutputError, OutputExistsError
+
+log = logging.getLogger("lfud.files")
+
+#: This machine in temporary names (``-`` and dots replaced: the name's fields are ``-``-separated)
+_HOST = re.sub(r"[^A-Za-z0-9]", "_", socket.gethostname()) or "host"
+#: A temporary entry of another machine (its process cannot be checked) or of an older lfud (no pid in its
+#: name) is stale once untouched this long; no lfud write takes a day between two changes of its folder.
+STALE_AFTER_SECONDS = 24 * 3600
+
+
+def temporary_name(target: Path, kind: str, suffix: str = "") -> Path:
+    """A fresh temporary path beside ``target`` (not created): ``.<name>.lfud-<kind>-<pid>-<host>-<hex><suffix>``."""
+    return target.with_name(f".{target.name}.lfud-{kind}-{os.getpid()}-{_HOST}-{secrets.token_hex(4)}{suffix}")
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def remove_stale_temporaries(target: Path) -> list[str]:
+    """Remove what interrupted lfud writes to ``target`` left beside it; log one line naming them.
+
+    Only entries of lfud's own naming for exactly this ``target`` count (see the module docstring),
+    and only stale ones: written by a process of this machine that is gone (a live writer, even one
+    writing the same destination now, is left alone), or by another machine or an older lfud
+    (its ``.<name>.partial-XXXXXXXX``, ``.<name>.tmp-XXXXXXXX`` folders) and untouched for
+    :data:`STALE_AFTER_SECONDS`. A set-aside earlier output (``old``) whose ``target`` is missing
+    (the kill fell between the two renames of a replacement) is moved back onto ``target`` instead.
+    Returns the names removed or restored.
+    """
+    target = Path(target)
+    parent = target.parent
+    name = re.escape(target.name)
+    ours = re.compile(rf"\.{name}\.lfud-(?P<kind>partial|old|tmp)-(?P<pid>\d+)-(?P<host>[A-Za-z0-9_]+)-[0-9a-f]{{8}}({re.escape(target.suffix)})?")
+    legacy = re.compile(rf"\.{name}\.(partial|tmp)-[a-z0-9_]{{8}}")  # tempfile.mkdtemp's names, as lfud named them before
+    try:
+        entries = list(os.scandir(parent))
+    except OSError:  # no folder yet: nothing left behind
+        return []
+    done = []
+    for entry in entries:
+        match = ours.fullmatch(entry.name)
+        if not (match or (legacy.fullmatch(entry.name) and entry.is_dir(follow_symlinks=False))):
+            continue
+        try:
+            age = time.time() - entry.stat(follow_symlinks=False).st_mtime
+        except OSError:  # removed meanwhile
+            continue
+        if match and match["host"] == _HOST:
+            if _process_alive(int(match["pid"])):
+                continue
+        elif age < STALE_AFTER_SECONDS:
+            continue
+        path = Path(entry.path)
+        if match and match["kind"] == "old" and not (target.exists() or target.is_symlink()):
+            os.rename(path, target)
+            done.append(f"{entry.name} (restored as {target.name}: a replacement of it was interrupted)")
+        else:
+            _remove(path)
+            done.append(entry.name)
+    if done:
+        log.warning("removed what an interrupted lfud write to %s left in %s: %s", target.name, parent, ", ".join(done))
+    return done
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
+
+
+@contextmanager
+def staging_folder(target: Path) -> Iterator[Path]:
+    """A new empty folder beside ``target`` to build it in (same file system, so :func:`install` is one rename);
+    always removed on exit. Stale temporaries of ``target`` are removed first (:func:`remove_stale_temporaries`).
+    The folder has the user's umask (``tempfile.mkdtemp`` would make it 0700)."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(target)
+    staging = temporary_name(target, "partial")
+    staging.mkdir()
+    try:
+        yield staging
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def install(built: Path, target: Path) -> None:
+    """Rename ``built`` onto ``target``. An existing ``target`` is first renamed aside (``old``) and deleted only
+    once ``built`` is in place; it is renamed back if that fails (and restored by the next write after a kill)."""
+    if not (target.exists() or target.is_symlink()):
+        os.rename(built, target)
+        return
+    aside = temporary_name(target, "old")
+    os.rename(target, aside)
+    try:
+        os.rename(built, target)
+    except BaseException:
+        os.rename(aside, target)
+        raise
+    _remove(aside)
+
 
 @contextmanager
 def atomic_output(path: Path) -> Iterator[Path]:
-    """A temporary path beside ``path`` to write to; renamed onto ``path`` on success, removed on failure."""
+    """A temporary path beside ``path`` to write to; renamed onto ``path`` on success, removed on failure.
+
+    The temporary file ends like ``path`` (``np.savez`` appends ``.npz`` to a name without it)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
-    os.chmod(tmp, 0o644)  # mkstemp creates 0600; outputs are ordinary files
+    remove_stale_temporaries(path)
+    tmp = temporary_name(path, "tmp", path.suffix)
+    os.close(os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))  # outputs are ordinary files
     try:
         yield tmp
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def lfud_version() -> str:
+    """The installed lfud's version (``unknown`` when run from a plain checkout)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("lfud")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def check_writable(path: Path, what: str) -> None:
+    """Before any work: ``path`` (to be created or replaced) can be written, i.e. its nearest existing ancestor
+    is a folder this process may create entries in (a read-only folder would be found only at the end).
+
+    Raises:
+        OutputError: naming ``what``, ``path`` and the folder that cannot be written.
+    """
+    path = Path(path).absolute()
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise OutputError(f"{what} {path} cannot be written: {folder} is not a folder")
+    try:  # try it: os.access does not see read-only mounts, and root passes every mode check
+        probe = temporary_name(folder / "write-check", "tmp")
+        os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+        probe.unlink()
+    except OSError as err:
+        raise OutputError(f"{what} {path} cannot be written: folder {folder} is not writable ({err.strerror or err}); choose another output") from None
+
+
+def write_manifest(root: Path, marker: str, writer: str, **facts: Any) -> None:
+    """Mark ``root`` as lfud's output: ``root/<marker>`` (JSON) records ``written_by: lfud``, the version, ``writer``
+    (the function that wrote it), ``facts`` and ``files``: every file under ``root`` now (relative, ``/``-separated),
+    which is what ``overwrite`` may later delete (:func:`check_replaceable`)."""
+    files = sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if not p.is_dir() or p.is_symlink())
+    payload = {"written_by": "lfud", "lfud_version": lfud_version(), "writer": writer, **facts,
+               "files": [f for f in files if f != marker]}
+    (root / marker).parent.mkdir(parents=True, exist_ok=True)
+    (root / marker).write_text(json.dumps(payload, indent=2) + "\n")
+
+
+def read_manifest(root: Path, marker: str) -> set[str] | None:
+    """The files lfud recorded writing under ``root`` (:func:`write_manifest`), the marker included; None if unmarked."""
+    try:
+        payload = json.loads((root / marker).read_text())
+    except (OSError, ValueError):
+        return None
+    files = payload.get("files") if isinstance(payload, dict) and payload.get("written_by") == "lfud" else None
+    if not (isinstance(files, list) and all(isinstance(f, str) for f in files)):
+        return None
+    return {*files, marker}
+
+
+def foreign_entries(root: Path, known: set[str]) -> list[str]:
+    """Entries under ``root`` that are neither ``known`` files (relative, ``/``-separated) nor folders holding one;
+    a foreign folder is named once, with a trailing ``/``, not file by file."""
+    folders = {parent for rel in known for parent in Path(rel).parents if parent != Path(".")}
+    foreign = []
+    for current, dirs, files in os.walk(root):
+        here = Path(current).relative_to(root)
+        descend = []
+        for d in sorted(dirs):
+            if (here / d).as_posix() in known:  # a link lfud wrote
+                continue
+            if (here / d) in folders and not (Path(current) / d).is_symlink():
+                descend.append(d)
+            else:
+                foreign.append(f"{(here / d).as_posix()}/")
+        dirs[:] = descend
+        foreign += [(here / f).as_posix() for f in sorted(files) if (here / f).as_posix() not in known]
+    return sorted(foreign)
+
+
+def check_replaceable(path: Path, overwrite: bool, hint: str, known_files: Callable[[Path], set[str] | None], what: str) -> None:
+    """Refuse to write ``path`` if that would delete anything but an earlier output of lfud's.
+
+    An existing ``path`` is refused without ``overwrite``. With it, only an empty folder or a folder
+    lfud marked as its own output may be replaced, and only if it holds nothing but what lfud wrote
+    there (``known_files(path)``: relative paths, None when unmarked): a user's folder, a dataset
+    from elsewhere, a file, or a user's ``NOTES.md`` inside an output are refused even with
+    ``overwrite``, naming what would be lost. Stale temporaries of ``path`` are removed first.
+
+    Raises:
+        OutputExistsError: naming ``path`` and why; ``hint`` says how to allow a replacement.
+    """
+    path = Path(path)
+    remove_stale_temporaries(path)
+    if not path.exists() and not path.is_symlink():
+        return
+    if not overwrite:
+        raise OutputExistsError(f"{path} already exists; refusing to overwrite it (pass {hint} to replace it)")
+    keep = "refusing to replace it even with overwrite, which would delete"
+    if not path.is_dir() or path.is_symlink():
+        raise OutputExistsError(f"{path} exists and is not a folder lfud wrote: {keep} it; remove it yourself or choose another output")
+    if not any(path.iterdir()):
+        return
+    known = known_files(path)
+    if known is None:
+        raise OutputExistsError(f"{path} exists and is not {what} lfud wrote (it has no lfud marker): {keep} what it holds; "
+                                "remove it yourself or choose another output")
+    foreign = foreign_entries(path, known)
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        raise OutputExistsError(f"{path} holds files lfud did not write there ({shown}): {keep} them; "
+                                "move them out of it or choose another output")
 
 
 def user_path(path: str | os.PathLike) -> Path:

@@ -10,6 +10,7 @@ Every stage's plugin is built with ``hydra.utils.instantiate`` from its config g
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
@@ -21,8 +22,8 @@ from hydra.utils import get_object, instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from lfud.demonstration import Demonstration
-from lfud.errors import ConfigError, InputError, check_option_types
-from lfud.files import StageTimer, user_path, write_json_atomic
+from lfud.errors import ConfigError, InputError, OutputExistsError, check_option_types
+from lfud.files import StageTimer, check_writable, staging_folder, user_path, write_json_atomic
 from lfud.frames import FrameAssignment
 from lfud.preprocess import PreprocessedDemos
 from lfud.segmentation import Segmentation
@@ -179,9 +180,42 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
     return result
 
 
+#: What ``lfud-learn`` writes into a run folder, in the order they are put in place: ``learn.json``, the
+#: record that the folder holds one complete run, last.
+LEARN_OUTPUTS = ("segmentation.npz", "library", "learn.json")
+#: Every output of a run in its folder (``lfud-run`` adds the last two); an earlier run's are replaced together.
+RUN_OUTPUTS = ("learn.json", "segmentation.npz", "library", "metrics.json", "summary.txt")
+
+
+def check_run_folder(out_dir: Path, overwrite: bool) -> None:
+    """Before any work: the run folder ``out_dir`` can be written and holds no earlier run's outputs
+    (``hydra.run.dir=`` an existing run), unless ``overwrite`` (they are then replaced together, see
+    :func:`save_learn_outputs`).
+
+    Raises:
+        OutputExistsError: naming the folder and the outputs found; OutputError: it cannot be written.
+    """
+    out_dir = Path(out_dir)
+    check_writable(out_dir / LEARN_OUTPUTS[-1], "the run's output")
+    earlier = [name for name in RUN_OUTPUTS if (out_dir / name).exists() or (out_dir / name).is_symlink()]
+    if earlier and not overwrite:
+        raise OutputExistsError(f"run folder {out_dir} already holds an earlier run's {', '.join(earlier)}; refusing to mix two runs' "
+                                "outputs there (pass overwrite=true to replace them all together, or choose another hydra.run.dir)")
+
+
 def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> None:
-    """``segmentation.npz`` (labels) and ``learn.json`` (segments, usage, likelihood, times)."""
+    """``segmentation.npz`` (labels), ``learn.json`` (segments, usage, likelihood, times) and ``library/``, written together.
+
+    An earlier run's outputs in ``out_dir`` are refused unless ``cfg.overwrite`` (:func:`check_run_folder`).
+    All three are built in a temporary folder inside ``out_dir`` and then renamed into place; an earlier run's
+    outputs (:data:`RUN_OUTPUTS`) are first set aside, ``learn.json`` first, and the new ones put in place
+    with ``learn.json`` last. So a kill while learning or writing leaves the earlier run's outputs untouched
+    (the temporary folder is removed by the next write there), a failure while renaming puts them back, and
+    a kill in the instant of the renames leaves a folder without ``learn.json``: never two runs' files
+    beside a ``learn.json``. ``lfud-run``'s ``metrics.json`` of an earlier run goes with the rest.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
+    check_run_folder(out_dir, bool(cfg.get("overwrite", False)))
     arrays = {}
     for demo, lab, lab_orig in zip(result.demos, result.segmentation.labels, result.labels_original):
         arrays[f"episode_{demo.episode_index}"] = lab_orig
@@ -189,9 +223,6 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
     for key in ("log_likelihood_traces", "chosen_chain"):  # for lfud-viz learn_dir=...
         if key in result.segmentation.diagnostics:
             arrays[key] = np.asarray(result.segmentation.diagnostics[key])
-    tmp = out_dir / ".segmentation.tmp.npz"
-    np.savez_compressed(tmp, **arrays)
-    tmp.replace(out_dir / "segmentation.npz")
     seg = result.segmentation
     payload = {
         "num_labels": seg.num_labels,
@@ -215,8 +246,33 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
             payload[group] = plugin_config(cfg, group)
     if isinstance(payload.get("dataset", {}).get("root"), str):
         payload["dataset"]["root"] = str(user_path(payload["dataset"]["root"]))
-    write_json_atomic(out_dir / "learn.json", payload)
-    result.library.save(out_dir / "library", overwrite=True)
+    with staging_folder(out_dir / "learn") as staging:
+        np.savez_compressed(staging / "segmentation.npz", **arrays)
+        result.library.save(staging / "library")
+        write_json_atomic(staging / "learn.json", payload)
+        _replace_run_outputs(staging, out_dir)
+
+
+def _replace_run_outputs(staging: Path, out_dir: Path) -> None:
+    """Rename the :data:`LEARN_OUTPUTS` built in ``staging`` into ``out_dir``, an earlier run's :data:`RUN_OUTPUTS`
+    set aside into ``staging`` first (deleted with it); on a failure, everything is renamed back."""
+    aside = staging / "earlier"
+    aside.mkdir()
+    moved, placed = [], []
+    try:
+        for name in RUN_OUTPUTS:  # learn.json first: from here on the folder shows no complete run
+            if (out_dir / name).exists() or (out_dir / name).is_symlink():
+                os.rename(out_dir / name, aside / name)
+                moved.append(name)
+        for name in LEARN_OUTPUTS:  # learn.json last
+            os.rename(staging / name, out_dir / name)
+            placed.append(name)
+    except BaseException:
+        for name in reversed(placed):
+            os.rename(out_dir / name, staging / name)
+        for name in reversed(moved):
+            os.rename(aside / name, out_dir / name)
+        raise
 
 
 def check_seed(value: Any, name: str, minimum: int = 0) -> int:

@@ -24,7 +24,8 @@ On-disk format (a folder, version :data:`FORMAT_VERSION`), written atomically (a
 next to the target, renamed into place), never a pickle:
 
 ``library.json``
-    ``format`` (``"lfud.skill_library"``), ``format_version``, ``rate_hz`` (segmentation rate,
+    ``format`` (``"lfud.skill_library"``), ``format_version``, ``written_by`` (``"lfud"``: what
+    ``overwrite`` may replace) and ``lfud_version``, ``rate_hz`` (segmentation rate,
     Hz), ``policy`` (the policy's config: ``_target_`` class path and constructor arguments, the
     form ``hydra.utils.instantiate`` takes), ``dimension_names``, ``skills`` (``index``, ``label``,
     ``frame``), ``demos`` (``episode_index``, ``config_name``, ``num_steps``, ``object_poses``
@@ -51,8 +52,6 @@ import inspect
 import json
 import math
 import os
-import shutil
-import tempfile
 import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -62,8 +61,8 @@ from typing import Any
 import numpy as np
 
 from lfud.demonstration import Demonstration
-from lfud.errors import InputError, InputNotFoundError, OutputExistsError
-from lfud.files import read_npz_arrays
+from lfud.errors import InputError, InputNotFoundError
+from lfud.files import check_replaceable, install, lfud_version, read_npz_arrays, staging_folder
 from lfud.frames import TORSO_FRAME, FrameAssignment, Skill
 from lfud.geometry import relative_pose
 from lfud.policy import Policy
@@ -78,6 +77,15 @@ FORMAT_VERSION = 1
 MIN_EXAMPLE_SAMPLES = 3
 _JSON_NAME = "library.json"
 _ARRAYS_NAME = "arrays.npz"
+
+
+def _written_by_lfud(path: Path) -> set[str] | None:
+    """The files of the skill library lfud wrote at ``path`` (its ``library.json`` says ``written_by: lfud``), or None."""
+    try:
+        payload = json.loads((path / _JSON_NAME).read_text())
+    except (OSError, ValueError):
+        return None
+    return {_JSON_NAME, _ARRAYS_NAME} if isinstance(payload, dict) and payload.get("written_by") == "lfud" else None
 
 
 class SkillLibraryFormatError(InputError):
@@ -207,38 +215,27 @@ class SkillLibrary:
 
         Args:
             path: the folder to create.
-            overwrite: replace an existing skill library (or empty folder); otherwise an existing
-                ``path`` is an error. Any other existing folder or file is refused even with it.
+            overwrite: replace an existing skill library that lfud wrote (``written_by`` in its
+                ``library.json``) and that holds nothing else, or an empty folder; otherwise an
+                existing ``path`` is an error. Anything else is refused even with it
+                (:func:`lfud.files.check_replaceable`).
         Returns:
             ``path`` as a :class:`~pathlib.Path`.
         Raises:
             FileExistsError: ``path`` exists and ``overwrite`` is False.
         """
         path = Path(path)
-        if path.exists() and not overwrite:
-            raise OutputExistsError(f"{path} exists; pass overwrite=True to replace the skill library there")
-        if path.exists() and not (path.is_dir() and ((path / _JSON_NAME).is_file() or not any(path.iterdir()))):
-            raise OutputExistsError(f"{path} exists and is not a skill library (no {_JSON_NAME}) nor empty: refusing to replace it "
-                                  "even with overwrite, which would delete what it holds")
+        check_replaceable(path, overwrite, "overwrite=True", _written_by_lfud, "a skill library")
         payload, arrays = self._to_payload()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
-        tmp = staging / path.name  # made by mkdir, so it gets the user's umask (mkdtemp's own folder is 0700)
-        try:
+        payload.update(written_by="lfud", lfud_version=lfud_version())  # what overwrite may replace
+        with staging_folder(path) as staging:
+            tmp = staging / path.name
             tmp.mkdir()
             with open(tmp / _JSON_NAME, "w") as f:
                 json.dump(payload, f, indent=1, allow_nan=False)
                 f.write("\n")
             np.savez(tmp / _ARRAYS_NAME, **arrays)
-            if path.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
-                os.replace(path, old / path.name)
-                os.replace(tmp, path)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.replace(tmp, path)
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)
+            install(tmp, path)
         return path
 
     def _to_payload(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

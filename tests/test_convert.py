@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import subprocess
+import shutil
 import sys
 from pathlib import Path
 
@@ -44,7 +45,7 @@ def read_csv(path: Path) -> np.ndarray:
 
 
 def leftovers(parent: Path) -> list[str]:
-    return sorted(p.name for p in parent.iterdir() if ".partial-" in p.name or ".old-" in p.name)
+    return sorted(p.name for p in parent.iterdir() if p.name.startswith("."))  # lfud's temporary names are hidden
 
 
 @pytest.fixture()
@@ -338,7 +339,7 @@ def test_export_gives_one_episode_per_segment_with_the_right_frames(segmented, t
     paths = export_skill_datasets(source, LABELS, tmp_path / "skills", skill_names=SKILLS)
     assert tree_digest(source) == before
     assert [p.name for p in paths] == ["reach", "grasp_box", "place"]
-    assert sorted(p.name for p in (tmp_path / "skills").iterdir()) == ["grasp_box", "place", "reach"] and leftovers(tmp_path) == []
+    assert sorted(p.name for p in (tmp_path / "skills").iterdir()) == ["grasp_box", "lfud_export.json", "place", "reach"] and leftovers(tmp_path) == []
     # Segments (episode, start, end) by label, in source order.
     expected = {0: [(0, 0, 3), (1, 2, 6)], 1: [(0, 3, 5), (1, 0, 2)], 2: [(0, 5, 9), (1, 6, 7)]}
     for label, path in enumerate(paths):
@@ -465,7 +466,7 @@ def test_clis_export_and_label_from_a_segmentation_file(segmented, tmp_path, cap
     source, _ = segmented
     labels = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
     assert export_main([str(source), "--labels", str(labels), "--output", str(tmp_path / "skills")]) == 0
-    assert sorted(p.name for p in (tmp_path / "skills").iterdir()) == ["grasp_box", "place", "reach"]
+    assert sorted(p.name for p in (tmp_path / "skills").iterdir()) == ["grasp_box", "lfud_export.json", "place", "reach"]
     assert label_main([str(source), "--labels", str(labels), "--output", str(tmp_path / "labelled")]) == 0
     assert (tmp_path / "labelled" / "meta/lfud/skills.json").is_file()
     capsys.readouterr()
@@ -501,3 +502,23 @@ def test_a_long_gap_between_samples_is_warned_about(tmp_path):
     (folder / "objects.yaml").write_text("objects:\n  whiteboard: [0.75, 0.10, -0.05, 0.0, 0.0, 0.0, 1.0]\n")
     with pytest.warns(UserWarning, match=r"gappy.csv: 3.1 s between samples 9 and 10"):
         convert_recordings(folder, folder / "objects.yaml", tmp_path / "out", fps=10)
+
+
+def test_overwrite_replaces_lfuds_own_outputs_only(recordings, converted, segmented, tmp_path, capsys):
+    """Issue 16, item 5: ``--overwrite`` replaces what lfud-convert, lfud-export-skills and lfud-label-dataset wrote,
+    and refuses (one line, nothing deleted) a folder holding two of the user's datasets."""
+    source, _ = segmented
+    labels = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
+    for main, out in ((export_main, tmp_path / "skills"), (label_main, tmp_path / "labelled")):
+        args = [str(source), "--labels", str(labels), "--output", str(out)]
+        assert main(args) == 0 and main([*args, "--overwrite"]) == 0, capsys.readouterr().err
+    mine = tmp_path / "mydatasets"
+    shutil.copytree(converted, mine / "a")
+    shutil.copytree(converted, mine / "b")
+    before = tree_digest(mine)
+    capsys.readouterr()
+    status = convert_main([str(recordings), "--objects", str(recordings / "objects.yaml"), "--output", str(mine), "--overwrite"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and "mydatasets exists and is not a dataset or a skill export lfud wrote" in err[0]
+    assert tree_digest(mine) == before
+    assert convert_main([str(recordings), "--objects", str(recordings / "objects.yaml"), "--output", str(mine / "a"), "--overwrite"]) == 0

@@ -156,14 +156,14 @@ def test_refuses_to_overwrite_and_keeps_original(demos, written, tmp_path):
 
 
 def test_overwrite_replaces_only_a_dataset_never_a_users_folder(demos, tmp_path, monkeypatch):
-    """``overwrite`` deletes what it replaces, so it may replace only an earlier output: a dataset, a folder of
-    datasets or an empty folder; a user's folder, the working directory or a file is refused and left as it was."""
+    """``overwrite`` deletes what it replaces, so it may replace only an earlier output of lfud's (or an empty
+    folder); a user's folder, the working directory or a file is refused and left as it was."""
     from lfud.dataset import check_output
 
     notes = tmp_path / "notes"
     notes.mkdir()
     (notes / "important.txt").write_text("keep me")
-    with pytest.raises(FileExistsError, match="not a LeRobot dataset.*refusing to replace it even with overwrite"):
+    with pytest.raises(FileExistsError, match="notes exists and is not a dataset or a skill export lfud wrote.*refusing to replace it even with overwrite"):
         save_demonstrations(demos[:1], notes, overwrite=True)
     assert [p.name for p in notes.iterdir()] == ["important.txt"]
     monkeypatch.chdir(notes)
@@ -176,12 +176,56 @@ def test_overwrite_replaces_only_a_dataset_never_a_users_folder(demos, tmp_path,
         check_output(a_file, True)
     (tmp_path / "empty").mkdir()
     assert len(load_demonstrations(save_demonstrations(demos[:1], tmp_path / "empty", overwrite=True))) == 1
-    exports = tmp_path / "exports"  # the layout of a skill export: a folder of datasets
-    save_demonstrations(demos[:1], exports / "skill_a")
-    check_output(exports, True)
-    (exports / "readme.txt").write_text("mine")
-    with pytest.raises(FileExistsError, match="refusing to replace"):
-        check_output(exports, True)
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_overwrite_refuses_a_folder_of_the_users_datasets(demos, written, tmp_path):
+    """Issue 16, item 5: a folder holding two datasets (lfud's or anyone's) is the user's, not lfud's output;
+    replacing it by one dataset would delete both. Only a folder lfud wrote as a whole (a skill export) may go."""
+    from lfud.dataset import EXPORT_MARKER, WRITTEN_BY_FILE, check_output, mark_export
+
+    mine = tmp_path / "mydatasets"
+    shutil.copytree(written, mine / "morning")
+    shutil.copytree(written, mine / "evening")
+    before = _tree(mine)
+    with pytest.raises(FileExistsError, match=r"mydatasets exists and is not a dataset or a skill export lfud wrote \(it has no lfud marker\)"):
+        save_demonstrations(demos[:1], mine, overwrite=True)
+    assert _tree(mine) == before
+    elsewhere = tmp_path / "recorded_elsewhere"  # a LeRobot dataset lfud did not write
+    shutil.copytree(written, elsewhere)
+    (elsewhere / WRITTEN_BY_FILE).unlink()
+    with pytest.raises(FileExistsError, match="recorded_elsewhere exists and is not .* lfud wrote"):
+        check_output(elsewhere, True)
+    export = tmp_path / "export"  # what lfud-export-skills writes: marked as a whole
+    shutil.copytree(written, export / "skill_a")
+    mark_export(export, "test")
+    assert (export / EXPORT_MARKER).is_file()
+    check_output(export, True)
+    (export / "readme.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match=r"holds files lfud did not write there \(readme.txt\)"):
+        check_output(export, True)
+
+
+def test_overwrite_refuses_a_dataset_holding_the_users_files(demos, written, tmp_path):
+    """Issue 16, item 6: the user's own files inside an lfud dataset are named, and nothing is deleted."""
+    ds = tmp_path / "ds"
+    shutil.copytree(written, ds)
+    (ds / "NOTES.md").write_text("my notes")
+    (ds / "meta" / "todo.txt").write_text("x")
+    (ds / "plots").mkdir()
+    (ds / "plots" / "a.png").write_bytes(b"png")
+    before = _tree(ds)
+    with pytest.raises(FileExistsError, match=r"ds holds files lfud did not write there \(NOTES.md, meta/todo.txt, plots/\): refusing to replace it"):
+        save_demonstrations(demos[:1], ds, overwrite=True)
+    assert _tree(ds) == before
+    for extra in ("NOTES.md", "meta/todo.txt"):
+        (ds / extra).unlink()
+    shutil.rmtree(ds / "plots")
+    save_demonstrations(demos[:1], ds, overwrite=True)  # only lfud's files left: replaced
+    assert len(load_demonstrations(ds)) == 1
 
 
 @pytest.mark.parametrize("overwrite", [False, True])

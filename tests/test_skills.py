@@ -162,17 +162,34 @@ def test_save_is_atomic_and_refuses_to_overwrite(library, tmp_path):
     path = library.save(tmp_path / "lib")
     with pytest.raises(FileExistsError, match="overwrite=True"):
         library.save(path)
-    marker = path / "stale.txt"
-    marker.write_text("old")
+    assert json.loads((path / "library.json").read_text())["written_by"] == "lfud"  # what overwrite may replace
+    before = (path / "arrays.npz").stat().st_ino
     library.save(path, overwrite=True)
-    assert not marker.exists() and (path / "library.json").is_file()
+    assert (path / "arrays.npz").stat().st_ino != before and (path / "library.json").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["lib"]  # no temporary folders left
     notes = tmp_path / "notes"  # overwrite replaces a skill library, never a folder of the user's
     notes.mkdir()
     (notes / "keep.txt").write_text("mine")
-    with pytest.raises(FileExistsError, match="not a skill library"):
+    with pytest.raises(FileExistsError, match="notes exists and is not a skill library lfud wrote"):
         library.save(notes, overwrite=True)
     assert [p.name for p in notes.iterdir()] == ["keep.txt"]
+
+
+def test_overwrite_keeps_a_library_with_the_users_files_or_one_lfud_did_not_write(library, tmp_path):
+    """Issue 16, items 5-6 for libraries: the user's file inside a library is named, and a library.json that
+    lfud did not write (no written_by) is not replaced; nothing is deleted."""
+    path = library.save(tmp_path / "lib")
+    (path / "NOTES.md").write_text("mine")
+    with pytest.raises(FileExistsError, match=r"lib holds files lfud did not write there \(NOTES.md\)"):
+        library.save(path, overwrite=True)
+    assert (path / "NOTES.md").read_text() == "mine"
+    (path / "NOTES.md").unlink()
+    payload = json.loads((path / "library.json").read_text())
+    del payload["written_by"]
+    (path / "library.json").write_text(json.dumps(payload))
+    with pytest.raises(FileExistsError, match="not a skill library lfud wrote"):
+        library.save(path, overwrite=True)
+    assert "written_by" not in json.loads((path / "library.json").read_text())
 
 
 

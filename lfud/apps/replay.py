@@ -26,6 +26,9 @@ def main(cfg: DictConfig) -> None:
     from lfud.skills import SkillLibrary
 
     with user_errors_reported(cfg):
+        from lfud.files import check_writable
+
+        check_writable(output_dir() / "replay.json", "output")  # before the trials, not after
         library = SkillLibrary.load(user_path(cfg.library))
         with build(cfg, "viz") as viz:
             trials = replay(cfg, library, viz)

@@ -20,10 +20,11 @@ from lfud.apps.common import CONFIG_DIR
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="run")
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import output_dir, user_errors_reported
-    from lfud.pipeline import build, run
+    from lfud.pipeline import build, check_run_folder, run
 
     with user_errors_reported(cfg):
         out = output_dir()
+        check_run_folder(out, bool(cfg.overwrite))  # before minutes of learning, not after
         with build(cfg, "viz") as viz:
             summary = run(cfg, out, viz)
         print(summary)

@@ -141,13 +141,19 @@ def _same_dataset_root(then: object, now: object) -> bool:
 
 def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     """Load, preprocess, (read the learned segmentation), log; returns the ``.rrd`` written, if any."""
-    from lfud.files import user_path
+    from lfud.files import check_writable, user_path
     from lfud.errors import InputError
     from hydra.utils import instantiate
 
     from lfud.pipeline import plugin_config
     from lfud.viz import RerunVisualizer
 
+    if cfg.output:
+        path = user_path(cfg.output)
+    else:
+        path = None if cfg.spawn else default_output
+    if path is not None:
+        check_writable(path, "output")  # before loading and preprocessing, not after
     inputs = {group: plugin_config(cfg, group) for group in ("dataset", "preprocess")}
     demos = instantiate(inputs["dataset"]).load()
     if not demos:
@@ -156,10 +162,6 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     segmentation = assignment = None
     if cfg.learn_dir:
         segmentation, assignment = load_learned(user_path(cfg.learn_dir), demos, preprocessed, inputs)
-    if cfg.output:
-        path = user_path(cfg.output)
-    else:
-        path = None if cfg.spawn else default_output
     with RerunVisualizer(path=path, spawn=bool(cfg.spawn), application_id="lfud") as viz:
         viz.log_demonstrations(demos, preprocessed, segmentation, assignment, cameras=bool(cfg.cameras))
         if segmentation is not None:
