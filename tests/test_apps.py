@@ -107,6 +107,35 @@ def test_lfud_record_writes_a_dataset_lerobot_and_lfud_can_read(tmp_path):
     assert res.returncode != 0 and "refusing to overwrite" in res.stderr
 
 
+def test_outputs_that_must_not_or_cannot_be_written_are_one_line_before_the_work(tmp_path):
+    """Issue 16: a folder of the user's datasets (item 5), an earlier run's folder (item 7) and an output that
+    cannot be written are refused at once, before recording or learning, and left as they were."""
+    import shutil
+
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    mine = tmp_path / "mydatasets"
+    for name in ("a", "b"):
+        shutil.copytree(REPO / "datasets" / "whiteboard_survey", mine / name)
+    earlier = tmp_path / "earlier_run"
+    earlier.mkdir()
+    (earlier / "learn.json").write_text('{"seed": 3}')
+    (tmp_path / "a_file").write_text("x")
+    cases = (
+        (["lfud-record", f"output={mine}", "overwrite=true"], f"lfud-record: error: {mine} exists and is not a dataset or a skill export lfud wrote"),
+        (["lfud-record", f"output={tmp_path / 'a_file' / 'ds'}"], f"lfud-record: error: output {tmp_path / 'a_file' / 'ds'} cannot be written"),
+        (["lfud-learn", f"hydra.run.dir={earlier}"], f"lfud-learn: error: run folder {earlier} already holds an earlier run's learn.json"),
+        (["lfud-run", f"hydra.run.dir={earlier}"], "pass overwrite=true to replace them all together"),
+        (["lfud-viz", f"output={tmp_path / 'a_file' / 'x.rrd'}"], f"lfud-viz: error: output {tmp_path / 'a_file' / 'x.rrd'} cannot be written"),
+    )
+    for k, (args, message) in enumerate(cases):
+        args = [str(BIN / args[0]), *args[1:]] + ([] if any(a.startswith("hydra.run.dir") for a in args) else [f"hydra.run.dir={tmp_path / f'run{k}'}"])
+        res = subprocess.run(args, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+        assert res.returncode == 1 and message in res.stderr and "Traceback" not in res.stderr, (args, res.stderr[-2000:])
+    assert sorted(p.name for p in mine.iterdir()) == ["a", "b"]
+    assert (earlier / "learn.json").read_text() == '{"seed": 3}'
+    assert (tmp_path / "a_file").read_text() == "x"
+
+
 def test_replay_summary_of_no_trials_says_so():
     from lfud.pipeline import replay_metrics, replay_summary_lines
 
