@@ -84,7 +84,7 @@ import numpy as np
 
 from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, check_output, install_dataset, load_demonstrations, mark_dataset, mark_export, open_lerobot_dataset, read_info, save_demonstrations
 from lfud.demonstration import Demonstration
-from lfud.errors import InputError
+from lfud.errors import InputError, OutputError
 from lfud.files import read_npz_arrays, staging_folder
 from lfud.pr2 import ARM_JOINTS
 from lfud.segmentation import segments_from_labels
@@ -999,7 +999,7 @@ def _run_cli(prog: str, body) -> int:
         for problem in str(err).splitlines():
             print(f"{prog}: error: {problem}", file=sys.stderr)
         return 2
-    except (DatasetError, FileExistsError, FileNotFoundError) as err:
+    except (DatasetError, FileExistsError, FileNotFoundError, OutputError) as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return 2
     finally:

@@ -238,12 +238,15 @@ def check_replaceable(path: Path, overwrite: bool, hint: str, known_files: Calla
     lfud marked as its own output may be replaced, and only if it holds nothing but what lfud wrote
     there (``known_files(path)``: relative paths, None when unmarked): a user's folder, a dataset
     from elsewhere, a file, or a user's ``NOTES.md`` inside an output are refused even with
-    ``overwrite``, naming what would be lost. Stale temporaries of ``path`` are removed first.
+    ``overwrite``, naming what would be lost. Stale temporaries of ``path`` are removed first, and
+    the folder it goes in must be writable (:func:`check_writable`).
 
     Raises:
         OutputExistsError: naming ``path`` and why; ``hint`` says how to allow a replacement.
+        OutputError: ``path`` cannot be written there.
     """
     path = Path(path)
+    check_writable(path, "output")
     remove_stale_temporaries(path)
     if not path.exists() and not path.is_symlink():
         return

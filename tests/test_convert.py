@@ -522,3 +522,11 @@ def test_overwrite_replaces_lfuds_own_outputs_only(recordings, converted, segmen
     assert status == 2 and len(err) == 1 and "mydatasets exists and is not a dataset or a skill export lfud wrote" in err[0]
     assert tree_digest(mine) == before
     assert convert_main([str(recordings), "--objects", str(recordings / "objects.yaml"), "--output", str(mine / "a"), "--overwrite"]) == 0
+
+
+def test_an_output_that_cannot_be_written_is_one_line_before_reading_the_inputs(recordings, tmp_path, capsys):
+    (tmp_path / "a_file").write_text("x")
+    out = tmp_path / "a_file" / "ds"
+    status = convert_main([str(recordings), "--objects", str(recordings / "objects.yaml"), "--output", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and err == [f"lfud-convert: error: output {out} cannot be written: {tmp_path / 'a_file'} is not a folder"]

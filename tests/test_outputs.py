@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
 from lfud.demonstration import Demonstration
 from lfud.errors import OutputError, OutputExistsError

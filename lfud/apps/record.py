@@ -25,13 +25,11 @@ from lfud.recording import record_demonstrations
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import user_errors_reported
     from lfud.dataset import check_output, save_demonstrations, summarize
-    from lfud.files import check_writable
     from lfud.pipeline import build
 
     with user_errors_reported(cfg):
         output = user_path(cfg.output)
         check_output(output, bool(cfg.overwrite), "overwrite=true")  # say so before minutes of recording, not after
-        check_writable(output, "output")
         backend = build(cfg, "robot")
         try:
             demos = record_demonstrations(backend, build(cfg, "perception"), build(cfg, "demonstrator"), seed=cfg.seed, progress=True)
