@@ -85,7 +85,7 @@ import numpy as np
 from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, check_output, install_dataset, load_demonstrations, open_lerobot_dataset, read_info, save_demonstrations
 from lfud.demonstration import Demonstration
 from lfud.errors import InputError
-from lfud.files import read_npz_arrays
+from lfud.files import NpzArchive
 from lfud.pr2 import ARM_JOINTS
 from lfud.segmentation import segments_from_labels
 
@@ -233,41 +233,47 @@ def _is_number(text: str) -> bool:
 
 
 def _read_npz_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
-    """The required columns of an NPZ recording as float64 arrays, and each sample's "sample i"."""
+    """The required columns of an NPZ recording as float64 arrays, and each sample's "sample i".
+
+    Only the format's arrays are decompressed, and only once their headers' dtypes and shapes fit
+    (:class:`lfud.files.NpzArchive`, which also bounds their total size): other arrays in the file
+    cost nothing, and a crafted header claiming gigabytes is refused before anything is allocated.
+    """
     try:
-        arrays = read_npz_arrays(path)
-    except ValueError as err:  # object arrays need pickle, which we never enable for user files
-        raise ConversionError([f"{path}: cannot be read without pickle ({err}); store plain numeric arrays"]) from err
+        npz = NpzArchive(path, error=lambda message: ConversionError([message]))
     except Exception as err:  # zipfile.BadZipFile, OSError, EOFError ...
         raise ConversionError([f"{path}: not a valid .npz file ({type(err).__name__}: {err})"]) from err
-    per_joint = [j for j in ARM_JOINTS if j in arrays]
-    if "joints" in arrays and per_joint:
-        raise ConversionError([f"{path}: has both a 'joints' array and per-joint arrays {per_joint}; use one layout"])
-    if "joints" in arrays:
-        layout = [TIMESTAMP_COLUMN, "joints", GRIPPER_COLUMN]
-    else:
-        layout = list(RECORDING_COLUMNS)
-    missing = [name for name in layout if name not in arrays]
-    if missing:
-        raise ConversionError([
-            f"{path}: missing array(s) {missing}; expected 'timestamp', 'gripper' and either 'joints' (T, 7) "
-            f"or one (T,) array per joint {list(ARM_JOINTS)} (has {_some(sorted(arrays))})"
-        ])
-    problems = [
-        f"{path}: array '{name}' has dtype {arrays[name].dtype}, expected numbers (float or int)" for name in layout if arrays[name].dtype.kind not in "iuf"
-    ]
-    if problems:
-        raise ConversionError(problems)
-    if arrays[TIMESTAMP_COLUMN].ndim != 1:
-        raise ConversionError([f"{path}: array 'timestamp' has shape {arrays[TIMESTAMP_COLUMN].shape}, expected (T,)"])
-    T = arrays[TIMESTAMP_COLUMN].shape[0]
-    for name in layout:
-        expected = (T, len(ARM_JOINTS)) if name == "joints" else (T,)
-        if arrays[name].shape != expected:
-            what = "(T, 7)" if name == "joints" else "(T,)"
-            problems.append(f"{path}: array '{name}' has shape {arrays[name].shape}, expected {what} with T = {T} (the length of 'timestamp')")
-    if problems:
-        raise ConversionError(problems)
+    with npz:
+        per_joint = [j for j in ARM_JOINTS if j in npz]
+        if "joints" in npz and per_joint:
+            raise ConversionError([f"{path}: has both a 'joints' array and per-joint arrays {per_joint}; use one layout"])
+        if "joints" in npz:
+            layout = [TIMESTAMP_COLUMN, "joints", GRIPPER_COLUMN]
+        else:
+            layout = list(RECORDING_COLUMNS)
+        missing = [name for name in layout if name not in npz]
+        if missing:
+            raise ConversionError([
+                f"{path}: missing array(s) {missing}; expected 'timestamp', 'gripper' and either 'joints' (T, 7) "
+                f"or one (T,) array per joint {list(ARM_JOINTS)} (has {_some(sorted(npz.keys()))})"
+            ])
+        headers = {name: npz.header(name) for name in layout}  # (shape, dtype), nothing decompressed yet
+        problems = [
+            f"{path}: array '{name}' has dtype {dtype}, expected numbers (float or int)" for name, (_, dtype) in headers.items() if dtype.kind not in "iuf"
+        ]
+        if problems:
+            raise ConversionError(problems)
+        if len(headers[TIMESTAMP_COLUMN][0]) != 1:
+            raise ConversionError([f"{path}: array 'timestamp' has shape {headers[TIMESTAMP_COLUMN][0]}, expected (T,)"])
+        T = headers[TIMESTAMP_COLUMN][0][0]
+        for name in layout:
+            expected = (T, len(ARM_JOINTS)) if name == "joints" else (T,)
+            if headers[name][0] != expected:
+                what = "(T, 7)" if name == "joints" else "(T,)"
+                problems.append(f"{path}: array '{name}' has shape {headers[name][0]}, expected {what} with T = {T} (the length of 'timestamp')")
+        if problems:
+            raise ConversionError(problems)
+        arrays = {name: npz.read(name) for name in layout}
     columns = {TIMESTAMP_COLUMN: arrays[TIMESTAMP_COLUMN].astype(np.float64), GRIPPER_COLUMN: arrays[GRIPPER_COLUMN].astype(np.float64)}
     if "joints" in arrays:
         columns |= {j: arrays["joints"][:, k].astype(np.float64) for k, j in enumerate(ARM_JOINTS)}
@@ -654,17 +660,20 @@ def load_segmentation_labels(path: str | os.PathLike) -> tuple[list[np.ndarray],
     path = Path(path)
     if not path.is_file():
         raise ConversionError([f"{path}: no such labels file"])
-    try:
-        arrays = read_npz_arrays(path)
+    try:  # only the format's arrays (episode_<k>, skill_names) are decompressed, their total size bounded
+        npz = NpzArchive(path, error=lambda message: ConversionError([message]))
     except Exception as err:
         raise ConversionError([f"{path}: not a readable .npz of plain arrays ({type(err).__name__}: {err})"]) from err
+    with npz:
+        arrays = {name: npz.read(name) for name in npz.keys() if re.fullmatch(r"episode_(\d+)|skill_names", name)}
+        names_in_file = npz.keys()
     episodes = {}
     for name in arrays:
         m = re.fullmatch(r"episode_(\d+)", name)
         if m:
             episodes[int(m.group(1))] = arrays[name]
     if not episodes:
-        raise ConversionError([f"{path}: no 'episode_<k>' arrays; expected one (T_k,) integer label array per dataset episode (has {_some(sorted(arrays))})"])
+        raise ConversionError([f"{path}: no 'episode_<k>' arrays; expected one (T_k,) integer label array per dataset episode (has {_some(sorted(names_in_file))})"])
     expected = list(range(len(episodes)))
     if sorted(episodes) != expected:
         gaps = sorted(set(range(max(episodes) + 1)) - set(episodes))

@@ -35,6 +35,7 @@ import logging
 import os
 import shutil
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any, Iterable, Protocol, Sequence, runtime_checkable
 
@@ -42,6 +43,7 @@ import numpy as np
 
 from lfud.demonstration import Demonstration
 from lfud.errors import InputError, OutputExistsError
+from lfud.files import contained_path, read_npz_arrays
 from lfud.pr2 import ARM_JOINTS
 
 CODEBASE_VERSION = "v3.0"
@@ -325,12 +327,31 @@ def read_info(root: str | os.PathLike) -> dict:
         object_names_from_pose_names(features["observation.object_poses"].get("names") or [])
     except ValueError as err:
         raise DatasetError(f"dataset {root}: feature 'observation.object_poses' has bad element names: {err}") from err
+    _check_path_templates(root, info)
     for data_file in ("meta/tasks.parquet",):
         if not (root / data_file).is_file():
             raise DatasetError(f"dataset {root}: {data_file} is missing (incomplete or corrupt dataset)")
     if not list((root / "data").glob("chunk-*/file-*.parquet")):
         raise DatasetError(f"dataset {root}: no data files under data/ (incomplete or corrupt dataset)")
     return info
+
+
+def _check_path_templates(root: Path, info: dict) -> None:
+    """``info.json``'s ``data_path`` and ``video_path`` (lerobot reads and copies files at ``root / template``)
+    must lead inside the dataset, for every video feature: a dataset must not pull in other files."""
+    error = lambda message: DatasetError(f"dataset {root}: {message}")
+    video_keys = [name for name, spec in info["features"].items() if isinstance(spec, dict) and spec.get("dtype") == "video"]
+    for key, video_keys_here in (("data_path", [None]), ("video_path", video_keys)):
+        template = info.get(key)
+        if template is None:
+            continue
+        for video_key in video_keys_here:
+            try:
+                relative = template.format(chunk_index=0, file_index=0, video_key=video_key)
+            except (AttributeError, KeyError, IndexError, ValueError) as err:
+                raise error(f"meta/info.json field '{key}' must be a path template such as 'data/chunk-{{chunk_index:03d}}/file-{{file_index:03d}}.parquet', "
+                            f"got {template!r:.120} ({type(err).__name__}: {err})") from None
+            contained_path(root, relative, f"meta/info.json field '{key}'" + (f" for video feature '{video_key}'" if video_key else ""), error)
 
 
 def open_lerobot_dataset(root: str | os.PathLike, *, episodes: Sequence[int] | None = None, repo_id: str | None = None):
@@ -453,12 +474,37 @@ def load_demonstrations(root: str | os.PathLike, *, episodes: Sequence[int] | No
         if "eval.object_poses" in col:
             true0 = col["eval.object_poses"][0].astype(np.float64).reshape(-1, 7)
             demo.true_object_poses = {o: true0[j] for j, o in enumerate(object_names)}
-        camera_file = sidecar.get("camera_files", {}).get(str(e))
-        if camera_file and (root / camera_file).is_file():
-            with np.load(root / camera_file) as npz:
-                demo.camera = {k: npz[k] for k in npz.files}
+        demo.camera = _read_camera_file(root, sidecar, e)
         demos.append(demo)
     return demos
+
+
+#: The arrays of a sidecar camera file (:class:`lfud.robot.CameraFrame`); others are never read.
+CAMERA_KEYS = ("rgb", "depth", "intrinsics", "pose")
+#: The most a camera file may hold (64 MiB, a 4K RGB-D frame): one frame per episode, however many episodes.
+CAMERA_MAX_BYTES = 64 << 20
+
+
+def _read_camera_file(root: Path, sidecar: dict, episode: int) -> dict[str, np.ndarray]:
+    """Episode ``episode``'s first head-camera frame from the sidecar's ``camera_files`` (empty if it has none).
+
+    The file name must lead to a file inside the dataset (:func:`lfud.files.contained_path`): a dataset
+    someone hands over must not load any other ``.npz`` on the machine into a demonstration.
+    """
+    files = sidecar.get("camera_files") or {}
+    if not isinstance(files, dict):
+        raise DatasetError(f"dataset {root}: {SIDECAR_FILE} field 'camera_files' must map episode indices to file names, got {files!r:.80}")
+    name = files.get(str(episode))
+    if not name:
+        return {}
+    error = lambda message: DatasetError(f"dataset {root}: {message}")
+    path = contained_path(root, name, f"{SIDECAR_FILE} field 'camera_files.{episode}'", error)
+    if not path.is_file():
+        return {}
+    try:
+        return read_npz_arrays(path, CAMERA_KEYS, max_bytes=CAMERA_MAX_BYTES, error=error)
+    except (zipfile.BadZipFile, OSError) as err:  # e.g. truncated: its zip directory (at the end) is gone
+        raise DatasetError(f"dataset {root}: camera file {name} of episode {episode} is not a readable .npz ({type(err).__name__}: {err})") from None
 
 
 def _read_sidecar(root: Path) -> dict:

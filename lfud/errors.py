@@ -53,6 +53,13 @@ def user_error_in(err: BaseException) -> LfudError | None:
     return None
 
 
+def check_params(plugin: Any) -> None:
+    """Call the plugin's optional ``check_params()`` (options checked without data, raising a ConfigError)."""
+    check = getattr(plugin, "check_params", None)
+    if callable(check):
+        check()
+
+
 # --------------------------------------------------------------------------- option types
 
 #: what each simple annotation accepts, and how a message names it

@@ -21,7 +21,7 @@ from hydra.utils import get_object, instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from lfud.demonstration import Demonstration
-from lfud.errors import ConfigError, InputError, check_option_types
+from lfud.errors import ConfigError, InputError, check_option_types, check_params
 from lfud.files import StageTimer, user_path, write_json_atomic
 from lfud.frames import FrameAssignment
 from lfud.preprocess import PreprocessedDemos
@@ -34,13 +34,6 @@ log = logging.getLogger("lfud.pipeline")
 def build(cfg: DictConfig, group: str, **runtime: Any) -> Any:
     """Instantiate the plugin configured at ``cfg.<group>`` (see :func:`plugin_config`)."""
     return instantiate(plugin_config(cfg, group, **runtime))
-
-
-def check_params(plugin: Any) -> None:
-    """Call the plugin's optional ``check_params()`` (options checked without data, raising a ConfigError)."""
-    check = getattr(plugin, "check_params", None)
-    if callable(check):
-        check()
 
 
 def plugin_config(cfg: DictConfig, group: str, **runtime: Any) -> dict[str, Any]:

@@ -46,11 +46,11 @@ time in seconds; gripper opening in ``[0, 1]``.
 
 from __future__ import annotations
 
-import importlib
 import inspect
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 import zipfile
@@ -62,8 +62,8 @@ from typing import Any
 import numpy as np
 
 from lfud.demonstration import Demonstration
-from lfud.errors import InputError, InputNotFoundError, OutputExistsError
-from lfud.files import read_npz_arrays
+from lfud.errors import ConfigError, InputError, InputNotFoundError, OutputExistsError, check_option_types, check_params
+from lfud.files import NpzArchive
 from lfud.frames import TORSO_FRAME, FrameAssignment, Skill
 from lfud.geometry import relative_pose
 from lfud.policy import Policy
@@ -316,17 +316,26 @@ class SkillLibrary:
             raise SkillLibraryFormatError(
                 f"{json_path}: field 'format_version' is {version!r}; this lfud reads version {FORMAT_VERSION} only"
             )
-        try:
-            arrays = read_npz_arrays(npz_path)
-        except zipfile.BadZipFile as e:
+        try:  # arrays are decompressed one by one as the fields below ask for them, their declared shapes checked first
+            npz = NpzArchive(npz_path, error=SkillLibraryFormatError)
+        except (zipfile.BadZipFile, OSError) as e:
             raise SkillLibraryFormatError(f"{npz_path}: not a .npz archive ({e}); it must be the arrays.npz that SkillLibrary.save wrote") from None
-        except Exception as e:  # numpy format errors
-            raise SkillLibraryFormatError(f"{npz_path}: not a readable .npz archive ({type(e).__name__}: {e})") from None
-        r.arrays = arrays
+        with npz:
+            r.npz = npz
+            return cls._from_payload(payload, r)
 
+    @classmethod
+    def _from_payload(cls, payload: dict, r: "_Reader") -> "SkillLibrary":
+        """The library ``payload`` (``library.json``) describes, its arrays read through ``r.npz``."""
+        json_path, npz_path = r.json_path, r.npz_path
         rate_hz = r.number(payload, "rate_hz", positive=True)
         policy_config = r.get(payload, "policy", dict)
         policy_class = _policy_class(policy_config, r)
+        try:  # an option of the wrong type or out of range (sizing a loop or an allocation) refuses the library, not each trial
+            check_option_types(policy_class, {k: v for k, v in policy_config.items() if k != "_target_"}, "policy")
+            check_params(_build_policy(policy_class, policy_config, r))
+        except ConfigError as e:
+            raise SkillLibraryFormatError(f"{json_path}: field 'policy' is refused: {e}") from None
         dimension_names = tuple(r.get(payload, "dimension_names", list))
         if not all(isinstance(name, str) for name in dimension_names):
             raise SkillLibraryFormatError(f"{json_path}: field 'dimension_names' must be a list of strings, got {list(dimension_names)!r}")
@@ -356,6 +365,11 @@ class SkillLibrary:
             if not np.issubdtype(lab.dtype, np.integer):
                 raise SkillLibraryFormatError(f"{npz_path}: array 'labels/{d}' must be integers, got {lab.dtype}")
             labels.append(lab.astype(np.int64))
+        policy_arrays: dict[str, dict[str, str]] = {}  # "<i>" -> {state key: array name} of ``segments/<i>/policy/<key>``
+        for name in r.npz.keys():
+            match = re.fullmatch(r"segments/(\d+)/policy/(.+)", name)
+            if match:
+                policy_arrays.setdefault(match.group(1), {})[match.group(2)] = name
         segments = []
         for i, item in enumerate(raw_segments):
             where = f"segments[{i}]"
@@ -369,7 +383,7 @@ class SkillLibrary:
             times = r.array(f"segments/{i}/times", (n,))
             poses = r.array(f"segments/{i}/poses", (n, 7))
             key = f"segments/{i}/gripper"
-            gripper = r.array(key, (n,)) if key in arrays else None
+            gripper = r.array(key, (n,)) if key in r.npz else None
             state = item.get("policy_state", "missing") if isinstance(item, dict) else None
             if state == "missing":
                 raise SkillLibraryFormatError(f"{json_path}: field '{where}.policy_state' is missing (use null for no policy)")
@@ -377,9 +391,8 @@ class SkillLibrary:
             if state is not None:
                 if not isinstance(state, dict):
                     raise SkillLibraryFormatError(f"{json_path}: field '{where}.policy_state' must be an object or null, got {type(state).__name__}")
-                prefix = f"segments/{i}/policy/"
                 full = dict(state)
-                full.update({k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)})
+                full.update({k: r.npz.read(name) for k, name in policy_arrays.get(str(i), {}).items()})
                 policy = _build_policy(policy_class, policy_config, r)
                 try:
                     policy.set_state(full)
@@ -422,7 +435,7 @@ class _Reader:
 
     def __init__(self, json_path: Path, npz_path: Path) -> None:
         self.json_path, self.npz_path = json_path, npz_path
-        self.arrays: dict[str, np.ndarray] = {}
+        self.npz: NpzArchive | None = None  # arrays.npz, open while loading
 
     def _fail(self, field_name: str, message: str) -> SkillLibraryFormatError:
         return SkillLibraryFormatError(f"{self.json_path}: field '{field_name}' {message}")
@@ -469,11 +482,7 @@ class _Reader:
         return pose
 
     def array(self, key: str, shape: tuple[int, ...]) -> np.ndarray:
-        if key not in self.arrays:
-            raise SkillLibraryFormatError(f"{self.npz_path}: array '{key}' is missing")
-        a = self.arrays[key]
-        if a.shape != shape:
-            raise SkillLibraryFormatError(f"{self.npz_path}: array '{key}' must have shape {shape}, got {a.shape}")
+        a = self.npz.read(key, shape)  # missing, another shape or too large: refused before decompressing
         if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
             raise SkillLibraryFormatError(f"{self.npz_path}: array '{key}' contains NaN or inf")
         return a
@@ -512,13 +521,20 @@ def policy_config(policy: Any) -> dict[str, Any]:
 
 
 def _policy_class(config: dict[str, Any], r: _Reader) -> type:
+    """The class ``policy._target_`` names; it must be a registered policy (:func:`lfud.plugins.registered_targets`),
+    checked before anything is imported: a library must never choose which code lfud runs."""
+    from hydra.utils import get_class
+
+    from lfud.plugins import registered_targets
+
     target = config.get("_target_")
-    if not isinstance(target, str) or "." not in target:
-        raise r._fail("policy._target_", f"must be a 'module.Class' path, got {target!r}")
-    module_name, _, class_name = target.rpartition(".")
+    allowed = registered_targets("policy")
+    if target not in allowed.values():
+        names = ", ".join(f"{t} (policy={n})" for n, t in sorted(allowed.items()))
+        raise r._fail("policy._target_", f"is {target!r:.200}, which is not a registered policy; lfud loads only these: {names}")
     try:
-        cls = getattr(importlib.import_module(module_name), class_name)
-    except (ImportError, AttributeError) as e:
+        cls = get_class(target)
+    except Exception as e:  # noqa: BLE001 - an installed plugin that does not import (Hydra wraps the ImportError)
         raise r._fail("policy._target_", f"names {target!r}, which cannot be imported ({e})") from None
     if not (isinstance(cls, type) and callable(getattr(cls, "set_state", None)) and callable(getattr(cls, "plan", None))):
         raise r._fail("policy._target_", f"names {target!r}, which is not a policy class with plan() and set_state()")

@@ -41,7 +41,7 @@ import yaml
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
 from lfud.errors import InputError
-from lfud.files import atomic_output
+from lfud.files import atomic_output, contained_path
 
 #: The file :class:`RecordFailure` writes into a failed job's output directory.
 ERROR_FILE = "error.txt"
@@ -284,8 +284,12 @@ _LOG_ERROR = re.compile(r"\]\[(ERROR|CRITICAL)\] - (.*)$")
 
 
 def _last_log_error(job_dir: Path, task_name: str | None) -> str | None:
-    """The last ``[ERROR]``/``[CRITICAL]`` message of the job's Hydra log, if there is one."""
-    logs = [job_dir / f"{task_name}.log"] if task_name else []
+    """The last ``[ERROR]``/``[CRITICAL]`` message of the job's Hydra log, if there is one.
+
+    ``task_name`` comes from the job's ``.hydra/hydra.yaml``: its log must be a file of the job's folder.
+    """
+    where = f"{job_dir / '.hydra' / 'hydra.yaml'} field 'hydra.job.name'"
+    logs = [contained_path(job_dir, f"{task_name}.log", where, SweepError)] if task_name else []
     logs = [p for p in logs if p.is_file()] or sorted(job_dir.glob("*.log"))
     found = None
     for log in logs:

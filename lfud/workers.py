@@ -124,10 +124,14 @@ def run_in_workers(jobs: Sequence[Job], n_workers: int, *, initializer: Job | No
 
 def worker_environment() -> dict[str, str]:
     """This process's environment with one BLAS/OpenMP/numba thread per worker (the workers are the
-    parallelism), and this process's copy of ``lfud`` importable first."""
+    parallelism), this process's copy of ``lfud`` importable first, and the current directory not
+    importable: ``python -m`` would put it first on ``sys.path``, so a ``queue.py`` or ``numpy.py``
+    lying where an app was started would run in every worker (``PYTHONSAFEPATH``, Python 3.11+;
+    ``PYTHONPATH`` still counts)."""
     env = dict(os.environ)
     for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         env[name] = "1"
+    env["PYTHONSAFEPATH"] = "1"
     package_root = str(Path(__file__).resolve().parents[1])
     env["PYTHONPATH"] = os.pathsep.join([package_root, *filter(None, [env.get("PYTHONPATH")])])
     return env

@@ -235,6 +235,29 @@ def test_bad_npz_is_reported(tmp_path):
         convert_recordings([tmp_path / "c.npz"], EXAMPLES / "objects.yaml", tmp_path / "out")
 
 
+
+def test_npz_recordings_and_labels_are_read_only_as_far_as_the_format_declares(tmp_path):
+    """Arrays the format does not name are never decompressed; a declared size over the bound is refused from the header."""
+    from test_files import add_declared_only
+
+    raw = read_csv(EXAMPLES / "demo1.csv")
+    path = tmp_path / "demo1.npz"
+    np.savez_compressed(path, timestamp=raw[:, 0], joints=raw[:, 1:8], gripper=raw[:, 8])
+    add_declared_only(path, "camera", (10**6, 10**6))  # the user's own extra array, declaring 8 TB
+    objects = _shared_objects_yaml(tmp_path)
+    root = convert_recordings([path], objects, tmp_path / "out")
+    assert load_demonstrations(root)[0].num_steps > 0
+    for name in ("timestamp", "joints", "gripper"):  # T = 2e8 samples: 1.6 GB of timestamps alone
+        add_declared_only(path, name, (2 * 10**8, 7) if name == "joints" else (2 * 10**8,))
+    with pytest.raises(ConversionError, match=r"demo1\.npz: array '\w+' declares shape \(200000000,( 7)?\) of float64 \([\d,]+ bytes\), more than"):
+        convert_recordings([path], objects, tmp_path / "out2")
+    labels = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
+    add_declared_only(labels, "log_likelihood_traces", (10**6, 10**6))
+    assert len(load_segmentation_labels(labels)[0]) == len(LABELS)
+    add_declared_only(labels, "episode_1", (2 * 10**8,), "<i8")
+    with pytest.raises(ConversionError, match=r"segmentation\.npz: array 'episode_1' declares shape \(200000000,\) of int64"):
+        load_segmentation_labels(labels)
+
 YAML_CASES = {
     "six_numbers": ("objects:\n  box: [0.5, 0, 0, 0, 0, 1]\n", "objects: box: expected 7 numbers [x, y, z, qx, qy, qz, qw], got 6 values"),
     "not_numbers": ("objects:\n  box: [0.5, 0, zero, 0, 0, 0, 1]\n", "objects: box: expected 7 finite numbers [x, y, z, qx, qy, qz, qw], got non-numbers ['zero']"),

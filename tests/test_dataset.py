@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -108,6 +109,48 @@ def test_a_damaged_dataset_names_the_broken_file(written, tmp_path):
     (undeclared / "meta" / "info.json").write_text(json.dumps(info))
     with pytest.raises(DatasetError, match=r"file-000.parquet does not match meta/info.json; columns not declared as features: \['observation.ee_pose'\]"):
         load_demonstrations(undeclared)
+
+
+def test_the_sidecar_camera_files_must_lie_inside_the_dataset(written, demos, tmp_path):
+    """A camera file name read from meta/lfud/dataset.json may not lead to any other .npz on the machine."""
+    elsewhere = tmp_path / "secret.npz"
+    np.savez(elsewhere, rgb=np.zeros((2, 2, 3), np.uint8))
+    ds = tmp_path / "ds"
+    shutil.copytree(written, ds)
+    sidecar = ds / "meta" / "lfud" / "dataset.json"
+    meta = json.loads(sidecar.read_text())
+    camera = ds / meta["camera_files"]["0"]
+    os.symlink(elsewhere, ds / "meta" / "lfud" / "camera" / "link.npz")
+    for name, why in [(str(elsewhere), "relative to it and without '..'"), ("../secret.npz", "without '..'"),
+                      ("meta/lfud/camera/link.npz", "leads outside .* symbolic link")]:
+        sidecar.write_text(json.dumps(meta | {"camera_files": {"0": name}}))
+        with pytest.raises(DatasetError, match=rf"dataset .*ds: meta/lfud/dataset.json field 'camera_files.0' is .*{why}"):
+            load_demonstrations(ds, episodes=[0])
+    sidecar.write_text(json.dumps(meta))
+    from test_files import add_declared_only
+
+    add_declared_only(camera, "extra", (10**6, 10**6))  # an array lfud never reads costs nothing
+    assert sorted(load_demonstrations(ds, episodes=[0])[0].camera) == ["depth", "rgb"]
+    add_declared_only(camera, "depth", (10**5, 10**5), "<f4")  # declaring 40 GB
+    with pytest.raises(DatasetError, match=r"camera/episode_000000\.npz: array 'depth' declares shape \(100000, 100000\) of float32"):
+        load_demonstrations(ds, episodes=[0])
+    camera.write_bytes(camera.read_bytes()[:-10])  # truncated
+    with pytest.raises(DatasetError, match=r"camera file meta/lfud/camera/episode_000000\.npz of episode 0 is not a readable \.npz \(BadZipFile"):
+        load_demonstrations(ds, episodes=[0])
+
+
+def test_info_json_path_templates_must_lead_inside_the_dataset(written, tmp_path):
+    """lerobot reads and copies files at root / data_path, root / video_path (lfud-label-dataset copies videos)."""
+    ds = tmp_path / "ds"
+    shutil.copytree(written, ds)
+    info = json.loads((ds / "meta" / "info.json").read_text())
+    for edit, message in [({"data_path": "../../{chunk_index}.parquet"}, r"field 'data_path' is '\.\./\.\./0\.parquet': it must be a path inside"),
+                          ({"video_path": "/home/{video_key}", "features": info["features"] | {"cam": {"dtype": "video", "shape": [1, 1, 3]}}},
+                           r"field 'video_path' for video feature 'cam' is '/home/cam'"),
+                          ({"data_path": "data/{nope}.parquet"}, r"field 'data_path' must be a path template")]:
+        (ds / "meta" / "info.json").write_text(json.dumps(info | edit))
+        with pytest.raises(DatasetError, match=rf"dataset .*ds: meta/info.json {message}"):
+            load_demonstrations(ds)
 
 
 def test_lerobot_own_loader_opens_it(written, demos):

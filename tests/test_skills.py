@@ -209,7 +209,7 @@ def _edit_json(path, edit):
         (lambda p: p.update(rate_hz=20), r"field 'rate_hz' is 20 Hz, but the segments' sample times in .*arrays\.npz are 0\.1 s apart \(10 Hz\)"),
         (lambda p: p.update(dimension_names=["x", 3]), r"field 'dimension_names' must be a list of strings"),
         (lambda p: p["segments"][1].update(policy_frame="lamp"), r"field 'segments\[1\]\.policy_frame' is 'lamp', which is neither"),
-        (lambda p: p["policy"].update(_target_="os.path.join"), r"field 'policy\._target_' names 'os.path.join', which is not a policy class"),
+        (lambda p: p["policy"].update(_target_="os.path.join"), r"field 'policy\._target_' is 'os.path.join', which is not a registered policy; lfud loads only these: lfud\.plugins\.policies\.dmp\.DMPPolicy \(policy=dmp\)"),
         (lambda p: p["policy"].update(approximator="linear"), r"'segments\[0\]\.policy_state': DMP state was learned with approximator='fourier'"),
         (lambda p: p["segments"][0]["policy_state"].pop("tau"), r"'segments\[0\]\.policy_state': DMP state lacks 'tau'"),
         (lambda p: p["segments"][0].update(frame="robot_bx"), r"'segments\[0\]' has label \d+ and frame 'robot_bx', but its skill"),
@@ -274,3 +274,52 @@ def test_true_phase_segmentation_is_nearest_in_time_and_compact():
     assert seg.diagnostics["phase_of_label"] == [3, 5]
     with pytest.raises(ValueError, match="has no true_phase"):
         true_phase_segmentation([Demonstration(joint_positions=np.zeros((20, 7)), gripper=np.ones(20), fps=20.0)], pre)
+
+
+def test_a_library_cannot_make_lfud_import_a_module_of_its_choosing(library, tmp_path, monkeypatch):
+    """``policy._target_`` may only name a registered policy; anything else is refused before any import."""
+    marker = tmp_path / "imported"
+    modules = tmp_path / "modules"
+    modules.mkdir()
+    (modules / "lfud_evil_policy.py").write_text(f"open({str(marker)!r}, 'w').write('ran')\nclass Policy:\n    pass\n")
+    monkeypatch.syspath_prepend(str(modules))
+    path = library.save(tmp_path / "lib")
+    for target in ("lfud_evil_policy.Policy", "lfud_evil_policy"):
+        _edit_json(path, lambda p: p["policy"].update(_target_=target))
+        with pytest.raises(SkillLibraryFormatError, match=rf"library\.json: field 'policy\._target_' is '{target}', which is not a registered policy; "
+                                                          r"lfud loads only these: lfud\.plugins\.policies\.dmp\.DMPPolicy \(policy=dmp\)"):
+            SkillLibrary.load(path)
+    assert not marker.exists()
+    assert SkillLibrary.load(library.save(tmp_path / "again")).policy_config["_target_"] == "lfud.plugins.policies.dmp.DMPPolicy"  # what save writes
+
+
+@pytest.mark.parametrize("option, value, message", [
+    ("integrate_iter", 10**9, r"integrate_iter must be an integer in 1\.\.100, got 1000000000"),
+    ("integrate_iter", 1e9, r"policy\.integrate_iter must be an integer, got 1000000000\.0"),
+    ("max_duration_factor", 1e9, r"max_duration_factor must be in 1\.\.100 \(plans last at least tau\), got 1000000000\.0"),
+    ("num_bases", 10**7, r"num_bases must be an integer in 0\.\.1000 for 'fourier', got 10000000"),
+])
+def test_a_policy_option_without_bound_refuses_the_library_at_load(library, tmp_path, option, value, message):
+    path = library.save(tmp_path / "lib")
+    _edit_json(path, lambda p: p["policy"].update({option: value}))
+    with pytest.raises(SkillLibraryFormatError, match=rf"library\.json: field 'policy' is refused: {message}"):
+        SkillLibrary.load(path)
+
+
+def test_arrays_npz_is_read_only_as_far_as_library_json_declares_it(library, tmp_path):
+    from test_files import add_declared_only
+
+    path = library.save(tmp_path / "lib")
+    add_declared_only(path / "arrays.npz", "junk", (10**6, 10**6))  # a key lfud never reads, declaring 8 TB
+    add_declared_only(path / "arrays.npz", "segments/99/policy/forcing.values", (10**6, 10**6))  # no such segment: never read either
+    assert len(SkillLibrary.load(path).segments) == len(library.segments)  # reading them would be a MemoryError
+    # the policy's own arrays (whatever keys it has) and the examples library.json declares are read, but
+    # a huge declared size is refused from the header, before anything is allocated
+    add_declared_only(path / "arrays.npz", "segments/0/policy/junk", (10**6, 10**6))
+    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: array 'segments/0/policy/junk' declares shape \(1000000, 1000000\) of float64"):
+        SkillLibrary.load(path)
+    add_declared_only(path / "arrays.npz", "segments/0/policy/junk", (0,))
+    _edit_json(path, lambda p: p["segments"][0].update(num_samples=2 * 10**8))
+    add_declared_only(path / "arrays.npz", "segments/0/times", (2 * 10**8,))
+    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: array 'segments/0/times' declares shape \(200000000,\) of float64 \(1,600,000,000 bytes\), more than"):
+        SkillLibrary.load(path)

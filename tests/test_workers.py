@@ -56,3 +56,36 @@ def test_a_dying_worker_is_reported_and_the_others_are_stopped_at_once():
     with pytest.raises(WorkerError, match=r"worker \d+ exited with code 3 before answering job 1"):
         run_in_workers([(time.sleep, (60,)), (os._exit, (3,))], 2)
     assert time.monotonic() - start < 30  # the sleeping worker was stopped, not waited for
+
+
+def test_workers_do_not_run_python_files_of_the_current_directory(tmp_path, monkeypatch):
+    """``python -m`` puts the working directory first on ``sys.path``: a ``queue.py`` there (lfud.workers imports
+    queue) would run in every worker of an app started from that folder."""
+    marker = tmp_path / "ran"
+    (tmp_path / "queue.py").write_text(f"open({str(marker)!r}, 'a').write('ran ')\nfrom _queue import Empty\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("PYTHONSAFEPATH", raising=False)  # set by importing lfud.apps; the workers must not depend on it
+    assert run_in_workers([(abs, (-3,)), (abs, (-4,))], 2) == [3, 4]
+    assert not marker.exists()
+
+
+def test_workers_still_import_from_pythonpath(tmp_path, monkeypatch):
+    (tmp_path / "lfud_test_job_module.py").write_text("def triple(x):\n    return 3 * x\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")])))
+    import lfud_test_job_module
+
+    assert run_in_workers([(lfud_test_job_module.triple, (2,))], 1) == [6]
+
+
+def test_the_apps_python_children_do_not_import_from_the_current_directory(tmp_path):
+    """Hydra's joblib launcher starts its workers as ``python -m ...`` from where the app was started."""
+    import subprocess
+    import sys
+
+    marker = tmp_path / "ran"
+    (tmp_path / "queue.py").write_text(f"open({str(marker)!r}, 'a').write('ran ')\n")
+    code = "import lfud.apps, subprocess, sys; subprocess.run([sys.executable, '-c', 'import queue'], check=True)"
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONSAFEPATH"}  # as a shell has it (this test process imported lfud.apps)
+    subprocess.run([sys.executable, "-P", "-c", code], cwd=tmp_path, env=env, check=True, timeout=60)  # -P: only the child is tested
+    assert not marker.exists()

@@ -14,10 +14,8 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
 from lfud.errors import ConfigError
-from lfud.plugins import register_entry_point_plugins
+from lfud.plugins import REPO_ROOT, register_entry_point_plugins
 
-#: The repository root (lfud is installed in editable mode: the config tree lives beside the package).
-REPO_ROOT = Path(__file__).resolve().parents[2]
 CONFIG_DIR = str(REPO_ROOT / "conf")
 
 if not (REPO_ROOT / "conf").is_dir():  # pragma: no cover - only a non-editable install hits this

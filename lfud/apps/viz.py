@@ -18,6 +18,7 @@ from __future__ import annotations
 import lfud.apps  # noqa: F401  (process environment first)
 
 import json
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -49,6 +50,7 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: d
         InputNotFoundError / InputError: a file is missing, or does not fit the demonstrations.
     """
     from lfud.errors import InputError, InputNotFoundError
+    from lfud.files import NpzArchive
     from lfud.frames import FrameAssignment, Skill
     from lfud.segmentation import Segment, Segmentation
 
@@ -66,23 +68,26 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: d
         raise InputError(f"{json_path}: not valid JSON ({e})") from None
     if inputs is not None and isinstance(learned, dict):
         _check_same_inputs(learned, inputs, learn_dir)
-    with np.load(npz_path) as npz:
-        arrays = {k: npz[k] for k in npz.files}
+    try:  # only the arrays read below are decompressed, each after its header's shape is checked
+        npz = NpzArchive(npz_path)
+    except (zipfile.BadZipFile, OSError) as e:
+        raise InputError(f"{npz_path}: not a .npz archive ({e}); expected the segmentation.npz of an lfud-learn run") from None
     labels = []
-    for i, demo in enumerate(demos):
-        key = f"episode_{demo.episode_index}_resampled"
-        if key not in arrays:
-            raise InputError(f"{npz_path} has no {key!r}: episode {demo.episode_index} was not in that lfud-learn run")
-        lab = np.asarray(arrays[key], dtype=np.int64)
-        if lab.shape != (preprocessed.raw[i].shape[0],):
-            raise InputError(f"{npz_path} {key!r} has {lab.shape[0]} labels but the preprocessed episode has "
-                             f"{preprocessed.raw[i].shape[0]} steps: use the preprocess options of that run")
-        labels.append(lab)
     diagnostics = {}
-    if "log_likelihood_traces" in arrays:
-        diagnostics["log_likelihood_traces"] = arrays["log_likelihood_traces"]
-        if "chosen_chain" in arrays:
-            diagnostics["chosen_chain"] = int(arrays["chosen_chain"])
+    with npz:
+        for i, demo in enumerate(demos):
+            key = f"episode_{demo.episode_index}_resampled"
+            if key not in npz:
+                raise InputError(f"{npz_path} has no {key!r}: episode {demo.episode_index} was not in that lfud-learn run")
+            shape = npz.header(key)[0]
+            if shape != (preprocessed.raw[i].shape[0],):
+                raise InputError(f"{npz_path} {key!r} has {shape[0] if shape else 0} labels but the preprocessed episode has "
+                                 f"{preprocessed.raw[i].shape[0]} steps: use the preprocess options of that run")
+            labels.append(np.asarray(npz.read(key), dtype=np.int64))
+        if "log_likelihood_traces" in npz:
+            diagnostics["log_likelihood_traces"] = npz.read("log_likelihood_traces")
+            if "chosen_chain" in npz:
+                diagnostics["chosen_chain"] = int(npz.read("chosen_chain", ()))
     segmentation = Segmentation(labels, float(learned.get("log_likelihood", float("nan"))), diagnostics)
     try:
         position = {d.episode_index: i for i, d in enumerate(demos)}

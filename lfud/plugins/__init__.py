@@ -35,6 +35,7 @@ import importlib.metadata
 import inspect
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 #: config group -> entry-point group
 PLUGIN_GROUPS: dict[str, str] = {
@@ -56,6 +57,9 @@ class DiscoveredPlugin:
     value: str  #: "module:attribute" the entry point names
     distribution: str | None  #: the installed distribution that declares it
 
+
+#: The repository root: lfud is installed in editable mode, and its config tree ``conf/`` lives beside the package.
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 _registered: dict[tuple[str, str], DiscoveredPlugin] | None = None
 _CONFIG_VALUE_TYPES = (bool, int, float, str, type(None))
@@ -108,3 +112,27 @@ def register_entry_point_plugins(*, refresh: bool = False) -> list[DiscoveredPlu
             found[(group, ep.name)] = DiscoveredPlugin(group, ep.name, ep.value, dist)
     _registered = found
     return list(found.values())
+
+
+def registered_targets(group: str) -> dict[str, str]:
+    """The ``_target_`` of every option of config group ``group`` that lfud knows, by option name.
+
+    These are lfud's own (``conf/<group>/<name>.yaml``) and those of the installed plugins (their
+    entry points, registered by :func:`register_entry_point_plugins`): code the user chose to
+    install. A file a user is handed (a skill library's ``policy._target_``) may name only one of
+    these, so it can never make lfud import a module of its choosing.
+    """
+    import yaml
+    from hydra.core.config_store import ConfigNode, ConfigStore
+
+    targets: dict[str, str] = {}
+    for path in sorted((REPO_ROOT / "conf" / group).glob("*.yaml")):
+        node = yaml.safe_load(path.read_text())
+        if isinstance(node, dict) and isinstance(node.get("_target_"), str):
+            targets[path.stem] = node["_target_"]
+    register_entry_point_plugins()
+    for name, entry in ConfigStore.instance().repo.get(group, {}).items():
+        target = entry.node.get("_target_") if isinstance(entry, ConfigNode) and hasattr(entry.node, "get") else None
+        if isinstance(target, str):
+            targets.setdefault(name.removesuffix(".yaml"), target)
+    return targets

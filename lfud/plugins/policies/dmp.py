@@ -105,6 +105,17 @@ APPROXIMATORS = ("linear", "fourier", "rbf")
 _ORIENTATION_NEWTON_STEPS = 4
 ORIENTATIONS = ("components", "quaternion")
 INTEGRATORS = ("implicit", "explicit")
+# Upper bounds of the options that size a plan's arrays and loops (a plan holds about
+# ``max_duration_factor · τ / dt`` steps of ``integrate_iter`` sub-steps; the basis approximators fit a
+# ``(T, num_bases)`` design matrix). Each is far above any useful value and keeps a plan within
+# megabytes, so a skill library carrying a crafted value is refused at load instead of failing every
+# trial with a MemoryError.
+MAX_NUM_BASES = 1000
+"""Most features of the ``"fourier"`` / ``"rbf"`` approximators (Niekum used tens)."""
+MAX_INTEGRATE_ITER = 100
+"""Most integration sub-steps per plan step (Niekum used 1)."""
+MAX_DURATION_FACTOR = 100.0
+"""Longest plan, as a multiple of ``τ`` (default 5)."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -266,6 +277,14 @@ class _RBFForcing(_BasisForcing):
         return act / act.sum(axis=1, keepdims=True)
 
 
+def _whole_in(value: float, low: int, high: int) -> bool:
+    """``value`` is a whole number in ``low..high`` (a float such as ``1e9`` from JSON counts as whole)."""
+    try:
+        return bool(np.isfinite(value)) and int(value) == value and low <= value <= high
+    except (TypeError, ValueError):  # not a number at all
+        return False
+
+
 # --------------------------------------------------------------------------------------------
 # The policy
 # --------------------------------------------------------------------------------------------
@@ -339,12 +358,12 @@ class DMPPolicy:
                 raise ConfigError(f"{name} must be one of {allowed}, got {value!r}")
         if self.approximator != "linear":
             minimum = 2 if self.approximator == "rbf" else 0
-            if int(self.num_bases) != self.num_bases or self.num_bases < minimum:
-                raise ConfigError(f"num_bases must be an integer >= {minimum} for {self.approximator!r}, got {self.num_bases!r}")
-        if int(self.integrate_iter) != self.integrate_iter or self.integrate_iter < 1:
-            raise ConfigError(f"integrate_iter must be an integer >= 1, got {self.integrate_iter!r}")
-        if not (np.isfinite(self.max_duration_factor) and self.max_duration_factor >= 1.0):
-            raise ConfigError(f"max_duration_factor must be >= 1 (plans last at least tau), got {self.max_duration_factor!r}")
+            if not _whole_in(self.num_bases, minimum, MAX_NUM_BASES):
+                raise ConfigError(f"num_bases must be an integer in {minimum}..{MAX_NUM_BASES} for {self.approximator!r}, got {self.num_bases!r}")
+        if not _whole_in(self.integrate_iter, 1, MAX_INTEGRATE_ITER):
+            raise ConfigError(f"integrate_iter must be an integer in 1..{MAX_INTEGRATE_ITER}, got {self.integrate_iter!r}")
+        if not (np.isfinite(self.max_duration_factor) and 1.0 <= self.max_duration_factor <= MAX_DURATION_FACTOR):
+            raise ConfigError(f"max_duration_factor must be in 1..{MAX_DURATION_FACTOR:g} (plans last at least tau), got {self.max_duration_factor!r}")
         thr = np.asarray(self.goal_threshold, dtype=np.float64)
         if thr.shape not in ((), (7,)) or not np.all(np.isfinite(thr)):
             raise ConfigError(f"goal_threshold must be a finite scalar or a (7,) list, got {self.goal_threshold!r}")
