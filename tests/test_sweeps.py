@@ -343,3 +343,12 @@ def test_lfud_run_sweep_other_launchers_keep_the_others(small_dataset, tmp_path,
     table = collect_sweep(sweep)
     assert list(table["status"]) == ["failed", "ok"]
     assert table["error"].iloc[0] == f"DatasetError: dataset {missing}: not found (no such directory)"
+
+
+def test_a_job_log_named_in_hydra_yaml_must_be_a_file_of_the_job(tmp_path):
+    """The log's name comes from the job's .hydra/hydra.yaml (hydra.job.name): it may not lead outside the job folder."""
+    (tmp_path / "secret.log").write_text("[2026-12-13 14:55:29,586][x][ERROR] - the secret\n")
+    job = make_job(tmp_path / "sweep", "0", ["seed=0"])
+    (job / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump({"hydra": {"job": {"name": "../../secret", "num": 0}}}))
+    with pytest.raises(SweepError, match=r"hydra\.yaml field 'hydra\.job\.name' is '\.\./\.\./secret\.log': it must be a path inside"):
+        collect_sweep(tmp_path / "sweep")

@@ -492,3 +492,21 @@ def test_spawning_the_viewer_without_a_display_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(sys, "platform", "linux")
     with pytest.raises(ConfigError, match="spawning the rerun viewer needs a display"):
         RerunVisualizer(spawn=True).open()
+
+
+def test_load_learned_reads_only_the_labels_it_shows(tmp_path):
+    """segmentation.npz comes with a learn_dir a user may have been handed: arrays lfud-viz does not show are never
+    decompressed, and labels declaring another length are refused from the header."""
+    from test_files import add_declared_only
+
+    from lfud.apps.viz import load_learned
+
+    demos = [Demonstration(np.zeros((31, 7)), np.ones(31), 10.0, object_poses=OBJECT_POSES, episode_index=0)]
+    _learn_outputs(tmp_path, demos)
+    times = [resample_times(d.duration, 10.0) for d in demos]
+    pre = PreprocessedDemos(times, [np.zeros((len(t), 8)) for t in times], [np.zeros((len(t), 8)) for t in times], np.zeros(8), np.ones(8), times, DIMENSION_NAMES)
+    add_declared_only(tmp_path / "segmentation.npz", "junk", (10**6, 10**6))  # 8 TB declared
+    assert load_learned(tmp_path, demos, pre)[0].labels[0].shape == (len(times[0]),)
+    add_declared_only(tmp_path / "segmentation.npz", "episode_0_resampled", (10**11,), "<i8")
+    with pytest.raises(ValueError, match=r"'episode_0_resampled' has 100000000000 labels but the preprocessed episode has 31 steps"):
+        load_learned(tmp_path, demos, pre)
