@@ -107,13 +107,13 @@ ORIENTATIONS = ("components", "quaternion")
 INTEGRATORS = ("implicit", "explicit")
 # Upper bounds of the options that size a plan's arrays and loops (a plan holds about
 # ``max_duration_factor · τ / dt`` steps of ``integrate_iter`` sub-steps; the basis approximators fit a
-# ``(T, num_bases)`` design matrix). Each is far above any useful value and keeps a plan within
-# megabytes, so a skill library carrying a crafted value is refused at load instead of failing every
+# ``(T, num_bases)`` design matrix). Each is far above any useful value and keeps a plan within a
+# few hundred megabytes, so a skill library carrying a crafted value is refused at load instead of failing every
 # trial with a MemoryError.
 MAX_NUM_BASES = 1000
 """Most features of the ``"fourier"`` / ``"rbf"`` approximators (Niekum used tens)."""
-MAX_INTEGRATE_ITER = 100
-"""Most integration sub-steps per plan step (Niekum used 1)."""
+MAX_INTEGRATE_ITER = 1000
+"""Most integration sub-steps per plan step (Niekum used 1; 200 already converges to the exact ODE)."""
 MAX_DURATION_FACTOR = 100.0
 """Longest plan, as a multiple of ``τ`` (default 5)."""
 
