@@ -85,7 +85,7 @@ import numpy as np
 from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, check_output, install_dataset, load_demonstrations, open_lerobot_dataset, read_info, save_demonstrations
 from lfud.demonstration import Demonstration
 from lfud.errors import InputError
-from lfud.files import NpzArchive
+from lfud.files import NpzArchive, contained_path
 from lfud.pr2 import ARM_JOINTS
 from lfud.segmentation import segments_from_labels
 
@@ -784,6 +784,8 @@ def _copy_with_frame_features(source: Path, destination: Path, per_episode: dict
     """
     from lerobot.datasets.dataset_tools import modify_features
 
+    for path in sorted((source / SIDECAR_DIR).rglob("*")):  # copied below: a link out of the dataset would copy a user's file into it
+        contained_path(source, str(path.relative_to(source)), "a file of its sidecar", lambda message: DatasetError(f"dataset {source}: {message}"))
     episode_index, frame_index, _ = _frame_keys(source)
     add = {}
     for name, values in per_episode.items():

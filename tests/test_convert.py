@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -24,7 +26,7 @@ from lfud.convert import (
     save_segmentation_labels,
     write_skill_labels,
 )
-from lfud.dataset import load_demonstrations, open_lerobot_dataset, save_demonstrations
+from lfud.dataset import DatasetError, load_demonstrations, open_lerobot_dataset, save_demonstrations
 from lfud.demonstration import Demonstration
 from lfud.pr2 import ARM_JOINTS
 
@@ -440,6 +442,16 @@ def test_skill_labels_resolve_per_frame_as_skill_index_and_subtask(segmented, tm
     ds = open_lerobot_dataset(again)
     assert [int(ds[i]["skill_index"]) for i in (0, 8, 9, 15)] == [0, 0, 1, 1]
     assert [r["content"] for r in ds[9]["language_persistent"]] == ["skill_1"]
+
+
+def test_a_sidecar_link_out_of_the_dataset_is_not_copied_into_the_labelled_copy(segmented, tmp_path):
+    source = tmp_path / "source"
+    shutil.copytree(segmented[0], source)
+    (tmp_path / "secret.txt").write_text("the user's")
+    os.symlink(tmp_path / "secret.txt", source / "meta" / "lfud" / "notes.txt")
+    with pytest.raises(DatasetError, match=r"dataset .*source: a file of its sidecar is 'meta/lfud/notes\.txt', which leads outside .* symbolic link"):
+        write_skill_labels(source, LABELS, tmp_path / "labelled", skill_names=SKILLS)
+    assert not (tmp_path / "labelled").exists()
 
 
 def test_labels_must_match_the_episodes(segmented, tmp_path):
