@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-import subprocess
+import os
 import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from lfud.convert import (
     save_segmentation_labels,
     write_skill_labels,
 )
-from lfud.dataset import load_demonstrations, open_lerobot_dataset, save_demonstrations
+from lfud.dataset import DatasetError, load_demonstrations, open_lerobot_dataset, save_demonstrations
 from lfud.demonstration import Demonstration
 from lfud.pr2 import ARM_JOINTS
 
@@ -251,6 +252,29 @@ def test_bad_npz_is_reported(tmp_path):
         convert_recordings([tmp_path / "c.npz"], EXAMPLES / "objects.yaml", tmp_path / "out")
 
 
+
+def test_npz_recordings_and_labels_are_read_only_as_far_as_the_format_declares(tmp_path):
+    """Arrays the format does not name are never decompressed; a declared size over the bound is refused from the header."""
+    from test_files import add_declared_only
+
+    raw = read_csv(EXAMPLES / "demo1.csv")
+    path = tmp_path / "demo1.npz"
+    np.savez_compressed(path, timestamp=raw[:, 0], joints=raw[:, 1:8], gripper=raw[:, 8])
+    add_declared_only(path, "camera", (10**6, 10**6))  # the user's own extra array, declaring 8 TB
+    objects = _shared_objects_yaml(tmp_path)
+    root = convert_recordings([path], objects, tmp_path / "out")
+    assert load_demonstrations(root)[0].num_steps > 0
+    for name in ("timestamp", "joints", "gripper"):  # T = 2e8 samples: 1.6 GB of timestamps alone
+        add_declared_only(path, name, (2 * 10**8, 7) if name == "joints" else (2 * 10**8,))
+    with pytest.raises(ConversionError, match=r"demo1\.npz: array '\w+' declares shape \(200000000,( 7)?\) of float64 \([\d,]+ bytes\), more than"):
+        convert_recordings([path], objects, tmp_path / "out2")
+    labels = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
+    add_declared_only(labels, "log_likelihood_traces", (10**6, 10**6))
+    assert len(load_segmentation_labels(labels)[0]) == len(LABELS)
+    add_declared_only(labels, "episode_1", (2 * 10**8,), "<i8")
+    with pytest.raises(ConversionError, match=r"segmentation\.npz: array 'episode_1' declares shape \(200000000,\) of int64"):
+        load_segmentation_labels(labels)
+
 YAML_CASES = {
     "six_numbers": ("objects:\n  box: [0.5, 0, 0, 0, 0, 1]\n", "objects: box: expected 7 numbers [x, y, z, qx, qy, qz, qw], got 6 values"),
     "not_numbers": ("objects:\n  box: [0.5, 0, zero, 0, 0, 0, 1]\n", "objects: box: expected 7 finite numbers [x, y, z, qx, qy, qz, qw], got non-numbers ['zero']"),
@@ -433,6 +457,16 @@ def test_skill_labels_resolve_per_frame_as_skill_index_and_subtask(segmented, tm
     ds = open_lerobot_dataset(again)
     assert [int(ds[i]["skill_index"]) for i in (0, 8, 9, 15)] == [0, 0, 1, 1]
     assert [r["content"] for r in ds[9]["language_persistent"]] == ["skill_1"]
+
+
+def test_a_sidecar_link_out_of_the_dataset_is_not_copied_into_the_labelled_copy(segmented, tmp_path):
+    source = tmp_path / "source"
+    shutil.copytree(segmented[0], source)
+    (tmp_path / "secret.txt").write_text("the user's")
+    os.symlink(tmp_path / "secret.txt", source / "meta" / "lfud" / "notes.txt")
+    with pytest.raises(DatasetError, match=r"dataset .*source: a file of its sidecar is 'meta/lfud/notes\.txt', which leads outside .* symbolic link"):
+        write_skill_labels(source, LABELS, tmp_path / "labelled", skill_names=SKILLS)
+    assert not (tmp_path / "labelled").exists()
 
 
 def test_labels_must_match_the_episodes(segmented, tmp_path):
