@@ -12,6 +12,7 @@ defaults:
   - _self_
 
 output: null      # .rrd path (relative: from the current directory); null: <hydra output dir>/lfud.rrd (none with spawn=true)
+overwrite: false  # true: replace an existing .rrd at output (never any other file)
 spawn: false      # stream to a rerun viewer (started if none runs)
 learn_dir: null   # an lfud-learn output directory, or null
 cameras: true     # log each demonstration's first head-camera frame

@@ -76,13 +76,14 @@ import logging
 import os
 import re
 import sys
+from contextlib import ExitStack
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from lfud.errors import ConfigError
+from lfud.errors import ConfigError, OutputExistsError
 
 if TYPE_CHECKING:  # pragma: no cover
     from lfud.demonstration import Demonstration
@@ -316,12 +317,39 @@ def _log_checkboxes(rec: Any, trial: str, config: TaskConfiguration) -> None:
                                                                     colors=[[0, 170, 0] if b == "robot" else [120, 120, 120] for b in labels]), static=True)
 
 
+#: The first bytes of a rerun recording (``RRF`` + format version)
+RRD_MAGIC = b"RRF"
+
+
+def check_recording_output(path: Path, overwrite: bool) -> None:
+    """Refuse to replace an existing ``path`` unless ``overwrite``, and even then anything but a rerun recording.
+
+    Raises:
+        OutputExistsError: naming ``path`` and what to do.
+    """
+    if not (path.exists() or path.is_symlink()):
+        return
+    if path.is_dir() or path.is_symlink():
+        raise OutputExistsError(f"recording output {path} exists and is not a file lfud wrote; choose another output")
+    with open(path, "rb") as f:
+        is_recording = f.read(len(RRD_MAGIC)) == RRD_MAGIC
+    if not is_recording:
+        raise OutputExistsError(f"recording output {path} exists and is not a rerun recording; refusing to replace it "
+                                "even with overwrite; choose another output")
+    if not overwrite:
+        raise OutputExistsError(f"recording output {path} exists; refusing to overwrite it (pass overwrite=true to replace it)")
+
+
 class RerunVisualizer:
     """Records the pipeline's data with rerun.
 
     Args:
         path: ``.rrd`` file to write (parent folders are created); ``None`` with ``spawn=False``
-            keeps the recording in memory only (useful for tests).
+            keeps the recording in memory only (useful for tests). It is recorded under a temporary
+            name beside ``path`` and renamed onto it at :meth:`close`, so a killed run leaves no
+            truncated recording in place of an earlier one (the temporary is removed by the next write).
+        overwrite: replace an existing ``path``; only a rerun recording (an ``.rrd`` file) is ever
+            replaced, never another file.
         spawn: start (or connect to) a local rerun viewer and stream to it.
         application_id: rerun application id (no ``/``: rerun 0.41 warns about it).
         recording_id: rerun recording id; ``None`` lets rerun pick a random one.
@@ -332,13 +360,15 @@ class RerunVisualizer:
     """
 
     def __init__(self, path: str | Path | None = None, spawn: bool = False, application_id: str = "lfud",
-                 recording_id: str | None = None) -> None:
+                 recording_id: str | None = None, overwrite: bool = False) -> None:
         self.path = path
+        self.overwrite = overwrite
         self.spawn = spawn
         self.application_id = application_id
         self.recording_id = recording_id
         self._rec: Any = None
         self._memory: Any = None
+        self._output: ExitStack | None = None  # the temporary .rrd, renamed onto ``path`` at close
         self._segmented: set[str] = set()
         self._logged: dict[str, list[str]] = {"demos": [], "cameras": [], "trials": [], "trial_series": [], "sampler": []}
         self._tool_positions: list[np.ndarray] = []  # (n, 3) blocks, to aim the 3-D views
@@ -367,9 +397,11 @@ class RerunVisualizer:
             return self
         rec.set_log_time_enabled(False)  # recordings depend on the data only, not on the wall clock
         if self.path is not None:
-            path = Path(self.path)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            rec.save(path)
+            from lfud.files import atomic_output
+
+            check_recording_output(Path(self.path), self.overwrite)
+            self._output = ExitStack()
+            rec.save(self._output.enter_context(atomic_output(Path(self.path))))
         if self.spawn:
             _check_viewer_can_start()
             rec.spawn()
@@ -393,6 +425,9 @@ class RerunVisualizer:
                 rec.disconnect()
         finally:
             self._rec = None
+            output, self._output = self._output, None
+            if output is not None:  # also after an error in the run: its recording shows what happened up to it
+                output.close()
 
     def __enter__(self) -> "RerunVisualizer":
         return self.open()

@@ -13,7 +13,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from lfud.demonstration import Demonstration
-from lfud.errors import ConfigError, InputError
+from lfud.errors import ConfigError, InputError, OutputExistsError
 from lfud.frames import FrameAssignment
 from lfud.perception import ObjectObservation
 from lfud.policy import Plan
@@ -549,3 +549,39 @@ def test_load_learned_reads_only_the_labels_it_shows(tmp_path):
     add_declared_only(tmp_path / "segmentation.npz", "episode_0_resampled", (10**11,), "<i8")
     with pytest.raises(ValueError, match=r"'episode_0_resampled' has 100000000000 labels but the preprocessed episode has 31 steps"):
         load_learned(tmp_path, demos, pre)
+
+
+def test_a_recording_replaces_only_an_earlier_recording_and_only_when_complete(tmp_path, monkeypatch):
+    """The .rrd is written under a temporary name and renamed at close: while recording (or after a kill) an
+    earlier recording at the path is intact; an existing one is replaced only with overwrite, another file never."""
+    monkeypatch.delenv("RERUN", raising=False)
+    path = tmp_path / "lfud.rrd"
+    with RerunVisualizer(path=path) as viz:
+        viz._stream().log("marker", __import__("rerun").Points3D([[0.0, 0.0, 0.0]]))
+    first = path.read_bytes()
+    assert first.startswith(b"RRF") and not [p.name for p in tmp_path.iterdir() if p.name != "lfud.rrd"]
+
+    with pytest.raises(OutputExistsError, match="refusing to overwrite it"):
+        RerunVisualizer(path=path).open()
+    viz = RerunVisualizer(path=path, overwrite=True).open()
+    assert path.read_bytes() == first  # mid-recording, the earlier one is still whole
+    viz.close()
+    assert path.read_bytes().startswith(b"RRF") and not [p.name for p in tmp_path.iterdir() if p.name != "lfud.rrd"]
+
+    notes = tmp_path / "notes.rrd"
+    notes.write_text("my notes")
+    with pytest.raises(OutputExistsError, match="is not a rerun recording"):
+        RerunVisualizer(path=notes, overwrite=True).open()
+    assert notes.read_text() == "my notes"
+
+
+def test_lfud_viz_refuses_an_existing_output_before_loading(tmp_path, monkeypatch):
+    from lfud.apps.viz import visualize
+
+    notes = tmp_path / "notes.txt"
+    notes.write_text("mine")
+    cfg = OmegaConf.create({"output": str(notes), "spawn": False, "overwrite": True, "learn_dir": None, "cameras": False,
+                            "dataset": {"_target_": "nonexistent.Dataset"}, "preprocess": {}})
+    with pytest.raises(OutputExistsError, match="not a rerun recording"):  # before the dataset (which cannot load) is read
+        visualize(cfg, None)
+    assert notes.read_text() == "mine"

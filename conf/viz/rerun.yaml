@@ -5,5 +5,6 @@
 _target_: lfud.viz.RerunVisualizer
 path: ${hydra:runtime.output_dir}/lfud.rrd
 spawn: false
+overwrite: ${oc.select:overwrite,false}   # the app's overwrite= (an earlier run's lfud.rrd); only an .rrd is replaced
 application_id: lfud
 recording_id: null

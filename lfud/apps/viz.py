@@ -151,7 +151,7 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     from hydra.utils import instantiate
 
     from lfud.pipeline import plugin_config
-    from lfud.viz import RerunVisualizer
+    from lfud.viz import RerunVisualizer, check_recording_output
 
     if cfg.output:
         path = user_path(cfg.output)
@@ -159,6 +159,7 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
         path = None if cfg.spawn else default_output
     if path is not None:
         check_writable(path, "output")  # before loading and preprocessing, not after
+        check_recording_output(path, bool(cfg.overwrite))
     inputs = {group: plugin_config(cfg, group) for group in ("dataset", "preprocess")}
     demos = instantiate(inputs["dataset"]).load()
     if not demos:
@@ -167,7 +168,7 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     segmentation = assignment = None
     if cfg.learn_dir:
         segmentation, assignment = load_learned(user_path(cfg.learn_dir), demos, preprocessed, inputs)
-    with RerunVisualizer(path=path, spawn=bool(cfg.spawn), application_id="lfud") as viz:
+    with RerunVisualizer(path=path, spawn=bool(cfg.spawn), application_id="lfud", overwrite=bool(cfg.overwrite)) as viz:
         viz.log_demonstrations(demos, preprocessed, segmentation, assignment, cameras=bool(cfg.cameras))
         if segmentation is not None:
             viz.log_sampler_traces(segmentation)
