@@ -65,6 +65,12 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "segmenter.kappa=50": ("test_readme_lfud_run[segmenter.kappa=50]",),
     "lfud-replay library=...": ("test_readme_lfud_replay[perception=ground_truth]", APPS_RUN),
     "HYDRA_FULL_ERROR=1": ("test_apps.py::test_a_user_error_is_one_line_naming_the_setting",),
+    # Errors, overwriting and files you are handed
+    "segmenter.seed=5": ("test_apps.py::test_a_plugins_own_seed_wins_over_the_runs_seed", "test_apps.py::test_learn_json_records_the_seed_the_segmenter_used"),
+    "overwrite=true": ("test_outputs.py::test_an_earlier_run_folder_is_refused_unless_overwrite_and_then_replaced_whole", *RECORD[:1],
+                       "test_viz.py::test_a_recording_replaces_only_an_earlier_recording_and_only_when_complete"),
+    "hydra.run.dir=": ("test_apps.py::test_outputs_that_must_not_or_cannot_be_written_are_one_line_before_the_work",),
+    "lfud-viz output=...": ("test_viz.py::test_lfud_viz_refuses_an_existing_output_before_loading",),
     "lfud-learn": ("test_readme_lfud_learn[segmenter=bparhmm_mocap6]", "test_readme_conversion_tools_chain"),
     "lfud-replay": ("test_readme_lfud_replay[perception=ground_truth]",),
     "replay.n_jobs=2": (APPS_RUN,),  # the default: lfud-run there replays its 2 trials in 2 workers
