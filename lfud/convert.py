@@ -74,7 +74,6 @@ import os
 import re
 import shutil
 import sys
-import tempfile
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -801,9 +800,10 @@ def _copy_with_frame_features(source: Path, destination: Path, per_episode: dict
         add[name] = (column, {"dtype": "int64", "shape": (1,), "names": None})
     dataset = open_lerobot_dataset(source)
     repo_id = repo_id or dataset.repo_id
-    with _quiet_lerobot_reopen(), tempfile.TemporaryDirectory(prefix=".stripped-", dir=destination.parent) as scratch:
+    # the first pass's copy goes in a temporary of lfud's naming beside destination: one a kill leaves is removed by the next write
+    with _quiet_lerobot_reopen(), staging_folder(destination) as scratch:
         if replace:  # modify_features refuses to add a name the source has, even one it is removing: two passes
-            dataset = modify_features(dataset, remove_features=list(replace), output_dir=Path(scratch) / "dataset", repo_id=repo_id)
+            dataset = modify_features(dataset, remove_features=list(replace), output_dir=scratch / "dataset", repo_id=repo_id)
         modify_features(dataset, add_features=add, output_dir=destination, repo_id=repo_id)
     if (source / SIDECAR_DIR).is_dir():
         shutil.copytree(source / SIDECAR_DIR, destination / SIDECAR_DIR, dirs_exist_ok=True)

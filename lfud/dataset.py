@@ -250,8 +250,9 @@ def mark_export(root: Path, writer: str) -> None:
     write_manifest(root, EXPORT_MARKER, writer)
 
 
-def _written_by_lfud(root: Path) -> set[str] | None:
-    """The files lfud wrote under ``root``, a dataset or a folder of them it marked; None if it marked neither."""
+def dataset_files_lfud_wrote(root: Path) -> dict[str, str] | None:
+    """What lfud wrote under ``root``, a dataset or a folder of them it marked (:func:`lfud.files.read_manifest`
+    of :data:`WRITTEN_BY_FILE` or :data:`EXPORT_MARKER`); None if it marked neither."""
     return read_manifest(root, WRITTEN_BY_FILE) or read_manifest(root, EXPORT_MARKER)
 
 
@@ -266,9 +267,10 @@ def check_output(root: Path, overwrite: bool, hint: str = "overwrite=True") -> N
     naming what replacing it would delete (:func:`lfud.files.check_replaceable`).
 
     Raises:
-        FileExistsError: naming ``root`` and why; ``hint`` says how to allow a replacement.
+        OutputExistsError (a ``FileExistsError``): naming ``root`` and why; ``hint`` says how to allow a replacement.
+        OutputError: ``root`` cannot be written there (:func:`lfud.files.check_writable`).
     """
-    check_replaceable(root, overwrite, hint, _written_by_lfud, "a dataset or a skill export")
+    check_replaceable(root, overwrite, hint, dataset_files_lfud_wrote, "a dataset or a skill export")
 
 
 def install_dataset(tmp_root: Path, root: Path, overwrite: bool) -> None:

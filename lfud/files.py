@@ -23,8 +23,8 @@ import socket
 import time
 import zipfile
 from contextlib import contextmanager
-from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from pathlib import Path, PurePosixPath
+from typing import Any, Callable, Iterable, Iterator, Mapping
 
 import numpy as np
 
@@ -190,53 +190,99 @@ def check_writable(path: Path, what: str) -> None:
 
 def write_manifest(root: Path, marker: str, writer: str, **facts: Any) -> None:
     """Mark ``root`` as lfud's output: ``root/<marker>`` (JSON) records ``written_by: lfud``, the version, ``writer``
-    (the function that wrote it), ``facts`` and ``files``: every file under ``root`` now (relative, ``/``-separated),
-    which is what ``overwrite`` may later delete (:func:`check_replaceable`)."""
-    files = sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if not p.is_dir() or p.is_symlink())
-    payload = {"written_by": "lfud", "lfud_version": lfud_version(), "writer": writer, **facts,
-               "files": [f for f in files if f != marker]}
-    (root / marker).parent.mkdir(parents=True, exist_ok=True)
-    (root / marker).write_text(json.dumps(payload, indent=2) + "\n")
+    (the function that wrote it), ``facts``, ``files``: every regular file under ``root`` now, and ``links``: every
+    symbolic link (relative, ``/``-separated paths; links are not followed), which is what ``overwrite`` may later
+    delete (:func:`check_replaceable`)."""
+    files, links = [], []
+    for current, dirs, names in os.walk(root):  # os.walk lists a link to a folder among dirs and does not enter it
+        here = Path(current).relative_to(root)
+        for name in dirs + names:
+            path = Path(current) / name
+            if path.is_symlink():
+                links.append((here / name).as_posix())
+            elif not path.is_dir():
+                files.append((here / name).as_posix())
+    _write_manifest_payload(root / marker, {"written_by": "lfud", "lfud_version": lfud_version(), "writer": writer, **facts,
+                                            "files": sorted(f for f in files if f != marker), "links": sorted(links)})
 
 
-def read_manifest(root: Path, marker: str) -> set[str] | None:
-    """The files lfud recorded writing under ``root`` (:func:`write_manifest`), the marker included; None if unmarked."""
+def record_in_manifest(root: Path, marker: str, files: Iterable[str]) -> None:
+    """Add ``files`` (regular files that lfud is about to write under ``root``) to the manifest ``root/<marker>``
+    (:func:`write_manifest`), so that ``overwrite`` may later replace them too. Recorded before they are written:
+    a kill in between leaves a manifest naming a file that is not there, never an output of lfud's it does not name."""
+    payload = json.loads((root / marker).read_text())
+    payload["files"] = sorted({*payload["files"], *files})
+    _write_manifest_payload(root / marker, payload)
+
+
+def _write_manifest_payload(path: Path, payload: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_output(path) as tmp:
+        tmp.write_text(json.dumps(payload, indent=2) + "\n")
+
+
+def read_manifest(root: Path, marker: str) -> dict[str, str] | None:
+    """What lfud recorded writing under ``root`` (:func:`write_manifest`): relative path -> ``"file"`` (a regular
+    file, the marker included) or ``"link"`` (a symbolic link); None if ``root`` has no such marker of lfud's.
+
+    Raises:
+        OutputExistsError: the manifest names a path outside ``root`` (absolute or with ``..``): a manifest is a
+            file a user may have been handed, so it is not trusted at all.
+    """
     try:
         payload = json.loads((root / marker).read_text())
     except (OSError, ValueError):
         return None
-    files = payload.get("files") if isinstance(payload, dict) and payload.get("written_by") == "lfud" else None
-    if not (isinstance(files, list) and all(isinstance(f, str) for f in files)):
+    if not (isinstance(payload, dict) and payload.get("written_by") == "lfud"):
         return None
-    return {*files, marker}
+    files, links = payload.get("files"), payload.get("links", [])
+    if not all(isinstance(entries, list) and all(isinstance(e, str) and e for e in entries) for entries in (files, links)):
+        return None
+    for entry in (*files, *links):
+        if entry.startswith("/") or ".." in entry.split("/"):
+            raise OutputExistsError(f"{root / marker} lists {entry!r} among the files lfud wrote in {root}: not a path inside it "
+                                    "(absolute or with '..'), so this marker is not lfud's; remove the folder yourself or choose another output")
+    return {**{f: "file" for f in files}, **{link: "link" for link in links}, marker: "file"}
 
 
-def foreign_entries(root: Path, known: set[str]) -> list[str]:
-    """Entries under ``root`` that are neither ``known`` files (relative, ``/``-separated) nor folders holding one;
-    a foreign folder is named once, with a trailing ``/``, not file by file."""
-    folders = {parent for rel in known for parent in Path(rel).parents if parent != Path(".")}
-    foreign = []
-    for current, dirs, files in os.walk(root):
-        here = Path(current).relative_to(root)
-        descend = []
-        for d in sorted(dirs):
-            if (here / d).as_posix() in known:  # a link lfud wrote
-                continue
-            if (here / d) in folders and not (Path(current) / d).is_symlink():
-                descend.append(d)
-            else:
-                foreign.append(f"{(here / d).as_posix()}/")
-        dirs[:] = descend
-        foreign += [(here / f).as_posix() for f in sorted(files) if (here / f).as_posix() not in known]
+def foreign_entries(root: Path, known: Mapping[str, str], names: Iterable[str] | None = None) -> list[str]:
+    """Entries under ``root`` that lfud did not write there (relative, ``/``-separated, sorted).
+
+    An entry is lfud's only if ``known`` records it as what it is now (``"file"``: a regular file,
+    ``"link"``: a symbolic link, which is never followed); a folder is lfud's only if everything in
+    it is. So a user's folder where lfud wrote a link, or a folder under a name lfud wrote a file
+    under, is foreign. A folder holding nothing ``known`` is named once, with a trailing ``/``, not
+    file by file. ``names``: look only at these entries of ``root`` (default: all of them).
+    """
+    folders = {parent.as_posix() for rel in known for parent in PurePosixPath(rel).parents if parent != PurePosixPath(".")}
+    foreign: list[str] = []
+
+    def visit(rel: str) -> None:
+        path = root / rel
+        kind = "link" if path.is_symlink() else "file" if path.is_file() else "folder" if path.is_dir() else "other"
+        if kind == "folder" and rel in folders:
+            for child in os.listdir(path):
+                visit(f"{rel}/{child}")
+        elif known.get(rel) != kind:  # "other": a fifo, socket or device, never lfud's
+            foreign.append(f"{rel}/" if kind == "folder" else rel)
+
+    for name in os.listdir(root) if names is None else names:
+        if (root / name).exists() or (root / name).is_symlink():
+            visit(name)
     return sorted(foreign)
 
 
-def check_replaceable(path: Path, overwrite: bool, hint: str, known_files: Callable[[Path], set[str] | None], what: str) -> None:
+def listed(entries: list[str], most: int = 5) -> str:
+    """The first ``most`` of ``entries`` for a message, comma-separated, then how many more."""
+    return ", ".join(entries[:most]) + (f" and {len(entries) - most} more" if len(entries) > most else "")
+
+
+def check_replaceable(path: Path, overwrite: bool, hint: str, known_files: Callable[[Path], Mapping[str, str] | None], what: str) -> None:
     """Refuse to write ``path`` if that would delete anything but an earlier output of lfud's.
 
     An existing ``path`` is refused without ``overwrite``. With it, only an empty folder or a folder
     lfud marked as its own output may be replaced, and only if it holds nothing but what lfud wrote
-    there (``known_files(path)``: relative paths, None when unmarked): a user's folder, a dataset
+    there (``known_files(path)``: as :func:`read_manifest` gives, None when unmarked): a user's folder, a dataset
     from elsewhere, a file, or a user's ``NOTES.md`` inside an output are refused even with
     ``overwrite``, naming what would be lost. Stale temporaries of ``path`` are removed first, and
     the folder it goes in must be writable (:func:`check_writable`).
@@ -263,8 +309,7 @@ def check_replaceable(path: Path, overwrite: bool, hint: str, known_files: Calla
                                 "remove it yourself or choose another output")
     foreign = foreign_entries(path, known)
     if foreign:
-        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
-        raise OutputExistsError(f"{path} holds files lfud did not write there ({shown}): {keep} them; "
+        raise OutputExistsError(f"{path} holds files lfud did not write there ({listed(foreign)}): {keep} them; "
                                 "move them out of it or choose another output")
 
 

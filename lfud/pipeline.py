@@ -25,8 +25,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from lfud.demonstration import Demonstration
 from lfud.errors import ConfigError, InputError, OutputExistsError, check_option_types, check_params
-from lfud.files import StageTimer, check_writable, staging_folder, user_path, write_json_atomic
+from lfud.files import (StageTimer, atomic_output, check_writable, foreign_entries, listed, read_manifest, record_in_manifest,
+                        staging_folder, user_path, write_json_atomic, write_manifest)
 from lfud.frames import FrameAssignment
+from lfud.outputs import LEARN_JSON, LIBRARY_DIR, METRICS_JSON, RUN_MANIFEST, SEGMENTATION_NPZ, SUMMARY_TXT
 from lfud.preprocess import PreprocessedDemos
 from lfud.segmentation import Segmentation, SequenceError
 from lfud.skills import SkillLibrary, build_library
@@ -190,36 +192,51 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
     return result
 
 
-#: What ``lfud-learn`` writes into a run folder, in the order they are put in place: ``learn.json``, the
-#: record that the folder holds one complete run, last.
-LEARN_OUTPUTS = ("segmentation.npz", "library", "learn.json")
-#: Every output of a run in its folder (``lfud-run`` adds the last two); an earlier run's are replaced together.
-RUN_OUTPUTS = ("learn.json", "segmentation.npz", "library", "metrics.json", "summary.txt")
+#: What ``lfud-learn`` writes into a run folder, in the order they are put in place: the manifest (what
+#: ``overwrite`` may replace) first, ``learn.json``, the record that the folder holds one complete run, last.
+LEARN_OUTPUTS = (RUN_MANIFEST, SEGMENTATION_NPZ, LIBRARY_DIR, LEARN_JSON)
+#: Every output of a run in its folder (``lfud-run`` adds metrics and summary); an earlier run's are replaced
+#: together, set aside in this order (``learn.json`` first, the manifest last).
+RUN_OUTPUTS = (LEARN_JSON, SEGMENTATION_NPZ, LIBRARY_DIR, METRICS_JSON, SUMMARY_TXT, RUN_MANIFEST)
 
 
 def check_run_folder(out_dir: Path, overwrite: bool) -> None:
     """Before any work: the run folder ``out_dir`` can be written and holds no earlier run's outputs
-    (``hydra.run.dir=`` an existing run), unless ``overwrite`` (they are then replaced together, see
-    :func:`save_learn_outputs`).
+    (``hydra.run.dir=`` an existing run), unless ``overwrite``; they are then replaced together (see
+    :func:`save_learn_outputs`), but only if they are lfud's: every file and folder under the names of
+    :data:`RUN_OUTPUTS` must be recorded, as what it is, in the folder's :data:`RUN_MANIFEST`
+    (:func:`lfud.files.foreign_entries`), so a user's ``library/my_code.py`` or ``summary.txt`` there is
+    never deleted. Everything else in the folder (``.hydra/``, the app's log) is left alone.
 
     Raises:
-        OutputExistsError: naming the folder and the outputs found; OutputError: it cannot be written.
+        OutputExistsError: naming the folder and the outputs found, or what is not lfud's;
+        OutputError: it cannot be written.
     """
     out_dir = Path(out_dir)
     check_writable(out_dir / LEARN_OUTPUTS[-1], "the run's output")
     earlier = [name for name in RUN_OUTPUTS if (out_dir / name).exists() or (out_dir / name).is_symlink()]
-    if earlier and not overwrite:
+    if not earlier:
+        return
+    if not overwrite:
         raise OutputExistsError(f"run folder {out_dir} already holds an earlier run's {', '.join(earlier)}; refusing to mix two runs' "
                                 "outputs there (pass overwrite=true to replace them all together, or choose another hydra.run.dir)")
+    known = read_manifest(out_dir, RUN_MANIFEST)
+    foreign = earlier if known is None else foreign_entries(out_dir, known, earlier)
+    if foreign:
+        why = f"no {RUN_MANIFEST} of lfud's records them" if known is None else f"its {RUN_MANIFEST} does not record them as lfud's"
+        raise OutputExistsError(f"run folder {out_dir} holds {listed(foreign)}, which lfud did not write there as a run's outputs ({why}): "
+                                "refusing to replace them even with overwrite, which would delete them; move them out of it or choose "
+                                "another hydra.run.dir")
 
 
 def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> None:
-    """``segmentation.npz`` (labels), ``learn.json`` (segments, usage, likelihood, times) and ``library/``, written together.
+    """``segmentation.npz`` (labels), ``learn.json`` (segments, usage, likelihood, times), ``library/`` and the
+    run's manifest (:data:`lfud.outputs.RUN_MANIFEST`: what they are), written together.
 
     An earlier run's outputs in ``out_dir`` are refused unless ``cfg.overwrite`` (:func:`check_run_folder`).
-    All three are built in a temporary folder inside ``out_dir`` and then renamed into place; an earlier run's
-    outputs (:data:`RUN_OUTPUTS`) are first set aside, ``learn.json`` first, and the new ones put in place
-    with ``learn.json`` last. So a kill while learning or writing leaves the earlier run's outputs untouched
+    All are built in a temporary folder inside ``out_dir`` and then renamed into place; an earlier run's
+    outputs (:data:`RUN_OUTPUTS`, checked as lfud's) are first set aside, ``learn.json`` first, and the new
+    ones put in place with ``learn.json`` last. So a kill while learning or writing leaves the earlier run's outputs untouched
     (the temporary folder is removed by the next write there), a failure while renaming puts them back, and
     a kill in the instant of the renames leaves a folder without ``learn.json``: never two runs' files
     beside a ``learn.json``. ``lfud-run``'s ``metrics.json`` of an earlier run goes with the rest.
@@ -257,9 +274,10 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
     if isinstance(payload.get("dataset", {}).get("root"), str):
         payload["dataset"]["root"] = str(user_path(payload["dataset"]["root"]))
     with staging_folder(out_dir / "learn") as staging:
-        np.savez_compressed(staging / "segmentation.npz", **arrays)
-        result.library.save(staging / "library")
-        write_json_atomic(staging / "learn.json", payload)
+        np.savez_compressed(staging / SEGMENTATION_NPZ, **arrays)
+        result.library.save(staging / LIBRARY_DIR)
+        write_json_atomic(staging / LEARN_JSON, payload)
+        write_manifest(staging, RUN_MANIFEST, "lfud.pipeline.save_learn_outputs")  # lists what is in staging: the outputs
         _replace_run_outputs(staging, out_dir)
 
 
@@ -270,11 +288,11 @@ def _replace_run_outputs(staging: Path, out_dir: Path) -> None:
     aside.mkdir()
     moved, placed = [], []
     try:
-        for name in RUN_OUTPUTS:  # learn.json first: from here on the folder shows no complete run
+        for name in RUN_OUTPUTS:  # learn.json first: from here on the folder shows no complete run; the manifest last
             if (out_dir / name).exists() or (out_dir / name).is_symlink():
                 os.rename(out_dir / name, aside / name)
                 moved.append(name)
-        for name in LEARN_OUTPUTS:  # learn.json last
+        for name in LEARN_OUTPUTS:  # the manifest first, learn.json last
             os.rename(staging / name, out_dir / name)
             placed.append(name)
     except BaseException:
@@ -433,7 +451,9 @@ def run(cfg: DictConfig, out_dir: Path, viz: Any = None) -> str:
     lines = [learned.summary(times=False), *replay_summary_lines(metrics)]  # one times line, with replay
     lines.append("times: " + ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items()) + f" (total {metrics['time.total']:.1f} s)")
     summary = "\n".join(lines)
-    write_json_atomic(out_dir / "metrics.json", metrics)
-    (out_dir / "summary.txt").write_text(summary + "\n")
+    record_in_manifest(out_dir, RUN_MANIFEST, [METRICS_JSON, SUMMARY_TXT])  # what overwrite may replace, before they are there
+    write_json_atomic(out_dir / METRICS_JSON, metrics)
+    with atomic_output(out_dir / SUMMARY_TXT) as tmp:
+        tmp.write_text(summary + "\n")
     return summary
 

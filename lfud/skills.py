@@ -79,13 +79,14 @@ _JSON_NAME = "library.json"
 _ARRAYS_NAME = "arrays.npz"
 
 
-def _written_by_lfud(path: Path) -> set[str] | None:
-    """The files of the skill library lfud wrote at ``path`` (its ``library.json`` says ``written_by: lfud``), or None."""
+def library_files_lfud_wrote(path: Path) -> dict[str, str] | None:
+    """The files of the skill library lfud wrote at ``path``, as :func:`lfud.files.read_manifest` gives them
+    (``library.json`` and ``arrays.npz``, regular files), if its ``library.json`` says ``written_by: lfud``; else None."""
     try:
         payload = json.loads((path / _JSON_NAME).read_text())
     except (OSError, ValueError):
         return None
-    return {_JSON_NAME, _ARRAYS_NAME} if isinstance(payload, dict) and payload.get("written_by") == "lfud" else None
+    return {_JSON_NAME: "file", _ARRAYS_NAME: "file"} if isinstance(payload, dict) and payload.get("written_by") == "lfud" else None
 
 
 class SkillLibraryFormatError(InputError):
@@ -222,10 +223,11 @@ class SkillLibrary:
         Returns:
             ``path`` as a :class:`~pathlib.Path`.
         Raises:
-            FileExistsError: ``path`` exists and ``overwrite`` is False.
+            OutputExistsError (a ``FileExistsError``): ``path`` exists and ``overwrite`` is False, or it is not
+                only a skill library lfud wrote; OutputError: ``path`` cannot be written there.
         """
         path = Path(path)
-        check_replaceable(path, overwrite, "overwrite=True", _written_by_lfud, "a skill library")
+        check_replaceable(path, overwrite, "overwrite=True", library_files_lfud_wrote, "a skill library")
         payload, arrays = self._to_payload()
         payload.update(written_by="lfud", lfud_version=lfud_version())  # what overwrite may replace
         with staging_folder(path) as staging:

@@ -44,13 +44,14 @@ from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
 from lfud.errors import InputError
 from lfud.files import atomic_output, contained_path
+from lfud.outputs import LEARN_JSON, METRICS_JSON, REPLAY_JSON
 
 #: The file :class:`RecordFailure` writes into a failed job's output directory.
 ERROR_FILE = "error.txt"
 #: The metrics file of ``lfud-run``.
-METRICS_FILE = "metrics.json"
+METRICS_FILE = METRICS_JSON
 #: The file each app writes when its job succeeded, by Hydra job name (the app's module, ``hydra.job.name``).
-RESULT_FILES = {"run": METRICS_FILE, "replay": "replay.json", "learn": "learn.json"}
+RESULT_FILES = {"run": METRICS_JSON, "replay": REPLAY_JSON, "learn": LEARN_JSON}
 #: Job status values in the ``status`` column.
 STATUS_OK, STATUS_FAILED, STATUS_MISSING = "ok", "failed", "missing"
 #: Metric plotted when the requested one is absent, in order of preference.

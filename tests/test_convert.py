@@ -469,6 +469,24 @@ def test_a_sidecar_link_out_of_the_dataset_is_not_copied_into_the_labelled_copy(
     assert not (tmp_path / "labelled").exists()
 
 
+def test_relabelling_works_in_a_temporary_that_the_next_write_removes(segmented, tmp_path, monkeypatch):
+    """The first pass of a relabelling (dropping the old labels) writes a whole copy; a kill during it must leave a
+    temporary of lfud's naming, which remove_stale_temporaries clears, not a hidden ``.stripped-*`` nothing removes."""
+    from lerobot.datasets import dataset_tools
+
+    passes = []
+
+    def killed(dataset, *, output_dir, **kwargs):
+        passes.append(Path(output_dir))
+        raise KeyboardInterrupt("killed in the first pass")
+
+    monkeypatch.setattr(dataset_tools, "modify_features", killed)
+    with pytest.raises(KeyboardInterrupt):
+        convert._copy_with_frame_features(segmented[0], tmp_path / "copy", {"skill_index": LABELS}, replace=["skill_index"])
+    assert passes[0].parent.parent == tmp_path and passes[0].parent.name.startswith(f".copy.lfud-partial-{os.getpid()}-")
+    assert leftovers(tmp_path) == []
+
+
 def test_labels_must_match_the_episodes(segmented, tmp_path):
     source, _ = segmented
     with pytest.raises(ConversionError, match=r"episode 1: labels have shape \(5,\), expected \(7,\)"):

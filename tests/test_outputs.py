@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import subprocess
 import sys
 import time
@@ -16,7 +17,8 @@ import pytest
 
 from lfud.demonstration import Demonstration
 from lfud.errors import OutputError, OutputExistsError
-from lfud.files import STALE_AFTER_SECONDS, atomic_output, check_writable, install, remove_stale_temporaries, staging_folder, temporary_name
+from lfud.files import (STALE_AFTER_SECONDS, atomic_output, check_replaceable, check_writable, install, read_manifest, record_in_manifest,
+                        remove_stale_temporaries, staging_folder, temporary_name, write_manifest)
 
 
 def _dead_pid() -> int:
@@ -166,16 +168,17 @@ def test_an_earlier_run_folder_is_refused_unless_overwrite_and_then_replaced_who
 
     run = tmp_path / "run"
     _learn_outputs(run, _demos(), {"seed": 3})
-    (run / "metrics.json").write_text('{"replay.success_rate": 1.0}')  # lfud-run's, of that run
+    record_in_manifest(run, "lfud_run.json", ["metrics.json"])  # lfud-run's, of that run (as pipeline.run records it)
+    (run / "metrics.json").write_text('{"replay.success_rate": 1.0}')
     before = _run_outputs(run)
     with pytest.raises(OutputExistsError, match=r"run folder .*run already holds an earlier run's learn.json, segmentation.npz, library, "
-                                                 r"metrics.json; refusing to mix .*\(pass overwrite=true"):
+                                                 r"metrics.json, lfud_run.json; refusing to mix .*\(pass overwrite=true"):
         _learn_outputs(run, _demos(), {"seed": 5})
     assert _run_outputs(run) == before
     _learn_outputs(run, _demos(), {"seed": 5, "overwrite": True})
     after = _run_outputs(run)
     assert after["learn.seed"] == 5 and "metrics.json" not in after  # the earlier run's metrics went with it
-    assert sorted(p.name for p in run.iterdir()) == ["learn.json", "library", "segmentation.npz"]
+    assert sorted(p.name for p in run.iterdir()) == ["learn.json", "lfud_run.json", "library", "segmentation.npz"]
 
 
 @pytest.mark.parametrize("fail_at", ["library", "rename"])
@@ -207,7 +210,117 @@ def test_a_rerun_killed_while_writing_leaves_the_earlier_run_intact(fail_at, tmp
     with pytest.raises(KeyboardInterrupt, match="killed"):
         _learn_outputs(run, _demos(), {"seed": 5, "overwrite": True})
     assert _run_outputs(run) == before
-    assert sorted(p.name for p in run.iterdir()) == ["learn.json", "library", "segmentation.npz"]  # nothing half-written left
+    assert sorted(p.name for p in run.iterdir()) == ["learn.json", "lfud_run.json", "library", "segmentation.npz"]  # nothing half-written left
+
+
+def _lfud_run(run: Path, monkeypatch, inputs: dict) -> None:
+    """pipeline.run into ``run`` with learning replaced by test_viz's tiny outputs and no trials: what lfud-run writes."""
+    from test_viz import _learn_outputs
+
+    from lfud import pipeline
+
+    learned = []
+    save = pipeline.save_learn_outputs
+    monkeypatch.setattr(pipeline, "save_learn_outputs", lambda result, out_dir, cfg: (learned.append(result), save(result, out_dir, cfg)))
+    monkeypatch.setattr(pipeline, "learn", lambda cfg, out_dir, viz: (_learn_outputs(out_dir, _demos(), inputs), learned[-1])[1])
+    monkeypatch.setattr(pipeline, "check_replay_config", lambda cfg: None)
+    monkeypatch.setattr(pipeline, "replay", lambda cfg, library, viz: [])
+    pipeline.run(None, run)
+
+
+def test_overwrite_replaces_what_lfud_run_wrote_after_learning(tmp_path, monkeypatch):
+    """metrics.json and summary.txt, written by pipeline.run after the learning outputs, are recorded as lfud's too."""
+    run = tmp_path / "run"
+    _lfud_run(run, monkeypatch, {"seed": 3})
+    assert {"metrics.json", "summary.txt"} <= set(read_manifest(run, "lfud_run.json"))
+    _lfud_run(run, monkeypatch, {"seed": 5, "overwrite": True})
+    assert json.loads((run / "learn.json").read_text())["seed"] == 5 and (run / "summary.txt").is_file()
+
+
+@pytest.mark.parametrize("case", ["code in library", "own summary.txt", "no manifest", "folder for a file"])
+def test_overwrite_never_deletes_what_lfud_did_not_write_in_a_run_folder(case, tmp_path):
+    """Reviewer's finding on issue 16, item 7: overwrite=true replaced whatever stood under the outputs' names
+    (out/library/my_code.py was deleted). Only what the run folder's manifest records as lfud's may go."""
+    from test_viz import _learn_outputs
+
+    from lfud.pipeline import check_run_folder
+
+    run = tmp_path / "run"
+    _learn_outputs(run, _demos(), {"seed": 3})
+    mine, named = {"code in library": ("library/my_code.py", "library/my_code.py"), "own summary.txt": ("summary.txt", "summary.txt"),
+                   "no manifest": ("notes.txt", "learn.json, segmentation.npz, library"),
+                   "folder for a file": ("learn.json/thesis.tex", "learn.json/")}[case]
+    if case == "no manifest":  # a folder of the user's with outputs under lfud's names
+        (run / "lfud_run.json").unlink()
+    if case == "folder for a file":
+        (run / "learn.json").unlink()
+        (run / "learn.json").mkdir()
+    (run / mine).write_text("the user's")
+    with pytest.raises(OutputExistsError, match=rf"run folder .*run holds {re.escape(named)}, which lfud did not write there .*"
+                                                 r"refusing to replace them even with overwrite"):
+        _learn_outputs(run, _demos(), {"seed": 5, "overwrite": True})
+    assert (run / mine).read_text() == "the user's"
+    with pytest.raises(OutputExistsError, match=re.escape(named)):
+        check_run_folder(run, True)  # what lfud-run and lfud-learn check before learning
+
+
+def _marked(root: Path) -> Path:
+    """A folder lfud marked (write_manifest): a file, a file in a folder and a link to that folder."""
+    (root / "meta").mkdir(parents=True)
+    (root / "meta" / "info.json").write_text("{}")
+    (root / "work").write_text("a file lfud wrote")
+    os.symlink("meta", root / "link")
+    write_manifest(root, "marker.json", "test")
+    return root
+
+
+@pytest.mark.parametrize("swap", ["folder where a link was", "folder where a file was", "file where a link was", "link where a file was"])
+def test_an_entry_is_lfuds_only_as_the_kind_its_manifest_recorded(swap, tmp_path):
+    """A name the manifest lists lets the entry go only if it is still what lfud wrote: a user's folder under the name of
+    lfud's link or file, a file where lfud wrote a link and a link where it wrote a file are refused, naming them."""
+    root = _marked(tmp_path / "out")
+    known = lambda path: read_manifest(path, "marker.json")  # noqa: E731
+    check_replaceable(root, True, "overwrite=True", known, "an output")  # as written: lfud's
+    name, named = {"folder where a link was": ("link", "link/"), "folder where a file was": ("work", "work/"),
+                   "file where a link was": ("link", "link"), "link where a file was": ("work", "work")}[swap]
+    (root / name).unlink()
+    if swap.startswith("folder"):
+        (root / name).mkdir()
+        (root / name / "thesis.tex").write_text("the user's")
+    elif swap.startswith("file"):
+        (root / name).write_text("the user's")
+    else:
+        os.symlink(tmp_path, root / name)
+    with pytest.raises(OutputExistsError, match=rf"out holds files lfud did not write there \({re.escape(named)}\)"):
+        check_replaceable(root, True, "overwrite=True", known, "an output")
+
+
+def test_a_dataset_with_a_users_folder_where_lfud_wrote_a_link_is_refused(tmp_path):
+    """The reviewer's case through lfud.dataset.check_output: lfud wrote ``link -> meta``, the user put a folder there."""
+    from lfud.dataset import check_output, mark_dataset
+
+    root = tmp_path / "ds"
+    (root / "meta").mkdir(parents=True)
+    (root / "meta" / "info.json").write_text("{}")
+    os.symlink("meta", root / "link")
+    mark_dataset(root, "test")
+    check_output(root, True)
+    (root / "link").unlink()
+    (root / "link").mkdir()
+    (root / "link" / "NOTES.md").write_text("mine")
+    with pytest.raises(OutputExistsError, match=r"ds holds files lfud did not write there \(link/\)"):
+        check_output(root, True)
+
+
+@pytest.mark.parametrize("entry", ["../elsewhere.txt", "/etc/passwd", "meta/../../x"])
+def test_a_manifest_naming_a_path_outside_its_folder_is_not_trusted(entry, tmp_path):
+    root = _marked(tmp_path / "out")
+    payload = json.loads((root / "marker.json").read_text())
+    payload["files"].append(entry)
+    (root / "marker.json").write_text(json.dumps(payload))
+    with pytest.raises(OutputExistsError, match=rf"marker.json lists {re.escape(repr(entry))} among the files lfud wrote in .*out: "
+                                                 r"not a path inside it \(absolute or with '\.\.'\)"):
+        check_replaceable(root, True, "overwrite=True", lambda path: read_manifest(path, "marker.json"), "an output")
 
 
 # ------------------------------------------------------------------ outputs checked before the work

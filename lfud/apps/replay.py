@@ -23,18 +23,19 @@ from lfud.files import user_path
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import output_dir, user_errors_reported
     from lfud.files import write_json_atomic
+    from lfud.outputs import REPLAY_JSON
     from lfud.pipeline import build, replay, replay_metrics, replay_summary_lines
     from lfud.skills import SkillLibrary
 
     with user_errors_reported(cfg):
         from lfud.files import check_writable
 
-        check_writable(output_dir() / "replay.json", "output")  # before the trials, not after
+        check_writable(output_dir() / REPLAY_JSON, "output")  # before the trials, not after
         library = SkillLibrary.load(user_path(cfg.library))
         with build(cfg, "viz") as viz:
             trials = replay(cfg, library, viz)
         metrics = replay_metrics(trials)
-        write_json_atomic(output_dir() / "replay.json", metrics)
+        write_json_atomic(output_dir() / REPLAY_JSON, metrics)
         print("\n".join(replay_summary_lines(metrics)))
         print(f"outputs in {output_dir()}")
 

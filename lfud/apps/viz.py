@@ -52,10 +52,11 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: d
     from lfud.errors import InputError, InputNotFoundError
     from lfud.files import NpzArchive
     from lfud.frames import FrameAssignment, Skill
+    from lfud.outputs import LEARN_JSON, SEGMENTATION_NPZ
     from lfud.segmentation import Segment, Segmentation
 
     learn_dir = Path(learn_dir)
-    npz_path, json_path = learn_dir / "segmentation.npz", learn_dir / "learn.json"
+    npz_path, json_path = learn_dir / SEGMENTATION_NPZ, learn_dir / LEARN_JSON
     if not learn_dir.exists():
         raise InputNotFoundError(f"learn_dir {learn_dir} does not exist")
     for path in (npz_path, json_path):
@@ -179,9 +180,10 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="viz_app")
 def main(cfg: DictConfig) -> None:
     from lfud.apps.common import output_dir, user_errors_reported
+    from lfud.outputs import RERUN_RECORDING
 
     with user_errors_reported(cfg):
-        path = visualize(cfg, output_dir() / "lfud.rrd")
+        path = visualize(cfg, output_dir() / RERUN_RECORDING)
         if path is not None and path.is_file():
             from lfud.viz import rerun_viewer
 
