@@ -16,7 +16,11 @@ overwrite: false  # true: replace an existing .rrd at output (never any other fi
 spawn: false      # stream to a rerun viewer (started if none runs)
 learn_dir: null   # an lfud-learn output directory, or null
 cameras: true     # log each demonstration's first head-camera frame
+seed: 0           # the run's seed, for a plugin that takes one (every app has it: seed: ${seed} in a plugin's config)
 
 hydra:
   job:
     chdir: false
+  callbacks:
+    record_failure:   # a failed job leaves error.txt in its output directory (sweeps report it)
+      _target_: lfud.sweeps.RecordFailure

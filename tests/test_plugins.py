@@ -170,3 +170,55 @@ def test_entry_point_plugins_register_and_instantiate(installed_plugin):
     assert lines[0] == "[('segmenter', 'toy_blocks'), ('segmenter', 'toy_registered')]"
     assert lines[1] == "toy_blocks ToyBlockSegmenter [0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1]"
     assert lines[2] == "toy_registered ToyBlockSegmenter [0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2]"
+
+
+class SeededToySegmenter:
+    """A plugin that takes a seed, as a third-party entry point would register it (:func:`lfud.plugins.class_config`)."""
+
+    def __init__(self, seed: int = 0, num_blocks: int = 2):
+        self.seed, self.num_blocks = seed, num_blocks
+
+
+class RequiredSeedToyDataset:
+    """A dataset plugin whose seed has no default."""
+
+    def __init__(self, seed: int, num_episodes: int = 1):
+        self.seed, self.num_episodes = seed, num_episodes
+
+
+@pytest.fixture
+def seeded_plugins():
+    """The two classes above registered as ``segmenter=seeded_toy`` and ``dataset=seeded_toy``, as an entry point registers them."""
+    from hydra.core.config_store import ConfigStore
+
+    from lfud.plugins import class_config
+
+    store = ConfigStore.instance()
+    store.store(group="segmenter", name="seeded_toy", node=class_config(SeededToySegmenter))
+    store.store(group="dataset", name="seeded_toy", node=class_config(RequiredSeedToyDataset))
+    yield
+    for group in ("segmenter", "dataset"):
+        store.repo[group].pop("seeded_toy.yaml", None)
+
+
+def test_a_registered_class_is_seeded_by_the_runs_seed(seeded_plugins):
+    """``seed=S`` reaches an entry-point plugin (not its constructor default), so a sweep seed=0,1,2 gives
+    three different jobs; ``segmenter.seed=5`` still seeds it alone; a seed without a default is filled too."""
+    from lfud.pipeline import plugin_config
+    from lfud.plugins import class_config
+
+    assert class_config(SeededToySegmenter) == {"_target_": f"{__name__}.SeededToySegmenter", "seed": "${seed}", "num_blocks": 2}
+    seeds = [plugin_config(cfg, "segmenter", seed=cfg.seed)["seed"]
+             for cfg in (_compose("learn", ["segmenter=seeded_toy", f"seed={s}"]) for s in (0, 1, 2))]
+    assert seeds == [0, 1, 2]
+    cfg = _compose("run", ["segmenter=seeded_toy", "seed=1", "segmenter.seed=5"])
+    assert plugin_config(cfg, "segmenter", seed=cfg.seed)["seed"] == 5
+    for app in ("learn", "run", "viz_app"):  # the apps with a dataset group, viz (no seed of its own) too
+        cfg = _compose(app, ["dataset=seeded_toy", "seed=7"])
+        assert plugin_config(cfg, "dataset") == {"_target_": f"{__name__}.RequiredSeedToyDataset", "seed": 7, "num_episodes": 1}
+
+
+@pytest.mark.parametrize("app", sorted(p.stem for p in CONF.glob("*.yaml")))
+def test_every_app_config_has_the_seed_plugins_are_given(app):
+    """A registered class's ``seed: ${seed}`` must resolve in whichever app composes it."""
+    assert isinstance(_compose(app, []).seed, int)

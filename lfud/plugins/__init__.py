@@ -22,7 +22,8 @@ A third-party package adds an option without touching lfud by declaring, in its 
 
 An entry point naming a class is registered as ``{_target_: <class path>, <arg>: <default>...}``
 with every constructor argument that has a plain default, so ``segmenter.<arg>=...`` overrides it
-on the command line. An
+on the command line; an argument the run fills in (:data:`RUN_ARGUMENTS`: ``seed``) is registered
+as ``seed: ${seed}``, the run's seed, as lfud's own configs say, so ``seed=S`` seeds it. An
 entry point naming a function is called with no arguments and is expected to store its
 config(s) in Hydra's ``ConfigStore`` itself (e.g. a dataclass with ``_target_``). Discovery
 runs once per process before any Hydra app composes its config; a plugin that fails to load
@@ -63,17 +64,27 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 _registered: dict[tuple[str, str], DiscoveredPlugin] | None = None
 _CONFIG_VALUE_TYPES = (bool, int, float, str, type(None))
+#: Constructor arguments the run fills in, and what a registered class's config says for them: the
+#: run's own value (every app config has a top-level ``seed``), never the constructor's default,
+#: which would seed every job of a sweep ``seed=0,1,2`` alike.
+RUN_ARGUMENTS = {"seed": "${seed}"}
 
 
 def class_config(cls: type) -> dict:
     """A Hydra config for ``cls``: its ``_target_`` and every constructor argument with a plain default.
 
-    Arguments without a default, or with a default Hydra cannot hold, are left to the user
-    (``+group.arg=value``) or to the app at run time.
+    An argument of :data:`RUN_ARGUMENTS` (``seed``), with a default or without, gets the run's value
+    (``seed: ${seed}``). Other arguments without a default, or with a default Hydra cannot hold, are
+    left to the user (``+group.arg=value``).
     """
     node: dict = {"_target_": f"{cls.__module__}.{cls.__qualname__}"}
     for name, param in inspect.signature(cls).parameters.items():
-        if param.kind in (param.VAR_POSITIONAL, param.VAR_KEYWORD) or param.default is param.empty:
+        if param.kind in (param.VAR_POSITIONAL, param.VAR_KEYWORD):
+            continue
+        if name in RUN_ARGUMENTS:
+            node[name] = RUN_ARGUMENTS[name]
+            continue
+        if param.default is param.empty:
             continue
         default = param.default
         if isinstance(default, tuple):
