@@ -41,7 +41,7 @@ from typing import Any, Iterable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from lfud.demonstration import Demonstration
+from lfud.demonstration import Demonstration, first_non_finite
 from lfud.errors import InputError, OutputExistsError
 from lfud.files import check_replaceable, contained_path, install, read_manifest, read_npz_arrays, staging_folder, write_manifest
 from lfud.pr2 import ARM_JOINTS
@@ -483,16 +483,14 @@ def _check_finite(root: Path, episode: int, columns: dict[str, np.ndarray], feat
     for name, values in columns.items():
         if values.dtype.kind != "f":
             continue
-        flat = values.reshape(len(values), -1)
-        bad = np.argwhere(~np.isfinite(flat))
-        if bad.size == 0:
-            continue
-        row, element = (int(i) for i in bad[0])
         names = features.get(name, {}).get("names")
-        label = f"element '{names[element]}'" if isinstance(names, list) and len(names) == flat.shape[1] else f"element {element}"
-        frame = int(np.asarray(frames).reshape(-1)[row]) if frames is not None else row
-        count = f" ({len(bad)} non-finite values in the episode)" if len(bad) > 1 else ""
-        raise DatasetError(f"dataset {root}: episode {episode}, frame {frame}: {name} {label} is {flat[row, element]} (expected a finite number){count}")
+        found = first_non_finite(values, names if isinstance(names, list) else None)
+        if found is not None:
+            row, what = found
+            frame = int(np.asarray(frames).reshape(-1)[row]) if frames is not None else row
+            raise DatasetError(f"dataset {root}: episode {episode}, frame {frame}: {name} {what}")
+
+
 #: The arrays of a sidecar camera file (:class:`lfud.robot.CameraFrame`); others are never read.
 CAMERA_KEYS = ("rgb", "depth", "intrinsics", "pose")
 #: The most a camera file may hold (64 MiB, a 4K RGB-D frame): one frame per episode, however many episodes.

@@ -12,9 +12,32 @@ Conventions: positions in metres, angles in radians, quaternions ``(x, y, z, w)`
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+def first_non_finite(values: np.ndarray, names: Sequence[str] | None = None) -> tuple[int, str] | None:
+    """Where one episode's ``(T, ...)`` float ``values`` first hold a NaN or an infinity; None if nowhere.
+
+    Returns ``(frame, what)``: the row, and ``"element '<name>' is nan (expected a finite number)"``
+    (``names``: of a row's elements; ``element <k>`` without them; no element for ``(T,)`` values),
+    followed by `` (<n> non-finite values in the episode)`` when there are several. The callers add
+    the file, episode and field (:func:`lfud.dataset.load_demonstrations`, :meth:`lfud.preprocess.Preprocessor.transform`).
+    """
+    values = np.asarray(values)
+    flat = values.reshape(len(values), -1)
+    bad = np.argwhere(~np.isfinite(flat))
+    if bad.size == 0:
+        return None
+    row, element = (int(i) for i in bad[0])
+    if names is not None and len(names) == flat.shape[1]:
+        label = f"element '{names[element]}' "
+    else:
+        label = "" if values.ndim == 1 else f"element {element} "
+    count = f" ({len(bad)} non-finite values in the episode)" if len(bad) > 1 else ""
+    return row, f"{label}is {flat[row, element]} (expected a finite number){count}"
 
 
 @dataclass

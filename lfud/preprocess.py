@@ -19,9 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from lfud.demonstration import Demonstration
+from lfud.demonstration import Demonstration, first_non_finite
 from lfud.errors import ConfigError, InputError
 from lfud.geometry import make_quaternions_continuous, normalize_quaternions
+from lfud.pr2 import ARM_JOINTS
 
 #: Names of the preprocessed dimensions (the first seven without the gripper).
 DIMENSION_NAMES: tuple[str, ...] = ("x", "y", "z", "qx", "qy", "qz", "qw", "gripper")
@@ -128,6 +129,11 @@ def still_dimensions(series: Sequence[np.ndarray]) -> np.ndarray:
     return np.array(rows, dtype=bool).reshape(len(rows), -1)
 
 
+def episode_name(demo: Demonstration, index: int) -> int | str:
+    """How messages name ``demo``, the ``index``-th input: its dataset episode, or ``#<index>`` when it has none."""
+    return demo.episode_index if demo.episode_index >= 0 else f"#{index}"
+
+
 def check_motion(series: Sequence[np.ndarray], demos: Sequence[Demonstration], names: Sequence[str]) -> None:
     """Refuse a demonstration in which nothing moves; warn about a dimension that moves in none.
 
@@ -138,7 +144,7 @@ def check_motion(series: Sequence[np.ndarray], demos: Sequence[Demonstration], n
         carries no information for the segmenter).
     """
     still = still_dimensions(series)
-    episodes = [d.episode_index if d.episode_index >= 0 else f"#{i}" for i, d in enumerate(demos)]
+    episodes = [episode_name(d, i) for i, d in enumerate(demos)]
     # a single step cannot move: too short, which the segmenter says (with the length it needs)
     frozen = [str(e) for e, row, s in zip(episodes, still, series) if row.all() and len(s) > 1]
     if frozen:
@@ -298,6 +304,7 @@ class Preprocessor:
         for i, demo in enumerate(demos):
             if not isinstance(demo, Demonstration):
                 raise TypeError(f"demos[{i}] is a {type(demo).__name__}, expected lfud.demonstration.Demonstration")
+            self._check_finite(demo, i)
             t_orig, t_new, series = self._series(demo, i)
             original_times.append(t_orig)
             times.append(t_new)
@@ -346,6 +353,25 @@ class Preprocessor:
             # The average of neighbouring unit quaternions is shorter than 1; bring it back to a rotation.
             series[:, _QUAT] = make_quaternions_continuous(normalize_quaternions(series[:, _QUAT]))
         return t_orig, t_new, series
+
+    def _check_finite(self, demo: Demonstration, index: int) -> None:
+        """Refuse a NaN or infinity in what :meth:`_series` reads of ``demo``, naming its episode, frame and element.
+
+        Any dataset plugin's demonstrations pass here (not only :func:`lfud.dataset.load_demonstrations`'s,
+        which checks at load): one non-finite value would otherwise spread through the normalisation
+        statistics into every demonstration's series.
+        """
+        episode = episode_name(demo, index)
+        if not (np.isfinite(demo.fps) and demo.fps > 0):
+            raise InputError(f"episode {episode}: fps is {demo.fps} (expected a finite rate > 0 Hz)")
+        inputs = [("ee_pose", demo.ee_pose, DIMENSION_NAMES[:7])] if self.use_recorded_ee_pose else [("joint_positions", demo.joint_positions, ARM_JOINTS)]
+        if self.include_gripper:
+            inputs.append(("gripper", demo.gripper, None))
+        for name, values, names in inputs:
+            found = first_non_finite(values, names) if values is not None else None
+            if found is not None:
+                frame, what = found
+                raise InputError(f"episode {episode}, frame {frame}: {name} {what}")
 
     def _tool_pose(self, demo: Demonstration, index: int) -> np.ndarray:
         if self.use_recorded_ee_pose:

@@ -187,6 +187,26 @@ def test_a_demonstration_without_motion_is_refused_naming_its_episode():
         Preprocessor().transform([_joint_demo(_moving_joints(0.0), episode=0), still])
 
 
+def test_a_non_finite_input_is_refused_naming_its_episode_frame_and_element():
+    """Demonstrations from any dataset plugin (not only lfud's loader, which checks at load): one NaN would
+    spread through the normalisation into every series, and the segmenter would blame sequence 0."""
+    demos = [_joint_demo(_moving_joints(0.0), episode=0), _joint_demo(_moving_joints(1.0), episode=5), _joint_demo(_moving_joints(2.0), episode=2)]
+    demos[2].gripper[7] = np.nan
+    with pytest.raises(InputError, match=r"^episode 2, frame 7: gripper is nan \(expected a finite number\)$"):
+        Preprocessor().transform(demos)
+    Preprocessor(include_gripper=False).transform(demos)  # what is not read is not checked
+    demos[1].joint_positions[[3, 9], 1] = np.inf
+    with pytest.raises(InputError, match=r"^episode 5, frame 3: joint_positions element 'l_shoulder_lift_joint' is inf \(expected a finite number\) "
+                                         r"\(2 non-finite values in the episode\)$"):
+        Preprocessor().transform(demos)
+    recorded = _analytic_demo(2.0, 10.0)
+    recorded.ee_pose[4, 6] = -np.inf
+    with pytest.raises(InputError, match=r"^episode #1, frame 4: ee_pose element 'qw' is -inf"):
+        Preprocessor(use_recorded_ee_pose=True).transform([_analytic_demo(2.0, 10.0), recorded])
+    with pytest.raises(InputError, match=r"^episode 0: fps is nan \(expected a finite rate > 0 Hz\)$"):
+        Preprocessor().transform([Demonstration(joint_positions=_moving_joints(0.0), gripper=np.zeros(90), fps=np.nan, episode_index=0)])
+
+
 def test_a_dimension_that_never_moves_warns_and_is_centred_not_scaled_by_round_off():
     demos = [_joint_demo(_moving_joints(0.0), episode=0), _joint_demo(_moving_joints(1.0), episode=5)]
     with pytest.warns(UserWarning, match=r"dimension 'gripper' never moves in episodes 0, 5"):
