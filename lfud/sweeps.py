@@ -8,6 +8,8 @@ folder per job under the sweep directory::
     <sweep_dir>/<job_num>/metrics.json            written by ``lfud-run`` when the job succeeded
     <sweep_dir>/<job_num>/learn.json              ... by ``lfud-learn`` (``lfud-run`` writes it too, before metrics.json)
     <sweep_dir>/<job_num>/replay.json             ... by ``lfud-replay``
+    <sweep_dir>/<job_num>/dataset/                ... by ``lfud-record`` (its ``output``; no metrics)
+    <sweep_dir>/<job_num>/lfud.rrd                ... by ``lfud-viz`` (its ``output``; no metrics)
     <sweep_dir>/<job_num>/error.txt               written by :class:`RecordFailure` when it raised
     <sweep_dir>/<job_num>/<task_name>.log         Hydra's job log
 
@@ -49,8 +51,12 @@ from lfud.files import atomic_output, contained_path
 ERROR_FILE = "error.txt"
 #: The metrics file of ``lfud-run``.
 METRICS_FILE = "metrics.json"
-#: The file each app writes when its job succeeded, by Hydra job name (the app's module, ``hydra.job.name``).
-RESULT_FILES = {"run": METRICS_FILE, "replay": "replay.json", "learn": "learn.json"}
+#: The file each app writes when its job succeeded, by the app's config (``hydra.job.config_name`` in the
+#: job's ``.hydra/hydra.yaml``: unlike ``hydra.job.name``, a user's override does not change it).
+RESULT_FILES = {"run": METRICS_FILE, "replay_app": "replay.json", "learn": "learn.json"}
+#: The apps whose result is the output they write (the ``output`` of their config), by config name, and
+#: the file in the job's folder they write when ``output`` is null (None: they need an output).
+OUTPUT_APPS = {"record": None, "viz_app": "lfud.rrd"}
 #: Job status values in the ``status`` column.
 STATUS_OK, STATUS_FAILED, STATUS_MISSING = "ok", "failed", "missing"
 #: Metric plotted when the requested one is absent, in order of preference.
@@ -190,10 +196,13 @@ def read_job(job_dir: str | Path, sweep_dir: str | Path | None = None, config_ke
     ``status`` is ``"ok"`` (the app's result file, no ``error.txt``), ``"failed"`` (``error.txt``: the
     job raised; ``error`` is its first line; or an unreadable result file) or ``"missing"`` (neither: the job was killed, crashed
     without :class:`RecordFailure`, or is still running; ``error`` is the last error in its log, if any).
-    The result file is the one of the app that ran the job (:data:`RESULT_FILES`: ``metrics.json``
-    of ``lfud-run``, ``replay.json`` of ``lfud-replay``, ``learn.json`` of ``lfud-learn``, whose
-    numbers get the names ``lfud-run`` gives them, see :func:`learn_metrics`); for a job name not
-    listed there, the first of them present.
+    The result file is the one of the app that ran the job, known by its config name (:data:`RESULT_FILES`:
+    ``metrics.json`` of ``lfud-run``, ``replay.json`` of ``lfud-replay``, ``learn.json`` of ``lfud-learn``,
+    whose numbers get the names ``lfud-run`` gives them, see :func:`learn_metrics`); for another config
+    (``--config-name``), the first of them present. An ``lfud-record`` or ``lfud-viz`` job
+    (:data:`OUTPUT_APPS`) is ``"ok"`` when its output (the dataset, the ``.rrd``) was written after the job
+    started; its row has no metrics, only ``output`` (the path) and ``time.total`` (s from the job's start,
+    its ``.hydra/config.yaml``, to the output's last change).
     """
     job_dir = Path(job_dir)
     hydra_dir = job_dir / ".hydra"
@@ -207,13 +216,19 @@ def read_job(job_dir: str | Path, sweep_dir: str | Path | None = None, config_ke
         "job": str(job_dir.relative_to(sweep_dir)) if sweep_dir is not None else str(job_dir),
         "job.num": num if isinstance(num, int) else None,
     }
-    error_file, metrics_file = job_dir / ERROR_FILE, _result_file(job_dir, job_cfg.get("name"))
-    metrics, bad_metrics = _read_metrics(metrics_file)
+    error_file, app = job_dir / ERROR_FILE, job_cfg.get("config_name")
+    if app in OUTPUT_APPS:
+        metrics, bad_metrics = _read_output(job_dir, hydra_cfg, OUTPUT_APPS[app])
+        done = bool(metrics)
+    else:
+        metrics_file = _result_file(job_dir, app)
+        metrics, bad_metrics = _read_metrics(metrics_file)
+        done = metrics_file.is_file()
     if error_file.is_file():
         row["status"], row["error"] = STATUS_FAILED, _first_line(error_file.read_text()) or "error.txt is empty"
     elif bad_metrics:  # one unreadable file fails its job, not the whole collection
         row["status"], row["error"] = STATUS_FAILED, bad_metrics
-    elif metrics_file.is_file():
+    elif done:
         row["status"], row["error"] = STATUS_OK, None
     else:
         row["status"], row["error"] = STATUS_MISSING, _last_log_error(job_dir, job_cfg.get("name"))
@@ -253,11 +268,49 @@ def collect_sweep(sweep_dir: str | Path, config_keys: Iterable[str] = ()) -> pd.
     return table.astype({"job.num": "Int64"})
 
 
-def _result_file(job_dir: Path, task_name: Any) -> Path:
-    """The result file of the app that ran the job (:data:`RESULT_FILES`), or for another job name the first present."""
-    if task_name in RESULT_FILES:
-        return job_dir / RESULT_FILES[task_name]
+def _result_file(job_dir: Path, config_name: Any) -> Path:
+    """The result file of the app that ran the job (:data:`RESULT_FILES`), or for another config the first present."""
+    if config_name in RESULT_FILES:
+        return job_dir / RESULT_FILES[config_name]
     return next((job_dir / name for name in RESULT_FILES.values() if (job_dir / name).is_file()), job_dir / METRICS_FILE)
+
+
+def _read_output(job_dir: Path, hydra_cfg: Mapping[str, Any], default_name: str | None) -> tuple[dict[str, Any], str | None]:
+    """``{"output": path, "time.total": s}`` of an :data:`OUTPUT_APPS` job whose output was written after it
+    started (empty if not), and what stops telling, if anything (an ``output`` that cannot be resolved here).
+
+    ``output`` comes from the job's ``.hydra/config.yaml`` as the app reads it: ``${hydra:runtime.output_dir}``
+    is the job's folder (wherever the sweep now lies), other interpolations are resolved against the
+    job's config and ``.hydra/hydra.yaml``, a relative path is taken from ``hydra.runtime.cwd``, and a
+    null ``output`` means ``<job>/<default_name>`` (``lfud-viz spawn=true`` writes no file: never ok).
+    """
+    from omegaconf import OmegaConf
+
+    config_file = job_dir / ".hydra" / "config.yaml"
+    config = _read_yaml(config_file, default={}) or {}
+    output = config.get("output") if isinstance(config, Mapping) else None
+    if output is None:
+        if default_name is None or config.get("spawn"):
+            return {}, None
+        path = job_dir / default_name
+    else:
+        text = str(output).replace("${hydra:runtime.output_dir}", str(job_dir))
+        if "${" in text:  # e.g. output=datasets/seed_${seed}: resolve as the job did (hydra:x is the hydra node's x)
+            try:
+                node = OmegaConf.create({**config, "hydra": hydra_cfg.get("hydra") or {}, "output": text.replace("${hydra:", "${hydra.")})
+                text = str(node.output)
+            except Exception as exc:  # noqa: BLE001 - OmegaConf's interpolation and resolver errors
+                return {}, f"{config_file.name}: cannot tell where the job wrote its output: output={output!r} ({type(exc).__name__}: {exc})"
+        cwd = ((hydra_cfg.get("hydra") or {}).get("runtime") or {}).get("cwd")
+        path = Path(text).expanduser()
+        path = path if path.is_absolute() or not cwd else Path(cwd) / path
+    if not path.exists():
+        return {}, None
+    changed = max([path.stat().st_mtime] + [(Path(d) / f).stat().st_mtime for d, _, files in os.walk(path) for f in files])
+    started = config_file.stat().st_mtime if config_file.is_file() else -math.inf
+    if changed < started:  # an earlier run's output, not this job's
+        return {}, None
+    return {"output": str(path), "time.total": round(changed - started, 3) if math.isfinite(started) else None}, None
 
 
 def learn_metrics(learned: Mapping[str, Any]) -> dict[str, Any]:

@@ -36,14 +36,22 @@ RECORD_FAILURE = "++hydra.callbacks.record_failure._target_=lfud.sweeps.RecordFa
 # --------------------------------------------------------------------------- a fabricated sweep
 
 
+#: lfud-<app>'s config name (hydra.job.config_name); its job name (hydra.job.name) is the app's module
+CONFIG_NAMES = {"run": "run", "learn": "learn", "replay": "replay_app", "record": "record", "viz": "viz_app"}
+
+
 def make_job(sweep: Path, rel: str, overrides: list[str], metrics: dict | None = None, error: str | None = None,
-             log: str | None = None, num: int | None = None, app: str = "run", results: str = "metrics.json") -> Path:
-    """A job folder as Hydra and lfud-``app`` leave it (``metrics`` written into ``results``)."""
+             log: str | None = None, num: int | None = None, app: str = "run", results: str = "metrics.json",
+             config: dict | None = None, job_name: str | None = None, cwd: Path | None = None) -> Path:
+    """A job folder as Hydra and lfud-``app`` leave it (``metrics`` written into ``results``; ``config``: its
+    composed config; ``job_name``: a ``hydra.job.name=...`` override; ``cwd``: where the sweep was started)."""
     job = sweep / rel
     (job / ".hydra").mkdir(parents=True)
     (job / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
-    (job / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump({"hydra": {"job": {"name": app, "num": num}}}))
-    (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump({"segmenter": {"kappa": 25.0, "_target_": "x.ARHMM"}, "seed": 0}))
+    runtime = {"cwd": str(cwd or sweep), "output_dir": str(job)}
+    (job / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump({"hydra": {
+        "job": {"name": job_name or app, "config_name": CONFIG_NAMES[app], "num": num}, "runtime": runtime}}))
+    (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump(config or {"segmenter": {"kappa": 25.0, "_target_": "x.ARHMM"}, "seed": 0}))
     if metrics is not None:
         (job / results).write_text(json.dumps(metrics))
     if error is not None:
@@ -145,6 +153,59 @@ def test_every_apps_sweep_is_collected(tmp_path):
 
     (learn / "0" / "learn.json").write_text("{not json")
     assert collect_sweep(learn)["error"].iloc[0].startswith("learn.json is not valid JSON")
+
+
+def _written(path: Path, job: Path, after_s: float, directory: bool = False) -> None:
+    """``path`` written ``after_s`` seconds after ``job`` started (its .hydra/config.yaml); a folder holding one file."""
+    started = (job / ".hydra" / "config.yaml").stat().st_mtime
+    target = path / "meta" / "info.json" if directory else path
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text("{}")
+    os.utime(target, (started + after_s, started + after_s))
+    if directory:  # the folders' own times count too: older than the file
+        for folder in (path / "meta", path):
+            os.utime(folder, (started + after_s / 2, started + after_s / 2))
+
+
+def test_record_and_viz_sweeps_are_collected_by_their_outputs(tmp_path):
+    """lfud-record's job is done when its dataset (output=...) is written, lfud-viz's when its .rrd is: status ok,
+    the output's path, the time from the job's start; no metrics. An output older than the job is an earlier run's."""
+    record = tmp_path / "record"
+    default = "${hydra:runtime.output_dir}/dataset"
+    jobs = [make_job(record, str(k), [f"seed={k}"], app="record", config={"seed": k, "output": output}, cwd=tmp_path)
+            for k, output in enumerate([default, default, default, "datasets/seed_${seed}"])]
+    _written(jobs[0] / "dataset", jobs[0], 12.5, directory=True)
+    _written(jobs[2] / "dataset", jobs[2], -60.0, directory=True)  # an earlier run's dataset in a re-used folder
+    _written(tmp_path / "datasets" / "seed_3", jobs[3], 2.0, directory=True)  # relative: from where the sweep started
+    (jobs[1] / "record.log").write_text("[2026-12-13 14:55:29,586][lfud][ERROR] - killed\n")
+    table = collect_sweep(record)
+    assert list(table["status"]) == ["ok", "missing", "missing", "ok"]
+    assert table["output"].fillna("-").tolist() == [str(jobs[0] / "dataset"), "-", "-", str(tmp_path / "datasets" / "seed_3")]
+    assert table["time.total"].iloc[0] == 12.5 and table["time.total"].iloc[3] == 2.0
+    assert table["error"].iloc[1] == "killed"
+    assert [c for c in table.columns if not c.startswith("override.")] == ["job", "job.num", "status", "error", "output", "time.total"]
+    assert choose_metric(table, "replay.success_rate") == "time.total"
+
+    viz = tmp_path / "viz"
+    configs = [{"output": None, "spawn": False}, {"output": str(tmp_path / "demos.rrd"), "spawn": False}, {"output": None, "spawn": True},
+               {"output": "${undefined_key}/x.rrd", "spawn": False}]
+    jobs = [make_job(viz, str(k), ["cameras=false"], app="viz", config=c) for k, c in enumerate(configs)]
+    _written(jobs[0] / "lfud.rrd", jobs[0], 3.0)
+    _written(tmp_path / "demos.rrd", jobs[1], 4.0)
+    table = collect_sweep(viz)
+    assert list(table["status"]) == ["ok", "ok", "missing", "failed"]  # spawn=true writes nothing to collect
+    assert table["output"].tolist()[:2] == [str(jobs[0] / "lfud.rrd"), str(tmp_path / "demos.rrd")]
+    assert table["time.total"].tolist()[:2] == [3.0, 4.0]
+    assert table["error"].iloc[3].startswith("config.yaml: cannot tell where the job wrote its output: output='${undefined_key}/x.rrd'")
+
+
+def test_the_app_of_a_job_is_its_config_not_its_job_name(tmp_path):
+    """With hydra.job.name=mine, an lfud-run job killed after learn.json is still missing, and an lfud-learn job ok."""
+    sweep = tmp_path / "sweep"
+    make_job(sweep, "0", ["seed=0"], LEARN_JSON, results="learn.json", job_name="mine")  # lfud-run, killed during replay
+    make_job(sweep, "1", ["seed=1"], LEARN_JSON, app="learn", results="learn.json", job_name="mine")
+    make_job(sweep, "2", ["seed=2"], {"replay.success_rate": 0.5}, app="replay", results="replay.json", job_name="run")
+    assert list(collect_sweep(sweep)["status"]) == ["missing", "ok", "ok"]
 
 
 def test_collect_sweep_bad_input_is_named(tmp_path):
