@@ -222,6 +222,23 @@ def test_an_episode_too_short_for_the_ar_order_is_named_by_its_episode_index(tmp
         learn(cfg)
 
 
+def test_a_misspelled_option_beside_additions_and_deletions_gets_the_closest_option(tmp_path):
+    """``+sweep=example`` (an added config group), ``++key=v`` and ``~key`` composed with the check, not dropped
+    (a ``+`` lost made composing fail, and Hydra's "use +segmenter.num_chain" came back)."""
+    from lfud.apps.common import misspelled_option
+
+    hint = "segmenter.num_chain is not an option of segmenter; did you mean segmenter.num_chains?"
+    for before in (["+sweep=example"], ["--multirun", "+sweep=example", "seed=0,1"], ["++seed=1"], ["~viz"], ["~segmenter.kappa"], ["+segmenter.extra=1"]):
+        assert misspelled_option("run", [*before, "segmenter.num_chain=2"]) == hint, before
+    for fine in (["+sweep=example", "segmenter.num_chains=2"], ["++segmenter.num_chain=2"], ["+segmenter.extra=1,2", "segmenter.extra=3"]):
+        assert misspelled_option("run", fine) is None, fine
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    res = subprocess.run([str(BIN / "lfud-run"), "+sweep=example", "segmenter.num_chain=2", f"hydra.sweep.dir={tmp_path / 'sweep'}"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+    assert res.returncode == 1 and res.stderr.strip() == f"lfud-run: error: {hint}", res.stderr
+    assert not (tmp_path / "sweep").exists()  # refused before any job
+
+
 def test_a_misspelled_option_without_plus_gets_the_closest_option(tmp_path):
     """Hydra's own hint for segmenter.num_chain=2 is "use +segmenter.num_chain", which would add a misspelled option."""
     from lfud.apps.common import misspelled_option

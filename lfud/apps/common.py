@@ -47,8 +47,9 @@ def misspelled_option(config_name: str, arguments: Sequence[str]) -> str | None:
 
     Hydra refuses such an override while composing, before any task function runs, with the hint
     "To append to your config use +segmenter.num_chain=2", which would add a misspelled option. The
-    config is composed here with the group choices of ``arguments`` (the first value of a sweep) and
-    every plain dotted key looked up in it. Anything this check cannot compose is left to Hydra.
+    config is composed here with the group choices and the additions (``+sweep=example``,
+    ``++x.y=1``) of ``arguments`` (the first value of a sweep), and every plain dotted key looked up
+    in it. Anything this check cannot compose is left to Hydra.
     """
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
@@ -64,9 +65,10 @@ def misspelled_option(config_name: str, arguments: Sequence[str]) -> str | None:
     plain = [o for o in overrides if o.type == OverrideType.CHANGE and "." in o.key_or_group and not o.key_or_group.startswith("hydra.")]
     if not plain:
         return None
-    choices = [f"{o.key_or_group}={next(iter(o.sweep_string_iterator()), '') if o.is_sweep_override() else o.get_value_element_as_str()}"
-               for o in overrides if "." not in o.key_or_group and not o.key_or_group.startswith("hydra") and o.package is None
-               and o.type != OverrideType.DEL]
+    # composed as given (``+sweep=example``, ``++seed=1``: with their prefix), plain dotted keys aside; deletions left out
+    choices = [f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()), '') if o.is_sweep_override() else o.get_value_element_as_str()}"
+               for o in overrides if ("." not in o.key_or_group or o.type in (OverrideType.ADD, OverrideType.FORCE_ADD))
+               and not o.key_or_group.startswith("hydra") and o.package is None and o.type != OverrideType.DEL]
     GlobalHydra.instance().clear()
     try:
         with initialize_config_dir(version_base="1.3", config_dir=CONFIG_DIR):
