@@ -304,12 +304,14 @@ def _check_samples(rec: Recording) -> None:
         raise ConversionError(problems)
 
 
-#: rad a joint may pass its URDF limit before a recording is refused. lfud's own simulator presses
-#: past the shoulder-lift stop (MuJoCo's joint limits are soft constraints, and the PD loop pushes into
-#: them, the harder the faster): 2.8 mrad in datasets/whiteboard_survey, 3.2 mrad with lfud-record
-#: seed=1, 3.6 mrad with seed=2 demonstrator.time_scale=0.8, 5.1 mrad with seed=3 time_scale=0.5.
-#: 20 mrad (1.1°) passes those with a margin of 4x, and is still far below a real mistake (degrees
-#: for radians, columns in the wrong order, a wrong URDF).
+#: rad lfud's own simulator presses past the shoulder-lift stop, least and most measured (MuJoCo's joint
+#: limits are soft constraints, and the PD loop pushes into them, the harder the faster): 2.8 mrad in
+#: datasets/whiteboard_survey, 3.2 mrad with lfud-record seed=1, 3.6 mrad with seed=2
+#: demonstrator.time_scale=0.8, 5.1 mrad with seed=3 time_scale=0.5.
+SIMULATOR_OVERSHOOT = (0.0028, 0.0051)
+#: rad a joint may pass its URDF limit before a recording is refused: 20 mrad (1.1°) passes lfud's own
+#: recordings (:data:`SIMULATOR_OVERSHOOT`) with a margin of 4x, and is still far below a real mistake
+#: (degrees for radians, columns in the wrong order, a wrong URDF).
 JOINT_LIMIT_TOLERANCE = 0.02
 
 
@@ -1049,7 +1051,8 @@ def convert_main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--fps", type=int, default=None, help="dataset rate in Hz (default: inferred from the median time step)")
     parser.add_argument("--joint-limits", choices=("error", "warn"), default="error", help="what to do with joint angles outside the URDF limits")
     parser.add_argument("--joint-limit-tolerance", type=float, default=JOINT_LIMIT_TOLERANCE, metavar="RAD",
-                        help=f"how far (rad) a joint may pass its limit (default {JOINT_LIMIT_TOLERANCE:g}: lfud's simulator overshoots by up to ~5 mrad)")
+                        help=f"how far (rad) a joint may pass its limit (default {JOINT_LIMIT_TOLERANCE:g}; lfud's own simulated recordings "
+                             f"pass it by {1e3 * SIMULATOR_OVERSHOOT[0]:.1f}-{1e3 * SIMULATOR_OVERSHOOT[1]:.1f} mrad)")
     parser.add_argument("--repo-id", default=DEFAULT_REPO_ID, help="repository id stored in the metadata")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing output dataset")
     args = parser.parse_args(argv)

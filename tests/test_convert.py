@@ -223,7 +223,13 @@ def test_joint_limits_can_be_downgraded_to_a_warning(recordings, tmp_path):
 
 
 def test_lfuds_own_simulator_overshoot_passes_the_joint_limits_by_default(recordings, tmp_path, capsys):
-    """The simulator presses the shoulder lift up to ~5 mrad past its URDF stop (-0.5236 rad); 0.02 rad is allowed."""
+    """The simulator presses the shoulder lift 2.8-5.1 mrad past its URDF stop (-0.5236 rad); 0.02 rad is allowed."""
+    from lfud.convert import JOINT_LIMIT_TOLERANCE, SIMULATOR_OVERSHOOT
+
+    assert SIMULATOR_OVERSHOOT == (0.0028, 0.0051) and JOINT_LIMIT_TOLERANCE >= 2 * SIMULATOR_OVERSHOOT[1]
+    with pytest.raises(SystemExit):
+        convert_main(["--help"])
+    assert "lfud's own simulated recordings pass it by 2.8-5.1 mrad" in " ".join(capsys.readouterr().out.split())  # the help says what was measured
     _damage_csv(recordings, line=6, column="l_shoulder_lift_joint", value="-0.5287")  # 5.1 mrad past
     root = convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
     assert len(load_demonstrations(root)) == 2
