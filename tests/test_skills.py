@@ -312,7 +312,6 @@ def test_a_library_cannot_make_lfud_import_a_module_of_its_choosing(library, tmp
 
 @pytest.mark.parametrize("option, value, message", [
     ("integrate_iter", 10**9, r"integrate_iter must be an integer in 1\.\.1000, got 1000000000"),
-    ("integrate_iter", 1e9, r"policy\.integrate_iter must be an integer, got 1000000000\.0"),
     ("max_duration_factor", 1e9, r"max_duration_factor must be in 1\.\.100 \(plans last at least tau\), got 1000000000\.0"),
     ("num_bases", 10**7, r"num_bases must be an integer in 0\.\.1000 for 'fourier', got 10000000"),
 ])

@@ -278,7 +278,9 @@ class _RBFForcing(_BasisForcing):
 
 
 def _whole_in(value: float, low: int, high: int) -> bool:
-    """``value`` is a whole number in ``low..high`` (a float such as ``1e9`` from JSON counts as whole)."""
+    """``value`` is a whole number in ``low..high``: an int, or a float without a fraction when the policy is
+    built in Python (from a config or ``library.json``, :func:`lfud.errors.check_option_types` refuses a float
+    for an int option before this bound is checked)."""
     try:
         return bool(np.isfinite(value)) and int(value) == value and low <= value <= high
     except (TypeError, ValueError):  # not a number at all
