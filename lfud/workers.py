@@ -127,13 +127,15 @@ def worker_environment() -> dict[str, str]:
     parallelism), this process's copy of ``lfud`` importable first, and the current directory not
     importable: ``python -m`` would put it first on ``sys.path``, so a ``queue.py`` or ``numpy.py``
     lying where an app was started would run in every worker (``PYTHONSAFEPATH``, Python 3.11+;
-    ``PYTHONPATH`` still counts)."""
+    ``PYTHONPATH`` still counts, except its empty and ``.`` entries, which name the current directory:
+    ``PYTHONPATH=:/x`` would make it importable again)."""
     env = dict(os.environ)
     for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         env[name] = "1"
     env["PYTHONSAFEPATH"] = "1"
     package_root = str(Path(__file__).resolve().parents[1])
-    env["PYTHONPATH"] = os.pathsep.join([package_root, *filter(None, [env.get("PYTHONPATH")])])
+    user_entries = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p and os.path.normpath(p) != "."]
+    env["PYTHONPATH"] = os.pathsep.join([package_root, *user_entries])
     return env
 
 

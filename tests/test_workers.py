@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from lfud.workers import WorkerError, run_in_workers
+from lfud.workers import WorkerError, run_in_workers, worker_environment
 
 
 def test_results_come_back_in_job_order_and_each_is_reported_once():
@@ -85,7 +85,37 @@ def test_the_apps_python_children_do_not_import_from_the_current_directory(tmp_p
 
     marker = tmp_path / "ran"
     (tmp_path / "queue.py").write_text(f"open({str(marker)!r}, 'a').write('ran ')\n")
-    code = "import lfud.apps, subprocess, sys; subprocess.run([sys.executable, '-c', 'import queue'], check=True)"
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONSAFEPATH"}  # as a shell has it (this test process imported lfud.apps)
+    code = ("import lfud.apps, subprocess, sys\n"
+            "app = lfud.apps.safe_children(lambda: subprocess.run([sys.executable, '-c', 'import queue'], check=True))\n"
+            "app()")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONSAFEPATH"}  # as a shell has it
     subprocess.run([sys.executable, "-P", "-c", code], cwd=tmp_path, env=env, check=True, timeout=60)  # -P: only the child is tested
     assert not marker.exists()
+    import lfud.apps.learn, lfud.apps.record, lfud.apps.replay, lfud.apps.run, lfud.apps.viz  # noqa: E401
+
+    for app in (lfud.apps.learn, lfud.apps.record, lfud.apps.replay, lfud.apps.run, lfud.apps.viz):
+        assert getattr(app.main, "lfud_safe_children", False), f"{app.__name__}.main is not decorated with lfud.apps.safe_children"
+
+
+def test_importing_an_app_as_a_library_leaves_the_environment_alone(tmp_path):
+    """``from lfud.apps.viz import load_learned`` in a user's program must not change what its own children import."""
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONSAFEPATH"}
+    code = "import os; from lfud.apps.viz import load_learned; print(os.environ.get('PYTHONSAFEPATH'))"
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True, timeout=120, capture_output=True, text=True)
+    assert out.stdout.strip() == "None"
+
+
+def test_an_empty_or_dot_pythonpath_entry_does_not_make_the_current_directory_importable(tmp_path, monkeypatch):
+    marker = tmp_path / "ran"
+    (tmp_path / "queue.py").write_text(f"open({str(marker)!r}, 'a').write('ran ')\nfrom _queue import Empty\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(tmp_path)
+    for entries in (["", str(elsewhere)], [".", str(elsewhere)], [str(elsewhere), "./"]):
+        monkeypatch.setenv("PYTHONPATH", os.pathsep.join(entries))
+        assert worker_environment()["PYTHONPATH"].split(os.pathsep)[1:] == [str(elsewhere)]
+        assert run_in_workers([(abs, (-3,))], 1) == [3]
+        assert not marker.exists()

@@ -26,6 +26,7 @@ from lfud.pipeline import learn
 log = logging.getLogger("lfud.learn")
 
 
+@lfud.apps.safe_children
 @check_overrides("learn")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="learn")
 def main(cfg: DictConfig) -> None:

@@ -21,6 +21,7 @@ from lfud.files import user_path
 from lfud.recording import record_demonstrations
 
 
+@lfud.apps.safe_children
 @check_overrides("record")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="record")
 def main(cfg: DictConfig) -> None:

@@ -18,6 +18,7 @@ from lfud.apps.common import CONFIG_DIR, check_overrides
 from lfud.files import user_path
 
 
+@lfud.apps.safe_children
 @check_overrides("replay_app")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="replay_app")
 def main(cfg: DictConfig) -> None:

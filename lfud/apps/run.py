@@ -17,6 +17,7 @@ from omegaconf import DictConfig
 from lfud.apps.common import CONFIG_DIR, check_overrides
 
 
+@lfud.apps.safe_children
 @check_overrides("run")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="run")
 def main(cfg: DictConfig) -> None:
