@@ -43,7 +43,7 @@ import numpy as np
 
 from lfud.demonstration import Demonstration
 from lfud.errors import InputError, OutputExistsError
-from lfud.files import check_replaceable, contained_path, install, read_manifest, read_npz_arrays, staging_folder, write_manifest
+from lfud.files import check_replaceable, contained_path, install, read_json, read_manifest, read_npz_arrays, staging_folder, write_manifest
 from lfud.pr2 import ARM_JOINTS
 
 CODEBASE_VERSION = "v3.0"
@@ -292,8 +292,8 @@ def read_info(root: str | os.PathLike) -> dict:
     if not info_path.is_file():
         raise DatasetError(f"dataset {root}: not a LeRobot dataset (no meta/info.json)")
     try:
-        info = json.loads(info_path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
+        info = read_json(info_path, "meta/info.json", error=lambda message: DatasetError(f"dataset {root}: {message}"))
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as err:
         raise DatasetError(f"dataset {root}: meta/info.json is not valid JSON ({err})") from err
     version = info.get("codebase_version")
     if version != CODEBASE_VERSION:
@@ -317,6 +317,7 @@ def read_info(root: str | os.PathLike) -> dict:
         object_names_from_pose_names(features["observation.object_poses"].get("names") or [])
     except ValueError as err:
         raise DatasetError(f"dataset {root}: feature 'observation.object_poses' has bad element names: {err}") from err
+    _check_links(root)
     _check_path_templates(root, info)
     for data_file in ("meta/tasks.parquet",):
         if not (root / data_file).is_file():
@@ -342,6 +343,33 @@ def _check_path_templates(root: Path, info: dict) -> None:
                 raise error(f"meta/info.json field '{key}' must be a path template such as 'data/chunk-{{chunk_index:03d}}/file-{{file_index:03d}}.parquet', "
                             f"got {template!r:.120} ({type(err).__name__}: {err})") from None
             contained_path(root, relative, f"meta/info.json field '{key}'" + (f" for video feature '{video_key}'" if video_key else ""), error)
+
+
+#: The folders of a dataset that lfud and lerobot read files from.
+DATASET_FOLDERS = ("meta", "data", "videos")
+
+
+def _check_links(root: Path) -> None:
+    """Every entry under ``root``'s :data:`DATASET_FOLDERS` resolves inside ``root``: a symbolic link (to a file or
+    a folder, at any depth, of any chunk or file index) that leads elsewhere would make lfud read, and
+    ``lfud-convert`` copy, a file from outside the dataset. Links that stay inside are followed (once each)."""
+    def error(message: str) -> DatasetError:
+        return DatasetError(f"dataset {root}: {message}; lfud reads a dataset only from its own folder (a Hugging Face cache "
+                            "snapshot is made of such links): copy the dataset with its files, e.g. cp -rL, and read the copy")
+
+    seen: set[str] = set()
+    for name in DATASET_FOLDERS:
+        top = contained_path(root, name, "entry", error)
+        for current, dirs, files in os.walk(top, followlinks=True):
+            real = os.path.realpath(current)
+            if real in seen:  # a link back up: walked already
+                dirs[:] = []
+                continue
+            seen.add(real)
+            here = Path(current).relative_to(root)
+            for entry in (*dirs, *files):
+                if (Path(current) / entry).is_symlink():
+                    contained_path(root, (here / entry).as_posix(), "entry", error)
 
 
 def open_lerobot_dataset(root: str | os.PathLike, *, episodes: Sequence[int] | None = None, repo_id: str | None = None):
@@ -526,8 +554,8 @@ def _read_sidecar(root: Path) -> dict:
     if not path.is_file():
         return {}
     try:
-        meta = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
+        meta = read_json(path, SIDECAR_FILE, error=lambda message: DatasetError(f"dataset {root}: {message}"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise DatasetError(f"dataset {root}: {SIDECAR_FILE} is not valid JSON ({err})") from err
     if meta.get("schema_version", 0) > SCHEMA_VERSION:
         raise DatasetError(f"dataset {root}: written by a newer lfud (schema {meta['schema_version']}, this lfud reads up to {SCHEMA_VERSION})")

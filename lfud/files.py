@@ -338,11 +338,21 @@ class NpzArchive:
                         shape, _, dtype = np.lib.format.read_array_header_2_0(f)
                     else:
                         raise ValueError(f".npy format version {version} is not supported")
+                    data_offset = f.tell()  # where the array's bytes start in the member
             except (ValueError, EOFError, OSError, zipfile.BadZipFile) as err:
                 raise self.error(f"{self.path}: array '{key}' has no readable .npy header ({type(err).__name__}: {err})") from None
             if dtype.hasobject:
                 raise self.error(f"{self.path}: array '{key}' holds Python objects (dtype {dtype}), which need pickle; store plain numeric or string arrays")
-            self._headers[key] = (tuple(int(n) for n in shape), dtype)
+            shape = tuple(int(n) for n in shape)
+            # The header's shape sizes the allocation: the zip entry's own size must agree with it, so that a
+            # header claiming more (or fewer) bytes than the entry holds is refused before anything is allocated.
+            # (One claiming more than lfud reads from a file at all is refused by that bound, in read.)
+            declared = math.prod(shape) * dtype.itemsize
+            stored = self._zip.getinfo(self._members[key]).file_size - data_offset
+            if stored != declared and declared <= self.max_bytes:
+                raise self.error(f"{self.path}: array '{key}' declares shape {shape} of {dtype} ({declared:,} bytes) in its .npy header, "
+                                 f"but its zip entry holds {stored:,} bytes of data: the file is corrupt or crafted")
+            self._headers[key] = (shape, dtype)
         return self._headers[key]
 
     def read(self, key: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -375,6 +385,33 @@ def read_npz_arrays(path: str | os.PathLike, keys: Iterable[str], *, max_bytes: 
     """
     with NpzArchive(path, max_bytes, error) as npz:
         return {key: npz.read(key) for key in keys if key in npz}
+
+
+#: The largest JSON file lfud reads from a user (64 MiB): lfud's own JSON files (a skill library, a dataset's
+#: ``meta/info.json``, ``learn.json``, metrics) are kilobytes to a few megabytes; parsing a JSON file takes
+#: several times its size in memory.
+MAX_JSON_BYTES = 64 << 20
+
+
+def read_json(path: str | os.PathLike, what: str, max_bytes: int = MAX_JSON_BYTES, error: Callable[[str], Exception] = InputError) -> Any:
+    """The parsed JSON file at ``path``, a file a user gave lfud, read only if it has at most ``max_bytes``.
+
+    ``what`` names the file for the message (``"skill library file /x/library.json"``). A file over the
+    bound is refused from its size before it is read; one with no honest size (a pipe) is read to one byte
+    past the bound at most.
+
+    Raises:
+        ``error(message)`` (default :class:`lfud.errors.InputError`): the file is too large.
+        OSError: it cannot be read. ``ValueError`` (``json.JSONDecodeError``, ``UnicodeDecodeError``): not
+            valid JSON; callers word that in their own format's terms.
+    """
+    with open(path, "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        data = f.read(max_bytes + 1) if size <= max_bytes else b""
+    if size > max_bytes or len(data) > max_bytes:
+        shown = f"{size:,} bytes" if size > max_bytes else f"more than {max_bytes:,} bytes"
+        raise error(f"{what} is {shown}, more than the {max_bytes:,} bytes lfud reads from a JSON file: refusing to read it")
+    return json.loads(data)
 
 
 def contained_path(base: str | os.PathLike, relative: Any, what: str, error: Callable[[str], Exception] = InputError) -> Path:

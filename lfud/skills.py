@@ -62,7 +62,7 @@ import numpy as np
 
 from lfud.demonstration import Demonstration
 from lfud.errors import ConfigError, InputError, InputNotFoundError, check_option_types, check_params
-from lfud.files import NpzArchive, check_replaceable, install, lfud_version, staging_folder
+from lfud.files import NpzArchive, check_replaceable, install, lfud_version, read_json, staging_folder
 from lfud.frames import TORSO_FRAME, FrameAssignment, Skill
 from lfud.geometry import relative_pose
 from lfud.policy import Policy
@@ -82,8 +82,8 @@ _ARRAYS_NAME = "arrays.npz"
 def _written_by_lfud(path: Path) -> set[str] | None:
     """The files of the skill library lfud wrote at ``path`` (its ``library.json`` says ``written_by: lfud``), or None."""
     try:
-        payload = json.loads((path / _JSON_NAME).read_text())
-    except (OSError, ValueError):
+        payload = read_json(path / _JSON_NAME, str(path / _JSON_NAME))
+    except (OSError, ValueError):  # InputError (too large) is a ValueError too
         return None
     return {_JSON_NAME, _ARRAYS_NAME} if isinstance(payload, dict) and payload.get("written_by") == "lfud" else None
 
@@ -300,7 +300,7 @@ class SkillLibrary:
                 hint = f"; did you mean {path / 'library'} (the library inside that run's output)?" if (path / "library" / _JSON_NAME).is_file() else ""
                 raise InputNotFoundError(f"{p} not found: {path} is not a skill library folder (expected {_JSON_NAME} and {_ARRAYS_NAME}){hint}")
         try:
-            payload = json.loads(json_path.read_text())
+            payload = read_json(json_path, str(json_path), error=SkillLibraryFormatError)
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise SkillLibraryFormatError(f"{json_path}: not valid JSON ({e})") from None
         r = _Reader(json_path, npz_path)

@@ -43,7 +43,7 @@ import yaml
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
 from lfud.errors import InputError
-from lfud.files import atomic_output, contained_path
+from lfud.files import atomic_output, contained_path, read_json
 
 #: The file :class:`RecordFailure` writes into a failed job's output directory.
 ERROR_FILE = "error.txt"
@@ -283,9 +283,11 @@ def _read_metrics(path: Path) -> tuple[dict[str, Any], str | None]:
     if not path.is_file():
         return {}, None
     try:
-        loaded = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
+        loaded = read_json(path, path.name)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         return {}, f"{path.name} is not valid JSON ({exc})"
+    except InputError as exc:  # too large to read
+        return {}, str(exc)
     if not isinstance(loaded, dict):
         return {}, f"{path.name} holds a JSON {type(loaded).__name__}, expected an object of metrics"
     return flatten_metrics(learn_metrics(loaded) if path.name == RESULT_FILES["learn"] else loaded), None

@@ -120,12 +120,15 @@ def test_the_sidecar_camera_files_must_lie_inside_the_dataset(written, demos, tm
     sidecar = ds / "meta" / "lfud" / "dataset.json"
     meta = json.loads(sidecar.read_text())
     camera = ds / meta["camera_files"]["0"]
-    os.symlink(elsewhere, ds / "meta" / "lfud" / "camera" / "link.npz")
-    for name, why in [(str(elsewhere), "relative to it and without '..'"), ("../secret.npz", "without '..'"),
-                      ("meta/lfud/camera/link.npz", "leads outside .* symbolic link")]:
+    for name, why in [(str(elsewhere), "relative to it and without '..'"), ("../secret.npz", "without '..'")]:
         sidecar.write_text(json.dumps(meta | {"camera_files": {"0": name}}))
         with pytest.raises(DatasetError, match=rf"dataset .*ds: meta/lfud/dataset.json field 'camera_files.0' is .*{why}"):
             load_demonstrations(ds, episodes=[0])
+    os.symlink(elsewhere, ds / "meta" / "lfud" / "camera" / "link.npz")  # a link out is refused wherever it lies (_check_links)
+    sidecar.write_text(json.dumps(meta | {"camera_files": {"0": "meta/lfud/camera/link.npz"}}))
+    with pytest.raises(DatasetError, match=r"dataset .*ds: entry is 'meta/lfud/camera/link.npz', which leads outside .* symbolic link"):
+        load_demonstrations(ds, episodes=[0])
+    (ds / "meta" / "lfud" / "camera" / "link.npz").unlink()
     sidecar.write_text(json.dumps(meta))
     from test_files import add_declared_only
 
@@ -150,6 +153,49 @@ def test_info_json_path_templates_must_lead_inside_the_dataset(written, tmp_path
                           ({"data_path": "data/{nope}.parquet"}, r"field 'data_path' must be a path template")]:
         (ds / "meta" / "info.json").write_text(json.dumps(info | edit))
         with pytest.raises(DatasetError, match=rf"dataset .*ds: meta/info.json {message}"):
+            load_demonstrations(ds)
+
+
+def test_no_entry_of_a_dataset_may_link_outside_it(written, tmp_path):
+    """Any file or folder under data/, videos/, meta/ (not only chunk 0 / file 0 of the path templates) that is a
+    symbolic link leading out of the dataset is refused, naming it and saying how to make a real copy."""
+    outside = tmp_path / "outside"
+    shutil.copytree(written / "data", outside)
+    ds = tmp_path / "ds"
+    shutil.copytree(written, ds)
+    data_file = next((ds / "data").rglob("*.parquet"))
+    links = {"data/chunk-000/file-001.parquet": next(outside.rglob("*.parquet")),  # another file index
+             "data/chunk-001": outside / "chunk-000",  # a folder: another chunk
+             "videos/observation.images.cam/chunk-000/file-000.mp4": tmp_path / "x.mp4",  # a video (need not exist)
+             "meta/episodes": outside,
+             "data": outside}
+    for rel, target in links.items():
+        link = ds / rel
+        if link.is_dir() and not link.is_symlink():
+            shutil.move(link, tmp_path / "aside")
+        link.parent.mkdir(parents=True, exist_ok=True)
+        os.symlink(target, link)
+        with pytest.raises(DatasetError, match=rf"dataset .*ds: entry is '{rel}', which leads outside .*ds \(a symbolic link to .*\): refusing to read it; "
+                                               r"lfud reads a dataset only from its own folder .* e\.g\. cp -rL"):
+            load_demonstrations(ds)
+        link.unlink()
+        if (tmp_path / "aside").exists():
+            shutil.move(tmp_path / "aside", link)
+    # links that stay inside the dataset are fine (and a link back up is walked once)
+    os.symlink(data_file.name, data_file.parent / "same.parquet.lnk")
+    os.symlink("..", ds / "meta" / "up")
+    assert len(load_demonstrations(ds)) > 0
+
+
+def test_json_files_of_a_dataset_are_read_only_up_to_a_bound(written, tmp_path):
+    from lfud.files import MAX_JSON_BYTES
+
+    for rel in ("meta/info.json", "meta/lfud/dataset.json"):
+        ds = tmp_path / rel.replace("/", "_")
+        shutil.copytree(written, ds)
+        with open(ds / rel, "r+b") as f:  # sparse: never written, never read
+            f.truncate(MAX_JSON_BYTES + 1)
+        with pytest.raises(DatasetError, match=rf"^dataset .*: {rel} is {MAX_JSON_BYTES + 1:,} bytes, more than the {MAX_JSON_BYTES:,} bytes lfud reads"):
             load_demonstrations(ds)
 
 

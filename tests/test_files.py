@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from lfud.errors import InputError
-from lfud.files import MAX_NPZ_BYTES, NpzArchive, contained_path, read_npz_arrays
+from lfud.files import MAX_JSON_BYTES, MAX_NPZ_BYTES, NpzArchive, contained_path, read_json, read_npz_arrays
 
 
 def add_declared_only(path, name: str, shape: tuple[int, ...], dtype: str = "<f8") -> None:
@@ -66,13 +66,67 @@ def test_shape_object_arrays_and_truncated_data_are_named(tmp_path):
             npz.read("x", (3, 2))
         with pytest.raises(InputError, match=r"array 'o' holds Python objects .* need pickle"):
             npz.read("o")
-        with pytest.raises(InputError, match=r"array 'short' cannot be read \(ValueError: EOF"):
+        with pytest.raises(InputError, match=r"array 'short' declares shape \(5,\) of float64 \(40 bytes\) in its \.npy header, but its zip entry holds 0 bytes"):
             npz.read("short")
         with pytest.raises(InputError, match=r"array 'nope' is missing"):
             npz.read("nope")
     (tmp_path / "b.npz").write_bytes(path.read_bytes()[:-40])  # cut: the zip directory at the end is gone
     with pytest.raises(zipfile.BadZipFile):
         NpzArchive(tmp_path / "b.npz")
+
+
+def test_a_header_must_declare_what_its_zip_entry_holds(tmp_path):
+    """A .npy header lying about its data (more or fewer bytes than the zip entry holds, within the bound) is
+    refused from the header, before read allocates what it claims (a few bytes claiming 80 MB)."""
+    path = tmp_path / "a.npz"
+    np.savez(path, ok=np.arange(3.0), more=np.arange(4.0))
+    add_declared_only(path, "liar", (10**7,))
+    with zipfile.ZipFile(path) as z:
+        members = {m: z.read(m) for m in z.namelist()}
+    with zipfile.ZipFile(path, "w") as z:  # 'more': its header says 3 floats, the entry holds 4
+        for member, data in members.items():
+            z.writestr(member, data.replace(b"(4,)", b"(3,)") if member == "more.npy" else data)
+    tracemalloc.start()
+    try:
+        with NpzArchive(path) as npz:
+            assert npz.read("ok").tolist() == [0, 1, 2]
+            with pytest.raises(InputError, match=r"a\.npz: array 'liar' declares shape \(10000000,\) of float64 \(80,000,000 bytes\) "
+                                                 r"in its \.npy header, but its zip entry holds 0 bytes of data: the file is corrupt or crafted"):
+                npz.header("liar")
+            with pytest.raises(InputError, match=r"array 'more' declares shape \(3,\) .* holds 32 bytes"):
+                npz.read("more")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 10 << 20
+
+
+def test_json_files_are_read_only_up_to_a_bound(tmp_path):
+    (tmp_path / "ok.json").write_text('{"a": [1, 2]}')
+    assert read_json(tmp_path / "ok.json", "x") == {"a": [1, 2]}
+    big = tmp_path / "big.json"
+    with open(big, "wb") as f:  # sparse: nothing is written, and a refused file is never read
+        f.truncate(MAX_JSON_BYTES + 1)
+    with pytest.raises(InputError, match=rf"^the file big\.json is {MAX_JSON_BYTES + 1:,} bytes, more than the {MAX_JSON_BYTES:,} bytes lfud reads from a JSON file"):
+        read_json(big, "the file big.json")
+
+    class Refused(Exception):
+        pass
+
+    with pytest.raises(Refused, match="is 13 bytes, more than the 10"):  # the caller's error class and bound
+        read_json(tmp_path / "ok.json", "x", max_bytes=10, error=Refused)
+    fifo = tmp_path / "fifo.json"  # no honest size: read to one byte past the bound at most
+    os.mkfifo(fifo)
+    import threading
+
+    writer = threading.Thread(target=lambda: fifo.write_bytes(b" " * 100 + b"1"))
+    writer.start()
+    with pytest.raises(InputError, match="is more than 10 bytes"):
+        read_json(fifo, "x", max_bytes=10)
+    writer.join(timeout=5)
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(ValueError):  # the callers word invalid JSON in their own terms
+        read_json(tmp_path / "bad.json", "x")
 
 
 def test_a_path_read_from_a_file_must_stay_inside_its_folder(tmp_path):

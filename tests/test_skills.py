@@ -10,6 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from lfud.demonstration import Demonstration
+from lfud.errors import OutputExistsError
 from lfud.frames import FrameAssignment
 from lfud.plugins.policies.dmp import DMPPolicy
 from lfud.preprocess import DIMENSION_NAMES, PreprocessedDemos
@@ -321,6 +322,18 @@ def test_a_policy_option_without_bound_refuses_the_library_at_load(library, tmp_
     _edit_json(path, lambda p: p["policy"].update({option: value}))
     with pytest.raises(SkillLibraryFormatError, match=rf"library\.json: field 'policy' is refused: {message}"):
         SkillLibrary.load(path)
+
+
+def test_library_json_is_read_only_up_to_a_bound(library, tmp_path):
+    from lfud.files import MAX_JSON_BYTES
+
+    path = library.save(tmp_path / "lib")
+    with open(path / "library.json", "r+b") as f:  # sparse: never read
+        f.truncate(MAX_JSON_BYTES + 1)
+    with pytest.raises(SkillLibraryFormatError, match=rf"lib/library\.json is {MAX_JSON_BYTES + 1:,} bytes, more than the {MAX_JSON_BYTES:,} bytes lfud reads"):
+        SkillLibrary.load(path)
+    with pytest.raises(OutputExistsError, match="not a skill library lfud wrote"):  # and it does not mark the folder as lfud's
+        library.save(path, overwrite=True)
 
 
 def test_arrays_npz_is_read_only_as_far_as_library_json_declares_it(library, tmp_path):

@@ -147,6 +147,18 @@ def test_every_apps_sweep_is_collected(tmp_path):
     assert collect_sweep(learn)["error"].iloc[0].startswith("learn.json is not valid JSON")
 
 
+def test_a_job_result_file_is_read_only_up_to_a_bound(tmp_path):
+    from lfud.files import MAX_JSON_BYTES
+
+    make_job(tmp_path, "0", ["seed=0"], {"y": 1.0})
+    make_job(tmp_path, "1", ["seed=1"], {"y": 2.0})
+    with open(tmp_path / "0" / "metrics.json", "r+b") as f:  # sparse: never read
+        f.truncate(MAX_JSON_BYTES + 1)
+    table = collect_sweep(tmp_path)  # it fails its own job only
+    assert list(table["status"]) == ["failed", "ok"]
+    assert table["error"].iloc[0] == f"metrics.json is {MAX_JSON_BYTES + 1:,} bytes, more than the {MAX_JSON_BYTES:,} bytes lfud reads from a JSON file: refusing to read it"
+
+
 def test_collect_sweep_bad_input_is_named(tmp_path):
     with pytest.raises(SweepError, match="does not exist"):
         collect_sweep(tmp_path / "nope")

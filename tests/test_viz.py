@@ -533,6 +533,18 @@ def test_spawning_the_viewer_without_a_display_is_a_clear_error(monkeypatch):
         RerunVisualizer(spawn=True).open()
 
 
+def test_load_learned_reads_learn_json_only_up_to_a_bound(tmp_path):
+    from lfud.apps.viz import load_learned
+    from lfud.files import MAX_JSON_BYTES
+
+    demos = [Demonstration(np.zeros((31, 7)), np.ones(31), 10.0, object_poses=OBJECT_POSES, episode_index=0)]
+    _learn_outputs(tmp_path, demos)
+    with open(tmp_path / "learn.json", "r+b") as f:  # sparse: never read
+        f.truncate(MAX_JSON_BYTES + 1)
+    with pytest.raises(InputError, match=rf"learn\.json is {MAX_JSON_BYTES + 1:,} bytes, more than the {MAX_JSON_BYTES:,} bytes lfud reads"):
+        load_learned(tmp_path, demos, None)
+
+
 def test_load_learned_reads_only_the_labels_it_shows(tmp_path):
     """segmentation.npz comes with a learn_dir a user may have been handed: arrays lfud-viz does not show are never
     decompressed, and labels declaring another length are refused from the header."""

@@ -50,7 +50,7 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: d
         InputNotFoundError / InputError: a file is missing, or does not fit the demonstrations.
     """
     from lfud.errors import InputError, InputNotFoundError
-    from lfud.files import NpzArchive
+    from lfud.files import NpzArchive, read_json
     from lfud.frames import FrameAssignment, Skill
     from lfud.segmentation import Segment, Segmentation
 
@@ -63,7 +63,7 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: d
             hint = f"; did you mean {learn_dir.parent} (the run that holds it)?" if (learn_dir.parent / path.name).is_file() else ""
             raise InputNotFoundError(f"learn_dir {learn_dir} has no {path.name}: expected the output folder of an lfud-learn run{hint}")
     try:
-        learned = json.loads(json_path.read_text())
+        learned = read_json(json_path, str(json_path))
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise InputError(f"{json_path}: not valid JSON ({e})") from None
     if inputs is not None and isinstance(learned, dict):
@@ -131,7 +131,7 @@ def _check_same_inputs(learned: dict, inputs: dict[str, dict], learn_dir: Path) 
 def _same_dataset_root(then: object, now: object) -> bool:
     """The same folder, or (a run from another clone or machine) a dataset with the same ``meta/info.json``;
     a learned root that is not here cannot be compared and passes (the label lengths are still checked)."""
-    from lfud.files import user_path
+    from lfud.files import read_json, user_path
 
     if not (isinstance(then, str) and isinstance(now, str)):
         return then == now
@@ -139,7 +139,7 @@ def _same_dataset_root(then: object, now: object) -> bool:
     if then_path == now_path or not (then_path / "meta" / "info.json").is_file():
         return True
     try:
-        return json.loads((then_path / "meta" / "info.json").read_text()) == json.loads((now_path / "meta" / "info.json").read_text())
+        return read_json(then_path / "meta" / "info.json", "info.json") == read_json(now_path / "meta" / "info.json", "info.json")
     except (OSError, ValueError):
         return False
 
@@ -175,6 +175,7 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     return path
 
 
+@lfud.apps.safe_children
 @check_overrides("viz_app")
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="viz_app")
 def main(cfg: DictConfig) -> None:
