@@ -407,7 +407,14 @@ def read_json(path: str | os.PathLike, what: str, max_bytes: int = MAX_JSON_BYTE
     """
     with open(path, "rb") as f:
         size = os.fstat(f.fileno()).st_size
-        data = f.read(max_bytes + 1) if size <= max_bytes else b""
+        chunks, got = [], 0
+        while size <= max_bytes and got <= max_bytes:  # read(n) allocates n bytes: ask for what the file has, by the MiB
+            chunk = f.read(min(max(size + 1, 1 << 20), max_bytes + 1 - got))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            got += len(chunk)
+        data = b"".join(chunks)
     if size > max_bytes or len(data) > max_bytes:
         shown = f"{size:,} bytes" if size > max_bytes else f"more than {max_bytes:,} bytes"
         raise error(f"{what} is {shown}, more than the {max_bytes:,} bytes lfud reads from a JSON file: refusing to read it")

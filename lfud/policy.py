@@ -16,6 +16,12 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+#: The most integration steps (output steps times sub-steps per step) any plan may take. A plan's arrays
+#: and loops grow with it, so a policy refuses a plan over it before allocating anything, and a skill
+#: library whose state or settings imply one is refused at load. 2·10⁶ is 400 times a 100 s plan at
+#: 50 Hz, and keeps a plan's arrays within a few hundred megabytes.
+MAX_PLAN_STEPS = 2_000_000
+
 
 @dataclass
 class Plan:
@@ -84,6 +90,12 @@ class Policy(Protocol):
         Hyperparameters are not part of it: they are the constructor arguments, saved with the
         policy's config. The skill library stores this (``lfud.skills``), never a pickle.
         """
+        ...
+
+    def state_arrays(self, num_samples: int, gripper: bool) -> dict[str, tuple[int, ...]]:
+        """The array entries of :meth:`get_state` and their shapes, for a policy with these hyperparameters
+        fitted to ``num_samples`` samples (with a gripper series or not). The skill library reads exactly these
+        from a file, each checked against its declared shape before it is decompressed."""
         ...
 
     def set_state(self, state: dict) -> "Policy":

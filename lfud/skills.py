@@ -36,7 +36,8 @@ next to the target, renamed into place), never a pickle:
 ``arrays.npz``
     ``labels/<demo>`` ``(T_i,)`` int64; ``segments/<i>/times`` ``(n,)`` s, ``segments/<i>/poses``
     ``(n, 7)``, ``segments/<i>/gripper`` ``(n,)`` (absent without a gripper dimension);
-    ``segments/<i>/policy/<key>`` the policy's array state entries (float64, bit-exact).
+    ``segments/<i>/policy/<key>`` the policy's array state entries (float64, bit-exact); only those
+    its ``state_arrays`` declares are read, each of the declared shape.
 
 JSON floats are written with Python's shortest round-trip representation, so poses and the
 policies' scalar state reload bit-identically; a loaded library plans exactly as the fitted one.
@@ -51,7 +52,6 @@ import inspect
 import json
 import math
 import os
-import re
 import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -65,7 +65,7 @@ from lfud.errors import ConfigError, InputError, InputNotFoundError, check_optio
 from lfud.files import NpzArchive, check_replaceable, install, lfud_version, read_json, staging_folder
 from lfud.frames import TORSO_FRAME, FrameAssignment, Skill
 from lfud.geometry import relative_pose
-from lfud.policy import Policy
+from lfud.policy import MAX_PLAN_STEPS, Policy
 from lfud.preprocess import DIMENSION_NAMES, PreprocessedDemos
 from lfud.segmentation import Segmentation
 
@@ -75,6 +75,9 @@ FORMAT_VERSION = 1
 #: Fewest samples a segment example needs for a policy to be fitted (a DMP needs velocity and
 #: acceleration, so three).
 MIN_EXAMPLE_SAMPLES = 3
+#: The fastest segmentation rate a library may declare (Hz): replay plans at ``1 / rate_hz`` by default, and
+#: lfud's demonstrations are recorded at tens of Hz (the simulator's control rate is 100 Hz).
+MAX_RATE_HZ = 10_000.0
 _JSON_NAME = "library.json"
 _ARRAYS_NAME = "arrays.npz"
 
@@ -326,6 +329,8 @@ class SkillLibrary:
         """The library ``payload`` (``library.json``) describes, its arrays read through ``r.npz``."""
         json_path, npz_path = r.json_path, r.npz_path
         rate_hz = r.number(payload, "rate_hz", positive=True)
+        if rate_hz > MAX_RATE_HZ:
+            raise r._fail("rate_hz", f"is {rate_hz:g} Hz, more than the {MAX_RATE_HZ:g} Hz a skill library may have")
         policy_config = r.get(payload, "policy", dict)
         policy_class = _policy_class(policy_config, r)
         try:  # an option of the wrong type or out of range (sizing a loop or an allocation) refuses the library, not each trial
@@ -362,11 +367,6 @@ class SkillLibrary:
             if not np.issubdtype(lab.dtype, np.integer):
                 raise SkillLibraryFormatError(f"{npz_path}: array 'labels/{d}' must be integers, got {lab.dtype}")
             labels.append(lab.astype(np.int64))
-        policy_arrays: dict[str, dict[str, str]] = {}  # "<i>" -> {state key: array name} of ``segments/<i>/policy/<key>``
-        for name in r.npz.keys():
-            match = re.fullmatch(r"segments/(\d+)/policy/(.+)", name)
-            if match:
-                policy_arrays.setdefault(match.group(1), {})[match.group(2)] = name
         segments = []
         for i, item in enumerate(raw_segments):
             where = f"segments[{i}]"
@@ -377,7 +377,19 @@ class SkillLibrary:
             if skill >= len(skills):
                 raise SkillLibraryFormatError(f"{json_path}: field '{where}.skill' is {skill}, but there are {len(skills)} skills")
             n = r.integer(item, "num_samples", where, minimum=1)
+            start, end = r.integer(item, "start", where, minimum=0), r.integer(item, "end", where, minimum=1)
+            # the example is the steps start .. end (end - 1 at the demonstration's end): its size follows from them
+            if not (start < end <= demos[demo].num_steps and end - start <= n <= end - start + 1):
+                raise SkillLibraryFormatError(f"{json_path}: '{where}' has start {start}, end {end} and num_samples {n}, but a segment "
+                                              f"of demos[{demo}] ({demos[demo].num_steps} steps) covers start < end <= num_steps "
+                                              "and has end - start or end - start + 1 samples")
             times = r.array(f"segments/{i}/times", (n,))
+            if n > 1 and not np.all(np.diff(times) > 0):
+                raise SkillLibraryFormatError(f"{npz_path}: array 'segments/{i}/times' must increase")
+            if (times[-1] - times[0]) * rate_hz > MAX_PLAN_STEPS:
+                raise SkillLibraryFormatError(f"{npz_path}: array 'segments/{i}/times' spans {times[-1] - times[0]:g} s, "
+                                              f"{(times[-1] - times[0]) * rate_hz:.4g} steps at rate_hz, more than the "
+                                              f"{MAX_PLAN_STEPS:,} any plan may take (lfud.policy.MAX_PLAN_STEPS)")
             poses = r.array(f"segments/{i}/poses", (n, 7))
             key = f"segments/{i}/gripper"
             gripper = r.array(key, (n,)) if key in r.npz else None
@@ -389,8 +401,11 @@ class SkillLibrary:
                 if not isinstance(state, dict):
                     raise SkillLibraryFormatError(f"{json_path}: field '{where}.policy_state' must be an object or null, got {type(state).__name__}")
                 full = dict(state)
-                full.update({k: r.npz.read(name) for k, name in policy_arrays.get(str(i), {}).items()})
                 policy = _build_policy(policy_class, policy_config, r)
+                # only the arrays the policy's state has, each of the shape its settings and the example imply
+                # (a missing one is named by set_state, after it has checked the state is of these settings)
+                shapes = policy.state_arrays(n, gripper is not None)
+                full.update({k: r.array(f"segments/{i}/policy/{k}", shape) for k, shape in shapes.items() if f"segments/{i}/policy/{k}" in r.npz})
                 try:
                     policy.set_state(full)
                 except (ValueError, TypeError) as e:
@@ -404,8 +419,7 @@ class SkillLibrary:
                 raise SkillLibraryFormatError(f"{json_path}: '{where}' has label {label} and frame {frame!r}, but its skill "
                                               f"skills[{skill}] has label {skills[skill].label} and frame {skills[skill].frame!r}")
             segments.append(LibrarySegment(
-                demo=demo, order=r.integer(item, "order", where, minimum=0), start=r.integer(item, "start", where, minimum=0),
-                end=r.integer(item, "end", where, minimum=1), label=label, skill=skill,
+                demo=demo, order=r.integer(item, "order", where, minimum=0), start=start, end=end, label=label, skill=skill,
                 frame=frame, times=times, poses=poses, gripper=gripper, policy=policy,
                 policy_frame=policy_frame,
             ))
@@ -533,8 +547,8 @@ def _policy_class(config: dict[str, Any], r: _Reader) -> type:
         cls = get_class(target)
     except Exception as e:  # noqa: BLE001 - an installed plugin that does not import (Hydra wraps the ImportError)
         raise r._fail("policy._target_", f"names {target!r}, which cannot be imported ({e})") from None
-    if not (isinstance(cls, type) and callable(getattr(cls, "set_state", None)) and callable(getattr(cls, "plan", None))):
-        raise r._fail("policy._target_", f"names {target!r}, which is not a policy class with plan() and set_state()")
+    if not (isinstance(cls, type) and all(callable(getattr(cls, name, None)) for name in ("plan", "set_state", "state_arrays"))):
+        raise r._fail("policy._target_", f"names {target!r}, which is not a policy class with plan(), set_state() and state_arrays()")
     return cls
 
 

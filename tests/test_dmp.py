@@ -312,3 +312,42 @@ def test_behaviour_matches_movement_primitives():
     ours = pol.plan(start, goal)
     n = min(len(y_ref), ours.num_steps)
     assert np.abs(ours.poses[:n, :3] - y_ref[:n]).max() < 2e-3
+
+
+def test_no_plan_takes_more_than_max_plan_steps_and_the_check_allocates_nothing(monkeypatch):
+    """A plan's arrays grow with ``max_duration_factor · τ / dt · integrate_iter``: dt=1e-9 from a crafted skill
+    library (or a setting) would ask for ~10¹⁰ steps. Refused before anything is allocated, from plan's own
+    arguments and, at set_state, from the state's default plan."""
+    import tracemalloc
+
+    import lfud.plugins.policies.dmp as dmp
+    from lfud.policy import MAX_PLAN_STEPS
+
+    t, poses = demo(T=20)
+    pol = DMPPolicy(integrate_iter=10).fit(t, poses)
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError, match=rf"a plan over tau=1\.9 s at dt=1e-09 s takes up to max_duration_factor 5 × 1\.9e\+09 steps × integrate_iter 10 = 9\.5e\+10 integration steps, more than the {MAX_PLAN_STEPS:,}"):
+            pol.plan(poses[0], poses[-1], dt=1e-9)
+        with pytest.raises(ValueError, match=r"tau=1e\+300 s"):
+            pol.plan(poses[0], poses[-1], tau=1e300, dt=1e-300)  # inf steps
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1 << 20
+    state = pol.get_state()
+    with pytest.raises(ValueError, match=r"DMP state 'dt' is 1e-09 s, but 'tau' / \(samples of 'u' - 1\) is 0\.1 s"):
+        DMPPolicy(integrate_iter=10).set_state(state | {"dt": 1e-9})
+    monkeypatch.setattr(dmp, "MAX_PLAN_STEPS", 500)  # 5 × 19 steps × 10 sub-steps = 950
+    with pytest.raises(ValueError, match=r"DMP state 'u' has 20 samples: a plan over tau=1\.9 s at dt=0\.1 s takes up to .* = 950 integration steps, more than the 500"):
+        DMPPolicy(integrate_iter=10).set_state(state)
+    assert DMPPolicy(integrate_iter=5).set_state(state).plan(poses[0], poses[-1]).num_steps <= 5 * 19 + 1  # 475: fits
+
+
+def test_the_policy_declares_its_state_arrays():
+    t, poses = demo(T=20)
+    for kwargs in ({}, {"approximator": "fourier", "num_bases": 6}, {"approximator": "rbf", "num_bases": 5, "orientation": "quaternion"}):
+        for gripper in (None, np.linspace(0, 1, 20)):
+            pol = DMPPolicy(**kwargs).fit(t, poses, gripper)
+            arrays = {k: v.shape for k, v in pol.get_state().items() if isinstance(v, np.ndarray)}
+            assert pol.state_arrays(20, gripper is not None) == arrays

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -324,6 +325,38 @@ def test_a_policy_option_without_bound_refuses_the_library_at_load(library, tmp_
         SkillLibrary.load(path)
 
 
+def test_a_library_cannot_make_a_plan_exhaust_memory(library, tmp_path):
+    """Values in library.json / arrays.npz that size a plan (the policy's dt, the rate, a segment's duration)
+    are refused at load, naming the field, before any plan allocates (dt=1e-9 was OOM-killed)."""
+    import tracemalloc
+
+    path = library.save(tmp_path / "lib")
+    SkillLibrary.load(path)  # imports done: the peak below is the loading's
+    tracemalloc.start()
+    try:
+        _edit_json(path, lambda p: p["segments"][0]["policy_state"].update(dt=1e-9))
+        with pytest.raises(SkillLibraryFormatError, match=r"'segments\[0\]\.policy_state': DMP state 'dt' is 1e-09 s"):
+            SkillLibrary.load(path)
+        _edit_json(path, lambda p: p["segments"][0]["policy_state"].update(dt=library.segments[0].policy.dt_) or p.update(rate_hz=1e9))
+        with pytest.raises(SkillLibraryFormatError, match=r"library\.json: field 'rate_hz' is 1e\+09 Hz, more than the 10000 Hz"):
+            SkillLibrary.load(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 10 << 20
+    _edit_json(path, lambda p: p.update(rate_hz=library.rate_hz))
+    with np.load(path / "arrays.npz") as npz:
+        arrays = dict(npz)
+    arrays["segments/0/times"] = arrays["segments/0/times"] * 1e7  # a segment lasting years
+    np.savez(path / "arrays.npz", **arrays)
+    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: array 'segments/0/times' spans [\d.e+]+ s, [\d.e+]+ steps at rate_hz, more than the 2,000,000"):
+        SkillLibrary.load(path)
+    arrays["segments/0/times"] = arrays["segments/0/times"][::-1].copy()
+    np.savez(path / "arrays.npz", **arrays)
+    with pytest.raises(SkillLibraryFormatError, match=r"array 'segments/0/times' must increase"):
+        SkillLibrary.load(path)
+
+
 def test_library_json_is_read_only_up_to_a_bound(library, tmp_path):
     from lfud.files import MAX_JSON_BYTES
 
@@ -343,13 +376,18 @@ def test_arrays_npz_is_read_only_as_far_as_library_json_declares_it(library, tmp
     add_declared_only(path / "arrays.npz", "junk", (10**6, 10**6))  # a key lfud never reads, declaring 8 TB
     add_declared_only(path / "arrays.npz", "segments/99/policy/forcing.values", (10**6, 10**6))  # no such segment: never read either
     assert len(SkillLibrary.load(path).segments) == len(library.segments)  # reading them would be a MemoryError
-    # the policy's own arrays (whatever keys it has) and the examples library.json declares are read, but
-    # a huge declared size is refused from the header, before anything is allocated
+    # a policy key its state does not have is never read either (the policy declares its arrays: state_arrays)
     add_declared_only(path / "arrays.npz", "segments/0/policy/junk", (10**6, 10**6))
-    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: array 'segments/0/policy/junk' declares shape \(1000000, 1000000\) of float64"):
-        SkillLibrary.load(path)
-    add_declared_only(path / "arrays.npz", "segments/0/policy/junk", (0,))
-    _edit_json(path, lambda p: p["segments"][0].update(num_samples=2 * 10**8))
-    add_declared_only(path / "arrays.npz", "segments/0/times", (2 * 10**8,))
-    with pytest.raises(SkillLibraryFormatError, match=r"arrays\.npz: array 'segments/0/times' declares shape \(200000000,\) of float64 \(1,600,000,000 bytes\), more than"):
+    assert len(SkillLibrary.load(path).segments) == len(library.segments)
+    # the arrays it does have, and the examples, must have the shapes library.json and the policy's settings imply,
+    # checked from the header, before anything is allocated
+    n = library.segments[0].times.size
+    for key, declared, want in [("segments/0/policy/forcing.weights", (10**6, 10**6), (9, 7)), ("segments/0/policy/u", (2 * 10**8,), (n,)),
+                                ("segments/0/times", (2 * 10**8,), (n,))]:
+        saved = library.save(tmp_path / key.replace("/", "_"))
+        add_declared_only(saved / "arrays.npz", key, declared)
+        with pytest.raises(SkillLibraryFormatError, match=rf"arrays\.npz: array '{key}' must have shape {re.escape(str(want))}, got {re.escape(str(declared))}"):
+            SkillLibrary.load(saved)
+    _edit_json(path, lambda p: p["segments"][0].update(num_samples=2 * 10**8))  # more samples than its steps
+    with pytest.raises(SkillLibraryFormatError, match=r"library\.json: 'segments\[0\]' has start 0, end \d+ and num_samples 200000000, but a segment"):
         SkillLibrary.load(path)

@@ -96,7 +96,7 @@ import numpy as np
 
 from lfud.errors import ConfigError
 from lfud.geometry import make_quaternions_continuous, normalize_quaternions
-from lfud.policy import Plan
+from lfud.policy import MAX_PLAN_STEPS, Plan
 
 ALPHA_PHASE = math.log(100.0)
 """Phase decay: ``s(τ) = exp(-ALPHA_PHASE) = 0.01``."""
@@ -462,6 +462,7 @@ class DMPPolicy:
             raise ValueError(f"dt must be a positive time step in seconds, got {dt!r}")
         if not (np.isfinite(tau) and tau > 0):
             raise ValueError(f"tau must be a positive duration in seconds, got {tau!r}")
+        self._check_plan_size(tau, dt)
         # Quaternion signs: the hemispheres the demonstration started and ended in.
         if start[3:] @ self.start_[3:] < 0:
             start[3:] *= -1
@@ -589,6 +590,19 @@ class DMPPolicy:
         gripper = None if self.gripper_ is None else np.interp(times / tau, self.u_, self.gripper_)
         return Plan(times=times, poses=poses, velocities=velocities, gripper=gripper, at_goal=at_goal)
 
+    def plan_steps(self, tau: float, dt: float) -> float:
+        """Integration steps of the longest plan over ``tau`` s at step ``dt`` s: ``max_duration_factor · τ / dt``
+        steps of ``integrate_iter`` sub-steps (a float: a crafted ``dt`` can make it astronomically large)."""
+        return float(self.max_duration_factor) * tau / dt * float(self.integrate_iter)
+
+    def _check_plan_size(self, tau: float, dt: float) -> None:
+        """Refuse, before anything is allocated, a plan over :data:`lfud.policy.MAX_PLAN_STEPS` integration steps."""
+        steps = self.plan_steps(tau, dt)
+        if not steps <= MAX_PLAN_STEPS:
+            raise ValueError(f"a plan over tau={tau:g} s at dt={dt:g} s takes up to max_duration_factor {self.max_duration_factor:g} × "
+                             f"{tau / dt:.4g} steps × integrate_iter {self.integrate_iter} = {steps:.4g} integration steps, more than the "
+                             f"{MAX_PLAN_STEPS:,} any plan may take (lfud.policy.MAX_PLAN_STEPS): use a larger dt or a shorter tau")
+
     @staticmethod
     def _check_pose(p: np.ndarray, name: str) -> np.ndarray:
         p = np.array(p, dtype=np.float64, copy=True)
@@ -639,6 +653,21 @@ class DMPPolicy:
             raise TypeError(f"unknown forcing approximator {type(f).__name__}")
         return state
 
+    def state_arrays(self, num_samples: int, gripper: bool) -> dict[str, tuple[int, ...]]:
+        """The array entries of :meth:`get_state` with their shapes, for this policy's ``approximator``,
+        ``num_bases`` and ``orientation`` fitted to ``num_samples`` samples (with a gripper series or not)."""
+        n, n_force = int(num_samples), (7 if self.orientation == "components" else 6)
+        shapes: dict[str, tuple[int, ...]] = {"u": (n,), "start": (7,), "goal": (7,)}
+        if gripper:
+            shapes["gripper"] = (n,)
+        if self.approximator == "linear":
+            shapes |= {"forcing.knots": (n,), "forcing.values": (n, n_force)}
+        elif self.approximator == "fourier":
+            shapes |= {"forcing.frequencies": (int(self.num_bases) + 1,), "forcing.weights": (int(self.num_bases) + 1, n_force)}
+        else:
+            shapes |= {"forcing.centres": (int(self.num_bases),), "forcing.weights": (int(self.num_bases), n_force)}
+        return shapes
+
     def set_state(self, state: dict) -> "DMPPolicy":
         """Restore a state from :meth:`get_state`; the policy then plans bit-identically.
 
@@ -688,7 +717,15 @@ class DMPPolicy:
             forcing.centres = array("forcing.centres", (None,))
             forcing.width = scalar("forcing.width")
             forcing.weights = array("forcing.weights", (forcing.centres.size, n_force))
-        self.tau_, self.dt_ = scalar("tau"), scalar("dt")
+        tau, dt = scalar("tau"), scalar("dt")
+        # fit's dt is tau / (T - 1): a state whose step disagrees with its own samples is not one fit made
+        if not math.isclose(tau / dt, u.size - 1, rel_tol=1e-6):
+            raise ValueError(f"DMP state 'dt' is {dt:g} s, but 'tau' / (samples of 'u' - 1) is {tau / (u.size - 1):g} s")
+        try:  # the plan replay makes by default (the state's own tau and dt) must be possible
+            self._check_plan_size(tau, dt)
+        except ValueError as err:
+            raise ValueError(f"DMP state 'u' has {u.size} samples: {err}") from None
+        self.tau_, self.dt_ = tau, dt
         self.u_, self.start_, self.goal_, self.gripper_ = u, start, goal, gripper
         self.forcing_ = forcing
         return self
