@@ -361,7 +361,7 @@ def _check_links(root: Path) -> None:
 
     seen: set[str] = set()
     for name in DATASET_FOLDERS:
-        top = contained_path(root, name, "entry", error)
+        top = contained_path(root, name, "an entry of the dataset", error)
         for current, dirs, files in os.walk(top, followlinks=True):
             real = os.path.realpath(current)
             if real in seen:  # a link back up: walked already
@@ -371,7 +371,7 @@ def _check_links(root: Path) -> None:
             here = Path(current).relative_to(root)
             for entry in (*dirs, *files):
                 if (Path(current) / entry).is_symlink():
-                    contained_path(root, (here / entry).as_posix(), "entry", error)
+                    contained_path(root, (here / entry).as_posix(), "an entry of the dataset", error)
 
 
 def open_lerobot_dataset(root: str | os.PathLike, *, episodes: Sequence[int] | None = None, repo_id: str | None = None):

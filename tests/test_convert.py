@@ -470,7 +470,8 @@ def test_a_sidecar_link_out_of_the_dataset_is_not_copied_into_the_labelled_copy(
     shutil.copytree(segmented[0], source)
     (tmp_path / "secret.txt").write_text("the user's")
     os.symlink(tmp_path / "secret.txt", source / "meta" / "lfud" / "notes.txt")
-    with pytest.raises(DatasetError, match=r"dataset .*source: a file of its sidecar is 'meta/lfud/notes\.txt', which leads outside .* symbolic link"):
+    # the dataset's own link check (read_info) refuses it before the sidecar copy would
+    with pytest.raises(DatasetError, match=r"dataset .*source: an entry of the dataset is 'meta/lfud/notes\.txt', which leads outside .* symbolic link"):
         write_skill_labels(source, LABELS, tmp_path / "labelled", skill_names=SKILLS)
     assert not (tmp_path / "labelled").exists()
 

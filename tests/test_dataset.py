@@ -126,7 +126,7 @@ def test_the_sidecar_camera_files_must_lie_inside_the_dataset(written, demos, tm
             load_demonstrations(ds, episodes=[0])
     os.symlink(elsewhere, ds / "meta" / "lfud" / "camera" / "link.npz")  # a link out is refused wherever it lies (_check_links)
     sidecar.write_text(json.dumps(meta | {"camera_files": {"0": "meta/lfud/camera/link.npz"}}))
-    with pytest.raises(DatasetError, match=r"dataset .*ds: entry is 'meta/lfud/camera/link.npz', which leads outside .* symbolic link"):
+    with pytest.raises(DatasetError, match=r"dataset .*ds: an entry of the dataset is 'meta/lfud/camera/link.npz', which leads outside .* symbolic link"):
         load_demonstrations(ds, episodes=[0])
     (ds / "meta" / "lfud" / "camera" / "link.npz").unlink()
     sidecar.write_text(json.dumps(meta))
@@ -175,7 +175,7 @@ def test_no_entry_of_a_dataset_may_link_outside_it(written, tmp_path):
             shutil.move(link, tmp_path / "aside")
         link.parent.mkdir(parents=True, exist_ok=True)
         os.symlink(target, link)
-        with pytest.raises(DatasetError, match=rf"dataset .*ds: entry is '{rel}', which leads outside .*ds \(a symbolic link to .*\): refusing to read it; "
+        with pytest.raises(DatasetError, match=rf"dataset .*ds: an entry of the dataset is '{rel}', which leads outside .*ds \(a symbolic link to .*\): refusing to read it; "
                                                r"lfud reads a dataset only from its own folder .* e\.g\. cp -rL"):
             load_demonstrations(ds)
         link.unlink()
