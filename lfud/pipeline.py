@@ -148,7 +148,7 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
     """Load the dataset, preprocess, segment, infer frames; write the results into ``out_dir``.
 
     ``viz`` (an open :class:`lfud.viz.RerunVisualizer`, or ``None``) receives every stage.
-    ``segment`` replaces ``cfg.segmenter`` (e.g. :func:`lfud.skills.true_phase_segmentation`, the
+    ``segment`` replaces ``cfg.segmenter`` (e.g. :func:`lfud.segmentation.true_phase_segmentation`, the
     oracle that benchmarks use to test replay on its own).
     """
     check_seed(cfg.seed, "seed")

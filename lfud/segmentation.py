@@ -1,9 +1,13 @@
-"""Segmentation: the one result type every segmenter returns, and the segmenter interface.
+"""Segmentation: the one result type every segmenter returns, the segmenter interface, and the
+ground-truth oracle (:func:`true_phase_segmentation`, for debugging and tests).
 
 A segmenter takes a list of ``(T_i, D)`` float arrays (one per demonstration, already
 preprocessed) and returns a :class:`Segmentation`. Labels are shared across sequences:
 label ``k`` means the same skill in every demonstration. Later stages (frame inference,
 skill library, replay) consume nothing else from the segmenter.
+
+The oracle is no segmenter plugin: it reads the demonstrations' ground-truth phases (evaluation
+data), not the preprocessed sequences a segmenter is given, and learning proper never calls it.
 """
 
 from __future__ import annotations
@@ -13,7 +17,9 @@ from typing import Any, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from lfud.demonstration import Demonstration
 from lfud.errors import InputError
+from lfud.preprocess import PreprocessedDemos
 
 
 class SequenceError(InputError):
@@ -137,3 +143,27 @@ class Segmenter(Protocol):
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
         """Segment ``sequences`` (each ``(T_i, D)`` float) into shared skill labels."""
         ...
+
+
+def true_phase_segmentation(demos: Sequence[Demonstration], preprocessed: PreprocessedDemos) -> Segmentation:
+    """The demonstrations' ground-truth phases as a segmentation at the preprocessed rate.
+
+    An **oracle for debugging and tests** (evaluation-only data; learning proper never reads it):
+    each preprocessed step takes the true phase of the demonstration sample nearest in time, and
+    the phase indices are renumbered compactly (``0 .. K-1`` over the phases that occur, in
+    increasing phase-index order).
+
+    Raises:
+        ValueError: a demonstration has no ``true_phase``, or the counts do not match.
+    """
+    if len(demos) != len(preprocessed):
+        raise ValueError(f"got {len(demos)} demonstrations but {len(preprocessed)} preprocessed series")
+    per_demo = []
+    for i, demo in enumerate(demos):
+        if demo.true_phase is None:
+            raise ValueError(f"demonstration {i} has no true_phase; the oracle segmentation needs ground-truth phases")
+        per_demo.append(demo.true_phase[preprocessed.nearest_original_samples(i)])
+    used, inverse = np.unique(np.concatenate(per_demo), return_inverse=True)
+    cuts = np.cumsum([p.size for p in per_demo])[:-1]
+    return Segmentation(labels=np.split(inverse.astype(np.int64), cuts),
+                        diagnostics={"oracle": True, "phase_of_label": used.tolist()})

@@ -411,7 +411,7 @@ def test_learned_library_draws_the_x_in_a_novel_configuration(tmp_path):
     from lfud.plugins.perception.ground_truth import GroundTruthPerception
     from lfud.plugins.robots.mujoco_backend import MujocoBackend
     from lfud.preprocess import Preprocessor
-    from lfud.skills import true_phase_segmentation
+    from lfud.segmentation import true_phase_segmentation
     from lfud.task import sample_configuration
 
     backend = MujocoBackend(width=160, height=120, render_depth=False)

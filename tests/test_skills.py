@@ -15,15 +15,9 @@ from lfud.errors import OutputExistsError
 from lfud.frames import FrameAssignment
 from lfud.plugins.policies.dmp import DMPPolicy
 from lfud.preprocess import DIMENSION_NAMES, PreprocessedDemos
-from lfud.segmentation import Segmentation
-from lfud.skills import (
-    FORMAT_VERSION,
-    SkillLibrary,
-    SkillLibraryFormatError,
-    build_library,
-    policy_config,
-    true_phase_segmentation,
-)
+from lfud.segmentation import Segmentation, true_phase_segmentation
+from lfud.skill_library_file import FORMAT_VERSION, SkillLibraryFormatError
+from lfud.skills import SkillLibrary, build_library, policy_config
 
 RATE = 10.0
 

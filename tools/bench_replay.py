@@ -4,7 +4,7 @@ The same pipeline as the main job (``lfud.pipeline.learn`` then ``replay``, the 
 ``conf/run.yaml``; any Hydra override can follow the options), plus:
 
 * ``--oracle``: segment with the demonstrations' true phases instead of the configured segmenter
-  (:func:`lfud.skills.true_phase_segmentation`), to measure replay on its own;
+  (:func:`lfud.segmentation.true_phase_segmentation`), to measure replay on its own;
 * a JSON summary with the skills, the true phases each covers, every trial and the stage times
   (``--out``, default ``tools/results/replay_<segmenter or oracle>_<perception>.json``).
 
@@ -34,7 +34,7 @@ from omegaconf import OmegaConf, open_dict  # noqa: E402
 from lfud import pipeline  # noqa: E402
 from lfud.apps.common import CONFIG_DIR  # noqa: E402  (also registers the config resolvers and plugins)
 from lfud.files import write_json_atomic  # noqa: E402
-from lfud.skills import true_phase_segmentation  # noqa: E402
+from lfud.segmentation import true_phase_segmentation  # noqa: E402
 
 
 def main(argv=None) -> int:
