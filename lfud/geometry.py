@@ -89,3 +89,29 @@ def quaternion_angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
     """Rotation angle (rad) between ``(..., 4)`` quaternions, sign-invariant."""
     d = np.abs(np.sum(normalize_quaternions(q1) * normalize_quaternions(q2), axis=-1))
     return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ∗ b`` of ``(..., 4)`` scalar-last quaternions (or quaternion derivatives), broadcast
+    against each other (e.g. one ``(4,)`` with ``(N, 4)``)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    av, aw = a[..., :3], a[..., 3:]
+    bv, bw = b[..., :3], b[..., 3:]
+    return np.concatenate([aw * bv + bw * av + np.cross(av, bv), aw * bw - np.sum(av * bv, axis=-1, keepdims=True)], axis=-1)
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugate (inverse for unit quaternions) of ``(..., 4)`` scalar-last quaternions."""
+    q = np.asarray(q, dtype=np.float64)
+    return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+
+
+def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
+    """``2 log(q)``: rotation vector (axis · angle, rad) of ``(..., 4)`` unit quaternions, shortest way."""
+    q = np.asarray(q, dtype=np.float64)
+    q = np.where(q[..., 3:] < 0, -q, q)
+    vn = np.linalg.norm(q[..., :3], axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(vn, q[..., 3:])
+    # angle / sin(angle/2) → 2 as vn → 0; vn = sin(angle/2).
+    scale = np.where(vn > 1e-12, angle / np.maximum(vn, 1e-300), 2.0)
+    return q[..., :3] * scale

@@ -319,7 +319,8 @@ def replay_jobs(cfg: DictConfig) -> int:
 def check_replay_config(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     """Raise the error :func:`replay` would raise for a bad ``cfg.replay`` setting, seed or robot/perception
     option type, without a library; return the ``Replayer``'s ``(policy_settings, keyword arguments)``."""
-    from lfud.replay import Replayer, check_num_configs
+    from lfud.replay import Replayer
+    from lfud.replay_options import check_num_configs
 
     arguments = Replayer.arguments_from_config(OmegaConf.to_container(cfg.replay, resolve=True))
     check_num_configs(cfg.replay.num_configs)

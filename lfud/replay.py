@@ -38,6 +38,10 @@ One trial, stage by stage (Niekum 2013 and his ``pr2_lfd_utils`` replay code,
    clipped to the joint limits. The gripper command is interpolated linearly on the same times.
 6. **Execute** on the backend, then :func:`lfud.task.check_success` on the execution log decides.
 
+The pure array functions of stages 3–5 (a plan moved out of its object's frame, gap bridging,
+re-timing, the spline) are in :mod:`lfud.trajectory`; the replay options and their checks in
+:mod:`lfud.replay_options`.
+
 No rendering happens in replay beyond what the perception plugin needs (ground-truth perception
 renders nothing). Everything is planned before execution starts, so Niekum's planning delay and
 re-planning splice do not arise.
@@ -56,24 +60,24 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from lfud.errors import ConfigError, check_option_types
 from lfud.files import StageTimer, json_ready
 from lfud.frames import TORSO_FRAME, transfer_pose
-from lfud.geometry import compose_poses, pose_to_matrix, relative_pose
+from lfud.geometry import relative_pose
 from lfud.perception import observed_poses
 from lfud.policy import Plan
+from lfud.replay_options import (
+    ARGUMENT_RULES,
+    PROTOCOL_KEYS,
+    REPLAYER_ARGUMENTS,
+    check_num_configs,
+    check_replayer_arguments,
+    is_positive_number,
+)
 from lfud.skills import LibrarySegment, SkillLibrary
 from lfud.task import check_success
-
-#: Keys accepted in ``policy_settings``.
-POLICY_SETTINGS = ("dt", "time_scale")
-#: Keys of ``conf/replay/*.yaml`` that describe the evaluation protocol (which configurations, in how
-#: many worker processes), not the replayer.
-PROTOCOL_KEYS = ("num_configs", "config_seed", "n_jobs")
-_REPLAYER_ARGUMENTS = ("translation_only", "max_gap_duration", "velocity_limit_scale", "settle_time", "ik_restarts", "seed", "demo_attempts",
-                       "hold_failed_goals")
+from lfud.trajectory import bridge_gaps, fill_nan_forward, plan_in_torso, retime_for_velocity_limits, spline_trajectory
 
 
 def novel_configurations(num_configs: int, config_seed: int) -> list[Any]:
@@ -86,17 +90,6 @@ def novel_configurations(num_configs: int, config_seed: int) -> list[Any]:
     from lfud.task import sample_configuration
 
     return [sample_configuration(int(config_seed) + i) for i in range(check_num_configs(num_configs))]
-
-
-def check_num_configs(num_configs: Any) -> int:
-    """``num_configs`` as an int; a ValueError unless it is a whole number >= 0 (``1.5``, ``-3`` and ``"x"`` are refused)."""
-    try:
-        whole = int(num_configs) == num_configs and not isinstance(num_configs, bool)
-    except (TypeError, ValueError):
-        whole = False
-    if not whole or num_configs < 0:
-        raise ConfigError(f"num_configs must be an integer >= 0, got {num_configs!r}")
-    return int(num_configs)
 
 
 # --------------------------------------------------------------------------------------------
@@ -245,195 +238,8 @@ class TaskPlan:
 
 
 # --------------------------------------------------------------------------------------------
-# Pure pieces: gap bridging, re-timing, spline
-# --------------------------------------------------------------------------------------------
-
-
-def _quat_left_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a ∗ b`` of a ``(4,)`` and ``(N, 4)`` scalar-last quaternions (or their derivatives)."""
-    av, aw = a[:3], a[3]
-    bv, bw = b[:, :3], b[:, 3:]
-    return np.concatenate([aw * bv + bw * av + np.cross(av, bv), aw * bw - bv @ av[:, None]], axis=1)
-
-
-def plan_in_torso(local: Plan, frame: np.ndarray, start: np.ndarray) -> Plan:
-    """A plan made in the coordinates of ``frame`` ``(7,)`` (torso-frame pose), expressed in the torso frame.
-
-    Poses are composed with the frame; the quaternions are made sign-continuous, the first in the
-    hemisphere of ``start`` ``(7,)`` (the torso-frame start pose the plan was made from).
-    Velocities are mapped exactly (the frame is fixed): ``R v`` for positions, ``q_F ∗ q̇`` for
-    the quaternion components.
-    """
-    poses = compose_poses(frame, local.poses)
-    velocities = np.concatenate([local.velocities[:, :3] @ pose_to_matrix(frame)[:3, :3].T,
-                                 _quat_left_multiply(frame[3:], local.velocities[:, 3:])], axis=1)
-    # compose_poses returns w >= 0; the exact image q_F ∗ q has a known sign, restore it.
-    exact = _quat_left_multiply(frame[3:], local.poses[:, 3:])
-    flip = np.sum(exact * poses[:, 3:], axis=1) < 0
-    poses[flip, 3:] *= -1
-    if poses[0, 3:] @ np.asarray(start, dtype=np.float64)[3:] < 0:
-        poses[:, 3:] *= -1
-        velocities[:, 3:] *= -1
-    return Plan(times=local.times.copy(), poses=poses, velocities=velocities, gripper=None if local.gripper is None else local.gripper.copy(),
-                at_goal=local.at_goal)
-
-
-def failure_runs(converged: np.ndarray) -> list[tuple[int, int]]:
-    """``(first, last)`` index pairs (inclusive) of the maximal runs of ``False`` in ``(N,)`` bool."""
-    bad = ~np.asarray(converged, dtype=bool)
-    if not bad.any():
-        return []
-    edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
-
-
-def bridge_gaps(q: np.ndarray, converged: np.ndarray, q_before: np.ndarray, max_gap: int) -> tuple[np.ndarray, int, tuple[int, int] | None]:
-    """Fill short runs of failed IK waypoints by linear interpolation in joint space.
-
-    Args:
-        q: ``(N, 7)`` joint solutions (rows of failed waypoints are ignored).
-        converged: ``(N,)`` bool.
-        q_before: ``(7,)`` the solved configuration just before ``q[0]`` (the left neighbour of a
-            run starting at 0).
-        max_gap: longest run (waypoints) that may be bridged.
-    Returns:
-        ``(q_filled (N, 7), bridged count, first unbridgeable run or None)``. A run is
-        unbridgeable if longer than ``max_gap`` or if it reaches the last waypoint (no right
-        neighbour); rows of an unbridgeable run are left as given.
-    """
-    q = np.array(q, dtype=np.float64, copy=True)
-    n = q.shape[0]
-    bridged = 0
-    for first, last in failure_runs(converged):
-        length = last - first + 1
-        if length > max_gap or last == n - 1:
-            return q, bridged, (first, last)
-        left = q_before if first == 0 else q[first - 1]
-        right = q[last + 1]
-        w = (np.arange(1, length + 1) / (length + 1))[:, None]
-        q[first : last + 1] = (1.0 - w) * left + w * right
-        bridged += length
-    return q, bridged, None
-
-
-def retime_for_velocity_limits(q: np.ndarray, dt: float | np.ndarray, velocity_limits: np.ndarray) -> np.ndarray:
-    """Knot times ``(N,)`` for joint waypoints ``(N, 7)`` nominally ``dt`` apart, slowed where needed.
-
-    Interval ``i`` lasts ``max(dt_i, max_j |q[i+1, j] - q[i, j]| / velocity_limits[j])``: no joint
-    exceeds its limit on the straight line between waypoints, and intervals within the limits
-    keep their nominal duration. ``dt`` is a scalar or ``(N - 1,)`` per interval (s);
-    ``times[0] = 0``.
-    """
-    q = np.asarray(q, dtype=np.float64)
-    v = np.asarray(velocity_limits, dtype=np.float64)
-    if q.ndim != 2 or v.shape != (q.shape[1],) or not np.all(v > 0):
-        raise ValueError(f"need q (N, J) and positive velocity_limits (J,), got {q.shape} and {v.shape}")
-    dt = np.broadcast_to(np.asarray(dt, dtype=np.float64), (max(q.shape[0] - 1, 0),))
-    if not np.all(dt > 0):
-        raise ValueError(f"dt must be > 0 s, got {dt}")
-    need = np.max(np.abs(np.diff(q, axis=0)) / v, axis=1) if q.shape[0] > 1 else np.zeros(0)
-    return np.concatenate([[0.0], np.cumsum(np.maximum(dt, need))])
-
-
-def spline_trajectory(
-    times: np.ndarray,
-    q: np.ndarray,
-    rate_hz: float,
-    velocity_limits: np.ndarray,
-    lower: np.ndarray | None = None,
-    upper: np.ndarray | None = None,
-    max_rounds: int = 20,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Sample a clamped cubic spline through joint waypoints at ``rate_hz``, within velocity limits.
-
-    Args:
-        times: ``(N,)`` increasing knot times (s), ``times[0] = 0`` (the current state).
-        q: ``(N, J)`` joint waypoints (rad); ``q[0]`` is where the robot is now.
-        rate_hz: control rate (Hz).
-        velocity_limits: ``(J,)`` rad/s the sampled commands must respect (step / period).
-        lower, upper: ``(J,)`` joint limits the samples are clipped to (optional).
-        max_rounds: stretching rounds before giving up.
-    Returns:
-        ``(samples (M, J), knot_times (N,))``: commands at ``1/rate_hz, 2/rate_hz, ...`` up to
-        the last knot (the last sample is exactly ``q[-1]``; ``t = 0`` is not included), and the
-        knot times after stretching.
-    Raises:
-        RuntimeError: the limits still failed after ``max_rounds`` (should not happen).
-    """
-    times = np.asarray(times, dtype=np.float64).copy()
-    q = np.asarray(q, dtype=np.float64)
-    v = np.asarray(velocity_limits, dtype=np.float64)
-    period = 1.0 / rate_hz
-    if q.shape[0] == 1:
-        return q.copy(), times
-    for _ in range(max_rounds):
-        spline = CubicSpline(times, q, bc_type="clamped")
-        n = int(math.ceil(times[-1] / period - 1e-9))
-        t = np.minimum(np.arange(1, n + 1) * period, times[-1])
-        samples = spline(t)
-        samples[-1] = q[-1]
-        if lower is not None:
-            samples = np.clip(samples, lower, upper)
-        steps = np.diff(np.vstack([q[:1], samples]), axis=0)
-        dts = np.diff(np.concatenate([[0.0], t]))
-        ratio = np.max(np.abs(steps) / (v * np.maximum(dts, 1e-12)[:, None]), axis=1)
-        # Steps shorter than a period (the final one) are held to the limit over a full period.
-        ratio = np.where(dts < period - 1e-9, np.max(np.abs(steps) / (v * period), axis=1), ratio)
-        if np.all(ratio <= 1.0 + 1e-9):
-            return samples, times
-        # Stretch every knot interval that contains a violating sample by its worst ratio.
-        stretch = np.ones(times.size - 1)
-        interval = np.clip(np.searchsorted(times, t, side="left") - 1, 0, times.size - 2)
-        np.maximum.at(stretch, interval[ratio > 1.0], ratio[ratio > 1.0] * 1.05)
-        times = np.concatenate([[0.0], np.cumsum(np.diff(times) * stretch)])
-    raise RuntimeError(f"could not time the trajectory within the velocity limits in {max_rounds} rounds")
-
-
-# --------------------------------------------------------------------------------------------
 # The replayer
 # --------------------------------------------------------------------------------------------
-
-
-#: the rule each checked :class:`Replayer` argument must meet, and how it is said
-_ARGUMENT_RULES = {
-    "max_gap_duration": (lambda v: v >= 0, "must be >= 0 s"),
-    "velocity_limit_scale": (lambda v: 0 < v <= 1, "must be in (0, 1]"),
-    "settle_time": (lambda v: v >= 0, "must be >= 0 s"),
-    "ik_restarts": (lambda v: int(v) == v and v >= 0, "must be an integer >= 0"),
-    "demo_attempts": (lambda v: int(v) == v and v >= 1, "must be an integer >= 1"),
-    "seed": (lambda v: int(v) == v and v >= 0, "must be an integer >= 0"),
-}
-
-
-def _is_positive_number(value: Any) -> bool:
-    try:
-        return float(value) > 0
-    except (TypeError, ValueError):
-        return False
-
-
-def check_replayer_arguments(policy_settings: Mapping[str, Any], **arguments: Any) -> None:
-    """Check :class:`Replayer` settings: ``policy_settings`` and those ``arguments`` that :data:`_ARGUMENT_RULES` has a rule for.
-
-    Raises:
-        ValueError: naming the setting, its allowed range and the value given.
-    """
-    unknown = set(policy_settings) - set(POLICY_SETTINGS)
-    if unknown:
-        raise ConfigError(f"unknown policy_settings {sorted(unknown)}; expected some of {POLICY_SETTINGS}")
-    for key in POLICY_SETTINGS:
-        if key in policy_settings and not (policy_settings[key] is None or _is_positive_number(policy_settings[key])):
-            raise ConfigError(f"policy_settings[{key!r}] must be > 0, got {policy_settings[key]!r}")
-    for name, value in arguments.items():
-        if name not in _ARGUMENT_RULES:
-            continue
-        ok, rule = _ARGUMENT_RULES[name]
-        try:
-            good = bool(ok(value))
-        except (TypeError, ValueError):
-            good = False
-        if not good:
-            raise ConfigError(f"{name} {rule}, got {value!r}")
 
 
 class Replayer:
@@ -497,7 +303,7 @@ class Replayer:
         self.check_params()
 
     def check_params(self) -> None:
-        check_replayer_arguments(self.policy_settings, **{name: getattr(self, name) for name in _ARGUMENT_RULES})
+        check_replayer_arguments(self.policy_settings, **{name: getattr(self, name) for name in ARGUMENT_RULES})
         if not isinstance(self.library, SkillLibrary):
             raise TypeError(f"library must be a lfud.skills.SkillLibrary, got {type(self.library).__name__}")
 
@@ -517,15 +323,15 @@ class Replayer:
         naming the key, so an app can check its replay settings before it spends minutes learning.
         """
         settings = dict(settings)
-        allowed = {"plan_dt", "time_scale", *PROTOCOL_KEYS, *_REPLAYER_ARGUMENTS}
+        allowed = {"plan_dt", "time_scale", *PROTOCOL_KEYS, *REPLAYER_ARGUMENTS}
         unknown = sorted(set(settings) - allowed)
         if unknown:
             raise ConfigError(f"unknown replay settings {unknown}; expected some of {sorted(allowed)}")
         for key in ("plan_dt", "time_scale"):
-            if settings.get(key) is not None and not _is_positive_number(settings[key]):
+            if settings.get(key) is not None and not is_positive_number(settings[key]):
                 raise ConfigError(f"replay.{key} must be > 0, got {settings[key]!r}")
         policy_settings = {"dt": settings.get("plan_dt"), "time_scale": settings.get("time_scale")}
-        kwargs = {k: settings[k] for k in _REPLAYER_ARGUMENTS if k in settings}
+        kwargs = {k: settings[k] for k in REPLAYER_ARGUMENTS if k in settings}
         check_option_types(Replayer, kwargs, "replay")
         try:
             check_replayer_arguments(policy_settings, **kwargs)
@@ -661,7 +467,7 @@ class Replayer:
         if not g_rows:
             g_rows.append(np.array([np.nan if gripper_start is None else gripper_start]))
         gripper = np.concatenate(g_rows)
-        gripper = _fill_nan_forward(gripper)
+        gripper = fill_nan_forward(gripper)
         return TaskPlan(demo=demo, plans=plans, reports=reports, joint_waypoints=np.vstack(q_rows), gripper=gripper,
                         segment_of_waypoint=np.concatenate(owner), intervals=np.concatenate(steps) if steps else np.zeros(0), ok=not failure, reason=failure,
                         failed_segment=failed_segment, seconds=dict(timer.seconds))
@@ -924,17 +730,3 @@ def failure_kind(reason: str) -> str:
     text = re.sub(r"waypoints \d+\.\.\d+ of \d+ \(t = [^)]*\)", "waypoints …", text)
     text = re.sub(r"-?\d+(\.\d+)?", "#", text)
     return text.strip()
-
-
-def _fill_nan_forward(values: np.ndarray) -> np.ndarray:
-    """Replace NaN entries by the last finite value before them (the first finite one at the start; 1.0 if none)."""
-    values = np.array(values, dtype=np.float64, copy=True)
-    finite = np.isfinite(values)
-    if not finite.any():
-        return np.ones_like(values)
-    idx = np.where(finite, np.arange(values.size), 0)
-    np.maximum.accumulate(idx, out=idx)
-    out = values[idx]
-    first = int(np.argmax(finite))
-    out[:first] = values[first]
-    return out

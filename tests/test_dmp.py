@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from lfud.geometry import quaternion_angle
+from lfud.geometry import quat_multiply, quat_to_rotvec, quaternion_angle
 from lfud.plugins.policies.dmp import (
     ALPHA_PHASE,
     DMPPolicy,
@@ -16,8 +16,6 @@ from lfud.plugins.policies.dmp import (
     backward_differences,
     forcing_targets,
     phase,
-    quat_multiply,
-    quat_to_rotvec,
 )
 from lfud.policy import Plan, Policy
 

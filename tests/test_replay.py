@@ -16,17 +16,11 @@ from lfud.kinematics import default_arm
 from lfud.perception import ObjectObservation
 from lfud.plugins.policies.dmp import DMPPolicy
 from lfud.preprocess import DIMENSION_NAMES, PreprocessedDemos
-from lfud.replay import (
-    Replayer,
-    bridge_gaps,
-    failure_runs,
-    retime_for_velocity_limits,
-    spline_trajectory,
-    summarize_trials,
-)
+from lfud.replay import Replayer, summarize_trials
 from lfud.robot import ExecutionLog
 from lfud.segmentation import Segmentation
 from lfud.skills import LibraryDemo, LibrarySegment, SkillLibrary, build_library
+from lfud.trajectory import bridge_gaps, failure_runs, retime_for_velocity_limits, spline_trajectory
 from lfud.frames import Skill
 
 RATE = 10.0

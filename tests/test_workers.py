@@ -32,7 +32,7 @@ def test_a_failing_initializer_stops_before_any_job():
 
 def test_a_user_error_in_a_worker_is_the_cause_so_the_apps_report_it_in_one_line():
     from lfud.errors import ConfigError, user_error_in
-    from lfud.replay import check_num_configs
+    from lfud.replay_options import check_num_configs
 
     with pytest.raises(WorkerError) as info:
         run_in_workers([(check_num_configs, (-1,))], 1)

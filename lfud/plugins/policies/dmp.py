@@ -95,7 +95,7 @@ import math
 import numpy as np
 
 from lfud.errors import ConfigError
-from lfud.geometry import make_quaternions_continuous, normalize_quaternions
+from lfud.geometry import make_quaternions_continuous, normalize_quaternions, quat_conjugate, quat_multiply, quat_to_rotvec
 from lfud.policy import MAX_PLAN_STEPS, Plan
 
 ALPHA_PHASE = math.log(100.0)
@@ -161,28 +161,6 @@ def forcing_targets(
 # --------------------------------------------------------------------------------------------
 # Quaternion algebra (scalar-last), only what the quaternion DMP needs
 # --------------------------------------------------------------------------------------------
-
-
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a ∗ b`` of ``(..., 4)`` scalar-last quaternions."""
-    av, aw = a[..., :3], a[..., 3:]
-    bv, bw = b[..., :3], b[..., 3:]
-    return np.concatenate([aw * bv + bw * av + np.cross(av, bv), aw * bw - np.sum(av * bv, axis=-1, keepdims=True)], axis=-1)
-
-
-def quat_conjugate(q: np.ndarray) -> np.ndarray:
-    """Conjugate (inverse for unit quaternions) of ``(..., 4)`` scalar-last quaternions."""
-    return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
-
-
-def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
-    """``2 log(q)``: rotation vector (axis · angle, rad) of ``(..., 4)`` unit quaternions, shortest way."""
-    q = np.where(q[..., 3:] < 0, -q, q)
-    vn = np.linalg.norm(q[..., :3], axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(vn, q[..., 3:])
-    # angle / sin(angle/2) → 2 as vn → 0; vn = sin(angle/2).
-    scale = np.where(vn > 1e-12, angle / np.maximum(vn, 1e-300), 2.0)
-    return q[..., :3] * scale
 
 
 def _rotvec_of_error(g: list[float], q: list[float]) -> np.ndarray:
