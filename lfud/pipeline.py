@@ -31,6 +31,7 @@ from lfud.frames import FrameAssignment
 from lfud.outputs import LEARN_JSON, LIBRARY_DIR, METRICS_JSON, RUN_MANIFEST, SEGMENTATION_NPZ, SUMMARY_TXT
 from lfud.preprocess import PreprocessedDemos
 from lfud.segmentation import Segmentation, SequenceError
+from lfud.segmentation_file import DIAGNOSTICS as SEGMENTATION_DIAGNOSTICS, save_segmentation_labels
 from lfud.skills import SkillLibrary, build_library
 
 log = logging.getLogger("lfud.pipeline")
@@ -243,13 +244,6 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     check_run_folder(out_dir, bool(cfg.get("overwrite", False)))
-    arrays = {}
-    for demo, lab, lab_orig in zip(result.demos, result.segmentation.labels, result.labels_original):
-        arrays[f"episode_{demo.episode_index}"] = lab_orig
-        arrays[f"episode_{demo.episode_index}_resampled"] = lab
-    for key in ("log_likelihood_traces", "chosen_chain"):  # for lfud-viz learn_dir=...
-        if key in result.segmentation.diagnostics:
-            arrays[key] = np.asarray(result.segmentation.diagnostics[key])
     seg = result.segmentation
     payload = {
         "num_labels": seg.num_labels,
@@ -274,7 +268,10 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
     if isinstance(payload.get("dataset", {}).get("root"), str):
         payload["dataset"]["root"] = str(user_path(payload["dataset"]["root"]))
     with staging_folder(out_dir / "learn") as staging:
-        np.savez_compressed(staging / SEGMENTATION_NPZ, **arrays)
+        save_segmentation_labels(  # keyed by the dataset's episode index; the diagnostics for lfud-viz learn_dir=...
+            staging / SEGMENTATION_NPZ, {d.episode_index: lab for d, lab in zip(result.demos, result.labels_original)},
+            resampled={d.episode_index: lab for d, lab in zip(result.demos, seg.labels)},
+            diagnostics={key: seg.diagnostics[key] for key in SEGMENTATION_DIAGNOSTICS if key in seg.diagnostics})
         result.library.save(staging / LIBRARY_DIR)
         write_json_atomic(staging / LEARN_JSON, payload)
         write_manifest(staging, RUN_MANIFEST, "lfud.pipeline.save_learn_outputs")  # lists what is in staging: the outputs

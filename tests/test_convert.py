@@ -13,22 +13,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lfud import convert
-from lfud.convert import (
-    ConversionError,
-    check_labels,
-    convert_main,
-    convert_recordings,
-    export_main,
-    export_skill_datasets,
-    label_main,
-    load_segmentation_labels,
-    save_segmentation_labels,
-    write_skill_labels,
-)
+from lfud.convert import export
+from lfud.convert.common import ConversionError
+from lfud.convert.export import export_skill_datasets
+from lfud.convert.export import main as export_main
+from lfud.convert.labels import main as label_main
+from lfud.convert.labels import write_skill_labels
+from lfud.convert.recordings import convert_recordings, joint_limit_problems, read_recording
+from lfud.convert.recordings import main as convert_main
+from lfud.convert.segmented import check_labels, copy_with_frame_features
 from lfud.dataset import DatasetError, load_demonstrations, open_lerobot_dataset, save_demonstrations
 from lfud.demonstration import Demonstration
 from lfud.pr2 import ARM_JOINTS
+from lfud.segmentation_file import SegmentationFileError, load_segmentation_labels, save_segmentation_labels
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "tools" / "examples" / "recordings"
@@ -71,9 +68,9 @@ def test_examples_are_valid_and_within_limits():
     from lfud.kinematics import default_arm
 
     for name in ("demo1.csv", "demo2.csv"):
-        rec = convert.read_recording(EXAMPLES / name)
+        rec = read_recording(EXAMPLES / name)
         assert np.all(default_arm().within_limits(rec.joints))
-        assert convert.joint_limit_problems(rec) == []
+        assert joint_limit_problems(rec) == []
 
 
 def test_csv_conversion_round_trips_through_lerobot(converted):
@@ -224,7 +221,7 @@ def test_joint_limits_can_be_downgraded_to_a_warning(recordings, tmp_path):
 
 def test_lfuds_own_simulator_overshoot_passes_the_joint_limits_by_default(recordings, tmp_path, capsys):
     """The simulator presses the shoulder lift 2.8-5.1 mrad past its URDF stop (-0.5236 rad); 0.02 rad is allowed."""
-    from lfud.convert import JOINT_LIMIT_TOLERANCE, SIMULATOR_OVERSHOOT
+    from lfud.convert.recordings import JOINT_LIMIT_TOLERANCE, SIMULATOR_OVERSHOOT
 
     assert SIMULATOR_OVERSHOOT == (0.0028, 0.0051) and JOINT_LIMIT_TOLERANCE >= 2 * SIMULATOR_OVERSHOOT[1]
     with pytest.raises(SystemExit):
@@ -274,12 +271,12 @@ def test_npz_recordings_and_labels_are_read_only_as_far_as_the_format_declares(t
         add_declared_only(path, name, (2 * 10**8, 7) if name == "joints" else (2 * 10**8,))
     with pytest.raises(ConversionError, match=r"demo1\.npz: array '\w+' declares shape \(200000000,( 7)?\) of float64 \([\d,]+ bytes\), more than"):
         convert_recordings([path], objects, tmp_path / "out2")
-    labels = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
+    labels = save_segmentation_labels(tmp_path / "segmentation.npz", dict(enumerate(LABELS)), skill_names=SKILLS)
     add_declared_only(labels, "log_likelihood_traces", (10**6, 10**6))
-    assert len(load_segmentation_labels(labels)[0]) == len(LABELS)
+    assert len(load_segmentation_labels(labels, [0, 1]).labels) == len(LABELS)
     add_declared_only(labels, "episode_1", (2 * 10**8,), "<i8")
-    with pytest.raises(ConversionError, match=r"segmentation\.npz: array 'episode_1' declares shape \(200000000,\) of int64"):
-        load_segmentation_labels(labels)
+    with pytest.raises(SegmentationFileError, match=r"segmentation\.npz: array 'episode_1' declares shape \(200000000,\) of int64"):
+        load_segmentation_labels(labels, [0, 1])
 
 YAML_CASES = {
     "six_numbers": ("objects:\n  box: [0.5, 0, 0, 0, 0, 1]\n", "objects: box: expected 7 numbers [x, y, z, qx, qy, qz, qw], got 6 values"),
@@ -408,7 +405,7 @@ def test_export_gives_one_episode_per_segment_with_the_right_frames(segmented, t
 
 def test_export_is_all_or_nothing(segmented, tmp_path, monkeypatch):
     source, _ = segmented
-    real = convert._copy_with_frame_features
+    real = export.copy_with_frame_features
     calls = []
 
     def fail_on_third_skill(*args, **kwargs):
@@ -417,7 +414,7 @@ def test_export_is_all_or_nothing(segmented, tmp_path, monkeypatch):
             raise RuntimeError("simulated crash")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(convert, "_copy_with_frame_features", fail_on_third_skill)
+    monkeypatch.setattr(export, "copy_with_frame_features", fail_on_third_skill)
     with pytest.raises(RuntimeError, match="simulated crash"):
         export_skill_datasets(source, LABELS, tmp_path / "skills")
     assert list(tmp_path.iterdir()) == []
@@ -489,7 +486,7 @@ def test_relabelling_works_in_a_temporary_that_the_next_write_removes(segmented,
 
     monkeypatch.setattr(dataset_tools, "modify_features", killed)
     with pytest.raises(KeyboardInterrupt):
-        convert._copy_with_frame_features(segmented[0], tmp_path / "copy", {"skill_index": LABELS}, replace=["skill_index"])
+        copy_with_frame_features(segmented[0], tmp_path / "copy", {"skill_index": LABELS}, replace=["skill_index"])
     assert passes[0].parent.parent == tmp_path and passes[0].parent.name.startswith(f".copy.lfud-partial-{os.getpid()}-")
     assert leftovers(tmp_path) == []
 
@@ -510,18 +507,76 @@ def test_labels_must_match_the_episodes(segmented, tmp_path):
 
 
 def test_segmentation_file_round_trip_and_errors(tmp_path):
-    path = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
-    labels, names = load_segmentation_labels(path)
-    assert names == SKILLS and all(np.array_equal(a, b) for a, b in zip(labels, LABELS))
+    path = save_segmentation_labels(tmp_path / "segmentation.npz", dict(enumerate(LABELS)), skill_names=SKILLS)
+    read = load_segmentation_labels(path, [0, 1])
+    assert read.skill_names == SKILLS and all(np.array_equal(a, b) for a, b in zip(read.labels, LABELS))
     np.savez(tmp_path / "gap.npz", episode_0=LABELS[0], episode_2=LABELS[1])
-    with pytest.raises(ConversionError, match=r"missing \['episode_1'\]"):
-        load_segmentation_labels(tmp_path / "gap.npz")
+    with pytest.raises(SegmentationFileError, match=r"gap\.npz has no 'episode_1': episode\(s\) 1 were not in the run that wrote it \(it has 'episode_0', 'episode_2'\)"):
+        load_segmentation_labels(tmp_path / "gap.npz", [0, 1])
     np.savez(tmp_path / "none.npz", labels=LABELS[0])
-    with pytest.raises(ConversionError, match="no 'episode_<k>' arrays"):
-        load_segmentation_labels(tmp_path / "none.npz")
-    np.savez(tmp_path / "many.npz", **{f"demo_{k:03d}": LABELS[0] for k in range(412)})  # a long listing is cut short
-    with pytest.raises(ConversionError, match=r"\(has \['demo_000', .*, 'demo_009', \.\.\. and 402 more\]\)$"):
-        load_segmentation_labels(tmp_path / "many.npz")
+    with pytest.raises(SegmentationFileError, match="has no 'episode_0', 'episode_1': .*it has no episode_<e> arrays"):
+        load_segmentation_labels(tmp_path / "none.npz", [0, 1])
+    np.savez(tmp_path / "many.npz", **{f"episode_{k}": LABELS[0] for k in range(412)})  # a long listing is cut short
+    with pytest.raises(SegmentationFileError, match=r"labels episode\(s\) 2, 3, .*, 11 and 400 more, which the dataset does not have \(it has 2: 0, 1\)"):
+        load_segmentation_labels(tmp_path / "many.npz", [0, 1], only_these=True)
+    assert len(load_segmentation_labels(tmp_path / "many.npz", [0, 1]).labels) == 2  # lfud-viz shows some of a run's episodes
+    np.savez(tmp_path / "float.npz", episode_0=LABELS[0] + 0.5)
+    with pytest.raises(SegmentationFileError, match=r"float\.npz: array 'episode_0' has dtype float64, expected integer labels"):
+        load_segmentation_labels(tmp_path / "float.npz", [0])
+    np.savez(tmp_path / "names.npz", episode_0=LABELS[0], skill_names=np.arange(3))
+    with pytest.raises(SegmentationFileError, match="'skill_names' must be a 1-D string array, got dtype int64"):
+        load_segmentation_labels(tmp_path / "names.npz", [0])
+    with pytest.raises(FileNotFoundError, match="nowhere.npz: no such labels file"):
+        load_segmentation_labels(tmp_path / "nowhere.npz", [0])
+
+
+def test_the_labels_of_an_lfud_learn_run_are_read_by_episode_index(tmp_path):
+    """Issue 17: one segmentation.npz format, keyed by the dataset's episode index, for lfud-learn, the conversion tools and
+    lfud-viz. A file as lfud-learn wrote it before (np.savez_compressed of its own arrays) reads as it did; a run on some
+    episodes, in any order, holds theirs."""
+    resampled = [np.array([0, 1, 1]), np.array([2, 2])]
+    np.savez_compressed(tmp_path / "old.npz", episode_3=LABELS[0], episode_3_resampled=resampled[0], episode_1=LABELS[1],
+                        episode_1_resampled=resampled[1], log_likelihood_traces=np.arange(6.0).reshape(2, 3), chosen_chain=np.asarray(1))
+    written = save_segmentation_labels(tmp_path / "new.npz", {3: LABELS[0], 1: LABELS[1]}, resampled={3: resampled[0], 1: resampled[1]},
+                                       diagnostics={"log_likelihood_traces": np.arange(6.0).reshape(2, 3), "chosen_chain": 1})
+    for path in (tmp_path / "old.npz", written):
+        with np.load(path) as npz:
+            assert sorted(npz) == sorted(["episode_3", "episode_3_resampled", "episode_1", "episode_1_resampled", "log_likelihood_traces", "chosen_chain"])
+        read = load_segmentation_labels(path, [1, 3])
+        assert [lab.tolist() for lab in read.labels] == [LABELS[1].tolist(), LABELS[0].tolist()] and read.diagnostics == {}
+        read = load_segmentation_labels(path, [3], resampled=True, lengths=[3], diagnostics=True)
+        assert read.labels[0].tolist() == [0, 1, 1] and read.labels[0].dtype == np.int64 and read.diagnostics["chosen_chain"] == 1
+        assert read.diagnostics["log_likelihood_traces"].shape == (2, 3) and read.skill_names is None
+        with pytest.raises(SegmentationFileError, match=r"'episode_3_resampled' has 3 labels but the preprocessed episode has 4 steps: use the preprocess"):
+            load_segmentation_labels(path, [3], resampled=True, lengths=[4])
+        with pytest.raises(SegmentationFileError, match=r"'episode_3' has 9 labels but the dataset's episode 3 has 8 frames"):
+            load_segmentation_labels(path, [3], lengths=[8])
+    with pytest.raises(ValueError, match=r"unknown segmentation diagnostics \['chosen_sweep'\]"):
+        save_segmentation_labels(tmp_path / "x.npz", {0: LABELS[0]}, diagnostics={"chosen_sweep": 3})
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_labels_for_other_episodes_than_the_datasets_are_refused(segmented, tmp_path, capsys):
+    """The tools label every episode of a dataset by its episode_index: a run on some of them, or labels of the dataset before
+    lerobot's delete_episodes renumbered the episodes it kept (0..K-1 again), are refused in one line, naming the arrays."""
+    from lerobot.datasets.dataset_tools import delete_episodes
+
+    source, _ = segmented
+    labels = save_segmentation_labels(tmp_path / "segmentation.npz", dict(enumerate(LABELS)), skill_names=SKILLS)
+    deleted = tmp_path / "deleted"
+    delete_episodes(open_lerobot_dataset(source), [0], output_dir=deleted)
+    assert open_lerobot_dataset(deleted).meta.episodes["episode_index"] == [0]  # what was episode 1
+    subset = save_segmentation_labels(tmp_path / "subset.npz", {1: LABELS[1]})  # lfud-learn dataset.episodes=[1]
+    for main in (label_main, export_main):
+        capsys.readouterr()
+        assert main([str(deleted), "--labels", str(labels), "--output", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].endswith("segmentation.npz labels episode(s) 1, which the dataset does not have (it has 1: 0): "
+                                                  "the labels must come from a run on this dataset, as it is now"), err
+        assert main([str(source), "--labels", str(subset), "--output", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "subset.npz has no 'episode_0': episode(s) 0 were not in the run that wrote it (it has 'episode_1')" in err[0], err
+    assert not (tmp_path / "out").exists()
 
 
 # ------------------------------------------------------------------------ command lines
@@ -538,7 +593,7 @@ def test_cli_user_error_is_one_line_with_status_2(recordings, tmp_path, capsys):
 
 def test_clis_export_and_label_from_a_segmentation_file(segmented, tmp_path, capsys):
     source, _ = segmented
-    labels = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
+    labels = save_segmentation_labels(tmp_path / "segmentation.npz", dict(enumerate(LABELS)), skill_names=SKILLS)
     assert export_main([str(source), "--labels", str(labels), "--output", str(tmp_path / "skills")]) == 0
     assert sorted(p.name for p in (tmp_path / "skills").iterdir()) == ["grasp_box", "lfud_export.json", "place", "reach"]
     assert label_main([str(source), "--labels", str(labels), "--output", str(tmp_path / "labelled")]) == 0
@@ -556,7 +611,7 @@ def test_tool_scripts_run(script):
 
 def test_one_recording_in_two_formats_is_refused(recordings, tmp_path):
     """``demo1.csv`` beside ``demo1.npz`` is most likely one demonstration exported twice (two episodes would weigh it double)."""
-    from lfud.convert import recording_files
+    from lfud.convert.recordings import recording_files
 
     table = np.loadtxt(recordings / "demo1.csv", delimiter=",", skiprows=1)
     np.savez(recordings / "demo1.npz", **{name: table[:, k] for k, name in enumerate(COLUMNS)})
@@ -582,7 +637,7 @@ def test_overwrite_replaces_lfuds_own_outputs_only(recordings, converted, segmen
     """Issue 16, item 5: ``--overwrite`` replaces what lfud-convert, lfud-export-skills and lfud-label-dataset wrote,
     and refuses (one line, nothing deleted) a folder holding two of the user's datasets."""
     source, _ = segmented
-    labels = save_segmentation_labels(tmp_path / "segmentation.npz", LABELS, SKILLS)
+    labels = save_segmentation_labels(tmp_path / "segmentation.npz", dict(enumerate(LABELS)), skill_names=SKILLS)
     for main, out in ((export_main, tmp_path / "skills"), (label_main, tmp_path / "labelled")):
         args = [str(source), "--labels", str(labels), "--output", str(out)]
         assert main(args) == 0 and main([*args, "--overwrite"]) == 0, capsys.readouterr().err

@@ -441,7 +441,9 @@ def test_readme_example_sweep_runs(tmp_path):
 
 def test_readme_conversion_tools_chain(tmp_path, monkeypatch, capsys):
     """The README's four conversion commands, with its relative paths, from one folder."""
-    from lfud.convert import convert_main, export_main, label_main
+    from lfud.convert.export import main as export_main
+    from lfud.convert.labels import main as label_main
+    from lfud.convert.recordings import main as convert_main
     from lfud.dataset import load_demonstrations
 
     monkeypatch.chdir(tmp_path)

@@ -1,10 +1,10 @@
 """Write segmentation labels into a copy of an lfud dataset (skill_index + lerobot subtask rows).
 
-The same as the ``lfud-label-dataset`` console script; formats in the ``lfud.convert`` module docstring.
+The same as the ``lfud-label-dataset`` console script; formats in the ``lfud.segmentation_file`` module docstring.
 Run ``python tools/write_skill_labels.py --help`` for the options.
 """
 
-from lfud.convert import label_main
+from lfud.convert.labels import main
 
 if __name__ == "__main__":
-    raise SystemExit(label_main())
+    raise SystemExit(main())

@@ -18,7 +18,6 @@ from __future__ import annotations
 import lfud.apps  # noqa: F401  (process environment first)
 
 import json
-import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -33,11 +32,11 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: d
     """The segmentation and frame assignment an ``lfud-learn`` run wrote, for ``demos``.
 
     Args:
-        learn_dir: folder with ``segmentation.npz`` (``episode_<k>_resampled`` ``(T'_k,)`` labels
-            at the preprocessed rate; optional ``log_likelihood_traces`` ``(C, I)`` and
-            ``chosen_chain``) and ``learn.json`` (``segments`` with ``episode``, ``start``,
-            ``end``, ``label``, ``frame``, ``skill``; ``skills`` with ``index``, ``label``,
-            ``frame``; ``log_likelihood``).
+        learn_dir: folder with ``segmentation.npz`` (:mod:`lfud.segmentation_file`: the
+            ``episode_<episode_index>_resampled`` ``(T'_e,)`` labels at the preprocessed rate and the
+            optional ``log_likelihood_traces`` ``(C, I)`` and ``chosen_chain`` are read) and
+            ``learn.json`` (``segments`` with ``episode``, ``start``, ``end``, ``label``, ``frame``,
+            ``skill``; ``skills`` with ``index``, ``label``, ``frame``; ``log_likelihood``).
         demos: the demonstrations to show (their ``episode_index`` selects the labels).
         preprocessed: their :class:`~lfud.preprocess.PreprocessedDemos` (lengths are checked).
         inputs: the ``dataset`` and ``preprocess`` plugin configs ``demos`` and ``preprocessed``
@@ -50,10 +49,11 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: d
         InputNotFoundError / InputError: a file is missing, or does not fit the demonstrations.
     """
     from lfud.errors import InputError, InputNotFoundError
-    from lfud.files import NpzArchive, read_json
+    from lfud.files import read_json
     from lfud.frames import FrameAssignment, Skill
     from lfud.outputs import LEARN_JSON, SEGMENTATION_NPZ
     from lfud.segmentation import Segment, Segmentation
+    from lfud.segmentation_file import load_segmentation_labels
 
     learn_dir = Path(learn_dir)
     npz_path, json_path = learn_dir / SEGMENTATION_NPZ, learn_dir / LEARN_JSON
@@ -69,26 +69,10 @@ def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: d
         raise InputError(f"{json_path}: not valid JSON ({e})") from None
     if inputs is not None and isinstance(learned, dict):
         _check_same_inputs(learned, inputs, learn_dir)
-    try:  # only the arrays read below are decompressed, each after its header's shape is checked
-        npz = NpzArchive(npz_path)
-    except (zipfile.BadZipFile, OSError) as e:
-        raise InputError(f"{npz_path}: not a .npz archive ({e}); expected the segmentation.npz of an lfud-learn run") from None
-    labels = []
-    diagnostics = {}
-    with npz:
-        for i, demo in enumerate(demos):
-            key = f"episode_{demo.episode_index}_resampled"
-            if key not in npz:
-                raise InputError(f"{npz_path} has no {key!r}: episode {demo.episode_index} was not in that lfud-learn run")
-            shape = npz.header(key)[0]
-            if shape != (preprocessed.raw[i].shape[0],):
-                raise InputError(f"{npz_path} {key!r} has {shape[0] if shape else 0} labels but the preprocessed episode has "
-                                 f"{preprocessed.raw[i].shape[0]} steps: use the preprocess options of that run")
-            labels.append(np.asarray(npz.read(key), dtype=np.int64))
-        if "log_likelihood_traces" in npz:
-            diagnostics["log_likelihood_traces"] = npz.read("log_likelihood_traces")
-            if "chosen_chain" in npz:
-                diagnostics["chosen_chain"] = int(npz.read("chosen_chain", ()))
+    # only the labels shown are decompressed, each after its header's shape is checked
+    read = load_segmentation_labels(npz_path, [d.episode_index for d in demos], resampled=True,
+                                    lengths=[raw.shape[0] for raw in preprocessed.raw], diagnostics=True)
+    labels, diagnostics = read.labels, read.diagnostics
     segmentation = Segmentation(labels, float(learned.get("log_likelihood", float("nan"))), diagnostics)
     try:
         position = {d.episode_index: i for i, d in enumerate(demos)}

@@ -1,19 +1,10 @@
-"""Conversion tools: bring recordings into lfud, and take segmented datasets out to other tools.
+"""``lfud-convert``: plain joint-angle recordings (CSV or NPZ, one file per demonstration) plus a YAML of
+object poses -> a LeRobot dataset with the lfud schema (:func:`lfud.dataset.dataset_features`),
+end-effector pose by forward kinematics (:func:`convert_recordings`; the command line: :func:`main`).
 
-Three operations, each also a console script (``main`` functions at the end of this module):
-
-* :func:`convert_recordings` (``lfud-convert``): plain joint-angle recordings (CSV or NPZ, one
-  file per demonstration) plus a YAML of object poses -> a LeRobot dataset with the lfud schema
-  (:func:`lfud.dataset.dataset_features`), end-effector pose by forward kinematics.
-* :func:`export_skill_datasets` (``lfud-export-skills``): a segmented dataset -> one LeRobot
-  dataset per skill, one episode per segment, for training a per-skill policy elsewhere.
-* :func:`write_skill_labels` (``lfud-label-dataset``): a segmented dataset -> a copy carrying the
-  labels as a per-frame ``skill_index`` feature and as lerobot 0.6 ``language_persistent`` rows
-  of style ``subtask``, so lerobot's own tooling sees the skills.
-
-None of them modifies its input, and none leaves partial output behind: every input is
-validated before anything is written, and output is built in a temporary sibling folder that is
-renamed into place only when complete.
+The input is never modified, and no partial output is left behind: every input is validated before
+anything is written, and the dataset is built in a temporary sibling folder that is renamed into place
+only when complete.
 
 Recording files
 ---------------
@@ -53,42 +44,28 @@ demonstration must end up with the same set of objects::
         objects:                       # optional: overrides / adds to the shared poses
           whiteboard: [0.7, 0.0, -0.1, 0.0, 0.0, 0.0, 1.0]
         task: ...                      # optional: overrides the task string
-
-Segmentation labels file (``segmentation.npz``)
------------------------------------------------
-What ``lfud-learn`` writes and the export/label tools read (:func:`save_segmentation_labels`,
-:func:`load_segmentation_labels`): arrays ``episode_<k>`` (``k = 0 .. K-1``, one per dataset
-episode), each ``(T_k,)`` integer skill labels at the dataset's own rate, and optionally
-``skill_names``, a ``(S,)`` string array naming labels ``0 .. S-1``. Other arrays are ignored.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
-import json
-import logging
 import math
 import os
 import re
-import shutil
 import sys
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Sequence
 
 import numpy as np
 
-from lfud.dataset import DEFAULT_REPO_ID, SIDECAR_DIR, DatasetError, check_output, install_dataset, load_demonstrations, mark_dataset, mark_export, open_lerobot_dataset, read_info, save_demonstrations
+from lfud.convert.common import ConversionError, log, refuse_output_over, run_cli, some
+from lfud.dataset import DEFAULT_REPO_ID, check_output, save_demonstrations
 from lfud.demonstration import Demonstration
-from lfud.errors import InputError, OutputError
-from lfud.files import NpzArchive, contained_path, staging_folder
+from lfud.files import NpzArchive
 from lfud.pr2 import ARM_JOINTS
-from lfud.segmentation import segments_from_labels
-
-log = logging.getLogger("lfud.convert")
 
 TIMESTAMP_COLUMN = "timestamp"
 GRIPPER_COLUMN = "gripper"
@@ -99,29 +76,6 @@ RECORDING_SUFFIXES = (".csv", ".npz")
 GRID_TOLERANCE = 0.01
 #: Quaternions whose norm is this close to 1 are normalised; others are rejected.
 QUATERNION_NORM_TOLERANCE = 1e-3
-#: Feature names written by the export and labelling tools.
-SKILL_INDEX_FEATURE = "skill_index"
-SOURCE_EPISODE_FEATURE = "segment.source_episode"
-SOURCE_START_FEATURE = "segment.source_start_frame"
-SKILLS_SIDECAR_FILE = f"{SIDECAR_DIR}/skills.json"
-#: Longest list of problems shown in one error.
-MAX_PROBLEMS = 20
-
-
-def _some(names: Sequence[str], limit: int = 10) -> str:
-    """``names`` as a list for a message, the first ``limit`` of them and how many more."""
-    shown = ", ".join(repr(n) for n in names[:limit])
-    return f"[{shown}{f', ... and {len(names) - limit} more' if len(names) > limit else ''}]"
-
-
-class ConversionError(InputError):
-    """Bad input to a conversion tool; ``problems`` lists every problem found, one line each."""
-
-    def __init__(self, problems: Sequence[str]):
-        self.problems = list(problems)
-        shown = self.problems[:MAX_PROBLEMS]
-        more = len(self.problems) - len(shown)
-        super().__init__("\n".join(shown + ([f"... and {more} more problems"] if more > 0 else [])))
 
 
 # ============================================================================ recordings
@@ -254,7 +208,7 @@ def _read_npz_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
         if missing:
             raise ConversionError([
                 f"{path}: missing array(s) {missing}; expected 'timestamp', 'gripper' and either 'joints' (T, 7) "
-                f"or one (T,) array per joint {list(ARM_JOINTS)} (has {_some(sorted(npz.keys()))})"
+                f"or one (T,) array per joint {list(ARM_JOINTS)} (has {some(sorted(npz.keys()))})"
             ])
         headers = {name: npz.header(name) for name in layout}  # (shape, dtype), nothing decompressed yet
         problems = [
@@ -506,7 +460,7 @@ def _check_same_objects(path: Path, recordings: list[Path], facts: list[EpisodeF
         f.object_poses = {o: f.object_poses[o] for o in reference}
 
 
-# ============================================================================ (a) conversion
+# ============================================================================ conversion
 
 
 #: a gap between samples longer than this (and than 10 median steps) is warned about when converting
@@ -542,15 +496,6 @@ def recording_files(inputs: str | os.PathLike | Sequence[str | os.PathLike]) -> 
 def _natural_key(path: Path) -> list:
     """``demo2`` before ``demo10``."""
     return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", path.name)]
-
-
-def _refuse_output_over(output: Path, inputs: Sequence[Path], what: str) -> None:
-    """The output must not be, contain, or lie inside any input (``overwrite`` would delete it)."""
-    out = output.resolve()
-    for item in inputs:
-        src = Path(item).resolve()
-        if out == src or out in src.parents or src in out.parents:
-            raise ConversionError([f"output {output} overlaps the {what} {item}; choose an output folder outside it"])
 
 
 def convert_recordings(
@@ -593,7 +538,7 @@ def convert_recordings(
         raise ConversionError([f"fps must be a positive integer (LeRobot datasets need one), got {fps!r}"])
     output_root = Path(output_root)
     files = recording_files(inputs)
-    _refuse_output_over(output_root, [*files, Path(objects_yaml)], "input")
+    refuse_output_over(output_root, [*files, Path(objects_yaml)], "input")
     check_output(output_root, overwrite, "overwrite=True / --overwrite")
 
     # Validate everything before writing anything.
@@ -655,395 +600,12 @@ def _demonstration(rec: Recording, facts: EpisodeFacts, fps: int) -> Demonstrati
     )
 
 
-# ============================================================================ labels
-
-
-def save_segmentation_labels(path: str | os.PathLike, labels: Sequence[np.ndarray], skill_names: Sequence[str] | None = None) -> Path:
-    """Write per-episode labels as a ``segmentation.npz`` (format in the module docstring)."""
-    arrays = {f"episode_{k}": np.asarray(lab, dtype=np.int64) for k, lab in enumerate(labels)}
-    if skill_names is not None:
-        arrays["skill_names"] = np.asarray([str(n) for n in skill_names], dtype=np.str_)
-    path = Path(path)
-    np.savez(path, **arrays)
-    return path
-
-
-def load_segmentation_labels(path: str | os.PathLike) -> tuple[list[np.ndarray], list[str] | None]:
-    """Read a ``segmentation.npz``: ``(labels per episode, skill names or None)``.
-
-    Raises:
-        ConversionError: missing or malformed arrays (naming them).
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise ConversionError([f"{path}: no such labels file"])
-    try:  # only the format's arrays (episode_<k>, skill_names) are decompressed, their total size bounded
-        npz = NpzArchive(path, error=lambda message: ConversionError([message]))
-    except Exception as err:
-        raise ConversionError([f"{path}: not a readable .npz of plain arrays ({type(err).__name__}: {err})"]) from err
-    with npz:
-        arrays = {name: npz.read(name) for name in npz.keys() if re.fullmatch(r"episode_(\d+)|skill_names", name)}
-        names_in_file = npz.keys()
-    episodes = {}
-    for name in arrays:
-        m = re.fullmatch(r"episode_(\d+)", name)
-        if m:
-            episodes[int(m.group(1))] = arrays[name]
-    if not episodes:
-        raise ConversionError([f"{path}: no 'episode_<k>' arrays; expected one (T_k,) integer label array per dataset episode (has {_some(sorted(names_in_file))})"])
-    expected = list(range(len(episodes)))
-    if sorted(episodes) != expected:
-        gaps = sorted(set(range(max(episodes) + 1)) - set(episodes))
-        raise ConversionError([f"{path}: episode arrays must be episode_0 .. episode_{max(episodes)} without gaps; missing {_some([f'episode_{g}' for g in gaps])}"])
-    names = None
-    if "skill_names" in arrays:
-        raw = arrays["skill_names"]
-        if raw.ndim != 1 or raw.dtype.kind not in "US":
-            raise ConversionError([f"{path}: 'skill_names' must be a 1-D string array, got dtype {raw.dtype} shape {raw.shape}"])
-        names = [str(n) for n in raw]
-    return [episodes[k] for k in expected], names
-
-
-def check_labels(labels: Sequence[np.ndarray], lengths: Sequence[int], skill_names: Sequence[str] | None = None) -> tuple[list[np.ndarray], list[str]]:
-    """Validate per-episode labels against a dataset's episode lengths.
-
-    Args:
-        labels: one ``(T_i,)`` integer array per episode, values ``>= 0``.
-        lengths: ``T_i`` per episode.
-        skill_names: names of labels ``0 .. S-1`` (``S`` above the largest label), or ``None``
-            for ``skill_<k>``.
-    Returns:
-        ``(labels as int64 arrays, one name per label 0 .. max label)``.
-    Raises:
-        ConversionError: naming the episode, the lengths or the label that is wrong.
-    """
-    labels = list(labels)
-    if len(labels) != len(lengths):
-        raise ConversionError([f"labels given for {len(labels)} episodes, but the dataset has {len(lengths)} episodes"])
-    problems = []
-    checked = []
-    for e, (lab, T) in enumerate(zip(labels, lengths)):
-        lab = np.asarray(lab)
-        if lab.ndim != 1 or lab.shape[0] != T:
-            problems.append(f"episode {e}: labels have shape {lab.shape}, expected ({T},), one label per frame of the episode's {T} frames")
-        elif lab.dtype.kind not in "iu":
-            problems.append(f"episode {e}: labels have dtype {lab.dtype}, expected integers")
-        elif T and lab.min() < 0:
-            problems.append(f"episode {e}: label {int(lab.min())} at frame {int(np.argmin(lab))} is negative, expected labels >= 0")
-        checked.append(lab.astype(np.int64))
-    if problems:
-        raise ConversionError(problems)
-    num_labels = int(max((lab.max() for lab in checked if lab.size), default=-1)) + 1
-    if skill_names is None:
-        names = [f"skill_{k}" for k in range(num_labels)]
-    else:
-        names = [str(n) for n in skill_names]
-        if len(names) < num_labels:
-            raise ConversionError([f"{len(names)} skill names for labels up to {num_labels - 1}; expected a name for each label 0 .. {num_labels - 1}"])
-        empty = [k for k, n in enumerate(names) if not n.strip()]
-        duplicated = sorted({n for n in names if names.count(n) > 1})
-        if empty or duplicated:
-            raise ConversionError([f"skill names must be non-empty and distinct; empty at {empty}, repeated {duplicated}"])
-    return checked, names
-
-
-def _dataset_episode_lengths(root: Path) -> list[int]:
-    ds = open_lerobot_dataset(root)
-    lengths = [int(n) for n in ds.meta.episodes["length"]]
-    return lengths
-
-
-# ============================================================================ shared writing helpers
-
-
-@contextlib.contextmanager
-def _quiet_lerobot_reopen() -> Iterator[None]:
-    """Hide the ~100-line torchcodec warning lerobot logs when ``dataset_tools`` reopens a dataset without a video backend."""
-    logger = logging.getLogger("lerobot.utils.import_utils")
-    previous = logger.level
-    logger.setLevel(logging.ERROR)
-    try:
-        yield
-    finally:
-        logger.setLevel(previous)
-
-
-def _data_files(root: Path) -> list[Path]:
-    """The data parquet files, in the order ``dataset_tools`` walks them."""
-    return sorted((root / "data").glob("*/*.parquet"))
-
-
-def _frame_keys(root: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(episode_index, frame_index, timestamp)`` of every data row, in :func:`_data_files` order."""
-    import pyarrow.parquet as pq
-
-    tables = [pq.read_table(f, columns=["episode_index", "frame_index", "timestamp"]) for f in _data_files(root)]
-    return tuple(np.concatenate([t.column(c).to_numpy() for t in tables]) for c in ("episode_index", "frame_index", "timestamp"))
-
-
-def _copy_with_frame_features(source: Path, destination: Path, per_episode: dict[str, Sequence[np.ndarray]], *, replace: Sequence[str] = (), repo_id: str | None = None) -> None:
-    """Copy the dataset at ``source`` to ``destination`` (must not exist) with new per-frame int64 ``(1,)`` features.
-
-    Uses lerobot's ``dataset_tools.modify_features``; ``per_episode[name][e]`` holds the ``(T_e,)``
-    values of episode ``e``. Features named in ``replace`` are dropped first. lfud's sidecar
-    (``meta/lfud/``), which lerobot does not copy, is copied too.
-    """
-    from lerobot.datasets.dataset_tools import modify_features
-
-    for path in sorted((source / SIDECAR_DIR).rglob("*")):  # copied below: a link out of the dataset would copy a user's file into it
-        contained_path(source, str(path.relative_to(source)), "a file of its sidecar", lambda message: DatasetError(f"dataset {source}: {message}"))
-    episode_index, frame_index, _ = _frame_keys(source)
-    add = {}
-    for name, values in per_episode.items():
-        column = np.empty(episode_index.shape[0], dtype=np.int64)
-        for e in np.unique(episode_index):
-            rows = episode_index == e
-            column[rows] = np.asarray(values[int(e)])[frame_index[rows]]
-        add[name] = (column, {"dtype": "int64", "shape": (1,), "names": None})
-    dataset = open_lerobot_dataset(source)
-    repo_id = repo_id or dataset.repo_id
-    # the first pass's copy goes in a temporary of lfud's naming beside destination: one a kill leaves is removed by the next write
-    with _quiet_lerobot_reopen(), staging_folder(destination) as scratch:
-        if replace:  # modify_features refuses to add a name the source has, even one it is removing: two passes
-            dataset = modify_features(dataset, remove_features=list(replace), output_dir=scratch / "dataset", repo_id=repo_id)
-        modify_features(dataset, add_features=add, output_dir=destination, repo_id=repo_id)
-    if (source / SIDECAR_DIR).is_dir():
-        shutil.copytree(source / SIDECAR_DIR, destination / SIDECAR_DIR, dirs_exist_ok=True)
-
-
-# ============================================================================ (b) per-skill export
-
-
-def _slug(name: str) -> str:
-    """A folder name for a skill: runs of anything but letters, digits, ``-`` and ``_`` become ``_``."""
-    slug = re.sub(r"[^A-Za-z0-9_-]+", "_", name).strip("_")
-    return slug or "skill"
-
-
-def _slice_demo(demo: Demonstration, start: int, end: int, task: str) -> Demonstration:
-    """Frames ``[start, end)`` of ``demo`` as a demonstration of its own (first-frame camera dropped: it shows the source's start)."""
-    return Demonstration(
-        joint_positions=demo.joint_positions[start:end],
-        gripper=demo.gripper[start:end],
-        fps=demo.fps,
-        object_poses=demo.object_poses,
-        ee_pose=demo.ee_pose[start:end] if demo.ee_pose is not None else None,
-        action=demo.action[start:end] if demo.action is not None else None,
-        task=task,
-        config_name=demo.config_name,
-        true_phase=demo.true_phase[start:end] if demo.true_phase is not None else None,
-        phase_names=demo.phase_names,
-        true_object_poses=demo.true_object_poses,
-    )
-
-
-def export_skill_datasets(
-    dataset_root: str | os.PathLike,
-    labels: Sequence[np.ndarray],
-    output_dir: str | os.PathLike,
-    *,
-    skill_names: Sequence[str] | None = None,
-    overwrite: bool = False,
-    min_segment_frames: int = 1,
-) -> list[Path]:
-    """Export a segmented dataset as one LeRobot dataset per skill, one episode per segment.
-
-    Every skill dataset has the source's features for the segment's frames (so
-    :func:`lfud.dataset.load_demonstrations` reads it) plus two per-frame int64 features,
-    constant within an episode: ``segment.source_episode`` (the source episode) and
-    ``segment.source_start_frame`` (the source frame of the episode's first frame; frame ``f``
-    came from source frame ``start + f``). The episodes' task string is the skill's name; the
-    first-frame camera images of the source are not carried over (they show the source's start).
-
-    Args:
-        dataset_root: the segmented lfud dataset (read only).
-        labels: one ``(T_i,)`` integer label array per episode at the dataset's rate.
-        output_dir: the folder to create, holding one dataset folder per skill, named after the
-            skill (``skill_<k>`` by default; other characters than letters, digits, ``-``, ``_``
-            become ``_``), and ``lfud_export.json`` (:data:`lfud.dataset.EXPORT_MARKER`: lfud's
-            mark, listing the files it wrote, so that ``overwrite`` may replace the folder later).
-        skill_names: names of labels ``0 .. S-1``; default ``skill_<k>``.
-        overwrite: replace an existing ``output_dir`` that lfud wrote (removed only once the new one
-            is complete; see :func:`lfud.dataset.check_output`).
-        min_segment_frames: segments shorter than this many frames are left out.
-    Returns:
-        The skill dataset paths, in label order (labels with no kept segment get none).
-    Raises:
-        ConversionError: bad labels or names; DatasetError: bad source; FileExistsError.
-    """
-    dataset_root, output_dir = Path(dataset_root).absolute(), Path(output_dir).absolute()
-    _refuse_output_over(output_dir, [dataset_root], "source dataset")
-    check_output(output_dir, overwrite, "overwrite=True / --overwrite")
-    if min_segment_frames < 1:
-        raise ValueError(f"min_segment_frames must be >= 1, got {min_segment_frames}")
-    demos = load_demonstrations(dataset_root)
-    labels, names = check_labels(labels, [d.num_steps for d in demos], skill_names)
-    folders = [_slug(n) for n in names]
-    clashes = sorted({f for f in folders if folders.count(f) > 1})
-    if clashes:
-        raise ConversionError([f"skill names {names} give clashing folder names {clashes}; rename the skills"])
-    segments = [s for s in segments_from_labels(labels) if s.length >= min_segment_frames]
-    if not segments:
-        raise ConversionError([f"no segment has at least {min_segment_frames} frames; nothing to export"])
-    info = read_info(dataset_root)
-    written: list[Path] = []
-    with staging_folder(output_dir) as staging:
-        built = staging / "out"
-        built.mkdir()
-        for label in sorted({s.label for s in segments}):
-            mine = [s for s in segments if s.label == label]
-            plain = save_demonstrations(
-                [_slice_demo(demos[s.sequence], s.start, s.end, names[label]) for s in mine],
-                staging / "plain" / folders[label],
-                robot_type=info.get("robot_type") or "pr2",
-            )
-            _copy_with_frame_features(
-                plain, built / folders[label],
-                {
-                    SOURCE_EPISODE_FEATURE: [np.full(s.length, s.sequence) for s in mine],
-                    SOURCE_START_FEATURE: [np.full(s.length, s.start) for s in mine],
-                },
-                repo_id=f"{DEFAULT_REPO_ID}_{folders[label]}",
-            )
-            shutil.rmtree(plain)
-            mark_dataset(built / folders[label], "lfud.convert.export_skill_datasets")  # the copied sidecar's mark listed plain's files
-            written.append(output_dir / folders[label])
-        mark_export(built, "lfud.convert.export_skill_datasets")
-        install_dataset(built, output_dir, overwrite)
-    return written
-
-
-# ============================================================================ (c) labels into a dataset copy
-
-
-def _subtask_rows(labels: np.ndarray, timestamps: np.ndarray, names: Sequence[str]) -> list[dict]:
-    """lerobot ``language_persistent`` rows of style ``subtask``: one per segment, at its first frame's timestamp."""
-    cuts = np.concatenate([[0], np.flatnonzero(np.diff(labels)) + 1]) if labels.size else np.zeros(0, dtype=int)
-    return [
-        {"role": "assistant", "content": names[int(labels[c])], "style": "subtask", "timestamp": float(timestamps[c]), "camera": None, "tool_calls": None}
-        for c in cuts
-    ]
-
-
-def _write_language_columns(root: Path, labels: Sequence[np.ndarray], names: Sequence[str]) -> None:
-    """Rewrite each data parquet of ``root`` with ``language_persistent`` / ``language_events`` columns (lerobot 0.6 layout).
-
-    Follows lerobot's own annotation writer: the persistent rows of an episode are broadcast to
-    every frame, events are empty, one row group per episode, the file replaced atomically; then
-    ``info.json`` declares both columns.
-    """
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-    from lerobot.datasets.io_utils import load_info, write_info, write_table_one_row_group_per_episode
-    from lerobot.datasets.language import LANGUAGE_COLUMNS, LANGUAGE_EVENTS, LANGUAGE_PERSISTENT, language_feature_info
-
-    # Rows per episode from all its frames (wherever they are stored); segment timestamps are the
-    # stored float32 frame timestamps, so active_at matches frames exactly.
-    all_episodes, all_frames, all_timestamps = _frame_keys(root)
-    rows_of = {}
-    for e in np.unique(all_episodes):
-        in_episode = np.flatnonzero(all_episodes == e)
-        ordered = in_episode[np.argsort(all_frames[in_episode])]
-        rows_of[int(e)] = _subtask_rows(labels[int(e)][all_frames[ordered]], all_timestamps[ordered], names)
-    for data_file in _data_files(root):
-        table = pq.read_table(data_file)
-        episode_index = table.column("episode_index").to_numpy()
-        keep = [name for name in table.column_names if name not in LANGUAGE_COLUMNS]
-        # pyarrow infers the struct type (lerobot's canonical one has a JSON extension type pyarrow cannot build from lists).
-        persistent = pa.array([rows_of[int(e)] for e in episode_index])
-        events = pa.array([[] for _ in episode_index])
-        new_table = pa.Table.from_arrays([table.column(n) for n in keep] + [persistent, events], names=keep + [LANGUAGE_PERSISTENT, LANGUAGE_EVENTS])
-        partial = data_file.with_name(data_file.name + ".partial")
-        write_table_one_row_group_per_episode(new_table, partial)
-        partial.replace(data_file)
-    info = load_info(root)
-    info.features = {**info.features, **language_feature_info()}
-    write_info(info, root)
-
-
-def write_skill_labels(
-    dataset_root: str | os.PathLike,
-    labels: Sequence[np.ndarray],
-    output_root: str | os.PathLike,
-    *,
-    skill_names: Sequence[str] | None = None,
-    overwrite: bool = False,
-) -> Path:
-    """Write segmentation labels into a copy of a dataset; the source is never modified.
-
-    The copy has every source feature plus a per-frame int64 ``skill_index`` (the label) and
-    lerobot 0.6 language columns: in ``language_persistent`` one ``subtask`` row per segment,
-    ``content`` the skill's name and ``timestamp`` the segment's first frame, so
-    ``lerobot.datasets.language_render.active_at(t, persistent=..., style="subtask")`` gives the
-    skill active at every frame; ``language_events`` is empty. The names also go to
-    ``meta/lfud/skills.json`` (``{"skill_names": [...]}``). A source that already has these
-    features gets them replaced.
-
-    Args:
-        dataset_root: the lfud dataset (read only).
-        labels: one ``(T_i,)`` integer label array per episode at the dataset's rate.
-        output_root: the dataset folder to create.
-        skill_names: names of labels ``0 .. S-1``; default ``skill_<k>``.
-        overwrite: replace an existing ``output_root`` (removed only once the new one is complete).
-    Returns:
-        The absolute path of the labelled dataset.
-    Raises:
-        ConversionError: bad labels or names; DatasetError: bad source; FileExistsError.
-    """
-    from lerobot.datasets.language import LANGUAGE_COLUMNS
-
-    dataset_root, output_root = Path(dataset_root).absolute(), Path(output_root).absolute()
-    _refuse_output_over(output_root, [dataset_root], "source dataset")
-    check_output(output_root, overwrite, "overwrite=True / --overwrite")
-    info = read_info(dataset_root)
-    labels, names = check_labels(labels, _dataset_episode_lengths(dataset_root), skill_names)
-    replace = [name for name in (SKILL_INDEX_FEATURE, *LANGUAGE_COLUMNS) if name in info["features"]]
-    with staging_folder(output_root) as staging:
-        built = staging / "dataset"
-        _copy_with_frame_features(dataset_root, built, {SKILL_INDEX_FEATURE: labels}, replace=replace)
-        _write_language_columns(built, labels, names)
-        (built / SKILLS_SIDECAR_FILE).parent.mkdir(parents=True, exist_ok=True)
-        (built / SKILLS_SIDECAR_FILE).write_text(json.dumps({"skill_names": names}, indent=2) + "\n")
-        open_lerobot_dataset(built)  # refuse to install a copy lerobot cannot read back
-        mark_dataset(built, "lfud.convert.write_skill_labels")
-        install_dataset(built, output_root, overwrite)
-    return output_root
-
-
-# ============================================================================ command lines
-
-
-def _run_cli(prog: str, body) -> int:
-    """Run a CLI body; user errors print ``prog: error: ...`` (one line per problem, no traceback) and give status 2."""
-    # Our own progress notes (resampling, rates) to stderr; lerobot's INFO chatter stays hidden.
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(logging.Formatter(f"{prog}: %(message)s"))
-    previous_level, previous_propagate = log.level, log.propagate
-    log.addHandler(handler)
-    log.setLevel(logging.INFO)
-    log.propagate = False
-    try:
-        body()
-    except ConversionError as err:
-        for problem in str(err).splitlines():
-            print(f"{prog}: error: {problem}", file=sys.stderr)
-        return 2
-    except (DatasetError, FileExistsError, FileNotFoundError, OutputError) as err:
-        print(f"{prog}: error: {err}", file=sys.stderr)
-        return 2
-    finally:
-        log.removeHandler(handler)
-        log.setLevel(previous_level)
-        log.propagate = previous_propagate
-    return 0
-
-
-def convert_main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """``lfud-convert``: recordings + object poses -> LeRobot dataset. Returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="lfud-convert",
         description="Convert joint-angle recordings (CSV/NPZ, one per demonstration) and an object-pose YAML into an lfud LeRobot dataset. "
-        "Formats: see the lfud.convert module docstring or tools/examples/recordings/.",
+        "Formats: see the lfud.convert.recordings module docstring or tools/examples/recordings/.",
     )
     parser.add_argument("inputs", nargs="+", help="a folder of recordings (*.csv, *.npz) or recording files")
     parser.add_argument("--objects", required=True, help="object-pose YAML")
@@ -1065,40 +627,4 @@ def convert_main(argv: Sequence[str] | None = None) -> int:
                                       joint_limit_tolerance=args.joint_limit_tolerance, repo_id=args.repo_id)
         print(f"wrote {root}")
 
-    return _run_cli("lfud-convert", body)
-
-
-def _labels_parser(prog: str, description: str) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description=description)
-    parser.add_argument("dataset", help="the segmented lfud LeRobot dataset (read only)")
-    parser.add_argument("--labels", required=True, help="segmentation.npz: arrays episode_<k> (per-frame int labels at the dataset rate), optional skill_names")
-    parser.add_argument("--output", required=True, help="folder to create")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing output")
-    return parser
-
-
-def export_main(argv: Sequence[str] | None = None) -> int:
-    """``lfud-export-skills``: segmented dataset -> one LeRobot dataset per skill. Returns the exit status."""
-    parser = _labels_parser("lfud-export-skills", "Export a segmented lfud dataset as one LeRobot dataset per skill (one episode per segment).")
-    parser.add_argument("--min-segment-frames", type=int, default=1, help="leave out segments shorter than this")
-    args = parser.parse_args(argv)
-
-    def body():
-        labels, names = load_segmentation_labels(args.labels)
-        paths = export_skill_datasets(args.dataset, labels, args.output, skill_names=names, overwrite=args.overwrite, min_segment_frames=args.min_segment_frames)
-        for p in paths:
-            print(f"wrote {p}")
-
-    return _run_cli("lfud-export-skills", body)
-
-
-def label_main(argv: Sequence[str] | None = None) -> int:
-    """``lfud-label-dataset``: segmented dataset -> labelled copy (skill_index + subtask language rows). Returns the exit status."""
-    parser = _labels_parser("lfud-label-dataset", "Write segmentation labels into a copy of an lfud dataset as a skill_index feature and lerobot subtask annotations.")
-    args = parser.parse_args(argv)
-
-    def body():
-        labels, names = load_segmentation_labels(args.labels)
-        print(f"wrote {write_skill_labels(args.dataset, labels, args.output, skill_names=names, overwrite=args.overwrite)}")
-
-    return _run_cli("lfud-label-dataset", body)
+    return run_cli("lfud-convert", body)

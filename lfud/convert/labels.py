@@ -1,0 +1,128 @@
+"""``lfud-label-dataset``: segmentation labels written into a copy of a dataset (:func:`write_skill_labels`), as a
+per-frame ``skill_index`` feature and as lerobot 0.6 ``language_persistent`` rows of style ``subtask``, so
+lerobot's own tooling sees the skills (the labels file: :mod:`lfud.segmentation_file`). The source is never
+modified, and no partial output is left behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from lfud.convert.common import refuse_output_over, run_cli
+from lfud.convert.segmented import check_labels, copy_with_frame_features, data_files, dataset_episodes, frame_keys, labels_parser, read_dataset_labels
+from lfud.dataset import SIDECAR_DIR, check_output, install_dataset, mark_dataset, open_lerobot_dataset, read_info
+from lfud.files import staging_folder
+
+SKILL_INDEX_FEATURE = "skill_index"
+SKILLS_SIDECAR_FILE = f"{SIDECAR_DIR}/skills.json"
+
+
+def _subtask_rows(labels: np.ndarray, timestamps: np.ndarray, names: Sequence[str]) -> list[dict]:
+    """lerobot ``language_persistent`` rows of style ``subtask``: one per segment, at its first frame's timestamp."""
+    cuts = np.concatenate([[0], np.flatnonzero(np.diff(labels)) + 1]) if labels.size else np.zeros(0, dtype=int)
+    return [
+        {"role": "assistant", "content": names[int(labels[c])], "style": "subtask", "timestamp": float(timestamps[c]), "camera": None, "tool_calls": None}
+        for c in cuts
+    ]
+
+
+def _write_language_columns(root: Path, labels: Sequence[np.ndarray], names: Sequence[str]) -> None:
+    """Rewrite each data parquet of ``root`` with ``language_persistent`` / ``language_events`` columns (lerobot 0.6 layout).
+
+    Follows lerobot's own annotation writer: the persistent rows of an episode are broadcast to
+    every frame, events are empty, one row group per episode, the file replaced atomically; then
+    ``info.json`` declares both columns.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from lerobot.datasets.io_utils import load_info, write_info, write_table_one_row_group_per_episode
+    from lerobot.datasets.language import LANGUAGE_COLUMNS, LANGUAGE_EVENTS, LANGUAGE_PERSISTENT, language_feature_info
+
+    # Rows per episode from all its frames (wherever they are stored); segment timestamps are the
+    # stored float32 frame timestamps, so active_at matches frames exactly.
+    all_episodes, all_frames, all_timestamps = frame_keys(root)
+    rows_of = {}
+    for e in np.unique(all_episodes):
+        in_episode = np.flatnonzero(all_episodes == e)
+        ordered = in_episode[np.argsort(all_frames[in_episode])]
+        rows_of[int(e)] = _subtask_rows(labels[int(e)][all_frames[ordered]], all_timestamps[ordered], names)
+    for data_file in data_files(root):
+        table = pq.read_table(data_file)
+        episode_index = table.column("episode_index").to_numpy()
+        keep = [name for name in table.column_names if name not in LANGUAGE_COLUMNS]
+        # pyarrow infers the struct type (lerobot's canonical one has a JSON extension type pyarrow cannot build from lists).
+        persistent = pa.array([rows_of[int(e)] for e in episode_index])
+        events = pa.array([[] for _ in episode_index])
+        new_table = pa.Table.from_arrays([table.column(n) for n in keep] + [persistent, events], names=keep + [LANGUAGE_PERSISTENT, LANGUAGE_EVENTS])
+        partial = data_file.with_name(data_file.name + ".partial")
+        write_table_one_row_group_per_episode(new_table, partial)
+        partial.replace(data_file)
+    info = load_info(root)
+    info.features = {**info.features, **language_feature_info()}
+    write_info(info, root)
+
+
+def write_skill_labels(
+    dataset_root: str | os.PathLike,
+    labels: Sequence[np.ndarray],
+    output_root: str | os.PathLike,
+    *,
+    skill_names: Sequence[str] | None = None,
+    overwrite: bool = False,
+) -> Path:
+    """Write segmentation labels into a copy of a dataset; the source is never modified.
+
+    The copy has every source feature plus a per-frame int64 ``skill_index`` (the label) and
+    lerobot 0.6 language columns: in ``language_persistent`` one ``subtask`` row per segment,
+    ``content`` the skill's name and ``timestamp`` the segment's first frame, so
+    ``lerobot.datasets.language_render.active_at(t, persistent=..., style="subtask")`` gives the
+    skill active at every frame; ``language_events`` is empty. The names also go to
+    ``meta/lfud/skills.json`` (``{"skill_names": [...]}``). A source that already has these
+    features gets them replaced.
+
+    Args:
+        dataset_root: the lfud dataset (read only).
+        labels: one ``(T_i,)`` integer label array per episode at the dataset's rate.
+        output_root: the dataset folder to create.
+        skill_names: names of labels ``0 .. S-1``; default ``skill_<k>``.
+        overwrite: replace an existing ``output_root`` (removed only once the new one is complete).
+    Returns:
+        The absolute path of the labelled dataset.
+    Raises:
+        ConversionError: bad labels or names; DatasetError: bad source; FileExistsError.
+    """
+    from lerobot.datasets.language import LANGUAGE_COLUMNS
+
+    dataset_root, output_root = Path(dataset_root).absolute(), Path(output_root).absolute()
+    refuse_output_over(output_root, [dataset_root], "source dataset")
+    check_output(output_root, overwrite, "overwrite=True / --overwrite")
+    info = read_info(dataset_root)
+    labels, names = check_labels(labels, dataset_episodes(dataset_root)[1], skill_names)
+    replace = [name for name in (SKILL_INDEX_FEATURE, *LANGUAGE_COLUMNS) if name in info["features"]]
+    with staging_folder(output_root) as staging:
+        built = staging / "dataset"
+        copy_with_frame_features(dataset_root, built, {SKILL_INDEX_FEATURE: labels}, replace=replace)
+        _write_language_columns(built, labels, names)
+        (built / SKILLS_SIDECAR_FILE).parent.mkdir(parents=True, exist_ok=True)
+        (built / SKILLS_SIDECAR_FILE).write_text(json.dumps({"skill_names": names}, indent=2) + "\n")
+        open_lerobot_dataset(built)  # refuse to install a copy lerobot cannot read back
+        mark_dataset(built, "lfud.convert.labels.write_skill_labels")
+        install_dataset(built, output_root, overwrite)
+    return output_root
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``lfud-label-dataset``: segmented dataset -> labelled copy (skill_index + subtask language rows). Returns the exit status."""
+    parser = labels_parser("lfud-label-dataset", "Write segmentation labels into a copy of an lfud dataset as a skill_index feature and lerobot subtask annotations.")
+    args = parser.parse_args(argv)
+
+    def body():
+        labels, names = read_dataset_labels(args.dataset, args.labels)
+        print(f"wrote {write_skill_labels(args.dataset, labels, args.output, skill_names=names, overwrite=args.overwrite)}")
+
+    return run_cli("lfud-label-dataset", body)
