@@ -53,13 +53,13 @@ def test_state_and_transition_steps_visit_each_state_sequence_with_its_exact_pos
     from scipy.special import gammaln
 
     from lfud.plugins.segmenters.ar_emissions import transition_counts
-    from lfud.plugins.segmenters.arhmm import ARHMMChain, ARHMMSettings
+    from lfud.plugins.segmenters.arhmm import ARHMMChain
     from lfud.plugins.segmenters.chains import ARSequences, build_mniw_prior
 
     y = [np.random.default_rng(5).standard_normal((7, 1))]
     data = ARSequences.from_sequences(y, 1)
     prior = build_mniw_prior(y, 1, 1.0, 1.0, 2.0, False, False, 1)
-    settings = ARHMMSettings(num_states=2, alpha=0.8, kappa=2.0)
+    settings = ARHMM.Settings(num_states=2, alpha=0.8, kappa=2.0)
     chain = ARHMMChain(np.random.default_rng(0), data, prior, settings)
     chain.emissions.a = np.array([[[0.6]], [[-0.4]]])  # (K, d, d r)
     chain.emissions.sigma = np.array([[[0.5]], [[1.5]]])

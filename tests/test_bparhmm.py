@@ -13,7 +13,7 @@ from scipy.stats import binom, poisson
 
 from lfud.metrics import hamming_distance, optimal_label_mapping
 from lfud.plugins.segmenters.ar_emissions import MNIW
-from lfud.plugins.segmenters.bparhmm import BPARHMM, BPARHMMChain, BPARHMMSettings
+from lfud.plugins.segmenters.bparhmm import BPARHMM, BPARHMMChain
 from lfud.plugins.segmenters.chains import ARSequences
 from lfud.plugins.segmenters.hyperparameters import (
     TransitionRowStats,
@@ -161,8 +161,8 @@ def test_feature_moves_leave_the_ibp_prior_invariant(birth_proposal, concentrati
     sequences = [10.0 * rng.standard_normal((40, 1)) for _ in range(n_rows)]  # data variance 100, prior mean 0.5
     prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
     data = ARSequences.from_sequences(sequences, 1)
-    settings = BPARHMMSettings(gamma=mass, ibp_concentration=concentration, sample_ibp_mass=False, birth_proposal=birth_proposal,
-                               birth_window=(15, 30))
+    settings = BPARHMM.Settings(gamma=mass, ibp_concentration=concentration, sample_ibp_mass=False, birth_proposal=birth_proposal,
+                                birth_window_min=15, birth_window_max=30)
     chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
     k_plus, ones, log_sigma = [], [], []
     for sweep in range(3000):
@@ -248,7 +248,7 @@ def test_bad_input_is_rejected_with_a_clear_message():
 def test_hydra_instantiates_the_yaml(name):
     segmenter = hydra.utils.instantiate(OmegaConf.load(CONF / f"{name}.yaml"), seed=0)  # seed: ${seed}, the run's
     assert type(segmenter) is BPARHMM
-    segmenter._settings()  # the options validate
+    segmenter.settings()  # the options validate
     if name == "bparhmm_mocap6":  # bparhmm.yaml except the inverse-Wishart dof (tuned on Mocap6 itself)
         default = OmegaConf.to_container(OmegaConf.load(CONF / "bparhmm.yaml"))
         preset = OmegaConf.to_container(OmegaConf.load(CONF / f"{name}.yaml"))
@@ -358,7 +358,7 @@ def test_split_merge_leaves_the_ibp_prior_invariant(selection):
     sequences = [rng.standard_normal((5, 1)) * 4.0**i for i in range(n_rows)]
     prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
     data = ARSequences.from_sequences(sequences, 1)
-    settings = BPARHMMSettings(gamma=mass, sample_ibp_mass=False, birth_proposal="prior", split_merge=True, split_merge_trials=5, kappa=2.0,
+    settings = BPARHMM.Settings(gamma=mass, sample_ibp_mass=False, birth_proposal="prior", split_merge=True, split_merge_trials=5, kappa=2.0,
                                split_merge_selection=selection)
     chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
     chain.collapsed_log_marginal = lambda stats: 0.0
@@ -397,8 +397,8 @@ def test_unique_z_moves_leave_the_ibp_prior_invariant():
     sequences = [rng.standard_normal((12, 1)) * 3.0**i for i in range(n_rows)]
     prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
     data = ARSequences.from_sequences(sequences, 1)
-    settings = BPARHMMSettings(gamma=mass, sample_ibp_mass=False, sample_transition_hyperparameters=False, kappa=2.0,
-                               birth_window=(3, 8), unique_z_moves=True)
+    settings = BPARHMM.Settings(gamma=mass, sample_ibp_mass=False, sample_transition_hyperparameters=False, kappa=2.0,
+                                birth_window_min=3, birth_window_max=8, unique_z_moves=True)
     chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
     chain.collapsed_log_marginal = lambda stats: 0.0
     k_plus, ones = [], []
@@ -530,7 +530,7 @@ def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on(selection):
     data, prior = _tiny_two_sequence_problem()
 
     def shared_counts(split_merge, seed, sweeps=12000):
-        settings = BPARHMMSettings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
+        settings = BPARHMM.Settings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
                                    birth_proposal="prior", split_merge=split_merge, split_merge_trials=5, split_merge_selection=selection)
         chain = BPARHMMChain(np.random.default_rng(seed), data, prior, settings)
         out = []
@@ -563,8 +563,8 @@ def test_unique_z_moves_agree_with_the_flip_sampler_with_the_likelihood_on():
     data, prior = _tiny_two_sequence_problem()
 
     def run(zdd, seed, sweeps=12000):
-        settings = BPARHMMSettings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
-                                   birth_window=(3, 8), unique_z_moves=zdd)
+        settings = BPARHMM.Settings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
+                                    birth_window_min=3, birth_window_max=8, unique_z_moves=zdd)
         chain = BPARHMMChain(np.random.default_rng(seed), data, prior, settings)
         out = []
         for sweep in range(sweeps):
@@ -616,9 +616,9 @@ def test_collapsed_feature_moves_agree_with_the_flips_in_a_short_run_with_the_li
         chain.sample_transition_weights()
         chain.sample_emission_parameters()
 
-    flips = draws(BPARHMMChain(np.random.default_rng(1), data, prior, BPARHMMSettings(**common, birth_proposal="prior")), BPARHMMChain.sweep)
-    hughes = draws(BPARHMMChain(np.random.default_rng(2), data, prior, BPARHMMSettings(
-        **common, birth_window=(3, 8), split_merge=True, split_merge_trials=3, split_merge_selection="split_bias_marglik", unique_z_moves=True)),
+    flips = draws(BPARHMMChain(np.random.default_rng(1), data, prior, BPARHMM.Settings(**common, birth_proposal="prior")), BPARHMMChain.sweep)
+    hughes = draws(BPARHMMChain(np.random.default_rng(2), data, prior, BPARHMM.Settings(
+        **common, birth_window_min=3, birth_window_max=8, split_merge=True, split_merge_trials=3, split_merge_selection="split_bias_marglik", unique_z_moves=True)),
         collapsed_sweep)
     assert hughes[:, 0].mean() == pytest.approx(flips[:, 0].mean(), abs=0.06)  # features both sequences own
     assert hughes[:, 1].mean() == pytest.approx(flips[:, 1].mean(), abs=0.1)  # features in all
@@ -650,7 +650,7 @@ def test_annealing_schedule_reaches_one_before_the_last_sweep_and_is_validated()
     out = seg.segment(data.sequences)
     assert out.diagnostics["move_counts"][0]["merges_proposed"] + out.diagnostics["move_counts"][0]["splits_proposed"] == 12 * 5
     chain = BPARHMMChain(np.random.default_rng(0), ARSequences.from_sequences(data.sequences, 1), MNIW(np.zeros((2, 2)), np.eye(2), np.eye(2), 4.0),
-                         seg._settings())
+                         seg.settings())
     betas = []
     for _ in range(8):
         chain.sweep()

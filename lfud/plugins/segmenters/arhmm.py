@@ -15,11 +15,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from lfud.errors import ConfigError
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     ARGaussianEmissions,
@@ -31,13 +29,13 @@ from lfud.plugins.segmenters.ar_emissions import (
 from lfud.plugins.segmenters.chains import (
     ARSequences,
     build_mniw_prior,
-    check_common_options,
     compact_labels,
     kept_sweeps,
     labels_for_all_steps,
     run_chains,
     select_chain,
 )
+from lfud.plugins.segmenters.base import SegmenterBase
 from lfud.plugins.segmenters.hyperparameters import (
     TransitionRowStats,
     sample_transition_hyperparameters,
@@ -47,26 +45,10 @@ from lfud.segmentation import Segmentation
 _TINY = np.finfo(np.float64).tiny
 
 
-@dataclass(frozen=True)
-class ARHMMSettings:
-    """Sampler settings of one AR-HMM chain (see :class:`ARHMM`)."""
-
-    num_states: int = 12
-    alpha: float = 1.0
-    kappa: float = 25.0
-    alpha_prior: tuple[float, float] = (0.01, 0.01)
-    kappa_prior: tuple[float, float] = (0.01, 0.01)
-    alpha_proposal_variance: float = 2.0
-    kappa_proposal_variance: float = 10.0
-    hyperparameter_mh_iterations: int = 20
-    sample_transition_hyperparameters: bool = False
-    init_window: int = 30
-
-
 class ARHMMChain:
     """One Gibbs chain: ``z`` per sequence, one ``(K, K)`` transition matrix ``pi``, ``K`` emission pairs."""
 
-    def __init__(self, rng: np.random.Generator, data: ARSequences, prior: MNIW, settings: ARHMMSettings) -> None:
+    def __init__(self, rng: np.random.Generator, data: ARSequences, prior: MNIW, settings: ARHMM.Settings) -> None:
         self.rng = rng
         self.data = data
         self.prior = prior
@@ -111,7 +93,8 @@ class ARHMMChain:
         if self.settings.sample_transition_hyperparameters:
             s = self.settings
             self.alpha, self.kappa = sample_transition_hyperparameters(
-                self.rng, self.alpha, self.kappa, TransitionRowStats.from_matrices([self.pi]), s.alpha_prior, s.kappa_prior,
+                self.rng, self.alpha, self.kappa, TransitionRowStats.from_matrices([self.pi]),
+                (s.alpha_prior_shape, s.alpha_prior_rate), (s.kappa_prior_shape, s.kappa_prior_rate),
                 s.alpha_proposal_variance, s.kappa_proposal_variance, s.hyperparameter_mh_iterations,
             )
         self.trace["alpha"].append(self.alpha)
@@ -145,7 +128,7 @@ class ARHMMChain:
         return {"trace": {k: np.array(v) for k, v in self.trace.items()}, "transition_matrix": self.pi.copy()}
 
 
-class ARHMM:
+class ARHMM(SegmenterBase):
     """Fixed-K sticky AR-HMM segmenter, Gibbs sampled (``segmenter=arhmm``).
 
     Args:
@@ -201,60 +184,23 @@ class ARHMM:
         selection_burn_in: float = 0.5,
         selection_samples_per_chain: int = 10,
     ) -> None:
-        self.num_states = num_states
-        self.seed = seed
-        self.num_chains = num_chains
-        self.num_iterations = num_iterations
-        self.ar_order = ar_order
-        self.n_jobs = n_jobs
-        self.progress = progress
-        self.alpha = alpha
-        self.kappa = kappa
-        self.sample_transition_hyperparameters = sample_transition_hyperparameters
-        self.alpha_prior_shape = alpha_prior_shape
-        self.alpha_prior_rate = alpha_prior_rate
-        self.kappa_prior_shape = kappa_prior_shape
-        self.kappa_prior_rate = kappa_prior_rate
-        self.alpha_proposal_variance = alpha_proposal_variance
-        self.kappa_proposal_variance = kappa_proposal_variance
-        self.hyperparameter_mh_iterations = hyperparameter_mh_iterations
-        self.sigma_scale = sigma_scale
-        self.diagonal_sigma_scale = diagonal_sigma_scale
-        self.precision_scale = precision_scale
-        self.dof_offset = dof_offset
-        self.include_junction_differences = include_junction_differences
-        self.difference_ddof = difference_ddof
-        self.init_window = init_window
-        self.affine = affine
-        self.chain_selection = chain_selection
-        self.selection_burn_in = selection_burn_in
-        self.selection_samples_per_chain = selection_samples_per_chain
+        self._store(locals())
 
-    def check_params(self) -> None:
-        """Raise a ConfigError naming the first bad option; needs no data (the apps call it before loading any)."""
-        check_common_options(self)
-        if self.num_states < 1:
-            raise ConfigError(f"num_states must be >= 1, got {self.num_states}")
-        if not self.alpha > 0:
-            raise ConfigError(f"alpha must be > 0, got {self.alpha}")
-        if not self.kappa >= 0:
-            raise ConfigError(f"kappa must be >= 0, got {self.kappa}")
+    #: option -> rule (:meth:`~lfud.plugins.segmenters.base.SegmenterBase.check_params`), beside the shared ones
+    constraints = {
+        **SegmenterBase.constraints,
+        "num_states": (lambda v: v >= 1, "must be >= 1"),
+        "alpha": (lambda v: v > 0, "must be > 0"),
+        "kappa": (lambda v: v >= 0, "must be >= 0"),
+    }
 
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
         """Segment ``(T_i, D)`` sequences into at most ``num_states`` shared labels."""
-        self.check_params()
+        settings = self.settings()  # checked
         data = ARSequences.from_sequences(sequences, self.ar_order, self.affine)
         prior = build_mniw_prior(
             sequences, self.ar_order, self.sigma_scale, self.precision_scale, self.dof_offset,
             self.diagonal_sigma_scale, self.include_junction_differences, self.difference_ddof, self.affine,
-        )
-        settings = ARHMMSettings(
-            num_states=int(self.num_states), alpha=float(self.alpha), kappa=float(self.kappa),
-            alpha_prior=(float(self.alpha_prior_shape), float(self.alpha_prior_rate)),
-            kappa_prior=(float(self.kappa_prior_shape), float(self.kappa_prior_rate)),
-            alpha_proposal_variance=float(self.alpha_proposal_variance), kappa_proposal_variance=float(self.kappa_proposal_variance),
-            hyperparameter_mh_iterations=int(self.hyperparameter_mh_iterations),
-            sample_transition_hyperparameters=bool(self.sample_transition_hyperparameters), init_window=int(self.init_window),
         )
         keep = kept_sweeps(self.chain_selection, self.num_iterations, self.selection_burn_in, self.selection_samples_per_chain)
         start = time.perf_counter()

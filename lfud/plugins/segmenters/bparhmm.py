@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from math import log
 
 import numpy as np
@@ -45,13 +44,13 @@ from lfud.plugins.segmenters.ar_emissions import (
 from lfud.plugins.segmenters.chains import (
     ARSequences,
     build_mniw_prior,
-    check_common_options,
     compact_labels,
     kept_sweeps,
     labels_for_all_steps,
     run_chains,
     select_chain,
 )
+from lfud.plugins.segmenters.base import SegmenterBase, is_number
 from lfud.plugins.segmenters.feature_flips import scaled_emissions, shared_feature_flips
 from lfud.plugins.segmenters.hyperparameters import (
     TransitionRowStats,
@@ -76,39 +75,6 @@ def p_birth(num_unique: int, num_owned: int) -> float:
     return 0.5 if (num_unique >= 1 and num_owned >= 2) else 1.0
 
 
-@dataclass(frozen=True)
-class BPARHMMSettings:
-    """Sampler settings of one chain (see :class:`BPARHMM` for the meaning of each)."""
-
-    alpha: float = 1.0
-    kappa: float = 25.0
-    gamma: float = 5.0
-    ibp_concentration: float = 1.0
-    alpha_prior: tuple[float, float] = (0.01, 0.01)
-    kappa_prior: tuple[float, float] = (0.01, 0.01)
-    gamma_prior: tuple[float, float] = (0.01, 0.01)
-    ibp_concentration_prior: tuple[float, float] = (0.01, 0.01)
-    alpha_proposal_variance: float = 2.0
-    kappa_proposal_variance: float = 10.0
-    hyperparameter_mh_iterations: int = 20
-    sample_transition_hyperparameters: bool = True
-    sample_ibp_mass: bool = True
-    sample_ibp_concentration: bool = False
-    init_blocks: int = 2
-    init_shared_features: int = 0
-    init_window: int = 30
-    birth_proposal: str = "data_driven"
-    birth_window: tuple[int, int] = (15, 100)
-    birth_prior_weight: float = 0.5
-    split_merge: bool = False
-    split_merge_trials: int = 5
-    split_merge_selection: str = "uniform"
-    anneal: str = "none"
-    anneal_start: int = 50
-    anneal_end: int = 500
-    unique_z_moves: bool = False
-
-
 class BPARHMMChain:
     """State and moves of one BP-AR-HMM Markov chain.
 
@@ -122,7 +88,7 @@ class BPARHMMChain:
     the IBP prior invariant).
     """
 
-    def __init__(self, rng: np.random.Generator, data: ARSequences, prior: MNIW, settings: BPARHMMSettings, emissions: ARGaussianEmissions | None = None) -> None:
+    def __init__(self, rng: np.random.Generator, data: ARSequences, prior: MNIW, settings: BPARHMM.Settings, emissions: ARGaussianEmissions | None = None) -> None:
         self.rng = rng
         self.data = data
         self.prior = prior
@@ -287,7 +253,7 @@ class BPARHMMChain:
         if self.settings.birth_proposal == "prior":
             return None
         steps = self.data.num_steps(i)
-        low, high = self.settings.birth_window
+        low, high = self.settings.birth_window_min, self.settings.birth_window_max
         low, high = min(low, steps), min(high, steps)
         length = int(self.rng.integers(low, high + 1))
         start = int(self.data.offsets[i]) + int(self.rng.integers(0, steps - length + 1))
@@ -550,15 +516,15 @@ class BPARHMMChain:
         s = self.settings
         n_seq = self.data.num_sequences
         if s.sample_ibp_concentration:
-            self.c = sample_ibp_concentration(self.rng, self.c, self.gamma, self.features, s.ibp_concentration_prior, 2.0, 10)
+            self.c = sample_ibp_concentration(self.rng, self.c, self.gamma, self.features, (s.ibp_concentration_prior_shape, s.ibp_concentration_prior_rate), 2.0, 10)
         if s.sample_ibp_mass:
-            self.gamma = sample_ibp_mass(self.rng, self.num_features, n_seq, self.c, s.gamma_prior)
+            self.gamma = sample_ibp_mass(self.rng, self.num_features, n_seq, self.c, (s.gamma_prior_shape, s.gamma_prior_rate))
         if s.sample_transition_hyperparameters:
             owned = [np.flatnonzero(self.features[i]) for i in range(n_seq)]
             pis = [self._transition_matrix(i, st) for i, st in enumerate(owned)]
             stats = TransitionRowStats.from_matrices(pis)
             self.alpha, self.kappa = sample_transition_hyperparameters(
-                self.rng, self.alpha, self.kappa, stats, s.alpha_prior, s.kappa_prior,
+                self.rng, self.alpha, self.kappa, stats, (s.alpha_prior_shape, s.alpha_prior_rate), (s.kappa_prior_shape, s.kappa_prior_rate),
                 s.alpha_proposal_variance, s.kappa_proposal_variance, s.hyperparameter_mh_iterations,
             )
             self._rescale_eta(owned, pis)
@@ -595,7 +561,7 @@ class BPARHMMChain:
         }
 
 
-class BPARHMM:
+class BPARHMM(SegmenterBase):
     """Beta-process AR-HMM segmenter (``segmenter=bparhmm``); MCMC as in Fox et al. 2009/2014.
 
     Args:
@@ -731,122 +697,37 @@ class BPARHMM:
         selection_burn_in: float = 0.5,
         selection_samples_per_chain: int = 10,
     ) -> None:
-        self.seed = seed
-        self.num_chains = num_chains
-        self.num_iterations = num_iterations
-        self.ar_order = ar_order
-        self.n_jobs = n_jobs
-        self.progress = progress
-        self.alpha = alpha
-        self.kappa = kappa
-        self.gamma = gamma
-        self.ibp_concentration = ibp_concentration
-        self.alpha_prior_shape = alpha_prior_shape
-        self.alpha_prior_rate = alpha_prior_rate
-        self.kappa_prior_shape = kappa_prior_shape
-        self.kappa_prior_rate = kappa_prior_rate
-        self.gamma_prior_shape = gamma_prior_shape
-        self.gamma_prior_rate = gamma_prior_rate
-        self.ibp_concentration_prior_shape = ibp_concentration_prior_shape
-        self.ibp_concentration_prior_rate = ibp_concentration_prior_rate
-        self.alpha_proposal_variance = alpha_proposal_variance
-        self.kappa_proposal_variance = kappa_proposal_variance
-        self.hyperparameter_mh_iterations = hyperparameter_mh_iterations
-        self.sample_transition_hyperparameters = sample_transition_hyperparameters
-        self.sample_ibp_mass = sample_ibp_mass
-        self.sample_ibp_concentration = sample_ibp_concentration
-        self.sigma_scale = sigma_scale
-        self.diagonal_sigma_scale = diagonal_sigma_scale
-        self.precision_scale = precision_scale
-        self.dof_offset = dof_offset
-        self.include_junction_differences = include_junction_differences
-        self.difference_ddof = difference_ddof
-        self.init_blocks = init_blocks
-        self.init_shared_features = init_shared_features
-        self.init_window = init_window
-        self.affine = affine
-        self.birth_proposal = birth_proposal
-        self.birth_window_min = birth_window_min
-        self.birth_window_max = birth_window_max
-        self.birth_prior_weight = birth_prior_weight
-        self.split_merge = split_merge
-        self.split_merge_trials = split_merge_trials
-        self.split_merge_selection = split_merge_selection
-        self.anneal = anneal
-        self.anneal_start = anneal_start
-        self.anneal_end = anneal_end
-        self.unique_z_moves = unique_z_moves
-        self.chain_selection = chain_selection
-        self.selection_burn_in = selection_burn_in
-        self.selection_samples_per_chain = selection_samples_per_chain
+        self._store(locals())
 
-    def _settings(self) -> BPARHMMSettings:
-        if self.birth_proposal not in ("data_driven", "prior"):
-            raise ConfigError(f"birth_proposal must be 'data_driven' or 'prior', got {self.birth_proposal!r}")
+    #: option -> rule (:meth:`~lfud.plugins.segmenters.base.SegmenterBase.check_params`), beside the shared ones
+    constraints = {
+        **SegmenterBase.constraints,
+        "birth_proposal": (lambda v: v in ("data_driven", "prior"), "must be 'data_driven' or 'prior'"),
+        "split_merge_trials": (lambda v: v >= 0, "must be >= 0"),
+        "split_merge_selection": (lambda v: v in SELECTIONS, f"must be one of {SELECTIONS}"),
+        "anneal": (lambda v: v in ("none", "linear"), "must be 'none' or 'linear'"),
+        "birth_prior_weight": (lambda v: 0.0 <= v < 1.0, "must be in [0, 1)"),
+        **{name: (lambda v: is_number(v) and v > 0, "must be a number > 0") for name in ("alpha", "kappa", "gamma", "ibp_concentration")},
+    }
+
+    def _check_together(self) -> None:
         if not 1 <= self.birth_window_min <= self.birth_window_max:
             raise ConfigError(f"need 1 <= birth_window_min <= birth_window_max, got {self.birth_window_min}, {self.birth_window_max}")
-        if self.split_merge_trials < 0:
-            raise ConfigError(f"split_merge_trials must be >= 0, got {self.split_merge_trials}")
-        if self.split_merge_selection not in SELECTIONS:
-            raise ConfigError(f"split_merge_selection must be one of {SELECTIONS}, got {self.split_merge_selection!r}")
-        if self.anneal not in ("none", "linear"):
-            raise ConfigError(f"anneal must be 'none' or 'linear', got {self.anneal!r}")
         if self.anneal != "none":
             if not 0 <= self.anneal_start < self.anneal_end:
                 raise ConfigError(f"need 0 <= anneal_start < anneal_end, got {self.anneal_start}, {self.anneal_end}")
             if self.anneal_end >= self.num_iterations:
                 raise ConfigError(f"anneal_end ({self.anneal_end}) must be below num_iterations ({self.num_iterations}): "
                                  "annealed split-merge is not a valid MCMC until the inverse temperature reaches 1")
-        if not 0.0 <= self.birth_prior_weight < 1.0:
-            raise ConfigError(f"birth_prior_weight must be in [0, 1), got {self.birth_prior_weight}")
-        for name in ("alpha", "kappa", "gamma", "ibp_concentration"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not value > 0:
-                raise ConfigError(f"{name} must be a number > 0, got {value!r}")
-        return BPARHMMSettings(
-            alpha=float(self.alpha),
-            kappa=float(self.kappa),
-            gamma=float(self.gamma),
-            ibp_concentration=float(self.ibp_concentration),
-            alpha_prior=(float(self.alpha_prior_shape), float(self.alpha_prior_rate)),
-            kappa_prior=(float(self.kappa_prior_shape), float(self.kappa_prior_rate)),
-            gamma_prior=(float(self.gamma_prior_shape), float(self.gamma_prior_rate)),
-            ibp_concentration_prior=(float(self.ibp_concentration_prior_shape), float(self.ibp_concentration_prior_rate)),
-            alpha_proposal_variance=float(self.alpha_proposal_variance),
-            kappa_proposal_variance=float(self.kappa_proposal_variance),
-            hyperparameter_mh_iterations=int(self.hyperparameter_mh_iterations),
-            sample_transition_hyperparameters=bool(self.sample_transition_hyperparameters),
-            sample_ibp_mass=bool(self.sample_ibp_mass),
-            sample_ibp_concentration=bool(self.sample_ibp_concentration),
-            init_blocks=int(self.init_blocks),
-            init_shared_features=int(self.init_shared_features),
-            init_window=int(self.init_window),
-            birth_proposal=self.birth_proposal,
-            birth_window=(int(self.birth_window_min), int(self.birth_window_max)),
-            birth_prior_weight=float(self.birth_prior_weight),
-            split_merge=bool(self.split_merge),
-            split_merge_trials=int(self.split_merge_trials),
-            split_merge_selection=self.split_merge_selection,
-            anneal=self.anneal,
-            anneal_start=int(self.anneal_start),
-            anneal_end=int(self.anneal_end),
-            unique_z_moves=bool(self.unique_z_moves),
-        )
-
-    def check_params(self) -> None:
-        """Raise a ConfigError naming the first bad option; needs no data (the apps call it before loading any)."""
-        check_common_options(self)
-        self._settings()
 
     def segment(self, sequences: Sequence[np.ndarray]) -> Segmentation:
         """Segment ``(T_i, D)`` sequences into labels shared across sequences (see class docstring)."""
-        self.check_params()
+        settings = self.settings()  # checked
         data = ARSequences.from_sequences(sequences, self.ar_order, self.affine)
         prior = build_mniw_prior(
             sequences, self.ar_order, self.sigma_scale, self.precision_scale, self.dof_offset,
             self.diagonal_sigma_scale, self.include_junction_differences, self.difference_ddof, self.affine,
         )
-        settings = self._settings()
         keep = kept_sweeps(self.chain_selection, self.num_iterations, self.selection_burn_in, self.selection_samples_per_chain)
         start = time.perf_counter()
         results = run_chains(BPARHMMChain, {"data": data, "prior": prior, "settings": settings}, self.seed, self.num_chains, self.num_iterations, self.n_jobs, self.progress, keep)

@@ -20,13 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from lfud.errors import ConfigError
 from lfud.metrics import hamming_distance
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     first_difference_covariance,
     lagged_regressors,
 )
+from lfud.plugins.segmenters.base import SegmenterBase, check_options
 from lfud.segmentation import SequenceError
 from lfud.workers import run_in_workers
 
@@ -110,22 +110,8 @@ def validate_sequences(sequences: Sequence[np.ndarray], order: int) -> list[np.n
 
 
 def check_prior_scaling(sigma_scale: float, precision_scale: float, dof_offset: float) -> None:
-    """The options of :func:`build_mniw_prior` that need no data."""
-    if dof_offset <= 1:
-        raise ConfigError(f"dof_offset must be > 1 so that E[Sigma] exists, got {dof_offset}")
-    for name, value in (("sigma_scale", sigma_scale), ("precision_scale", precision_scale)):
-        if not value > 0:
-            raise ConfigError(f"{name} must be > 0, got {value}")
-
-
-def check_common_options(segmenter: Any) -> None:
-    """The options the AR-HMM and the BP-AR-HMM share, checked without data (their ``check_params``):
-    chain counts, AR order, prior scaling, chain selection."""
-    check_chain_counts(segmenter.num_chains, segmenter.num_iterations, segmenter.n_jobs)
-    if segmenter.ar_order < 1:
-        raise ConfigError(f"ar_order must be >= 1, got {segmenter.ar_order}")
-    check_prior_scaling(segmenter.sigma_scale, segmenter.precision_scale, segmenter.dof_offset)
-    kept_sweeps(segmenter.chain_selection, segmenter.num_iterations, segmenter.selection_burn_in, segmenter.selection_samples_per_chain)
+    """The options of :func:`build_mniw_prior` that need no data (their rules: :attr:`SegmenterBase.constraints`)."""
+    check_options(SegmenterBase.constraints, dof_offset=dof_offset, sigma_scale=sigma_scale, precision_scale=precision_scale)
 
 
 def build_mniw_prior(
@@ -235,9 +221,7 @@ def run_one_chain(
 
 def check_chain_counts(num_chains: int, num_iterations: int, n_jobs: int) -> None:
     """The counts of :func:`run_chains`: each at least 1."""
-    for name, value in (("num_chains", num_chains), ("num_iterations", num_iterations), ("n_jobs", n_jobs)):
-        if value < 1:
-            raise ConfigError(f"{name} must be >= 1, got {value}")
+    check_options(SegmenterBase.constraints, num_chains=num_chains, num_iterations=num_iterations, n_jobs=n_jobs)
 
 
 def run_chains(
@@ -266,22 +250,14 @@ def run_chains(
     return run_in_workers(jobs, n_jobs)
 
 
-#: the rules of :func:`select_chain`
-CHAIN_SELECTIONS = ("log_likelihood", "min_expected_hamming")
-
-
 def kept_sweeps(rule: str, num_iterations: int, burn_in: float, samples_per_chain: int) -> np.ndarray:
     """0-based sweeps at which each chain's labels are kept for :func:`select_chain`'s ``rule``: none for
     ``"log_likelihood"``; for ``"min_expected_hamming"`` ``samples_per_chain`` evenly spaced sweeps
     after the first ``burn_in`` fraction, the last sweep always among them."""
-    if rule not in CHAIN_SELECTIONS:
-        raise ConfigError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {rule!r}")
+    check_options(SegmenterBase.constraints, chain_selection=rule)
     if rule == "log_likelihood":
         return np.zeros(0, dtype=np.int64)
-    if not 0.0 <= burn_in < 1.0:
-        raise ConfigError(f"selection_burn_in must be in [0, 1), got {burn_in}")
-    if samples_per_chain < 1:
-        raise ConfigError(f"selection_samples_per_chain must be >= 1, got {samples_per_chain}")
+    check_options(SegmenterBase.constraints, selection_burn_in=burn_in, selection_samples_per_chain=samples_per_chain)
     first = int(burn_in * num_iterations)
     return np.unique(np.linspace(num_iterations - 1, first, samples_per_chain).round().astype(np.int64))
 
@@ -317,8 +293,7 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
       a test set at random, here every sample is scored against all others, so the choice is
       deterministic).
     """
-    if rule not in CHAIN_SELECTIONS:
-        raise ConfigError(f"chain_selection must be one of {CHAIN_SELECTIONS}, got {rule!r}")
+    check_options(SegmenterBase.constraints, chain_selection=rule)
     if rule == "log_likelihood":
         finals = np.array([r.final_log_likelihood for r in results])
         c = int(np.argmax(finals))
