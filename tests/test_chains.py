@@ -159,3 +159,20 @@ def _running(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:
         return False
+
+
+@pytest.mark.parametrize("segmenter_class", [BPARHMM, ARHMM])
+def test_settings_type_is_the_constructor_signature_and_is_picklable(segmenter_class):
+    """``cls.Settings`` has the constructor's arguments with their defaults (one declaration), a number gets
+    its annotated type (a Hydra override ``kappa=30`` is an int), and it pickles for the worker processes."""
+    import dataclasses
+    import inspect
+    import pickle
+
+    fields = {f.name: f.default for f in dataclasses.fields(segmenter_class.Settings)}
+    assert fields == {n: p.default for n, p in inspect.signature(segmenter_class).parameters.items()}
+    settings = segmenter_class(kappa=30, num_chains=2).settings()
+    assert type(settings.kappa) is float and settings.kappa == 30.0 and settings.num_chains == 2
+    assert pickle.loads(pickle.dumps(settings)) == settings
+    with pytest.raises(ValueError, match="num_iterations must be >= 1, got 'x'"):  # not a TypeError from comparing
+        segmenter_class(num_iterations="x").settings()
