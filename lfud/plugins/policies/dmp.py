@@ -277,6 +277,182 @@ class _RBFForcing(_BasisForcing):
         return act / act.sum(axis=1, keepdims=True)
 
 
+# --------------------------------------------------------------------------------------------
+# Integrators: one sub-step of ``h = dt / integrate_iter`` (``a_h = h / τ``) of each part of the DMP,
+# given the forcing contribution ``c = K s (f - e0)`` of that sub-step
+# --------------------------------------------------------------------------------------------
+
+
+class _StepGains:
+    """What every sub-step needs: gains ``K``, ``D``, ``a_h = h / τ`` and the implicit step's ``1 + a_h D + a_h² K``."""
+
+    def __init__(self, K: float, D: float, a_h: float):
+        self.K, self.D, self.a_h = K, D, a_h
+        self.den = 1.0 + a_h * D + a_h * a_h * K
+
+
+def _implicit_linear_step(x: np.ndarray, V: np.ndarray, g: np.ndarray, c: np.ndarray, k: _StepGains) -> tuple[np.ndarray, np.ndarray]:
+    """Backward Euler on ``τ V̇ = K (g - x) - D V + c``, ``τ ẋ = V``: linear, so a closed-form solve."""
+    V = (V + k.a_h * (k.K * (g - x) + c)) / k.den
+    return x + k.a_h * V, V
+
+
+def _explicit_linear_step(x: np.ndarray, V: np.ndarray, g: np.ndarray, c: np.ndarray, k: _StepGains) -> tuple[np.ndarray, np.ndarray]:
+    """Niekum's forward Euler: the position advances with the old velocity."""
+    acc = k.K * (g - x) - k.D * V + c
+    return x + k.a_h * V, V + k.a_h * acc
+
+
+def _implicit_rotation_step(q: np.ndarray, eta: np.ndarray, g: list[float], c: np.ndarray, k: _StepGains) -> tuple[np.ndarray, np.ndarray]:
+    """Backward Euler on the sphere: solve ``η' (1 + a_h D) = η + a_h (K e(q') + c)`` with ``q' = exp(a_h η' / 2) ∗ q``.
+
+    Newton steps whose Jacobian is the linearisation ``e(q') ≈ e(q) - a_h η'`` (exact about a fixed axis);
+    ``q`` ``(4,)``, ``η`` ``(3,)``, ``g`` the goal quaternion as 4 floats.
+    """
+    err = _rotvec_of_error(g, q.tolist())
+    base = eta + k.a_h * c
+    q_list = q.tolist()
+    eta_new = (base + k.a_h * k.K * err) / k.den
+    for _ in range(_ORIENTATION_NEWTON_STEPS):
+        q_new = _rotate((k.a_h * eta_new).tolist(), q_list)
+        residual = eta_new * (1.0 + k.a_h * k.D) - base - k.a_h * k.K * _rotvec_of_error(g, q_new.tolist())
+        eta_new = eta_new - residual / k.den
+        if np.abs(residual).max() < 1e-14:
+            break
+    return _rotate((k.a_h * eta_new).tolist(), q_list), eta_new
+
+
+def _explicit_rotation_step(q: np.ndarray, eta: np.ndarray, g: list[float], c: np.ndarray, k: _StepGains) -> tuple[np.ndarray, np.ndarray]:
+    """Forward Euler on the sphere: ``q`` turns by the old ``η``, then ``η`` takes the old acceleration."""
+    acc = k.K * _rotvec_of_error(g, q.tolist()) - k.D * eta + c
+    return _rotate((k.a_h * eta).tolist(), q.tolist()), eta + k.a_h * acc
+
+
+class _Integrator:
+    """An integration scheme: its sub-step of the linear and of the quaternion system, and where in a
+    sub-step the forcing term and phase are evaluated (``forcing_time``: 1 its end, 0 its start)."""
+
+    def __init__(self, linear_step, rotation_step, forcing_time: int):
+        self.linear_step, self.rotation_step, self.forcing_time = linear_step, rotation_step, forcing_time
+
+
+_INTEGRATORS = {
+    "implicit": _Integrator(_implicit_linear_step, _implicit_rotation_step, forcing_time=1),
+    "explicit": _Integrator(_explicit_linear_step, _explicit_rotation_step, forcing_time=0),
+}
+
+# --------------------------------------------------------------------------------------------
+# Orientation models: the parts a pose's DMP is made of, rolled out step by step
+# --------------------------------------------------------------------------------------------
+
+
+class _LinearPart:
+    """Independent DMP dimensions ``x`` ``(n,)`` with ``V = τ ẋ``, towards ``g`` ``(n,)``.
+
+    ``force`` ``(n_sub_f, n)``: ``K s (f - (g - x0))`` on the forcing grid; past it ``-K s (g - x0)``; ``V0`` ``(n,)`` ``τ ẋ0``.
+    Records ``x`` and ``V`` into ``(n_out, n)`` arrays.
+    """
+
+    def __init__(self, x0: np.ndarray, g: np.ndarray, V0: np.ndarray, force: np.ndarray, n_out: int):
+        self.x, self.g, self.V = x0.copy(), g, V0
+        self.delta = g - x0
+        self.force = force
+        self.xs, self.Vs = np.empty((n_out, x0.size)), np.empty((n_out, x0.size))
+        self.xs[0], self.Vs[0] = self.x, self.V
+
+    def step(self, integrator: _Integrator, k: _StepGains, j: int | None, s: float | None) -> None:
+        c = self.force[j] if j is not None else -k.K * s * self.delta
+        self.x, self.V = integrator.linear_step(self.x, self.V, self.g, c, k)
+
+    def record(self, i: int) -> None:
+        self.xs[i], self.Vs[i] = self.x, self.V
+
+
+class _RotationPart:
+    """Ude et al.'s quaternion DMP: ``q`` ``(4,)`` with ``η = τ ω`` ``(3,)``, towards ``g`` ``(4,)``, error
+    ``e = 2 log(g ∗ q̄)``. ``force_f`` ``(n_sub_f, 3)``: ``f_o`` on the forcing grid, ``Ks`` ``(n_sub_f, 1)``: ``K s``;
+    a sub-step's forcing contribution is ``K s (f_o - e0)`` there and ``-K s e0`` past it."""
+
+    def __init__(self, q0: np.ndarray, g: np.ndarray, eta0: np.ndarray, force_f: np.ndarray, Ks: np.ndarray, n_out: int):
+        self.q, self.g, self.eta = q0.copy(), g, eta0
+        self.g_list = g.tolist()
+        self.e0 = quat_to_rotvec(quat_multiply(g, quat_conjugate(q0)))
+        self.force = Ks * (force_f - self.e0)
+        self.qs, self.etas = np.empty((n_out, 4)), np.empty((n_out, 3))
+        self.qs[0], self.etas[0] = self.q, self.eta
+
+    def step(self, integrator: _Integrator, k: _StepGains, j: int | None, s: float | None) -> None:
+        c = self.force[j] if j is not None else -k.K * s * self.e0
+        self.q, self.eta = integrator.rotation_step(self.q, self.eta, self.g_list, c, k)
+
+    def record(self, i: int) -> None:
+        self.qs[i], self.etas[i] = self.q, self.eta
+
+
+class _ComponentsModel:
+    """``"components"``: the quaternion's four components are four more linear dimensions (renormalised on output).
+
+    Args (both models): ``start``/``goal`` ``(7,)`` poses, ``velocity0`` ``(7,)`` ``ẋ0``, ``tau`` (s), ``Ks`` ``(n_sub_f, 1)`` ``K s``
+    and ``f`` ``(n_sub_f, n_force)`` on the forcing grid, ``n_out`` the most plan samples.
+    """
+
+    def __init__(self, start: np.ndarray, goal: np.ndarray, velocity0: np.ndarray, tau: float, Ks: np.ndarray, f: np.ndarray, n_out: int):
+        x0 = start.copy()
+        self.linear = _LinearPart(x0, goal, tau * velocity0, Ks * (f - (goal - x0)), n_out)
+
+    def step(self, integrator: _Integrator, k: _StepGains, j: int | None, s: float | None) -> None:
+        self.linear.step(integrator, k, j, s)
+
+    def record(self, i: int) -> None:
+        self.linear.record(i)
+
+    def distance_to_goal(self) -> np.ndarray:
+        """``(7,)`` |pose - goal| of the pose the plan will output (quaternion renormalised)."""
+        x_out = self.linear.x.copy()
+        x_out[3:] /= math.sqrt(x_out[3:] @ x_out[3:])
+        return np.abs(x_out - self.linear.g)
+
+    def trajectory(self, n: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(n, 7)`` poses and pose-component derivatives of the first ``n`` samples."""
+        poses = self.linear.xs[:n].copy()
+        poses[:, 3:] = normalize_quaternions(poses[:, 3:])
+        return poses, self.linear.Vs[:n] / tau
+
+
+class _QuaternionModel:
+    """``"quaternion"``: position as three linear dimensions, orientation as Ude et al.'s quaternion DMP."""
+
+    def __init__(self, start: np.ndarray, goal: np.ndarray, velocity0: np.ndarray, tau: float, Ks: np.ndarray, f: np.ndarray, n_out: int):
+        x0, q0 = start[:3].copy(), start[3:].copy()
+        self.linear = _LinearPart(x0, goal[:3], tau * velocity0[:3], Ks * (f[:, :3] - (goal[:3] - x0)), n_out)
+        omega0 = 2.0 * quat_multiply(velocity0[3:], quat_conjugate(q0))[:3]  # ω = 2 q̇ ∗ q̄
+        self.rotation = _RotationPart(q0, goal[3:], tau * omega0, f[:, 3:], Ks, n_out)
+
+    def step(self, integrator: _Integrator, k: _StepGains, j: int | None, s: float | None) -> None:
+        self.linear.step(integrator, k, j, s)
+        self.rotation.step(integrator, k, j, s)
+
+    def record(self, i: int) -> None:
+        self.linear.record(i)
+        self.rotation.record(i)
+
+    def distance_to_goal(self) -> np.ndarray:
+        """``(7,)`` |pose - goal|, the goal quaternion taken in the plan's hemisphere."""
+        q, gq = self.rotation.q, self.rotation.g
+        gq_here = gq if q @ gq >= 0 else -gq
+        return np.abs(np.concatenate([self.linear.x - self.linear.g, q - gq_here]))
+
+    def trajectory(self, n: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(n, 7)`` poses and pose-component derivatives (``q̇ = ½ ω ∗ q``) of the first ``n`` samples."""
+        quats = self.rotation.qs[:n]
+        omega = self.rotation.etas[:n] / tau
+        q_dot = 0.5 * quat_multiply(np.concatenate([omega, np.zeros((n, 1))], axis=1), quats)
+        return np.concatenate([self.linear.xs[:n], quats], axis=1), np.concatenate([self.linear.Vs[:n] / tau, q_dot], axis=1)
+
+
+_ORIENTATION_MODELS = {"components": _ComponentsModel, "quaternion": _QuaternionModel}
+
+
 def _whole_in(value: float, low: int, high: int) -> bool:
     """``value`` is a whole number in ``low..high``: an int, or a float without a fraction when the policy is
     built in Python (from a config or ``library.json``, :func:`lfud.errors.check_option_types` refuses a float
@@ -474,50 +650,24 @@ class DMPPolicy:
         if velocity0.shape != (7,) or not np.all(np.isfinite(velocity0)):
             raise ValueError(f"start_velocity must be a finite (7,) array, got {start_velocity!r}")
 
+        integrator = _INTEGRATORS[self.integrator]
         thr = np.broadcast_to(np.asarray(self.goal_threshold, dtype=np.float64), (7,))
         checked = thr > 0
         n_steps_max = int(math.ceil(self.max_duration_factor * tau / dt - 1e-9))
         n_steps_min = int(math.ceil(tau / dt - 1e-9))
         n_iter = int(self.integrate_iter)
         h = dt / n_iter
-        K, D = float(self.K), self.damping
-        implicit = self.integrator == "implicit"
-        quaternion = self.orientation == "quaternion"
+        gains = _StepGains(float(self.K), self.damping, h / tau)
 
-        # Forcing term and phase on the sub-step grid while u <= 1 (beyond, f = 0). The implicit
-        # step uses the sub-step's end time, the explicit one its start time.
+        # Phase s and forcing term f on the sub-step grid while u <= 1 (beyond, f = 0), at each sub-step's
+        # end (implicit) or start (explicit); past the grid only the phase decays, by ``decay`` a sub-step.
         n_sub_f = int(math.floor(tau / h + 1e-9)) + 1
-        t_sub = h * (np.arange(n_sub_f) + (1 if implicit else 0))
+        t_sub = h * (np.arange(n_sub_f) + integrator.forcing_time)
         s_sub = phase(t_sub, tau)
         f_sub = self.forcing_(t_sub / tau)
         decay = math.exp(-ALPHA_PHASE * h / tau)
+        model = _ORIENTATION_MODELS[self.orientation](start, goal, velocity0, tau, gains.K * s_sub[:, None], f_sub, n_steps_max + 1)
 
-        n_lin = 3 if quaternion else 7
-        x = start[:n_lin].copy()
-        g = goal[:n_lin]
-        delta = g - x
-        V = tau * velocity0[:n_lin]
-        if quaternion:
-            q, gq = start[3:].copy(), goal[3:]
-            gq_list = gq.tolist()
-            e0 = quat_to_rotvec(quat_multiply(gq, quat_conjugate(q)))
-            omega0 = 2.0 * quat_multiply(velocity0[3:], quat_conjugate(q))[:3]
-            eta = tau * omega0
-        else:
-            e0 = None
-        # Forcing contributions K s (f - (g - x0)) per sub-step, vectorised over the grid.
-        force_lin = K * s_sub[:, None] * (f_sub[:, :n_lin] - delta)
-        force_rot = K * s_sub[:, None] * (f_sub[:, 3:] - e0) if quaternion else None
-        a_h = h / tau
-        den = 1.0 + a_h * D + a_h * a_h * K
-
-        out_lin = np.empty((n_steps_max + 1, n_lin))
-        out_vel = np.empty((n_steps_max + 1, n_lin))
-        out_lin[0], out_vel[0] = x, V / tau
-        if quaternion:
-            out_q = np.empty((n_steps_max + 1, 4))
-            out_eta = np.empty((n_steps_max + 1, 3))
-            out_q[0], out_eta[0] = q, eta
         at_goal = False
         j = 0  # sub-step counter
         s_j = float(s_sub[-1]) * decay  # phase once past the precomputed grid
@@ -525,70 +675,20 @@ class DMPPolicy:
         while k < n_steps_max:
             for _ in range(n_iter):
                 if j < n_sub_f:
-                    c_lin = force_lin[j]
-                    c_rot = force_rot[j] if quaternion else None
+                    model.step(integrator, gains, j, None)
                 else:
-                    c_lin = -K * s_j * delta
-                    c_rot = -K * s_j * e0 if quaternion else None
+                    model.step(integrator, gains, None, s_j)
                     s_j *= decay
-                if implicit:
-                    V = (V + a_h * (K * (g - x) + c_lin)) / den
-                    x = x + a_h * V
-                else:
-                    acc = K * (g - x) - D * V + c_lin
-                    x = x + a_h * V
-                    V = V + a_h * acc
-                if quaternion:
-                    err = _rotvec_of_error(gq_list, q.tolist())
-                    if implicit:
-                        # Backward Euler on the sphere: solve eta' (1 + a_h D) = eta + a_h (K e(q') + c)
-                        # with q' = exp(a_h eta' / 2) ∗ q by Newton steps whose Jacobian is the
-                        # linearisation e(q') ≈ e(q) - a_h eta' (exact about a fixed axis).
-                        base = eta + a_h * c_rot
-                        q_list = q.tolist()
-                        eta_new = (base + a_h * K * err) / den
-                        for _ in range(_ORIENTATION_NEWTON_STEPS):
-                            q_new = _rotate((a_h * eta_new).tolist(), q_list)
-                            residual = eta_new * (1.0 + a_h * D) - base - a_h * K * _rotvec_of_error(gq_list, q_new.tolist())
-                            eta_new = eta_new - residual / den
-                            if np.abs(residual).max() < 1e-14:
-                                break
-                        eta = eta_new
-                        q = _rotate((a_h * eta).tolist(), q_list)
-                    else:
-                        acc_r = K * err - D * eta + c_rot
-                        q = _rotate((a_h * eta).tolist(), q.tolist())
-                        eta = eta + a_h * acc_r
                 j += 1
             k += 1
-            out_lin[k], out_vel[k] = x, V / tau
-            if quaternion:
-                out_q[k], out_eta[k] = q, eta
-            if k >= n_steps_min:
-                if quaternion:
-                    gq_here = gq if q @ gq >= 0 else -gq
-                    dist = np.abs(np.concatenate([x - g, q - gq_here]))
-                else:
-                    # Check the quaternion the plan will output (renormalised).
-                    x_out = x.copy()
-                    x_out[3:] /= math.sqrt(x_out[3:] @ x_out[3:])
-                    dist = np.abs(x_out - g)
-                if np.all(dist[checked] <= thr[checked]):
-                    at_goal = True
-                    break
+            model.record(k)
+            if k >= n_steps_min and np.all(model.distance_to_goal()[checked] <= thr[checked]):
+                at_goal = True
+                break
 
         n = k + 1
         times = dt * np.arange(n)
-        if quaternion:
-            quats = out_q[:n]
-            omega = out_eta[:n] / tau
-            q_dot = 0.5 * quat_multiply(np.concatenate([omega, np.zeros((n, 1))], axis=1), quats)
-            poses = np.concatenate([out_lin[:n], quats], axis=1)
-            velocities = np.concatenate([out_vel[:n], q_dot], axis=1)
-        else:
-            poses = out_lin[:n].copy()
-            poses[:, 3:] = normalize_quaternions(poses[:, 3:])
-            velocities = out_vel[:n].copy()
+        poses, velocities = model.trajectory(n, tau)
         gripper = None if self.gripper_ is None else np.interp(times / tau, self.u_, self.gripper_)
         return Plan(times=times, poses=poses, velocities=velocities, gripper=gripper, at_goal=at_goal)
 
