@@ -161,10 +161,6 @@ class MujocoBackend:
         b = self.index_.marker_body
         return self._torso_pose(self.data_.xpos[b], self.data_.xmat[b])
 
-    def pen_tip_position(self) -> np.ndarray:
-        """``(3,)`` the marker's tip in the torso frame (m)."""
-        return self._torso_pose(self.data_.site_xpos[self.index_.pen_tip_site], np.eye(3))[:3]
-
     @property
     def marker_attached(self) -> bool:
         return bool(self._attached)
@@ -194,6 +190,20 @@ class MujocoBackend:
         contacts, grasp and release events and tracking errors, one entry per trajectory point.
         """
         self._require_reset()
+        traj = self._checked_trajectory(trajectory, rate_hz)
+        gripper_cmd = np.clip(traj[:, 7], 0.0, 1.0)
+        controller = _JointController(self, self._hold_qpos)
+        record = _ExecutionRecord(traj.shape[0])
+        for k in range(traj.shape[0]):
+            contact_point = controller.step(traj[k, :7], self._finger_target(gripper_cmd[k]), probe=self._pen_board_contact)
+            self._grasp_or_release(k, gripper_cmd[k], record)
+            self._pen_contact(k, contact_point, record)
+            self._measure(k, traj[k, :7], record)
+        self._hold_qpos = controller.hold_qpos()
+        return record.log(self.control_rate_hz, traj)
+
+    def _checked_trajectory(self, trajectory: np.ndarray, rate_hz: float | None) -> np.ndarray:
+        """``trajectory`` as a float ``(N, 8)`` array, ``N >= 1``, all finite, to be executed at this backend's rate."""
         traj = np.asarray(trajectory, dtype=np.float64)
         if traj.ndim != 2 or traj.shape[1] != len(ARM_JOINTS) + 1 or traj.shape[0] == 0:
             raise ValueError(f"trajectory must be (N, {len(ARM_JOINTS) + 1}) joint positions + gripper with N >= 1, got {traj.shape}")
@@ -201,108 +211,52 @@ class MujocoBackend:
             raise ValueError("trajectory contains NaN or inf")
         if rate_hz is not None and abs(rate_hz - self.control_rate_hz) > 1e-9:
             raise ValueError(f"this backend executes at its control rate {self.control_rate_hz} Hz, got rate_hz={rate_hz}")
-        m, d, idx = self.model_, self.data_, self.index_
-        n = traj.shape[0]
-        substeps = int(round(1.0 / (self.control_rate_hz * self.physics_timestep)))
-        # Held joints (torso, head, right arm, laser) are 3x stiffer than the left arm, so the
-        # arm's reaction forces move the torso frame by micrometres only.
-        omega = np.full(len(idx.robot_dof), 3 * 2 * np.pi * self.control_bandwidth_hz)
-        moving = np.isin(idx.robot_qpos, np.concatenate([idx.arm_qpos, idx.gripper_qpos]))
-        omega[moving] = 2 * np.pi * self.control_bandwidth_hz
-        gripper_cmd = np.clip(traj[:, 7], 0.0, 1.0)
+        return traj
 
-        joints = np.zeros((n, 7))
-        gripper = np.zeros(n)
-        tools = np.zeros((n, 7))
-        attached = np.zeros(n, dtype=bool)
-        err = np.zeros(n)
-        contact_steps: list[int] = []
-        contact_points: list[np.ndarray] = []
-        events: list[tuple[int, str]] = []
-        grasp_step, release_steps = -1, []
-        lift = 0.0
-        in_contact = False
+    def _finger_target(self, opening: float) -> float:
+        """Finger joint angle (rad) for a gripper opening in ``[0, 1]``: the fingers stop at the marker's width while it is held."""
+        finger = opening * GRIPPER_OPEN_ANGLE
+        if self._attached:
+            finger = max(finger, GRIPPER_ON_MARKER_ANGLE)
+        return finger
 
-        prev_arm = d.qpos[idx.arm_qpos].copy()
-        full_inertia = np.zeros((m.nv, m.nv))
-        target = self._hold_qpos.copy()
-        arm_slots = np.searchsorted(idx.robot_qpos, idx.arm_qpos) if np.all(np.diff(idx.robot_qpos) > 0) else None
-        if arm_slots is None:  # pragma: no cover - robot joints always come in qpos order
-            raise RuntimeError("unexpected qpos layout")
-        grip_slots = np.searchsorted(idx.robot_qpos, idx.gripper_qpos)
-        for k in range(n):
-            arm_cmd = traj[k, :7]
-            vel = (arm_cmd - prev_arm) * self.control_rate_hz
-            finger = gripper_cmd[k] * GRIPPER_OPEN_ANGLE
-            if self._attached:
-                finger = max(finger, GRIPPER_ON_MARKER_ANGLE)
-            target[grip_slots] = finger
-            target_vel = np.zeros_like(target)
-            target_vel[arm_slots] = vel
-            contact_point = None
-            mujoco.mj_fullM(m, d, full_inertia)  # joint inertias change slowly: once per control step
-            inertia = np.diag(full_inertia)[idx.robot_dof]
-            for s in range(substeps):
-                target[arm_slots] = prev_arm + (arm_cmd - prev_arm) * (s + 1) / substeps
-                q = d.qpos[idx.robot_qpos]
-                dq = d.qvel[idx.robot_dof]
-                d.qfrc_applied[idx.robot_dof] = inertia * (omega**2 * (target - q) + 2 * omega * (target_vel - dq))
-                mujoco.mj_step(m, d)
-                p = self._pen_board_contact()
-                if p is not None:
-                    contact_point = p
-            prev_arm = arm_cmd
-            # mj_step leaves positions (xpos, site_xpos) at the state before its integration:
-            # bring them to the new qpos so every measurement of this step is of one instant.
-            mujoco.mj_kinematics(m, d)
+    def _grasp_or_release(self, k: int, opening: float, record: "_ExecutionRecord") -> None:
+        """Grasp or release after control step ``k``, judged on the measured fingers and the marker's position."""
+        d, idx = self.data_, self.index_
+        angle = float(np.mean(d.qpos[idx.gripper_qpos[:2]]))
+        if not self._attached and opening < 0.5 and angle <= GRIPPER_ON_MARKER_ANGLE + 0.02:
+            gap = np.linalg.norm(d.site_xpos[idx.tool_site] - d.site_xpos[idx.grasp_site])
+            if gap <= self.grasp_tolerance:
+                self._attach()
+                record.events.append((k, f"grasp (tool-to-grasp-point {gap * 1000:.1f} mm)"))
+                if record.grasp_step < 0:
+                    record.grasp_step = k
+        elif self._attached and opening > 0.5:
+            self._release()
+            record.release_steps.append(k)
+            record.events.append((k, "release"))
 
-            # Grasp / release, judged on the measured fingers and the marker's position.
-            angle = float(np.mean(d.qpos[idx.gripper_qpos[:2]]))
-            if not self._attached and gripper_cmd[k] < 0.5 and angle <= GRIPPER_ON_MARKER_ANGLE + 0.02:
-                gap = np.linalg.norm(d.site_xpos[idx.tool_site] - d.site_xpos[idx.grasp_site])
-                if gap <= self.grasp_tolerance:
-                    self._attach()
-                    events.append((k, f"grasp (tool-to-grasp-point {gap * 1000:.1f} mm)"))
-                    if grasp_step < 0:
-                        grasp_step = k
-            elif self._attached and gripper_cmd[k] > 0.5:
-                self._release()
-                release_steps.append(k)
-                events.append((k, "release"))
+    def _pen_contact(self, k: int, contact_point: np.ndarray | None, record: "_ExecutionRecord") -> None:
+        """Log the pen–board contact (world point, or None) of control step ``k``, ink it, and note touching down / lifting off."""
+        if contact_point is not None:
+            record.contact_steps.append(k)
+            record.contact_points.append(self._torso_pose(contact_point, np.eye(3))[:3])
+            self._add_ink(contact_point)
+            if not record.in_contact:
+                record.events.append((k, "pen touches the board"))
+        elif record.in_contact:
+            record.events.append((k, "pen leaves the board"))
+        record.in_contact = contact_point is not None
 
-            if contact_point is not None:
-                contact_steps.append(k)
-                contact_points.append(self._torso_pose(contact_point, np.eye(3))[:3])
-                self._add_ink(contact_point)
-                if not in_contact:
-                    events.append((k, "pen touches the board"))
-            elif in_contact:
-                events.append((k, "pen leaves the board"))
-            in_contact = contact_point is not None
-
-            joints[k] = d.qpos[idx.arm_qpos]
-            gripper[k] = self._measured_gripper()
-            tools[k] = self.tool_pose()
-            attached[k] = self._attached
-            err[k] = np.max(np.abs(arm_cmd - joints[k]))
-            lift = max(lift, float(d.xpos[idx.marker_body][2]) - self._marker_rest_z)
-        self._hold_qpos = target.copy()
-        self._hold_qpos[arm_slots] = prev_arm
-        return ExecutionLog(
-            rate_hz=self.control_rate_hz,
-            commanded=traj.copy(),
-            joint_positions=joints,
-            gripper=gripper,
-            tool_poses=tools,
-            pen_contact_steps=np.asarray(contact_steps, dtype=np.int64),
-            pen_contact_points=np.asarray(contact_points, dtype=np.float64).reshape(-1, 3),
-            marker_attached=attached,
-            grasp_step=grasp_step,
-            release_steps=release_steps,
-            marker_lift_height=lift,
-            tracking_error=err,
-            events=events,
-        )
+    def _measure(self, k: int, arm_cmd: np.ndarray, record: "_ExecutionRecord") -> None:
+        """Record the measurements after control step ``k`` (commanded arm joints ``arm_cmd`` ``(7,)``)."""
+        d, idx = self.data_, self.index_
+        record.joints[k] = d.qpos[idx.arm_qpos]
+        record.gripper[k] = self._measured_gripper()
+        record.tools[k] = self.tool_pose()
+        record.attached[k] = self._attached
+        record.err[k] = np.max(np.abs(arm_cmd - record.joints[k]))
+        record.lift = max(record.lift, float(d.xpos[idx.marker_body][2]) - self._marker_rest_z)
 
     def _pen_board_contact(self) -> np.ndarray | None:
         """World position ``(3,)`` of the current pen-tip–board contact, or None."""
@@ -423,3 +377,92 @@ class MujocoBackend:
             self._close_renderer()
         except Exception:
             pass
+
+
+class _JointController:
+    """The joint controller of one :meth:`MujocoBackend.execute` (see the module docstring): PD with velocity
+    feed-forward on every robot joint, each physics step, from the hold pose ``hold_qpos`` (robot qpos order)."""
+
+    def __init__(self, backend: "MujocoBackend", hold_qpos: np.ndarray) -> None:
+        m, d, idx = backend.model_, backend.data_, backend.index_
+        self.model, self.data, self.index = m, d, idx
+        self.rate_hz = backend.control_rate_hz
+        self.substeps = int(round(1.0 / (backend.control_rate_hz * backend.physics_timestep)))
+        # Held joints (torso, head, right arm, laser) are 3x stiffer than the left arm, so the
+        # arm's reaction forces move the torso frame by micrometres only.
+        self.omega = np.full(len(idx.robot_dof), 3 * 2 * np.pi * backend.control_bandwidth_hz)
+        moving = np.isin(idx.robot_qpos, np.concatenate([idx.arm_qpos, idx.gripper_qpos]))
+        self.omega[moving] = 2 * np.pi * backend.control_bandwidth_hz
+        self.prev_arm = d.qpos[idx.arm_qpos].copy()
+        self.full_inertia = np.zeros((m.nv, m.nv))
+        self.target = hold_qpos.copy()
+        if not np.all(np.diff(idx.robot_qpos) > 0):  # pragma: no cover - robot joints always come in qpos order
+            raise RuntimeError("unexpected qpos layout")
+        self.arm_slots = np.searchsorted(idx.robot_qpos, idx.arm_qpos)
+        self.grip_slots = np.searchsorted(idx.robot_qpos, idx.gripper_qpos)
+
+    def step(self, arm_cmd: np.ndarray, finger: float, probe) -> np.ndarray | None:
+        """One control step towards arm joints ``arm_cmd`` ``(7,)`` (linear interpolation from the last command)
+        and finger angle ``finger`` (rad); returns the last non-None ``probe()`` after a physics step."""
+        m, d, idx = self.model, self.data, self.index
+        vel = (arm_cmd - self.prev_arm) * self.rate_hz
+        self.target[self.grip_slots] = finger
+        target_vel = np.zeros_like(self.target)
+        target_vel[self.arm_slots] = vel
+        found = None
+        mujoco.mj_fullM(m, d, self.full_inertia)  # joint inertias change slowly: once per control step
+        inertia = np.diag(self.full_inertia)[idx.robot_dof]
+        for s in range(self.substeps):
+            self.target[self.arm_slots] = self.prev_arm + (arm_cmd - self.prev_arm) * (s + 1) / self.substeps
+            q = d.qpos[idx.robot_qpos]
+            dq = d.qvel[idx.robot_dof]
+            d.qfrc_applied[idx.robot_dof] = inertia * (self.omega**2 * (self.target - q) + 2 * self.omega * (target_vel - dq))
+            mujoco.mj_step(m, d)
+            p = probe()
+            if p is not None:
+                found = p
+        self.prev_arm = arm_cmd
+        # mj_step leaves positions (xpos, site_xpos) at the state before its integration:
+        # bring them to the new qpos so every measurement of this step is of one instant.
+        mujoco.mj_kinematics(m, d)
+        return found
+
+    def hold_qpos(self) -> np.ndarray:
+        """The robot pose to hold after the last step: the last targets, the arm at its last command."""
+        hold = self.target.copy()
+        hold[self.arm_slots] = self.prev_arm
+        return hold
+
+
+class _ExecutionRecord:
+    """What :meth:`MujocoBackend.execute` measures over ``n`` control steps, turned into an :class:`ExecutionLog` by :meth:`log`."""
+
+    def __init__(self, n: int) -> None:
+        self.joints = np.zeros((n, 7))
+        self.gripper = np.zeros(n)
+        self.tools = np.zeros((n, 7))
+        self.attached = np.zeros(n, dtype=bool)
+        self.err = np.zeros(n)
+        self.contact_steps: list[int] = []
+        self.contact_points: list[np.ndarray] = []
+        self.events: list[tuple[int, str]] = []
+        self.grasp_step, self.release_steps = -1, []
+        self.lift = 0.0
+        self.in_contact = False
+
+    def log(self, rate_hz: float, commanded: np.ndarray) -> ExecutionLog:
+        return ExecutionLog(
+            rate_hz=rate_hz,
+            commanded=commanded.copy(),
+            joint_positions=self.joints,
+            gripper=self.gripper,
+            tool_poses=self.tools,
+            pen_contact_steps=np.asarray(self.contact_steps, dtype=np.int64),
+            pen_contact_points=np.asarray(self.contact_points, dtype=np.float64).reshape(-1, 3),
+            marker_attached=self.attached,
+            grasp_step=self.grasp_step,
+            release_steps=self.release_steps,
+            marker_lift_height=self.lift,
+            tracking_error=self.err,
+            events=self.events,
+        )
