@@ -236,6 +236,25 @@ def build_scene(
     Returns:
         The compiled model and the :class:`SceneIndex` of its named parts.
     """
+    spec = _robot_spec(width=width, height=height, gravity=gravity, timestep=timestep)
+    world = spec.worldbody
+    _add_room(spec)
+    _add_table(world)
+    _add_board(world, config)
+    _add_tag_materials(spec)
+    tag_geom_names = _add_checkboxes(spec, config) | _add_holder(world, config)  # object name -> its tag's geom
+    _add_marker(world, config)
+    _add_ink_discs(world)
+    _add_tool_site_and_camera(spec, height)
+    _add_marker_welds(spec, timestep)
+    model = spec.compile()
+    model.light_castshadow[:] = 0
+    return model, _index(model, tag_geom_names)
+
+
+def _robot_spec(*, width: int, height: int, gravity: bool, timestep: float) -> mujoco.MjSpec:
+    """The PR2 from its URDF with the scene's options: every body gravity-compensated, every geom in the robot's
+    collision group, no URDF gripper equalities."""
     spec = mujoco.MjSpec.from_string(mujoco_urdf_text())
     spec.compiler.discardvisual = False  # else the non-colliding tag/ink geoms are dropped
     spec.option.timestep = timestep
@@ -257,7 +276,11 @@ def build_scene(
         geom.contype, geom.conaffinity = _GROUP_ROBOT
     for joint in spec.joints:
         joint.armature = 0.01  # regularises the light finger / roll links under stiff control
+    return spec
 
+
+def _add_room(spec: mujoco.MjSpec) -> None:
+    """Two lights and a checkered floor."""
     world = spec.worldbody
     world.add_light(name="sun", pos=[0.4, 0.3, 2.8], dir=[0, 0, -1], diffuse=[0.7, 0.7, 0.7], castshadow=False)
     world.add_light(name="fill", pos=[-1.0, 1.0, 2.5], dir=[0.5, -0.3, -1], diffuse=[0.3, 0.3, 0.3], castshadow=False)
@@ -267,7 +290,9 @@ def build_scene(
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[4, 4, 0.1], material="floor",
                    contype=_GROUP_ENV[0], conaffinity=_GROUP_ENV[1])
 
-    # Table: top surface at TABLE_TOP_Z in the torso frame.
+
+def _add_table(world: mujoco.MjsBody) -> None:
+    """The table, its top surface at :data:`lfud.task.TABLE_TOP_Z` in the torso frame."""
     top_pos, _ = _to_world(np.array([*_TABLE_CENTER_XY_TORSO, TABLE_TOP_Z, 0, 0, 0, 1.0]))
     table = world.add_body(name="table", pos=top_pos)
     table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(_TABLE_HALF), pos=[0, 0, -_TABLE_HALF[2]],
@@ -279,7 +304,9 @@ def build_scene(
                            pos=[sx * (_TABLE_HALF[0] - 0.04), sy * (_TABLE_HALF[1] - 0.04), -2 * _TABLE_HALF[2] - leg_h],
                            rgba=[0.4, 0.28, 0.16, 1], contype=0, conaffinity=0)
 
-    # Whiteboard: body frame = board pose (centre of the writing surface).
+
+def _add_board(world: mujoco.MjsBody, config: TaskConfiguration) -> None:
+    """The whiteboard and its frame; body frame = board pose (centre of the writing surface)."""
     pos, quat = _to_world(config.board_pose)
     board = world.add_body(name="whiteboard", pos=pos, quat=quat)
     board.add_geom(name="board", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(BOARD_HALF_SIZE), pos=[0, 0, -BOARD_HALF_SIZE[2]],
@@ -292,11 +319,20 @@ def build_scene(
                            pos=[sign * sx * (BOARD_HALF_SIZE[0] + hx), sign * sy * (BOARD_HALF_SIZE[1] + hy), -BOARD_HALF_SIZE[2] + 0.002],
                            rgba=[0.6, 0.6, 0.65, 1], contype=0, conaffinity=0)
 
-    tag_geom_names: dict[str, str] = {}
+
+def _add_tag_materials(spec: mujoco.MjSpec) -> None:
+    """A texture and a material ``tag<id>`` per object's ArUco tag."""
     for obj in OBJECT_NAMES:
         tid = TAG_IDS[obj]
         spec.add_texture(name=f"tag{tid}", type=mujoco.mjtTexture.mjTEXTURE_2D, file=str(tag_texture_file(tid)))
         spec.add_material(name=f"tag{tid}", textures=["", f"tag{tid}"], specular=0.0, shininess=0.0, reflectance=0.0)
+
+
+def _add_checkboxes(spec: mujoco.MjSpec, config: TaskConfiguration) -> dict[str, str]:
+    """The checkbox squares drawn on the board, each with its tag and its label (texture and material added here).
+    Returns the tag geoms' names (object name -> geom name)."""
+    world = spec.worldbody
+    tag_geom_names: dict[str, str] = {}
     line_half = 0.001
     for label in CHECKBOX_LABELS:
         box_pose = config.checkbox_poses[label]
@@ -320,8 +356,12 @@ def build_scene(
         # (geom x = image right = -y of the box, geom y = image up = +x: the tag's rotation.)
         box.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03125, 0.0125, 0.0003], pos=[0, -(half + 0.008 + 0.03125), 0.0003],
                      quat=xyzw_to_wxyz(tag[3:]), material=f"label_{label}", contype=0, conaffinity=0)
+    return tag_geom_names
 
-    # Holder: body frame at the base centre; the marker sits in a (visual) hole through its top.
+
+def _add_holder(world: mujoco.MjsBody, config: TaskConfiguration) -> dict[str, str]:
+    """The marker holder with its tag on the front face; body frame at the base centre, the marker sits in a
+    (visual) hole through its top. Returns its tag geom's name (object name -> geom name)."""
     pos, quat = _to_world(config.holder_pose)
     holder = world.add_body(name="marker_holder", pos=pos, quat=quat)
     hx, hy, hz = HOLDER_HALF_SIZE
@@ -331,13 +371,16 @@ def build_scene(
                     rgba=[0.05, 0.05, 0.08, 1], contype=0, conaffinity=0)
     tag = TAG_IN_OBJECT["marker_holder"]
     face = HOLDER_TAG_SIZE * 1.5
-    tag_geom_names["marker_holder"] = "marker_holder_tag"
     geom_pose = compose_poses(tag, TAG_GEOM_IN_TAG)
     holder.add_geom(name="marker_holder_tag", type=mujoco.mjtGeom.mjGEOM_BOX, size=[face / 2, face / 2, TAG_THICKNESS / 2],
                     pos=geom_pose[:3], quat=xyzw_to_wxyz(geom_pose[3:]), material=f"tag{TAG_IDS['marker_holder']}",
                     contype=0, conaffinity=0)
+    return {"marker_holder": "marker_holder_tag"}
 
-    # Marker: body frame at the barrel centre, z along the barrel towards the cap (tip at -L/2).
+
+def _add_marker(world: mujoco.MjsBody, config: TaskConfiguration) -> None:
+    """The marker, a free body resting in its holder: body frame at the barrel centre, z along the barrel
+    towards the cap (tip at -L/2)."""
     marker_pose = compose_poses(config.holder_pose, marker_rest_in_holder())
     pos, quat = _to_world(marker_pose)
     marker = world.add_body(name="marker", pos=pos, quat=quat)
@@ -362,17 +405,26 @@ def build_scene(
     marker.add_site(name="pen_tip", pos=[0, 0, -half_len])
     marker.add_site(name="marker_grasp", pos=[0, 0, half_len - MARKER_GRASP_BELOW_TOP])
 
+
+def _add_ink_discs(world: mujoco.MjsBody) -> None:
+    """:data:`NUM_INK_DOTS` ink discs parked under the floor (the backend moves them to the pen's contacts)."""
     ink = world.add_body(name="ink")
     for i in range(NUM_INK_DOTS):
         ink.add_geom(name=f"ink{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[INK_RADIUS, 0.0002], pos=[0, 0, -1.0 - 0.001 * i],
                      rgba=[0.8, 0.02, 0.02, 1], contype=0, conaffinity=0)
 
+
+def _add_tool_site_and_camera(spec: mujoco.MjSpec, height: int) -> None:
+    """The ``tool`` site on the tool frame and the head RGB-D camera ``head_rgbd``."""
     spec.body(TOOL_FRAME).add_site(name="tool")
     # Optical frame: z forward, y down; a MuJoCo camera looks along -z with y up, hence the 180° about x.
     # Mounted HEAD_CAMERA_FORWARD ahead of the stereo frame (like a Kinect on the head) so the head shell stays out of view.
     spec.body("wide_stereo_optical_frame").add_camera(name="head_rgbd", pos=[0, 0, HEAD_CAMERA_FORWARD], quat=[0, 1, 0, 0],
                                                        fovy=kinect_fovy_degrees(height))
 
+
+def _add_marker_welds(spec: mujoco.MjSpec, timestep: float) -> None:
+    """The welds holding the marker in its holder (active) and in the gripper (switched on at a grasp)."""
     # Weld data: anchor (3, on body2) = 0, relpose of body2 in body1 computed by the compiler at
     # the build pose (holder) or set by the backend at the grasp (gripper).
     for name, body1, active in (("marker_in_holder", "marker_holder", True), ("marker_in_gripper", TOOL_FRAME, False)):
@@ -384,10 +436,6 @@ def build_scene(
         # when the tip drags on the board.
         eq.solref = [2 * timestep, 1.0]
         eq.solimp = [0.99, 0.999, 0.001, 0.5, 2.0]
-
-    model = spec.compile()
-    model.light_castshadow[:] = 0
-    return model, _index(model, tag_geom_names)
 
 
 def start_qpos(model: mujoco.MjModel) -> np.ndarray:
