@@ -29,7 +29,7 @@ from lfud.demonstration import Demonstration  # noqa: E402
 from lfud.geometry import compose_poses, invert_pose, matrix_to_pose, transform_points  # noqa: E402
 from lfud.plugins.robots.mujoco_scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder  # noqa: E402
 from lfud.robot import ARM_JOINTS  # noqa: E402
-from lfud.task import TASK_DESCRIPTION, TaskConfiguration, named_configurations  # noqa: E402
+from lfud.task import TASK_DESCRIPTION, TaskConfiguration  # noqa: E402
 
 #: Phase labels, in the index order used by ``Demonstration.true_phase``.
 PHASE_NAMES: tuple[str, ...] = ("twitch", "reach", "grasp", "lift", "move_to_box", "draw", "retract", "lift_overhead")
@@ -427,16 +427,3 @@ class ScriptedDemonstrator:
         self.last_plan_ = plan
         self.last_ik_info_ = ik_info
         return demo
-
-
-def record_default_demonstrations(backend, seed: int = 0, demonstrator: ScriptedDemonstrator | None = None,
-                                  plan: list[DemonstrationSpec] | None = None) -> list[Demonstration]:
-    """Record :func:`default_demonstration_plan` (the paper's seven) on ``backend``."""
-    demonstrator = demonstrator or ScriptedDemonstrator()
-    configs = named_configurations()
-    demos = []
-    for spec in plan or default_demonstration_plan(seed):
-        if spec.config_name not in configs:
-            raise KeyError(f"unknown configuration {spec.config_name!r}; expected one of {sorted(configs)}")
-        demos.append(demonstrator.demonstrate(backend, configs[spec.config_name], spec.seed, twitch=spec.twitch, variant=spec.variant))
-    return demos

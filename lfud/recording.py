@@ -3,7 +3,8 @@
 The demonstrator (:class:`lfud.demonstrator.ScriptedDemonstrator`) plans and executes each
 demonstration of a plan on a robot backend; the object poses stored with each episode are what
 the perception plugin reports on the episode's first head-camera frame (as the paper's AR-tag
-tracker did), and the simulator's true poses are kept beside them for evaluation only.
+tracker did), and the simulator's true poses are kept beside them for evaluation only. Without a
+perception plugin, the episodes keep the true poses as their object poses.
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ class MissingObjectError(LfudError, RuntimeError):
 
 def record_demonstrations(
     backend: RobotBackend,
-    perception: Perception,
-    demonstrator: ScriptedDemonstrator,
+    perception: Perception | None = None,
+    demonstrator: ScriptedDemonstrator | None = None,
     plan: Sequence[DemonstrationSpec] | None = None,
     *,
     seed: int = 0,
@@ -33,10 +34,21 @@ def record_demonstrations(
 ) -> list[Demonstration]:
     """Perform every demonstration of ``plan`` (default: the paper's seven for ``seed``).
 
+    Args:
+        backend: the robot the demonstrator acts on.
+        perception: reports each episode's object poses on its first camera frame; ``None`` keeps the
+            simulator's true poses at the episode start (ground truth, no perception step).
+        demonstrator: ``None`` is a default :class:`~lfud.demonstrator.ScriptedDemonstrator`.
+        plan, seed: the demonstrations; ``plan`` ``None`` is :func:`~lfud.demonstrator.default_demonstration_plan` of ``seed``.
+        progress: show a progress bar.
+    Returns:
+        One demonstration per plan entry, ``episode_index`` 0, 1, ... in plan order.
+
     Raises:
         KeyError: a plan entry names an unknown configuration.
         MissingObjectError: perception missed a tagged object at an episode's start.
     """
+    demonstrator = ScriptedDemonstrator() if demonstrator is None else demonstrator
     configs = named_configurations()
     plan = list(plan) if plan is not None else default_demonstration_plan(seed)
     steps = plan
@@ -49,12 +61,19 @@ def record_demonstrations(
         if spec.config_name not in configs:
             raise KeyError(f"demonstration {k}: unknown configuration {spec.config_name!r}; expected one of {sorted(configs)}")
         demo = demonstrator.demonstrate(backend, configs[spec.config_name], spec.seed, twitch=spec.twitch, variant=spec.variant)
-        frame = CameraFrame(**{key: demo.camera[key] for key in ("rgb", "depth", "intrinsics", "pose")}) if demo.camera else None
-        observations = perception.perceive(backend, frame=frame)
-        missing = [name for name in demo.true_object_poses if name not in observations or observations[name].pose is None]
-        if missing:
-            raise MissingObjectError(f"demonstration {k} ({spec.config_name}): perception did not find {missing} at the episode start")
-        demo.object_poses = {name: observations[name].pose for name in demo.true_object_poses}
+        if perception is not None:
+            demo.object_poses = _perceived_poses(perception, backend, demo, f"demonstration {k} ({spec.config_name})")
         demo.episode_index = k
         demos.append(demo)
     return demos
+
+
+def _perceived_poses(perception: Perception, backend: RobotBackend, demo: Demonstration, where: str) -> dict:
+    """The object poses ``perception`` reports on ``demo``'s first camera frame, one per object the demonstration
+    has a true pose of (``where`` names the demonstration in the error)."""
+    frame = CameraFrame(**{key: demo.camera[key] for key in ("rgb", "depth", "intrinsics", "pose")}) if demo.camera else None
+    observations = perception.perceive(backend, frame=frame)
+    missing = [name for name in demo.true_object_poses if name not in observations or observations[name].pose is None]
+    if missing:
+        raise MissingObjectError(f"{where}: perception did not find {missing} at the episode start")
+    return {name: observations[name].pose for name in demo.true_object_poses}

@@ -13,10 +13,10 @@ from lfud.demonstrator import (
     ScriptedDemonstrator,
     default_demonstration_plan,
     minimum_jerk,
-    record_default_demonstrations,
 )
 from lfud.geometry import quaternion_angle
 from lfud.plugins.robots.mujoco_backend import MujocoBackend
+from lfud.recording import record_demonstrations
 from lfud.robot import ARM_JOINTS, TOOL_FRAME
 from lfud.task import OBJECT_NAMES, TASK_DESCRIPTION, check_success, named_configurations
 
@@ -164,7 +164,7 @@ def test_arm_joint_names_agree_with_kinematics():
 @pytest.mark.slow
 def test_default_demonstrations_replay_successfully():
     backend = MujocoBackend(render_depth=False)
-    demos = record_default_demonstrations(backend, seed=0)
+    demos = record_demonstrations(backend, seed=0)
     plan = default_demonstration_plan(0)
     configs = named_configurations()
     for spec, demo in zip(plan, demos):

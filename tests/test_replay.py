@@ -406,17 +406,18 @@ def test_learned_library_draws_the_x_in_a_novel_configuration(tmp_path):
     """Record two fast demonstrations, learn (true phases as the segmentation: an oracle, so this
     tests replay, not the segmenters), infer frames, build and save the library, replay the loaded
     library in a configuration not demonstrated, and pass the success check."""
-    from lfud.demonstrator import DemonstrationSpec, ScriptedDemonstrator, record_default_demonstrations
+    from lfud.demonstrator import DemonstrationSpec, ScriptedDemonstrator
     from lfud.plugins.frames.endpoint_cluster import EndpointClusterFrames
     from lfud.plugins.perception.ground_truth import GroundTruthPerception
     from lfud.plugins.robots.mujoco_backend import MujocoBackend
     from lfud.preprocess import Preprocessor
+    from lfud.recording import record_demonstrations
     from lfud.skills import true_phase_segmentation
     from lfud.task import sample_configuration
 
     backend = MujocoBackend(width=160, height=120, render_depth=False)
     plan = [DemonstrationSpec("config_a", 11), DemonstrationSpec("config_c", 12)]
-    demos = record_default_demonstrations(backend, demonstrator=ScriptedDemonstrator(time_scale=0.6), plan=plan)
+    demos = record_demonstrations(backend, demonstrator=ScriptedDemonstrator(time_scale=0.6), plan=plan)
     pre = Preprocessor().transform(demos)
     unsmoothed = Preprocessor(smoothing_radius=0).transform(demos)  # examples and endpoints where they really were
     segmentation = true_phase_segmentation(demos, pre)

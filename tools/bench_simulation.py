@@ -22,8 +22,9 @@ import time  # noqa: E402
 
 import mujoco  # noqa: E402
 
-from lfud.demonstrator import ScriptedDemonstrator, default_demonstration_plan, record_default_demonstrations  # noqa: E402
+from lfud.demonstrator import ScriptedDemonstrator, default_demonstration_plan  # noqa: E402
 from lfud.plugins.robots.mujoco_backend import MujocoBackend  # noqa: E402
+from lfud.recording import record_demonstrations  # noqa: E402
 from lfud.task import check_success, named_configurations  # noqa: E402
 
 
@@ -76,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
     rows.append((f"render head camera {backend.width}x{backend.height} RGB + depth (ms)", f"{1000 * t_rgbd:.1f}"))
 
     t0 = time.perf_counter()
-    demos = record_default_demonstrations(backend, seed=0)
+    demos = record_demonstrations(backend, seed=0)
     t_demos = time.perf_counter() - t0
     total_s = sum(d.duration for d in demos)
     rows.append(("record the 7 default demonstrations (s, wall)", f"{t_demos:.1f}"))
