@@ -15,21 +15,17 @@ Ground-truth phases (:data:`PHASE_NAMES`) are kept per step for evaluation only.
 
 from __future__ import annotations
 
-import os
+from dataclasses import dataclass, field
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported (see mujoco_backend)
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
-from dataclasses import dataclass, field  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
-
-from lfud.demonstration import Demonstration  # noqa: E402
-from lfud.geometry import compose_poses, invert_pose, matrix_to_pose, transform_points  # noqa: E402
-from lfud.plugins.robots.mujoco_scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder  # noqa: E402
-from lfud.robot import ARM_JOINTS  # noqa: E402
-from lfud.task import TASK_DESCRIPTION, TaskConfiguration  # noqa: E402
+from lfud.demonstration import Demonstration
+from lfud.geometry import compose_poses, invert_pose, matrix_to_pose, transform_points
+from lfud.plugins.robots.mujoco_scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder
+from lfud.robot import ARM_JOINTS
+from lfud.task import TASK_DESCRIPTION, TaskConfiguration
 
 #: Phase labels, in the index order used by ``Demonstration.true_phase``.
 PHASE_NAMES: tuple[str, ...] = ("twitch", "reach", "grasp", "lift", "move_to_box", "draw", "retract", "lift_overhead")

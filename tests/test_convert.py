@@ -548,9 +548,9 @@ def test_clis_export_and_label_from_a_segmentation_file(segmented, tmp_path, cap
     assert "already exists" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("script", ["convert_recordings.py", "export_skills.py", "write_skill_labels.py"])
-def test_tool_scripts_run(script):
-    done = subprocess.run([sys.executable, str(REPO / "tools" / script), "--help"], capture_output=True, text=True, timeout=60)
+@pytest.mark.parametrize("script", ["lfud-convert", "lfud-export-skills", "lfud-label-dataset"])
+def test_console_scripts_run(script):
+    done = subprocess.run([str(Path(sys.executable).parent / script), "--help"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and "usage:" in done.stdout
 
 

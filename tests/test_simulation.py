@@ -162,3 +162,20 @@ def test_configs_instantiate_the_plugins():
     with pytest.raises(ValueError, match="position_noise"):
         GroundTruthPerception(position_noise=-1.0).perceive(robot)
     robot.close()
+
+
+def test_mujoco_gl_is_set_in_one_place_that_every_mujoco_import_passes(tmp_path):
+    """``MUJOCO_GL`` defaults to egl once, in :mod:`lfud` (every lfud path to mujoco imports it first); a user's value wins."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    setters = [str(p.relative_to(root)) for p in sorted((root / "lfud").rglob("*.py")) if 'setdefault("MUJOCO_GL"' in p.read_text()]
+    assert setters == ["lfud/__init__.py"]
+    code = "import lfud.plugins.robots.mujoco_backend, os, sys; sys.stdout.write(os.environ['MUJOCO_GL'])"
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    for given, expected in ((None, "egl"), ("osmesa", "osmesa")):
+        run_env = env if given is None else {**env, "MUJOCO_GL": given}
+        done = subprocess.run([sys.executable, "-c", code], env=run_env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0 and done.stdout == expected, done.stderr[-500:]

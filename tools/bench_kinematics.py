@@ -1,6 +1,6 @@
 """Benchmark of lfud.kinematics (FK, Jacobian, IK) vs pytorch-kinematics PseudoInverseIK."""
 import os, time
-os.environ.setdefault("OMP_NUM_THREADS", "1"); os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np, torch
 from scipy.spatial.transform import Rotation
 from lfud.kinematics import ArmKinematics

@@ -28,7 +28,6 @@ from pathlib import Path
 
 START = time.perf_counter()
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 

@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
             *SWEEP, *args.overrides,
         ]
         print(" ".join(command), flush=True)
-        env = dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1", HF_HUB_OFFLINE="1")
+        env = dict(os.environ, OMP_NUM_THREADS="1", HF_HUB_OFFLINE="1")
         start = time.perf_counter()
         proc = subprocess.run(command, cwd=REPO, env=env)
         elapsed = time.perf_counter() - start

@@ -1,7 +1,7 @@
 """Command-line apps (Hydra): ``lfud-record``, ``lfud-learn``, ``lfud-replay``, ``lfud-run``, ``lfud-viz``.
 
-Importing this package fixes the process environment before any heavy library is imported:
-headless MuJoCo (``MUJOCO_GL=egl`` must precede the first ``import mujoco``), no calls to the
+Importing this package fixes the process environment before any heavy library is imported
+(headless MuJoCo is set by :mod:`lfud` itself): no calls to the
 Hugging Face Hub (every dataset lfud reads is local) and one BLAS thread per process (all three only
 where the user has not set them). An app that runs also starts no Python child process that imports
 from the current directory (:func:`safe_children`); importing an app's module as a library
@@ -12,7 +12,6 @@ import functools
 import os
 from typing import Any, Callable
 
-os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")

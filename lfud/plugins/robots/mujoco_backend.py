@@ -1,9 +1,7 @@
 """MuJoCo simulation of the PR2 whiteboard-survey task, implementing :class:`lfud.robot.RobotBackend`.
 
-Headless rendering: this module sets ``MUJOCO_GL=egl`` (with ``os.environ.setdefault``) **before**
-importing mujoco. That only works if mujoco has not been imported yet in the process; entry
-points and ``tests/conftest.py`` set it themselves first. Set ``MUJOCO_GL=osmesa`` beforehand to
-use OSMesa instead.
+Headless rendering: importing lfud sets ``MUJOCO_GL=egl`` unless it is set (see :mod:`lfud`); set
+``MUJOCO_GL=osmesa`` beforehand to use OSMesa instead.
 
 Control (what "position-controlled" means here): every robot joint is driven by a joint-space PD
 law with velocity feed-forward, evaluated at every physics step (2 ms), on top of MuJoCo's
@@ -23,22 +21,18 @@ moment; opening the gripper past half releases it (with gravity on, the marker f
 
 from __future__ import annotations
 
-import os
+import zlib
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import zlib  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
 from lfud.errors import ConfigError
-from lfud.geometry import compose_poses, invert_pose, matrix_to_pose  # noqa: E402
-from lfud.robot import ARM_JOINTS, CameraFrame, ExecutionLog  # noqa: E402
-from lfud.sensing import SensorNoise  # noqa: E402
-from lfud.task import OBJECT_NAMES, TaskConfiguration  # noqa: E402
+from lfud.geometry import compose_poses, invert_pose, matrix_to_pose
+from lfud.robot import ARM_JOINTS, CameraFrame, ExecutionLog
+from lfud.sensing import SensorNoise
+from lfud.task import OBJECT_NAMES, TaskConfiguration
 
-from .mujoco_scene import (  # noqa: E402
+from .mujoco_scene import (
     GRIPPER_ON_MARKER_ANGLE,
     GRIPPER_OPEN_ANGLE,
     INK_RADIUS,

@@ -32,14 +32,12 @@ from __future__ import annotations
 import functools
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported (see mujoco_backend)
+from dataclasses import dataclass
+from pathlib import Path
 
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import cv2  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import cv2
+import mujoco
+import numpy as np
 
 from lfud.geometry import compose_poses, wxyz_to_xyzw, xyzw_to_wxyz
 from lfud.pr2 import BASE_LINK, mujoco_urdf_text
