@@ -15,7 +15,7 @@ import inspect
 import numbers
 import types
 import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 
@@ -62,6 +62,30 @@ def check_params(plugin: Any) -> None:
     check = getattr(plugin, "check_params", None)
     if callable(check):
         check()
+
+
+#: an option's rule: a test of its value, and what the value must be (``"<option> <what>, got <value>"``)
+Rule = tuple[Callable[[Any], bool], str]
+
+
+def check_rules(rules: Mapping[str, Rule], **values: Any) -> None:
+    """Check each of ``values`` that ``rules`` has a rule for, in the order given (a segmenter's
+    ``constraints``, replay's ``ARGUMENT_RULES``).
+
+    Raises:
+        ConfigError: ``<option> <what it must be>, got <value>`` for the first that breaks its rule
+            (a value the test cannot even compare, such as a string for a number, breaks it too).
+    """
+    for name, value in values.items():
+        if name not in rules:
+            continue
+        test, what = rules[name]
+        try:
+            good = bool(test(value))
+        except (TypeError, ValueError):
+            good = False
+        if not good:
+            raise ConfigError(f"{name} {what}, got {value!r}")
 
 
 # --------------------------------------------------------------------------- option types

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from lfud.errors import ConfigError
+from lfud.errors import ConfigError, check_rules
 
 #: Keys accepted in ``policy_settings``.
 POLICY_SETTINGS = ("dt", "time_scale")
@@ -53,16 +53,7 @@ def check_replayer_arguments(policy_settings: Mapping[str, Any], **arguments: An
     for key in POLICY_SETTINGS:
         if key in policy_settings and not (policy_settings[key] is None or is_positive_number(policy_settings[key])):
             raise ConfigError(f"policy_settings[{key!r}] must be > 0, got {policy_settings[key]!r}")
-    for name, value in arguments.items():
-        if name not in ARGUMENT_RULES:
-            continue
-        ok, rule = ARGUMENT_RULES[name]
-        try:
-            good = bool(ok(value))
-        except (TypeError, ValueError):
-            good = False
-        if not good:
-            raise ConfigError(f"{name} {rule}, got {value!r}")
+    check_rules(ARGUMENT_RULES, **arguments)
 
 
 def check_num_configs(num_configs: Any) -> int:

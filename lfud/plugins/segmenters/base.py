@@ -17,15 +17,12 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
 
-from lfud.errors import ConfigError
-
-#: an option's rule: a test of its value, and what the value must be (``"<option> <what>, got <value>"``)
-Rule = tuple[Callable[[Any], bool], str]
+from lfud.errors import Rule, check_rules
 
 #: the rules of :func:`lfud.plugins.segmenters.chains.select_chain` (``chain_selection``)
 CHAIN_SELECTIONS = ("log_likelihood", "min_expected_hamming")
@@ -34,23 +31,6 @@ CHAIN_SELECTIONS = ("log_likelihood", "min_expected_hamming")
 def is_number(value: Any) -> bool:
     """A real number, not a bool (``True > 0`` would pass a comparison) nor a string."""
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-
-
-def check_options(rules: Mapping[str, Rule], **values: Any) -> None:
-    """Check each of ``values`` against its rule in ``rules``, in the order given.
-
-    Raises:
-        ConfigError: ``<option> <what it must be>, got <value>`` for the first that breaks its rule
-            (a value the test cannot even compare, such as a string for a number, breaks it too).
-    """
-    for name, value in values.items():
-        test, what = rules[name]
-        try:
-            good = bool(test(value))
-        except (TypeError, ValueError):
-            good = False
-        if not good:
-            raise ConfigError(f"{name} {what}, got {value!r}")
 
 
 class SegmenterBase:
@@ -86,7 +66,7 @@ class SegmenterBase:
 
     def check_params(self) -> None:
         """Raise a ConfigError naming the first bad option; needs no data (the apps call it before loading any)."""
-        check_options(self.constraints, **{name: getattr(self, name) for name in self.constraints})
+        check_rules(self.constraints, **{name: getattr(self, name) for name in self.constraints})
         self._check_together()
 
     def _check_together(self) -> None:

@@ -20,13 +20,14 @@ from typing import Any
 
 import numpy as np
 
+from lfud.errors import check_rules
 from lfud.metrics import hamming_distance
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     first_difference_covariance,
     lagged_regressors,
 )
-from lfud.plugins.segmenters.base import SegmenterBase, check_options
+from lfud.plugins.segmenters.base import SegmenterBase
 from lfud.segmentation import SequenceError
 from lfud.workers import run_in_workers
 
@@ -111,7 +112,7 @@ def validate_sequences(sequences: Sequence[np.ndarray], order: int) -> list[np.n
 
 def check_prior_scaling(sigma_scale: float, precision_scale: float, dof_offset: float) -> None:
     """The options of :func:`build_mniw_prior` that need no data (their rules: :attr:`SegmenterBase.constraints`)."""
-    check_options(SegmenterBase.constraints, dof_offset=dof_offset, sigma_scale=sigma_scale, precision_scale=precision_scale)
+    check_rules(SegmenterBase.constraints, dof_offset=dof_offset, sigma_scale=sigma_scale, precision_scale=precision_scale)
 
 
 def build_mniw_prior(
@@ -221,7 +222,7 @@ def run_one_chain(
 
 def check_chain_counts(num_chains: int, num_iterations: int, n_jobs: int) -> None:
     """The counts of :func:`run_chains`: each at least 1."""
-    check_options(SegmenterBase.constraints, num_chains=num_chains, num_iterations=num_iterations, n_jobs=n_jobs)
+    check_rules(SegmenterBase.constraints, num_chains=num_chains, num_iterations=num_iterations, n_jobs=n_jobs)
 
 
 def run_chains(
@@ -254,10 +255,10 @@ def kept_sweeps(rule: str, num_iterations: int, burn_in: float, samples_per_chai
     """0-based sweeps at which each chain's labels are kept for :func:`select_chain`'s ``rule``: none for
     ``"log_likelihood"``; for ``"min_expected_hamming"`` ``samples_per_chain`` evenly spaced sweeps
     after the first ``burn_in`` fraction, the last sweep always among them."""
-    check_options(SegmenterBase.constraints, chain_selection=rule)
+    check_rules(SegmenterBase.constraints, chain_selection=rule)
     if rule == "log_likelihood":
         return np.zeros(0, dtype=np.int64)
-    check_options(SegmenterBase.constraints, selection_burn_in=burn_in, selection_samples_per_chain=samples_per_chain)
+    check_rules(SegmenterBase.constraints, selection_burn_in=burn_in, selection_samples_per_chain=samples_per_chain)
     first = int(burn_in * num_iterations)
     return np.unique(np.linspace(num_iterations - 1, first, samples_per_chain).round().astype(np.int64))
 
@@ -293,7 +294,7 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
       a test set at random, here every sample is scored against all others, so the choice is
       deterministic).
     """
-    check_options(SegmenterBase.constraints, chain_selection=rule)
+    check_rules(SegmenterBase.constraints, chain_selection=rule)
     if rule == "log_likelihood":
         finals = np.array([r.final_log_likelihood for r in results])
         c = int(np.argmax(finals))
