@@ -5,9 +5,9 @@ from pathlib import Path
 import hydra.utils
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
 from lfud.metrics import hamming_distance
+from lfud.plugins import load_plugin_yaml
 from lfud.plugins.segmenters.arhmm import ARHMM
 from lfud.synthetic import generate_synthetic_ar
 
@@ -41,7 +41,7 @@ def test_short_sequence_is_rejected():
 
 
 def test_hydra_instantiates_the_yaml():
-    segmenter = hydra.utils.instantiate(OmegaConf.load(CONF / "arhmm.yaml"), seed=0)  # seed: ${seed}, the run's
+    segmenter = hydra.utils.instantiate(load_plugin_yaml(CONF / "arhmm.yaml"), seed=0)  # seed: ${seed}, the run's
     assert type(segmenter) is ARHMM and segmenter.num_states == 12
 
 

@@ -12,6 +12,7 @@ from scipy.special import digamma
 from scipy.stats import binom, poisson
 
 from lfud.metrics import hamming_distance, optimal_label_mapping
+from lfud.plugins import load_plugin_yaml
 from lfud.plugins.segmenters.ar_emissions import MNIW
 from lfud.plugins.segmenters.bparhmm import BPARHMM, BPARHMMChain
 from lfud.plugins.segmenters.chains import ARSequences
@@ -24,6 +25,8 @@ from lfud.plugins.segmenters.hyperparameters import (
 from lfud.synthetic import generate_synthetic_ar
 
 CONF = Path(__file__).resolve().parents[1] / "conf" / "segmenter"
+#: Fox's chain, which these move tests were written for: the block start and no split-merge (the defaults are 15 shared features, split-merge on)
+FOX_START_AND_MOVES = dict(init_shared_features=0, split_merge=False)
 
 
 # ------------------------------------------------------------------------------------ IBP prior
@@ -162,7 +165,7 @@ def test_feature_moves_leave_the_ibp_prior_invariant(birth_proposal, concentrati
     prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
     data = ARSequences.from_sequences(sequences, 1)
     settings = BPARHMM.Settings(gamma=mass, ibp_concentration=concentration, sample_ibp_mass=False, birth_proposal=birth_proposal,
-                                birth_window_min=15, birth_window_max=30)
+                                birth_window_min=15, birth_window_max=30, **FOX_START_AND_MOVES)
     chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
     k_plus, ones, log_sigma = [], [], []
     for sweep in range(3000):
@@ -246,12 +249,12 @@ def test_bad_input_is_rejected_with_a_clear_message():
 
 @pytest.mark.parametrize("name", ["bparhmm", "bparhmm_niekum2013", "bparhmm_mocap6"])
 def test_hydra_instantiates_the_yaml(name):
-    segmenter = hydra.utils.instantiate(OmegaConf.load(CONF / f"{name}.yaml"), seed=0)  # seed: ${seed}, the run's
+    segmenter = hydra.utils.instantiate(load_plugin_yaml(CONF / f"{name}.yaml"), seed=0)  # seed: ${seed}, the run's
     assert type(segmenter) is BPARHMM
     segmenter.settings()  # the options validate
     if name == "bparhmm_mocap6":  # bparhmm.yaml except the inverse-Wishart dof (tuned on Mocap6 itself)
-        default = OmegaConf.to_container(OmegaConf.load(CONF / "bparhmm.yaml"))
-        preset = OmegaConf.to_container(OmegaConf.load(CONF / f"{name}.yaml"))
+        default = OmegaConf.to_container(load_plugin_yaml(CONF / "bparhmm.yaml"))
+        preset = OmegaConf.to_container(load_plugin_yaml(CONF / f"{name}.yaml"))
         assert {k for k in default if default[k] != preset.get(k)} == {"dof_offset"}
     if name == "bparhmm_niekum2013":
         assert segmenter.include_junction_differences and segmenter.diagonal_sigma_scale
@@ -359,7 +362,7 @@ def test_split_merge_leaves_the_ibp_prior_invariant(selection):
     prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
     data = ARSequences.from_sequences(sequences, 1)
     settings = BPARHMM.Settings(gamma=mass, sample_ibp_mass=False, birth_proposal="prior", split_merge=True, split_merge_trials=5, kappa=2.0,
-                               split_merge_selection=selection)
+                               split_merge_selection=selection, init_shared_features=0)
     chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
     chain.collapsed_log_marginal = lambda stats: 0.0
     chain.split_merge.selection_log_marginal = lambda stats: 3.0 * prior.log_marginal_likelihood(stats)
@@ -398,7 +401,7 @@ def test_unique_z_moves_leave_the_ibp_prior_invariant():
     prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)
     data = ARSequences.from_sequences(sequences, 1)
     settings = BPARHMM.Settings(gamma=mass, sample_ibp_mass=False, sample_transition_hyperparameters=False, kappa=2.0,
-                                birth_window_min=3, birth_window_max=8, unique_z_moves=True)
+                                birth_window_min=3, birth_window_max=8, unique_z_moves=True, **FOX_START_AND_MOVES)
     chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
     chain.collapsed_log_marginal = lambda stats: 0.0
     k_plus, ones = [], []
@@ -531,7 +534,8 @@ def test_split_merge_and_flip_samplers_agree_with_the_likelihood_on(selection):
 
     def shared_counts(split_merge, seed, sweeps=12000):
         settings = BPARHMM.Settings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
-                                   birth_proposal="prior", split_merge=split_merge, split_merge_trials=5, split_merge_selection=selection)
+                                   birth_proposal="prior", split_merge=split_merge, split_merge_trials=5, split_merge_selection=selection,
+                                   init_shared_features=0)
         chain = BPARHMMChain(np.random.default_rng(seed), data, prior, settings)
         out = []
         for sweep in range(sweeps):
@@ -564,7 +568,7 @@ def test_unique_z_moves_agree_with_the_flip_sampler_with_the_likelihood_on():
 
     def run(zdd, seed, sweeps=12000):
         settings = BPARHMM.Settings(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False,
-                                    birth_window_min=3, birth_window_max=8, unique_z_moves=zdd)
+                                    birth_window_min=3, birth_window_max=8, unique_z_moves=zdd, **FOX_START_AND_MOVES)
         chain = BPARHMMChain(np.random.default_rng(seed), data, prior, settings)
         out = []
         for sweep in range(sweeps):
@@ -595,7 +599,7 @@ def test_collapsed_feature_moves_agree_with_the_flips_in_a_short_run_with_the_li
     as Fox's ``sample_dist.m`` does (``Gamma(alpha + kappa d_jk + n_jk)`` in every slot) moves the flips'
     mean feature count by 0.17 here; the two correct samplers differ by 0.04."""
     data, prior = _tiny_two_sequence_problem()
-    common = dict(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False)
+    common = dict(gamma=1.0, kappa=5.0, sample_ibp_mass=False, sample_transition_hyperparameters=False, init_shared_features=0)
 
     def draws(chain: BPARHMMChain, step, sweeps: int = 3000) -> np.ndarray:
         out = []
@@ -616,7 +620,7 @@ def test_collapsed_feature_moves_agree_with_the_flips_in_a_short_run_with_the_li
         chain.sample_transition_weights()
         chain.sample_emission_parameters()
 
-    flips = draws(BPARHMMChain(np.random.default_rng(1), data, prior, BPARHMM.Settings(**common, birth_proposal="prior")), BPARHMMChain.sweep)
+    flips = draws(BPARHMMChain(np.random.default_rng(1), data, prior, BPARHMM.Settings(**common, birth_proposal="prior", split_merge=False)), BPARHMMChain.sweep)
     hughes = draws(BPARHMMChain(np.random.default_rng(2), data, prior, BPARHMM.Settings(
         **common, birth_window_min=3, birth_window_max=8, split_merge=True, split_merge_trials=3, split_merge_selection="split_bias_marglik", unique_z_moves=True)),
         collapsed_sweep)
@@ -645,8 +649,8 @@ def test_annealing_schedule_reaches_one_before_the_last_sweep_and_is_validated()
     """Hughes' linear schedule: inverse temperature 0 before ``anneal_start``, linear, 1 from ``anneal_end``;
     a schedule that does not end before the last sweep is refused (the chain would never be a valid MCMC)."""
     data = _small_synthetic()
-    seg = BPARHMM(seed=0, num_chains=1, num_iterations=12, split_merge=True, split_merge_selection="split_bias_marglik",
-                  anneal="linear", anneal_start=2, anneal_end=6)
+    seg = BPARHMM(seed=0, num_chains=1, num_iterations=12, split_merge=True, split_merge_trials=5, split_merge_selection="split_bias_marglik",
+                  anneal="linear", anneal_start=2, anneal_end=6, sigma_scale=0.5, init_shared_features=0)
     out = seg.segment(data.sequences)
     assert out.diagnostics["move_counts"][0]["merges_proposed"] + out.diagnostics["move_counts"][0]["splits_proposed"] == 12 * 5
     chain = BPARHMMChain(np.random.default_rng(0), ARSequences.from_sequences(data.sequences, 1), MNIW(np.zeros((2, 2)), np.eye(2), np.eye(2), 4.0),

@@ -37,9 +37,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
 
 from lfud.metrics import ari, hamming_distance, nmi
+from lfud.plugins import load_plugin_yaml
 
 
 def load_mocap6(root: Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -88,7 +88,7 @@ def main() -> None:
                 entry.setdefault("command", old.get("command", ""))
                 record["models"][name] = entry
     for name in args.models:
-        cfg = OmegaConf.load(REPO / "conf" / "segmenter" / f"{name}.yaml")
+        cfg = load_plugin_yaml(REPO / "conf" / "segmenter" / f"{name}.yaml")
         per_seed = []
         for seed in range(args.seeds):
             params = {"seed": seed, "num_chains": args.chains, "num_iterations": args.iterations, "n_jobs": args.n_jobs, "progress": False, **overrides}

@@ -36,7 +36,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
+
+from lfud.plugins import load_plugin_yaml
 
 
 def load_mocap6(root: Path) -> list[np.ndarray]:
@@ -75,7 +76,7 @@ def main() -> None:
     parser.add_argument("--n-jobs", type=int, default=2)
     args = parser.parse_args()
     command = " ".join(shlex.quote(a) for a in sys.argv)
-    cfg = OmegaConf.load(REPO / "conf" / "segmenter" / f"{args.config}.yaml")
+    cfg = load_plugin_yaml(REPO / "conf" / "segmenter" / f"{args.config}.yaml")
     record: dict = {"command": command, "config": args.config, "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs"}
     rows = []
     whiteboard = whiteboard_sequences(args.dataset)

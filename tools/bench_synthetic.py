@@ -31,9 +31,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
 
 from lfud.metrics import hamming_distance, optimal_label_mapping
+from lfud.plugins import load_plugin_yaml
 from lfud.plugins.segmenters import ARHMM
 from lfud.plugins.segmenters.ar_emissions import (
     lagged_regressors,
@@ -138,8 +138,9 @@ def main() -> None:
                 "oracle_marginal_features": feature_recovery(data, truth, [z[1:] for z in oracle_marginal_labels(data)]),
             }
             for name, seg in (
-                ("bparhmm", instantiate(OmegaConf.load(REPO / "conf" / "segmenter" / "bparhmm.yaml"), seed=seed, num_chains=args.chains, num_iterations=args.iterations, n_jobs=args.n_jobs, progress=False)),
-                ("arhmm", ARHMM(num_states=k_true, seed=seed, num_chains=args.chains, num_iterations=args.iterations, n_jobs=args.n_jobs)),
+                ("bparhmm", instantiate(load_plugin_yaml(REPO / "conf" / "segmenter" / "bparhmm.yaml"), seed=seed, num_chains=args.chains, num_iterations=args.iterations, n_jobs=args.n_jobs, progress=False)),
+                ("arhmm", ARHMM(num_states=k_true, seed=seed, num_chains=args.chains, num_iterations=args.iterations, n_jobs=args.n_jobs,
+                                sigma_scale=0.5)),  # the prior scale the README figure was measured with (the default is 1)
             ):
                 start = time.perf_counter()
                 out = seg.segment(data.sequences)

@@ -40,6 +40,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from lfud.metrics import ari, hamming_distance, nmi
+from lfud.plugins import load_plugin_yaml
 
 OVERHEAD_DEMO = 6
 
@@ -105,7 +106,7 @@ def main() -> None:
     preprocess_cfg = OmegaConf.load(REPO / "conf" / "preprocess" / f"{args.preprocess_config}.yaml")
     pre = instantiate(preprocess_cfg, **_parse_overrides(args.preprocess)).transform(demos)
     truth = [d.true_phase for d in demos]
-    cfg = OmegaConf.load(REPO / "conf" / "segmenter" / f"{args.config}.yaml")
+    cfg = load_plugin_yaml(REPO / "conf" / "segmenter" / f"{args.config}.yaml")
     overrides = _parse_overrides(args.set)
     per_seed = []
     for seed in range(args.first_seed, args.first_seed + args.seeds):

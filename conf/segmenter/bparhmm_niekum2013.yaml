@@ -1,19 +1,20 @@
-# Niekum (2013) settings for Fox's BP-AR-HMM (reference/bparhmm.md §3): AR(1), MNIW with K = I,
-# dof = d + 2, E[Sigma] = 2.0 * diag(cov(first differences)) with the differences across sequence
-# junctions included and MATLAB's ddof = 1 (his code; a known flaw, kept only here), his hyperpriors
-# ("Don't ever change these") and initial values, prior birth proposals, 2 initial blocks per
-# sequence, 10 chains of 500 sweeps, the chain with the highest final log-likelihood kept.
+# Niekum (2013) settings for Fox's BP-AR-HMM (reference/bparhmm.md §3). Every option of the
+# constructor (lfud.plugins.segmenters.bparhmm.BPARHMM) at its default, then what Niekum does
+# differently. Kept at the constructor's defaults because his are the same: AR(1), dof = d + 2,
+# alpha = 1, c = 1, 2 initial blocks per sequence, 10 chains, the chain with the highest final
+# log-likelihood kept (chain_selection: log_likelihood).
+defaults:
+  - /constructor/segmenter/bparhmm_niekum2013@_here_
+  - _self_
+
 _target_: lfud.plugins.segmenters.bparhmm.BPARHMM
 seed: ${seed}               # the run's seed (seed=N); segmenter.seed=N seeds the segmenter alone
-num_chains: 10
-num_iterations: 500
-ar_order: 1
-n_jobs: 2
-progress: true
-alpha: 1.0
+n_jobs: 2                   # the app runs two chains at a time (the constructor: 1, in-process)
+progress: true              # the app shows a progress bar per chain (the constructor: none)
+num_iterations: 500         # his 500 sweeps per chain
+# his hyperpriors ("Don't ever change these") and initial values
 kappa: 100.0
 gamma: 0.1
-ibp_concentration: 1.0
 alpha_prior_shape: 1.0
 alpha_prior_rate: 1.0
 kappa_prior_shape: 100.0
@@ -23,15 +24,15 @@ gamma_prior_rate: 1.0
 alpha_proposal_variance: 1.0
 kappa_proposal_variance: 100.0
 hyperparameter_mh_iterations: 50
-sample_transition_hyperparameters: true
-sample_ibp_mass: true
-sample_ibp_concentration: false
+# his MNIW prior: K = I, E[Sigma] = 2.0 * diag(cov(first differences)) with the differences across
+# sequence junctions included and MATLAB's ddof = 1 (his code; a known flaw, kept only here)
 sigma_scale: 2.0
 diagonal_sigma_scale: true
 precision_scale: 1.0
-dof_offset: 2.0
 include_junction_differences: true
 difference_ddof: 1
-init_blocks: 2
+# Fox's moves only: prior birth proposals, the block start, no split-merge
 birth_proposal: prior
-chain_selection: log_likelihood  # Niekum: the chain with the largest final log-likelihood
+init_shared_features: 0
+split_merge: false
+split_merge_trials: 5       # unused while split_merge is off; the count split_merge=true has given this preset

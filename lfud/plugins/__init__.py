@@ -28,6 +28,13 @@ entry point naming a function is called with no arguments and is expected to sto
 config(s) in Hydra's ``ConfigStore`` itself (e.g. a dataclass with ``_target_``). Discovery
 runs once per process before any Hydra app composes its config; a plugin that fails to load
 produces a warning and is skipped, so one broken plugin cannot break the command line.
+
+lfud's own option files list only what differs from their class's constructor: each starts with
+``defaults: [/constructor/<group>/<name>@_here_, _self_]``, a node that
+:func:`register_constructor_configs` stores as :func:`class_config` of the file's ``_target_``.
+The composed config (and so ``.hydra/config.yaml``, ``segmenter.<option>=...`` overrides and
+their misspelling hints) still holds every constructor option; :func:`load_plugin_yaml` reads
+one such file alone the same way (tools, tests).
 """
 
 from __future__ import annotations
@@ -37,6 +44,7 @@ import inspect
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 #: config group -> entry-point group
 PLUGIN_GROUPS: dict[str, str] = {
@@ -94,8 +102,64 @@ def class_config(cls: type) -> dict:
     return node
 
 
+#: the config group of the constructors' defaults: ``constructor/<group>/<name>``
+CONSTRUCTOR_GROUP = "constructor"
+
+
+def _constructor_entry(group: str, name: str) -> str:
+    """The defaults-list entry by which ``conf/<group>/<name>.yaml`` extends its class's constructor."""
+    return f"/{CONSTRUCTOR_GROUP}/{group}/{name}@_here_"
+
+
+def _extends_constructor(path: Path, node: Any) -> bool:
+    """Whether the option file ``conf/<group>/<name>.yaml`` (parsed: ``node``) extends its constructor's
+    defaults; a ConfigError for a defaults list this module would compose wrongly."""
+    from lfud.errors import ConfigError
+
+    defaults = node.get("defaults") if isinstance(node, dict) else None
+    if defaults is None:
+        return False
+    entry = _constructor_entry(path.parent.name, path.stem)
+    if list(defaults) != [entry, "_self_"] or not isinstance(node.get("_target_"), str):
+        raise ConfigError(f"{path}: defaults must be [{entry}, _self_] (the constructor's defaults, then this file's "
+                          f"values) beside a _target_, got {defaults!r}")
+    return True
+
+
+def register_constructor_configs() -> None:
+    """Store ``constructor/<group>/<name>`` = :func:`class_config` of the ``_target_`` of each lfud option
+    file ``conf/<group>/<name>.yaml`` that extends it, in Hydra's ConfigStore (imports those classes)."""
+    import yaml
+    from hydra.core.config_store import ConfigStore
+    from hydra.utils import get_class
+
+    store = ConfigStore.instance()
+    for group in PLUGIN_GROUPS:
+        for path in sorted((REPO_ROOT / "conf" / group).glob("*.yaml")):
+            node = yaml.safe_load(path.read_text())
+            if _extends_constructor(path, node):
+                store.store(group=f"{CONSTRUCTOR_GROUP}/{group}", name=path.stem, node=class_config(get_class(node["_target_"])), provider="lfud")
+
+
+def load_plugin_yaml(path: str | Path) -> Any:
+    """The option file ``conf/<group>/<name>.yaml`` as Hydra composes it, read alone (an OmegaConf
+    ``DictConfig``): its class's constructor defaults (:func:`class_config`), then the file's values over them.
+    ``seed: ${seed}`` stays an interpolation: pass ``seed=`` to ``instantiate``."""
+    import yaml
+    from hydra.utils import get_class
+    from omegaconf import OmegaConf
+
+    path = Path(path)
+    cfg = OmegaConf.load(path)
+    if not _extends_constructor(path, yaml.safe_load(path.read_text())):
+        return cfg
+    del cfg["defaults"]
+    return OmegaConf.merge(class_config(get_class(cfg._target_)), cfg)
+
+
 def register_entry_point_plugins(*, refresh: bool = False) -> list[DiscoveredPlugin]:
-    """Find every installed lfud plugin and register its config with Hydra's ConfigStore.
+    """Register lfud's constructor defaults (:func:`register_constructor_configs`), then find every
+    installed lfud plugin and register its config with Hydra's ConfigStore.
 
     Idempotent: later calls return the plugins found by the first (``refresh=True`` looks again).
     """
@@ -104,6 +168,7 @@ def register_entry_point_plugins(*, refresh: bool = False) -> list[DiscoveredPlu
         return list(_registered.values())
     from hydra.core.config_store import ConfigStore
 
+    register_constructor_configs()
     store = ConfigStore.instance()
     found: dict[tuple[str, str], DiscoveredPlugin] = {}
     for group, ep_group in PLUGIN_GROUPS.items():

@@ -139,7 +139,7 @@ class ARHMM(SegmenterBase):
         alpha_prior_shape, alpha_prior_rate, kappa_prior_shape, kappa_prior_rate, alpha_proposal_variance,
             kappa_proposal_variance, hyperparameter_mh_iterations: that MH's settings.
         sigma_scale, diagonal_sigma_scale, precision_scale, dof_offset, include_junction_differences,
-            difference_ddof: the MNIW prior scaling, exactly as for the BP-AR-HMM.
+            difference_ddof: the MNIW prior scaling, exactly as for the BP-AR-HMM (and its defaults: ``sigma_scale = 1``).
         affine: add an intercept to every state's VAR, ``y_t = A_k [x_t; 1] + e_t`` (the last
             column of ``A_k`` is the state's drift; Fox and Niekum use the purely linear model).
         init_window: each state starts from the posterior of a random window of this many steps.
@@ -172,7 +172,7 @@ class ARHMM(SegmenterBase):
         alpha_proposal_variance: float = 2.0,
         kappa_proposal_variance: float = 10.0,
         hyperparameter_mh_iterations: int = 20,
-        sigma_scale: float = 0.5,
+        sigma_scale: float = 1.0,
         diagonal_sigma_scale: bool = False,
         precision_scale: float = 0.5,
         dof_offset: float = 2.0,

@@ -562,7 +562,18 @@ class BPARHMMChain:
 
 
 class BPARHMM(SegmenterBase):
-    """Beta-process AR-HMM segmenter (``segmenter=bparhmm``); MCMC as in Fox et al. 2009/2014.
+    """Beta-process AR-HMM segmenter (``segmenter=bparhmm``); MCMC as in Fox et al. 2009/2014, with
+    Hughes et al.'s data-driven births and split-merge.
+
+    The defaults are ``conf/segmenter/bparhmm.yaml``'s (which adds only the app's ``n_jobs: 2``,
+    ``progress: true``), chosen on the whiteboard demonstrations, the pipeline's own data, never on
+    Mocap6, which is reported as held-out data (``tools/results/segmentation_whiteboard.md``):
+    ``sigma_scale = 1`` (between Hughes' 0.5 and Fox/Niekum's 2, best of {0.5, 1, 2, 4} there);
+    15 shared initial features (the 2-blocks-per-sequence start leaves unmerged per-sequence states:
+    14 labels for 8 phases); split-merge on with 2 trials per sweep (Hughes: 5; on the whiteboard 2
+    and 5 scored the same, 0.395 vs 0.406 median Hamming over 3 seeds, at half the cost); everything
+    else Hughes' defaults. ``split_merge_selection``, ``anneal*`` and ``unique_z_moves`` are kept for
+    the benchmarks (``tools/bench_mocap6.py --set``) and stay off: none gained there.
 
     Args:
         seed: root seed; chain ``c`` uses child ``c`` of ``numpy.random.SeedSequence(seed)``.
@@ -672,22 +683,22 @@ class BPARHMM(SegmenterBase):
         sample_transition_hyperparameters: bool = True,
         sample_ibp_mass: bool = True,
         sample_ibp_concentration: bool = False,
-        sigma_scale: float = 0.5,
+        sigma_scale: float = 1.0,
         diagonal_sigma_scale: bool = False,
         precision_scale: float = 0.5,
         dof_offset: float = 2.0,
         include_junction_differences: bool = False,
         difference_ddof: int = 0,
         init_blocks: int = 2,
-        init_shared_features: int = 0,
+        init_shared_features: int = 15,
         init_window: int = 30,
         affine: bool = False,
         birth_proposal: str = "data_driven",
         birth_window_min: int = 15,
         birth_window_max: int = 100,
         birth_prior_weight: float = 0.5,
-        split_merge: bool = False,
-        split_merge_trials: int = 5,
+        split_merge: bool = True,
+        split_merge_trials: int = 2,
         split_merge_selection: str = "uniform",
         anneal: str = "none",
         anneal_start: int = 50,
