@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from lfud.errors import ConfigError, InputError, LfudError, check_option_types, user_error_in
+from lfud.errors import ConfigError, InputError, LfudError, check_option_types, check_rules, user_error_in
 
 
 class _Plugin:
@@ -80,3 +80,13 @@ def test_an_option_the_plugin_does_not_take_is_named_with_the_closest_one():
             pass
 
     check_option_types(TakesAnything, {"whatever": 1}, "group")
+
+
+def test_check_rules_names_the_first_option_that_breaks_its_rule_and_skips_those_without_one():
+    """One rule checker for the segmenters' ``constraints`` and replay's ``ARGUMENT_RULES``."""
+    rules = {"n": (lambda v: v >= 1, "must be >= 1"), "scale": (lambda v: 0 < v <= 1, "must be in (0, 1]")}
+    check_rules(rules, n=2, scale=0.5, unruled="anything")
+    with pytest.raises(ConfigError, match=r"^n must be >= 1, got 0$"):
+        check_rules(rules, n=0, scale=2.0)
+    with pytest.raises(ConfigError, match=r"^scale must be in \(0, 1\], got 'x'$"):  # a value the test cannot compare
+        check_rules(rules, scale="x")

@@ -63,6 +63,45 @@ def test_segmenter_override_instantiates_that_class(name):
     assert isinstance(seg, Segmenter)
 
 
+@pytest.mark.parametrize("name", _options("segmenter"))
+def test_a_segmenter_yaml_lists_only_what_differs_from_its_constructor_and_composes_every_option(name):
+    """conf/segmenter/<name>.yaml extends its constructor's defaults and restates none of them (``seed: ${seed}``
+    is the run's seed, not a default); the composed node holds every constructor option, each at the file's
+    value or the constructor's, as does the file read alone (:func:`lfud.plugins.load_plugin_yaml`)."""
+    from lfud.plugins import class_config, load_plugin_yaml
+
+    own = OmegaConf.to_container(OmegaConf.load(CONF / "segmenter" / f"{name}.yaml"))
+    assert own.pop("defaults") == [f"/constructor/segmenter/{name}@_here_", "_self_"]
+    constructor = class_config(get_class(own["_target_"]))
+    restated = {k for k, v in own.items() if k not in ("_target_", "seed") and constructor[k] == v and type(constructor[k]) is type(v)}
+    assert not restated, f"conf/segmenter/{name}.yaml restates the constructor's defaults of {sorted(restated)}"
+    expected = {**constructor, **own, "seed": 7}
+    composed = OmegaConf.to_container(_compose("learn", [f"segmenter={name}", "seed=7"]).segmenter, resolve=True)
+    assert composed == expected
+    alone = load_plugin_yaml(CONF / "segmenter" / f"{name}.yaml")
+    assert OmegaConf.to_container(OmegaConf.merge(alone, {"seed": 7})) == expected
+
+
+def test_a_constructor_option_a_yaml_leaves_out_is_overridden_without_a_plus():
+    """``segmenter.anneal=linear`` (an option kept out of the YAMLs as of no gain) and an option that Niekum's preset
+    leaves at the constructor's default compose plainly, as every option did when the YAMLs restated them."""
+    cfg = _compose("learn", ["segmenter=bparhmm_niekum2013", "segmenter.anneal=linear", "segmenter.unique_z_moves=true", "segmenter.init_window=20"])
+    assert (cfg.segmenter.anneal, cfg.segmenter.unique_z_moves, cfg.segmenter.init_window) == ("linear", True, 20)
+    assert common.misspelled_option("learn", ["segmenter=arhmm", "segmenter.afine=true"]) == (
+        "segmenter.afine is not an option of segmenter; did you mean segmenter.affine?")
+
+
+def test_an_option_file_with_another_defaults_list_is_named(tmp_path):
+    from lfud.errors import ConfigError
+    from lfud.plugins import load_plugin_yaml
+
+    path = tmp_path / "segmenter" / "copy.yaml"
+    path.parent.mkdir()
+    path.write_text("defaults:\n  - /constructor/segmenter/bparhmm@_here_\n  - _self_\n_target_: lfud.plugins.segmenters.bparhmm.BPARHMM\n")
+    with pytest.raises(ConfigError, match=r"copy.yaml: defaults must be \[/constructor/segmenter/copy@_here_, _self_\]"):
+        load_plugin_yaml(path)
+
+
 def test_unknown_option_is_refused():
     from hydra.errors import MissingConfigException
 
