@@ -889,8 +889,18 @@ def _start_replay_worker(replayer: Replayer, make_backend: Callable[[], Any], ma
     import atexit
 
     backend = make_backend()
-    atexit.register(backend.close)
+    atexit.register(_close_at_exit, backend)
     _worker.update(replayer=replayer, backend=backend, perception=make_perception())
+
+
+def _close_at_exit(backend: Any) -> None:
+    """Close a worker's backend at exit. mujoco 3.x registers its own EGL ``eglTerminate`` at exit when the
+    first context is made, after this callback, so it runs first and a renderer's close then fails with
+    EGL_NOT_INITIALIZED; the process is ending, so that is not worth a traceback."""
+    try:
+        backend.close()
+    except Exception:
+        pass
 
 
 def _replay_in_worker(config: Any) -> TrialResult:

@@ -47,6 +47,14 @@ from .mujoco_scene import (  # noqa: E402
     build_scene,
 )
 
+if int(mujoco.__version__.split(".")[0]) >= 4:
+    def _full_inertia(m, d, out):
+        mujoco.mj_fullM(m, d, out)  # mujoco 4: (model, data, dst)
+else:
+    def _full_inertia(m, d, out):
+        mujoco.mj_fullM(m, out, d.qM)  # mujoco 3: (model, dst, sparse qM)
+
+
 _INK_SPACING = 0.0012  # m between ink discs along a stroke
 
 
@@ -240,7 +248,7 @@ class MujocoBackend:
             target_vel = np.zeros_like(target)
             target_vel[arm_slots] = vel
             contact_point = None
-            mujoco.mj_fullM(m, d, full_inertia)  # joint inertias change slowly: once per control step
+            _full_inertia(m, d, full_inertia)  # joint inertias change slowly: once per control step
             inertia = np.diag(full_inertia)[idx.robot_dof]
             for s in range(substeps):
                 target[arm_slots] = prev_arm + (arm_cmd - prev_arm) * (s + 1) / substeps
