@@ -43,6 +43,11 @@ else
         "$PY" -m venv .venv
     fi
     .venv/bin/python -m pip install --quiet --upgrade pip
+    # mujoco 4's files belong to the mujoco-core distribution: installing mujoco 3.x over it would mix the two.
+    if .venv/bin/python -m pip show --quiet mujoco-core >/dev/null 2>&1; then
+        echo "lfud: removing mujoco 4 (mujoco, mujoco-core, mujoco-studio*) before installing the pinned mujoco"
+        .venv/bin/python -m pip uninstall --quiet -y mujoco mujoco-core mujoco-studio mujoco-studio-wasm
+    fi
     .venv/bin/python -m pip install --progress-bar off --quiet -e ".[test]"
     echo "$want" > "$stamp"
     echo "lfud: installed into .venv"

@@ -41,6 +41,14 @@ from .mujoco_scene import (
     build_scene,
 )
 
+if int(mujoco.__version__.split(".")[0]) >= 4:
+    def _full_inertia(m, d, out):
+        mujoco.mj_fullM(m, d, out)  # mujoco 4: (model, data, dst)
+else:
+    def _full_inertia(m, d, out):
+        mujoco.mj_fullM(m, out, d.qM)  # mujoco 3: (model, dst, sparse qM)
+
+
 _INK_SPACING = 0.0012  # m between ink discs along a stroke
 
 
@@ -404,7 +412,7 @@ class _JointController:
         target_vel = np.zeros_like(self.target)
         target_vel[self.arm_slots] = vel
         found = None
-        mujoco.mj_fullM(m, d, self.full_inertia)  # joint inertias change slowly: once per control step
+        _full_inertia(m, d, self.full_inertia)  # joint inertias change slowly: once per control step
         inertia = np.diag(self.full_inertia)[idx.robot_dof]
         for s in range(self.substeps):
             self.target[self.arm_slots] = self.prev_arm + (arm_cmd - self.prev_arm) * (s + 1) / self.substeps
