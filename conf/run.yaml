@@ -22,5 +22,7 @@ hydra:
   job:
     chdir: false
   callbacks:
+    refuse_earlier_run:        # an earlier run's folder (hydra.run.dir=...) is refused before Hydra writes into it
+      _target_: lfud.apps.common.RefuseEarlierRun
     record_failure:            # a failed job leaves error.txt in its output directory (sweeps report it)
       _target_: lfud.sweeps.RecordFailure

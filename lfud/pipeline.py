@@ -243,7 +243,7 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
     beside a ``learn.json``. ``lfud-run``'s ``metrics.json`` of an earlier run goes with the rest.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    check_run_folder(out_dir, bool(cfg.get("overwrite", False)))
+    check_run_folder(out_dir, cfg.get("overwrite", False) is True)  # only a real true replaces (overwrite=no is a string)
     seg = result.segmentation
     payload = {
         "num_labels": seg.num_labels,

@@ -118,14 +118,18 @@ def test_outputs_that_must_not_or_cannot_be_written_are_one_line_before_the_work
     for name in ("a", "b"):
         shutil.copytree(REPO / "datasets" / "whiteboard_survey", mine / name)
     earlier = tmp_path / "earlier_run"
-    earlier.mkdir()
+    (earlier / ".hydra").mkdir(parents=True)
     (earlier / "learn.json").write_text('{"seed": 3}')
+    (earlier / ".hydra" / "overrides.yaml").write_text("- seed=3\n")  # the earlier run's own record, and its log
+    (earlier / "learn.log").write_text("earlier\n")
     (tmp_path / "a_file").write_text("x")
     cases = (
         (["lfud-record", f"output={mine}", "overwrite=true"], f"lfud-record: error: {mine} exists and is not a dataset or a skill export lfud wrote"),
         (["lfud-record", f"output={tmp_path / 'a_file' / 'ds'}"], f"lfud-record: error: output {tmp_path / 'a_file' / 'ds'} cannot be written"),
         (["lfud-learn", f"hydra.run.dir={earlier}"], f"lfud-learn: error: run folder {earlier} already holds an earlier run's learn.json"),
         (["lfud-run", f"hydra.run.dir={earlier}"], "pass overwrite=true to replace them all together"),
+        (["lfud-learn", f"hydra.run.dir={earlier}", "overwrite=no"], "lfud-learn: error: overwrite must be true or false, got 'no'"),
+        (["lfud-record", f"output={mine}", "overwrite=no"], "lfud-record: error: overwrite must be true or false, got 'no'"),
         (["lfud-viz", f"output={tmp_path / 'a_file' / 'x.rrd'}"], f"lfud-viz: error: output {tmp_path / 'a_file' / 'x.rrd'} cannot be written"),
     )
     for k, (args, message) in enumerate(cases):
@@ -134,6 +138,10 @@ def test_outputs_that_must_not_or_cannot_be_written_are_one_line_before_the_work
         assert res.returncode == 1 and message in res.stderr and "Traceback" not in res.stderr, (args, res.stderr[-2000:])
     assert sorted(p.name for p in mine.iterdir()) == ["a", "b"]
     assert (earlier / "learn.json").read_text() == '{"seed": 3}'
+    # refused before Hydra wrote the new run's .hydra/ and log into it, and no error.txt: the earlier run is whole
+    assert sorted(p.name for p in earlier.iterdir()) == [".hydra", "learn.json", "learn.log"]
+    assert [p.name for p in (earlier / ".hydra").iterdir()] == ["overrides.yaml"]
+    assert (earlier / ".hydra" / "overrides.yaml").read_text() == "- seed=3\n" and (earlier / "learn.log").read_text() == "earlier\n"
     assert (tmp_path / "a_file").read_text() == "x"
 
 

@@ -155,3 +155,41 @@ def with_config_group(message: str, cfg: DictConfig) -> str:
         return message
     groups = [key for key, node in cfg.items() if isinstance(node, DictConfig) and match.group() in node]
     return f"{groups[0]}.{message}" if len(groups) == 1 else message
+
+
+def flag(cfg: Any, key: str) -> bool:
+    """A true/false app option (``overwrite``, ``spawn``, ``cameras``): ``overwrite=no`` is a string, not false."""
+    value = OmegaConf.select(cfg, key)
+    if not isinstance(value, bool):
+        raise ConfigError(f"{key} must be true or false, got {value!r}")
+    return value
+
+
+try:
+    from hydra.experimental.callback import Callback as _HydraCallback
+except ImportError:  # pragma: no cover - hydra-core is a dependency
+    _HydraCallback = object
+
+
+class RefuseEarlierRun(_HydraCallback):
+    """Hydra callback of ``lfud-learn`` and ``lfud-run``: an explicit ``hydra.run.dir`` that already holds an earlier
+    run's outputs is refused (unless ``overwrite=true``, and then only if they are lfud's) before Hydra writes
+    anything into it. Hydra saves the new run's ``.hydra/`` and opens its log before the task function runs, so a
+    check there would already have changed the earlier run's folder; ``on_run_start`` comes before both.
+
+    One line on stderr and exit status 1, like every user error of the apps (with ``HYDRA_FULL_ERROR=1``, the
+    exception and Hydra's report of it).
+    """
+
+    def on_run_start(self, config: Any, **kwargs: Any) -> None:
+        from lfud.errors import LfudError
+        from lfud.pipeline import check_run_folder
+
+        try:
+            run_dir = OmegaConf.select(config, "hydra.run.dir")
+            check_run_folder(Path(str(run_dir)).expanduser().absolute(), flag(config, "overwrite"))
+        except LfudError as err:
+            if os.environ.get("HYDRA_FULL_ERROR") == "1":
+                raise
+            print(f"{Path(sys.argv[0]).name}: error: {err}", file=sys.stderr)
+            raise SystemExit(1) from None

@@ -20,7 +20,7 @@ import logging
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR, check_overrides
+from lfud.apps.common import CONFIG_DIR, check_overrides, flag
 from lfud.pipeline import learn
 
 log = logging.getLogger("lfud.learn")
@@ -34,7 +34,7 @@ def main(cfg: DictConfig) -> None:
     from lfud.pipeline import build, check_run_folder
 
     with user_errors_reported(cfg):
-        check_run_folder(output_dir(), bool(cfg.overwrite))  # before minutes of learning, not after
+        check_run_folder(output_dir(), flag(cfg, "overwrite"))  # before minutes of learning, not after
         with build(cfg, "viz") as viz:
             result = learn(cfg, output_dir(), viz)
         print(result.summary())

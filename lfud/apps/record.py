@@ -16,7 +16,7 @@ import lfud.apps  # noqa: F401  (process environment first)
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR, check_overrides
+from lfud.apps.common import CONFIG_DIR, check_overrides, flag
 from lfud.files import user_path
 from lfud.recording import record_demonstrations
 
@@ -31,7 +31,7 @@ def main(cfg: DictConfig) -> None:
 
     with user_errors_reported(cfg):
         output = user_path(cfg.output)
-        check_output(output, bool(cfg.overwrite), "overwrite=true")  # say so before minutes of recording, not after
+        check_output(output, flag(cfg, "overwrite"), "overwrite=true")  # say so before minutes of recording, not after
         backend = build(cfg, "robot")
         try:
             demos = record_demonstrations(backend, build(cfg, "perception", seed=cfg.seed), build(cfg, "demonstrator"), seed=cfg.seed, progress=True)
@@ -41,7 +41,7 @@ def main(cfg: DictConfig) -> None:
             for k, demo in enumerate(demos):
                 if demo.camera:
                     viz.log_camera(demo.camera, object_poses=demo.object_poses, name=f"demo_{k}")
-        root = save_demonstrations(demos, output, repo_id=cfg.repo_id, overwrite=cfg.overwrite, progress=False)
+        root = save_demonstrations(demos, output, repo_id=cfg.repo_id, overwrite=flag(cfg, "overwrite"), progress=False)
         print(summarize(demos))
         print(f"dataset written to {root}")
 

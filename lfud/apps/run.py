@@ -14,7 +14,7 @@ import lfud.apps  # noqa: F401  (process environment first)
 import hydra
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR, check_overrides
+from lfud.apps.common import CONFIG_DIR, check_overrides, flag
 
 
 @lfud.apps.safe_children
@@ -26,7 +26,7 @@ def main(cfg: DictConfig) -> None:
 
     with user_errors_reported(cfg):
         out = output_dir()
-        check_run_folder(out, bool(cfg.overwrite))  # before minutes of learning, not after
+        check_run_folder(out, flag(cfg, "overwrite"))  # before minutes of learning, not after
         with build(cfg, "viz") as viz:
             summary = run(cfg, out, viz)
         print(summary)

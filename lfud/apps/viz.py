@@ -25,7 +25,7 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig
 
-from lfud.apps.common import CONFIG_DIR, check_overrides
+from lfud.apps.common import CONFIG_DIR, check_overrides, flag
 
 
 def load_learned(learn_dir: str | Path, demos: Sequence, preprocessed, inputs: dict[str, dict] | None = None) -> tuple:
@@ -141,10 +141,10 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     if cfg.output:
         path = user_path(cfg.output)
     else:
-        path = None if cfg.spawn else default_output
+        path = None if flag(cfg, "spawn") else default_output
     if path is not None:
         check_writable(path, "output")  # before loading and preprocessing, not after
-        check_recording_output(path, bool(cfg.overwrite))
+        check_recording_output(path, flag(cfg, "overwrite"))
     inputs = {group: plugin_config(cfg, group) for group in ("dataset", "preprocess")}
     demos = instantiate(inputs["dataset"]).load()
     if not demos:
@@ -153,8 +153,8 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     segmentation = assignment = None
     if cfg.learn_dir:
         segmentation, assignment = load_learned(user_path(cfg.learn_dir), demos, preprocessed, inputs)
-    with RerunVisualizer(path=path, spawn=bool(cfg.spawn), application_id="lfud", overwrite=bool(cfg.overwrite)) as viz:
-        viz.log_demonstrations(demos, preprocessed, segmentation, assignment, cameras=bool(cfg.cameras))
+    with RerunVisualizer(path=path, spawn=flag(cfg, "spawn"), application_id="lfud", overwrite=flag(cfg, "overwrite")) as viz:
+        viz.log_demonstrations(demos, preprocessed, segmentation, assignment, cameras=flag(cfg, "cameras"))
         if segmentation is not None:
             viz.log_sampler_traces(segmentation)
     return path
