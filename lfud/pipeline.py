@@ -91,12 +91,12 @@ class LearnResult:
         for i, (demo, labels) in enumerate(zip(self.demos, seg.labels)):
             runs = [s for s in seg.segments if s.sequence == i]
             order = " ".join(str(s.label) for s in runs)
-            lines.append(f"  episode {demo.episode_index:>3} ({demo.config_name or '-'}): {len(runs):>2} segments: {order}")
+            lines.append(f"  episode {demo.episode_index:>3} ({demo.config_name or '-'}): {len(runs):>2} segment{'s' if len(runs) != 1 else ''}: {order}")
         lines.append(f"{self.assignment.num_skills} skills (label, frame):")
         for skill in self.assignment.skills:
             examples = self.assignment.segments_of(skill.index)
             mean_s = np.mean([self.preprocessed.timestamps[e.sequence][e.end - 1] - self.preprocessed.timestamps[e.sequence][e.start] for e in examples])
-            line = f"  skill {skill.index:>2}: label {skill.label:>2}, frame {skill.frame or 'unassigned':<14} {len(examples):>2} example{'s' if len(examples) != 1 else ' '}, mean {mean_s:4.1f} s"
+            line = f"  skill {skill.index:>2}: label {skill.label:>2}, frame {skill.frame or 'unassigned':<14} {len(examples):>2} {'example, ' if len(examples) == 1 else 'examples,'} mean {mean_s:4.1f} s"
             if self.skill_phases:
                 phases = self.skill_phases[skill.index]
                 total = max(sum(phases.values()), 1)

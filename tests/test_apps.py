@@ -247,6 +247,19 @@ def test_a_misspelled_option_beside_additions_and_deletions_gets_the_closest_opt
     assert not (tmp_path / "sweep").exists()  # refused before any job
 
 
+def test_a_misspelled_top_level_key_is_named_even_as_an_addition():
+    """``+segmentr.num_chains=3`` and ``+sed=3`` were accepted by Hydra and read by nothing (the run used the defaults);
+    ``sed=3`` got Hydra's "use +sed=3". A new key like no existing one (for interpolations) and a group stay fine."""
+    from lfud.apps.common import misspelled_option
+
+    assert misspelled_option("learn", ["+segmentr.num_chains=3"]) == "segmentr is not an option of learn; did you mean segmenter?"
+    for typo in (["+sed=3"], ["sed=3"], ["++sed=3"]):
+        assert misspelled_option("learn", typo) == "sed is not an option of learn; did you mean seed?", typo
+    assert misspelled_option("learn", ["segmentr=arhmm"]) == "segmentr is not an option of learn; did you mean segmenter?"
+    for fine in (["+my_root=/data"], ["+sweep=example"], ["seed=3", "segmenter=arhmm", "overwrite=true"], ["++seed=2"]):
+        assert misspelled_option("learn", fine) is None, fine
+
+
 def test_a_misspelled_option_without_plus_gets_the_closest_option(tmp_path):
     """Hydra's own hint for segmenter.num_chain=2 is "use +segmenter.num_chain", which would add a misspelled option."""
     from lfud.apps.common import misspelled_option

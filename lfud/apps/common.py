@@ -50,6 +50,12 @@ def misspelled_option(config_name: str, arguments: Sequence[str]) -> str | None:
     config is composed here with the group choices and the additions (``+sweep=example``,
     ``++x.y=1``) of ``arguments`` (the first value of a sweep), and every plain dotted key looked up
     in it. Anything this check cannot compose is left to Hydra.
+
+    Top-level keys are checked too: a plain ``sed=3`` (Hydra would say "use +sed=3"), and an addition
+    whose top-level key is close to an existing one (``+segmentr.num_chains=3``, ``+sed=3``), which Hydra
+    accepts and nothing reads, so the run would silently use the defaults. An addition of a new key that
+    resembles none (``+my_root=/data``, for interpolations) and of a config group (``+sweep=example``) is
+    left alone.
     """
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
@@ -63,8 +69,9 @@ def misspelled_option(config_name: str, arguments: Sequence[str]) -> str | None:
     except Exception:  # noqa: BLE001 - a syntax error is Hydra's to report
         return None
     plain = [o for o in overrides if o.type == OverrideType.CHANGE and "." in o.key_or_group and not o.key_or_group.startswith("hydra.")]
-    if not plain:
-        return None
+    problem = _misspelled_top_level(config_name, overrides)
+    if problem or not plain:
+        return problem
     # composed as given (``+sweep=example``, ``++seed=1``: with their prefix), plain dotted keys aside; deletions left out
     choices = [f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()), '') if o.is_sweep_override() else o.get_value_element_as_str()}"
                for o in overrides if ("." not in o.key_or_group or o.type in (OverrideType.ADD, OverrideType.FORCE_ADD))
@@ -87,6 +94,38 @@ def misspelled_option(config_name: str, arguments: Sequence[str]) -> str | None:
             continue
         if isinstance(node, DictConfig) and name not in node:
             return str(unknown_option(parent, name, [str(k) for k in node], parent))
+    return None
+
+
+def _misspelled_top_level(config_name: str, overrides: Sequence[Any]) -> str | None:
+    """The first top-level key (plain, or the first part of an addition) that the app's config lacks, if it is a
+    typo: plain always, an addition only when an existing key is close to it. None otherwise."""
+    import difflib
+
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.types import OverrideType
+
+    from lfud.errors import unknown_option
+
+    tops = [(o, o.key_or_group.split(".")[0]) for o in overrides if o.package is None and not o.key_or_group.startswith("hydra")
+            and (o.type == OverrideType.CHANGE and "." not in o.key_or_group or o.type in (OverrideType.ADD, OverrideType.FORCE_ADD))]
+    tops = [(o, top) for o, top in tops if not (Path(CONFIG_DIR) / top).is_dir()]  # a config group (+sweep=example)
+    if not tops:
+        return None
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(version_base="1.3", config_dir=CONFIG_DIR):
+            known = [str(k) for k in compose(config_name)]
+    except Exception:  # noqa: BLE001 - left to Hydra
+        return None
+    finally:
+        GlobalHydra.instance().clear()
+    for override, top in tops:
+        if top in known:
+            continue
+        if override.type == OverrideType.CHANGE or difflib.get_close_matches(top, known, n=1):
+            return str(unknown_option("", top, known, config_name))
     return None
 
 
