@@ -16,7 +16,7 @@ import numpy as np
 from lfud.convert.common import refuse_output_over, run_cli
 from lfud.convert.segmented import check_labels, copy_with_frame_features, data_files, dataset_episodes, frame_keys, labels_parser, read_dataset_labels
 from lfud.dataset import SIDECAR_DIR, check_output, install_dataset, mark_dataset, open_lerobot_dataset, read_info
-from lfud.files import staging_folder
+from lfud.files import atomic_output, staging_folder
 
 SKILL_INDEX_FEATURE = "skill_index"
 SKILLS_SIDECAR_FILE = f"{SIDECAR_DIR}/skills.json"
@@ -59,9 +59,8 @@ def _write_language_columns(root: Path, labels: Sequence[np.ndarray], names: Seq
         persistent = pa.array([rows_of[int(e)] for e in episode_index])
         events = pa.array([[] for _ in episode_index])
         new_table = pa.Table.from_arrays([table.column(n) for n in keep] + [persistent, events], names=keep + [LANGUAGE_PERSISTENT, LANGUAGE_EVENTS])
-        partial = data_file.with_name(data_file.name + ".partial")
-        write_table_one_row_group_per_episode(new_table, partial)
-        partial.replace(data_file)
+        with atomic_output(data_file) as partial:
+            write_table_one_row_group_per_episode(new_table, partial)
     info = load_info(root)
     info.features = {**info.features, **language_feature_info()}
     write_info(info, root)

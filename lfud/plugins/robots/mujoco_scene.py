@@ -161,11 +161,12 @@ def label_texture_file(text: str) -> Path:
 
 
 def _atomic_write_png(path: Path, img: np.ndarray) -> None:
-    # Several processes may build scenes at once: write a private file, then rename.
-    tmp = path.with_suffix(f".{os.getpid()}.tmp.png")
-    if not cv2.imwrite(str(tmp), img):
-        raise OSError(f"could not write texture {tmp}")
-    os.replace(tmp, path)
+    # Several processes may build scenes at once: each writes a private file, then renames it.
+    from lfud.files import atomic_output
+
+    with atomic_output(path) as tmp:
+        if not cv2.imwrite(str(tmp), img):
+            raise OSError(f"could not write texture {tmp}")
 
 
 @dataclass(frozen=True)
