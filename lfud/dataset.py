@@ -289,7 +289,7 @@ def read_info(root: str | os.PathLike) -> dict:
     """
     root = Path(root)
     if not root.is_dir():
-        raise DatasetError(f"dataset {root}: not found (no such directory)")
+        raise DatasetError(f"dataset {root}: " + ("is a file, not a dataset folder" if root.exists() else "not found (no such directory)"))
     info_path = root / "meta" / "info.json"
     if not info_path.is_file():
         raise DatasetError(f"dataset {root}: not a LeRobot dataset (no meta/info.json)")

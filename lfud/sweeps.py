@@ -129,7 +129,8 @@ def find_job_dirs(sweep_dir: str | Path) -> list[Path]:
     """
     root = Path(sweep_dir)
     if not root.is_dir():
-        raise SweepError(f"sweep directory {root} does not exist (expected a Hydra multirun directory, e.g. multirun/<date>/<time>)")
+        what = "is a file, not a folder" if root.exists() else "does not exist"
+        raise SweepError(f"sweep directory {root} {what} (expected a Hydra multirun directory, e.g. multirun/<date>/<time>)")
     jobs = []
     for current, subdirs, _files in os.walk(root):
         here = Path(current)

@@ -334,8 +334,8 @@ def check_recording_output(path: Path, overwrite: bool) -> None:
     with open(path, "rb") as f:
         is_recording = f.read(len(RRD_MAGIC)) == RRD_MAGIC
     if not is_recording:
-        raise OutputExistsError(f"recording output {path} exists and is not a rerun recording; refusing to replace it "
-                                "even with overwrite; choose another output")
+        raise OutputExistsError(f"recording output {path} exists and is not a rerun recording; refusing to replace it"
+                                f"{' even with overwrite' if overwrite else ''}; choose another output")
     if not overwrite:
         raise OutputExistsError(f"recording output {path} exists; refusing to overwrite it (pass overwrite=true to replace it)")
 

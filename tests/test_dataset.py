@@ -348,6 +348,9 @@ def test_missing_dataset_is_a_clear_error(tmp_path):
     with pytest.raises(DatasetError, match=rf"dataset {tmp_path / 'nope'}: not found"):
         load_demonstrations(tmp_path / "nope")
     assert not (tmp_path / "nope").exists()  # lerobot would have created it and called the Hub
+    (tmp_path / "notes.txt").write_text("x")
+    with pytest.raises(DatasetError, match=rf"dataset {tmp_path / 'notes.txt'}: is a file, not a dataset folder"):
+        load_demonstrations(tmp_path / "notes.txt")
 
 
 def test_not_a_lerobot_dataset(tmp_path):

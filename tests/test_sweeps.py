@@ -223,6 +223,10 @@ def test_a_job_result_file_is_read_only_up_to_a_bound(tmp_path):
 def test_collect_sweep_bad_input_is_named(tmp_path):
     with pytest.raises(SweepError, match="does not exist"):
         collect_sweep(tmp_path / "nope")
+    (tmp_path / "notes.txt").write_text("x")
+    with pytest.raises(SweepError, match="notes.txt is a file, not a folder"):
+        collect_sweep(tmp_path / "notes.txt")
+    (tmp_path / "notes.txt").unlink()
     with pytest.raises(SweepError, match="no Hydra jobs under"):
         collect_sweep(tmp_path)
     make_job(tmp_path, "0", ["seed=0"])

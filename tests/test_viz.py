@@ -582,7 +582,7 @@ def test_a_recording_replaces_only_an_earlier_recording_and_only_when_complete(t
 
     notes = tmp_path / "notes.rrd"
     notes.write_text("my notes")
-    with pytest.raises(OutputExistsError, match="is not a rerun recording"):
+    with pytest.raises(OutputExistsError, match="is not a rerun recording; refusing to replace it even with overwrite;"):
         RerunVisualizer(path=notes, overwrite=True).open()
     assert notes.read_text() == "my notes"
 
