@@ -73,6 +73,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "lfud-viz output=...": ("test_viz.py::test_lfud_viz_refuses_an_existing_output_before_loading",),
     "dataset.episodes=[...]": ("test_convert.py::test_labels_for_other_episodes_than_the_datasets_are_refused",),
     "+segmentr.num_chains=3": ("test_apps.py::test_a_misspelled_top_level_key_is_named_even_as_an_addition",),
+    "+key=value": ("test_apps.py::test_a_misspelled_option_beside_additions_and_deletions_gets_the_closest_option",),
     "overwrite=no": ("test_apps.py::test_outputs_that_must_not_or_cannot_be_written_are_one_line_before_the_work",),
     "segmenter.anneal=linear": ("test_plugins.py::test_a_constructor_option_a_yaml_leaves_out_is_overridden_without_a_plus",),
     "lfud-learn": ("test_readme_lfud_learn[segmenter=bparhmm_mocap6]", "test_readme_conversion_tools_chain"),
