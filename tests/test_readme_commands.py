@@ -550,7 +550,7 @@ def readme_snippets(text: str) -> list[str]:
         elif lang:
             found.append(f"{lang}: {body.strip().splitlines()[0].strip()}")
     prose = re.sub(r"```.*?```", "", text, flags=re.S)
-    for span in re.findall(r"`([^`\n]+)`", prose):
+    for span in re.findall(r"`((?:[^`\n]|\n(?!\s*\n))+)`", prose):  # a code span may wrap lines, not paragraphs
         span = " ".join(span.split())
         if _COMMAND.match(span) or all(_OVERRIDE.match(token) for token in span.split()):
             found.append(span)
@@ -585,3 +585,6 @@ def test_readme_snippets_are_found_as_documented():
     text = ("Run `lfud-run seed=3` or `replay.n_jobs=1`; not `lfud-learn: error: x` nor `--where key=value` nor `tools/results/a.md`.\n"
             "```bash\n.venv/bin/lfud-run --multirun a=1 \\\n    b=2   # comment\n# only a comment\n```\n```python\nimport lfud\nx = 1\n```\n")
     assert readme_snippets(text) == [".venv/bin/lfud-run --multirun a=1 b=2", "python: import lfud", "lfud-run seed=3", "replay.n_jobs=1"]
+    # a code span may wrap a line (and must not shift the pairing of the spans after it), but not a paragraph
+    wrapped = "e.g. `lfud-learn: error: x; did you\nmean y?`), or `+segmentr.k=3`; and `seed=1`\n\nthen` nothing`"
+    assert readme_snippets(wrapped) == ["+segmentr.k=3", "seed=1"]
