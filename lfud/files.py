@@ -230,8 +230,8 @@ def read_manifest(root: Path, marker: str) -> dict[str, str] | None:
             file a user may have been handed, so it is not trusted at all.
     """
     try:
-        payload = json.loads((root / marker).read_text())
-    except (OSError, ValueError):
+        payload = read_json(root / marker, f"manifest {root / marker}")
+    except (OSError, ValueError):  # unreadable, not JSON, or too large (InputError is a ValueError): not lfud's
         return None
     if not (isinstance(payload, dict) and payload.get("written_by") == "lfud"):
         return None

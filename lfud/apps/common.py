@@ -42,21 +42,23 @@ register_entry_point_plugins()
 
 
 def misspelled_option(config_name: str, arguments: Sequence[str]) -> str | None:
-    """The first plain override (``segmenter.num_chain=2``, no ``+``) of a key that the composed config lacks, as
-    ``segmenter.num_chain is not an option of segmenter; did you mean segmenter.num_chains?``; None if there is none.
+    """The first override of a key that the app's config lacks, as ``segmenter.num_chain is not an option of
+    segmenter; did you mean segmenter.num_chains?``; None if there is none. Anything this check cannot
+    compose is left to Hydra.
 
-    Hydra refuses such an override while composing, before any task function runs, with the hint
-    "To append to your config use +segmenter.num_chain=2", which would add a misspelled option. The
-    config is composed here with the group choices and the additions (``+sweep=example``,
-    ``++x.y=1``) of ``arguments`` (the first value of a sweep), and every plain dotted key looked up
-    in it. Anything this check cannot compose is left to Hydra.
+    * A plain dotted override (``segmenter.num_chain=2``): Hydra refuses it with the hint "To append to your
+      config use +segmenter.num_chain=2", which would add a misspelled option. It is looked up in the config
+      composed with the group choices and the additions (``+sweep=example``, ``++x.y=1``) of ``arguments``
+      (the first value of a sweep).
+    * A top-level key: a plain ``sed=3`` (Hydra says "use +sed=3"), and an addition whose top-level key is
+      close to an existing one (``+segmentr.num_chains=3``, ``+sed=3``), which Hydra accepts and nothing
+      reads, so the run would silently use the defaults. An addition of a new key that resembles none
+      (``+my_root=/data``, for interpolations) and of a config group (``+sweep=example``) is left alone.
 
-    Top-level keys are checked too: a plain ``sed=3`` (Hydra would say "use +sed=3"), and an addition
-    whose top-level key is close to an existing one (``+segmentr.num_chains=3``, ``+sed=3``), which Hydra
-    accepts and nothing reads, so the run would silently use the defaults. An addition of a new key that
-    resembles none (``+my_root=/data``, for interpolations) and of a config group (``+sweep=example``) is
-    left alone.
+    The app's config is composed once, and once more only when the overrides choose groups or add keys.
     """
+    import difflib
+
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -68,22 +70,40 @@ def misspelled_option(config_name: str, arguments: Sequence[str]) -> str | None:
         overrides = OverridesParser.create().parse_overrides([a for a in arguments if "=" in a and not a.startswith("-")])
     except Exception:  # noqa: BLE001 - a syntax error is Hydra's to report
         return None
-    plain = [o for o in overrides if o.type == OverrideType.CHANGE and "." in o.key_or_group and not o.key_or_group.startswith("hydra.")]
-    problem = _misspelled_top_level(config_name, overrides)
-    if problem or not plain:
-        return problem
-    # composed as given (``+sweep=example``, ``++seed=1``: with their prefix), plain dotted keys aside; deletions left out
-    choices = [f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()), '') if o.is_sweep_override() else o.get_value_element_as_str()}"
-               for o in overrides if ("." not in o.key_or_group or o.type in (OverrideType.ADD, OverrideType.FORCE_ADD))
-               and not o.key_or_group.startswith("hydra") and o.package is None and o.type != OverrideType.DEL]
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(version_base="1.3", config_dir=CONFIG_DIR):
-            cfg = compose(config_name, overrides=choices)
-    except Exception:  # noqa: BLE001 - Hydra reports a bad group choice itself
+    overrides = [o for o in overrides if o.package is None and not o.key_or_group.startswith("hydra")]
+    adds = (OverrideType.ADD, OverrideType.FORCE_ADD)
+    is_group = {o.key_or_group: (Path(CONFIG_DIR) / o.key_or_group.split(".")[0]).is_dir() for o in overrides}
+    tops = [o for o in overrides if not is_group[o.key_or_group]
+            and (o.type == OverrideType.CHANGE and "." not in o.key_or_group or o.type in adds)]
+    plain = [o for o in overrides if o.type == OverrideType.CHANGE and "." in o.key_or_group]
+    if not (tops or plain):
         return None
-    finally:
+
+    def composed(choices: list[str]) -> DictConfig | None:
         GlobalHydra.instance().clear()
+        try:
+            with initialize_config_dir(version_base="1.3", config_dir=CONFIG_DIR):
+                return compose(config_name, overrides=choices)
+        except Exception:  # noqa: BLE001 - Hydra reports a bad group choice itself
+            return None
+        finally:
+            GlobalHydra.instance().clear()
+
+    base = composed([])
+    if base is None:
+        return None
+    known = [str(k) for k in base]
+    for override in tops:
+        top = override.key_or_group.split(".")[0]
+        if top not in known and (override.type == OverrideType.CHANGE or difflib.get_close_matches(top, known, n=1)):
+            return str(unknown_option("", top, known, config_name))
+    # group choices and additions change what is composed (``+sweep=example``, ``++seed=1``: with their prefix);
+    # plain values of existing keys and deletions do not
+    choices = [f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()), '') if o.is_sweep_override() else o.get_value_element_as_str()}"
+               for o in overrides if (is_group[o.key_or_group] and "." not in o.key_or_group and o.type != OverrideType.DEL) or o.type in adds]
+    cfg = composed(choices) if choices else base
+    if cfg is None:
+        return None
     for override in plain:
         parent, _, name = override.key_or_group.rpartition(".")
         node = OmegaConf.select(cfg, parent, default=None)
@@ -94,38 +114,6 @@ def misspelled_option(config_name: str, arguments: Sequence[str]) -> str | None:
             continue
         if isinstance(node, DictConfig) and name not in node:
             return str(unknown_option(parent, name, [str(k) for k in node], parent))
-    return None
-
-
-def _misspelled_top_level(config_name: str, overrides: Sequence[Any]) -> str | None:
-    """The first top-level key (plain, or the first part of an addition) that the app's config lacks, if it is a
-    typo: plain always, an addition only when an existing key is close to it. None otherwise."""
-    import difflib
-
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.override_parser.types import OverrideType
-
-    from lfud.errors import unknown_option
-
-    tops = [(o, o.key_or_group.split(".")[0]) for o in overrides if o.package is None and not o.key_or_group.startswith("hydra")
-            and (o.type == OverrideType.CHANGE and "." not in o.key_or_group or o.type in (OverrideType.ADD, OverrideType.FORCE_ADD))]
-    tops = [(o, top) for o, top in tops if not (Path(CONFIG_DIR) / top).is_dir()]  # a config group (+sweep=example)
-    if not tops:
-        return None
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(version_base="1.3", config_dir=CONFIG_DIR):
-            known = [str(k) for k in compose(config_name)]
-    except Exception:  # noqa: BLE001 - left to Hydra
-        return None
-    finally:
-        GlobalHydra.instance().clear()
-    for override, top in tops:
-        if top in known:
-            continue
-        if override.type == OverrideType.CHANGE or difflib.get_close_matches(top, known, n=1):
-            return str(unknown_option("", top, known, config_name))
     return None
 
 

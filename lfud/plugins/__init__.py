@@ -145,13 +145,12 @@ def load_plugin_yaml(path: str | Path) -> Any:
     """The option file ``conf/<group>/<name>.yaml`` as Hydra composes it, read alone (an OmegaConf
     ``DictConfig``): its class's constructor defaults (:func:`class_config`), then the file's values over them.
     ``seed: ${seed}`` stays an interpolation: pass ``seed=`` to ``instantiate``."""
-    import yaml
     from hydra.utils import get_class
     from omegaconf import OmegaConf
 
     path = Path(path)
     cfg = OmegaConf.load(path)
-    if not _extends_constructor(path, yaml.safe_load(path.read_text())):
+    if not _extends_constructor(path, OmegaConf.to_container(cfg)):  # the file's own text, interpolations unresolved
         return cfg
     del cfg["defaults"]
     return OmegaConf.merge(class_config(get_class(cfg._target_)), cfg)
