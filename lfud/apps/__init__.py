@@ -2,7 +2,7 @@
 
 Importing this package fixes the process environment before any heavy library is imported
 (headless MuJoCo is set by :mod:`lfud` itself): no calls to the
-Hugging Face Hub (every dataset lfud reads is local) and one BLAS thread per process (all three only
+Hugging Face Hub (every dataset lfud reads is local) and one BLAS thread per process (both only
 where the user has not set them). An app that runs also starts no Python child process that imports
 from the current directory (:func:`safe_children`); importing an app's module as a library
 (``from lfud.apps.viz import load_learned``) leaves that alone.
