@@ -9,7 +9,7 @@ defaults:
   - _self_
 
 demonstrator:
-  _target_: lfud.demonstrator.ScriptedDemonstrator
+  _target_: lfud.plugins.tasks.whiteboard_survey.demonstrator.ScriptedDemonstrator
   time_scale: 1.0          # < 1 records faster, shorter demonstrations
 
 seed: 0                    # variability of the demonstrations (same seed, same dataset)

@@ -1,19 +1,20 @@
-"""Kinematics of the PR2's left arm: forward kinematics, Jacobian and inverse kinematics.
+"""Kinematics of a robot's arm, built from its description: forward kinematics, Jacobian and inverse kinematics.
 
-The chain runs from ``torso_lift_link`` (the frame every pose in the project is expressed in)
-to ``l_gripper_tool_frame`` through the seven joints of :data:`ARM_JOINTS`. Forward kinematics
-and the Jacobian come from pytorch-kinematics (float64); inverse kinematics is our own damped
-least squares on that Jacobian (see :meth:`ArmKinematics.inverse` for why).
+The chain runs from the description's ``base_link`` (the frame every pose is expressed in) to its
+``tool_link`` through its arm joints (:class:`lfud.robot.RobotDescription`), read from its URDF or MJCF.
+Forward kinematics and the Jacobian come from pytorch-kinematics (float64); inverse kinematics is our own
+damped least squares on that Jacobian (see :meth:`ArmKinematics.inverse` for why), the one IK solver of
+the project, with a rotation weight for arms of fewer than 6 joints.
 
-Every workaround pytorch-kinematics 0.10.0 needs on the PR2 lives here (environment.md §4.1):
-its URDF parser cannot read ``<transmission>`` elements (stripped by :func:`lfud.pr2.urdf_text`),
-prints "Unknown tag" noise (silenced), and reports the continuous joints' limits as ``(0, 0)``
-(replaced by :data:`CONTINUOUS_JOINT_LIMIT`).
+Every workaround pytorch-kinematics 0.10.0 needs lives here (environment.md §4.1): its URDF parser cannot
+read some ``<transmission>`` elements (stripped), prints "Unknown tag" noise (silenced), reports continuous
+joints' limits as ``(0, 0)`` (replaced by :data:`lfud.robot.CONTINUOUS_JOINT_LIMIT`), and cannot walk an
+MJCF from the world past free joints (the chain is rooted at the base body).
 
-Conventions: joint angles in rad in :data:`ARM_JOINTS` order; poses are 7-vectors
-``(x, y, z, qx, qy, qz, qw)`` in metres with a unit quaternion (scalar last, ``w >= 0``) in the
-``torso_lift_link`` frame; Jacobian rows are ``(vx, vy, vz, wx, wy, wz)``: linear velocity of the
-tool frame origin (m/rad) and angular velocity (rad/rad), both in the ``torso_lift_link`` frame.
+Conventions: joint angles in rad in the description's joint order; poses are 7-vectors
+``(x, y, z, qx, qy, qz, qw)`` in metres with a unit quaternion (scalar last, ``w >= 0``) in the base
+frame; Jacobian rows are ``(vx, vy, vz, wx, wy, wz)``: linear velocity of the tool frame origin (m/rad)
+and angular velocity (rad/rad), both in the base frame.
 """
 
 from __future__ import annotations
@@ -22,25 +23,15 @@ import contextlib
 import functools
 import io
 import math
-import xml.etree.ElementTree as ET
+import re
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from lfud import pr2
 from lfud.geometry import matrix_to_pose, pose_to_matrix
-
-#: The seven left-arm joints (the order of every joint vector) and the tool frame: lfud.pr2 owns them.
-ARM_JOINTS: tuple[str, ...] = pr2.ARM_JOINTS
-TOOL_FRAME = pr2.TOOL_FRAME
-#: The root of the chain; every pose is expressed in it.
-BASE_FRAME = pr2.BASE_LINK
-#: Limits (rad) given to the continuous joints (forearm roll, wrist roll): ±2π rather than ±π, so
-#: that a path whose roll crosses ±π continues smoothly instead of jumping by 2π. Any angle is
-#: reachable inside this window; IK wraps (never clamps) these joints into it.
-CONTINUOUS_JOINT_LIMIT = 2.0 * math.pi
+from lfud.robot import CONTINUOUS_JOINT_LIMIT, RobotDescription, load_description
 
 
 @dataclass(frozen=True)
@@ -91,37 +82,6 @@ class IKPathResult:
         return float(np.max(np.abs(np.diff(self.q, axis=0))))
 
 
-@dataclass(frozen=True)
-class _UrdfJoint:
-    lower: float
-    upper: float
-    velocity: float
-    continuous: bool
-
-
-def _read_urdf_joints(urdf: str, names: tuple[str, ...]) -> dict[str, _UrdfJoint]:
-    """Type, position limits (rad) and velocity limit (rad/s) of the named joints."""
-    root = ET.fromstring(urdf)
-    found: dict[str, _UrdfJoint] = {}
-    for joint in root.findall("joint"):  # direct children: <transmission> also names joints
-        name = joint.get("name")
-        if name not in names:
-            continue
-        limit = joint.find("limit")
-        if limit is None or limit.get("velocity") is None:
-            raise RuntimeError(f"PR2 URDF joint {name!r} has no <limit velocity=...>")
-        continuous = joint.get("type") == "continuous"
-        if continuous:
-            lower, upper = -CONTINUOUS_JOINT_LIMIT, CONTINUOUS_JOINT_LIMIT
-        else:
-            lower, upper = float(limit.get("lower")), float(limit.get("upper"))
-        found[name] = _UrdfJoint(lower, upper, float(limit.get("velocity")), continuous)
-    missing = [n for n in names if n not in found]
-    if missing:
-        raise RuntimeError(f"PR2 URDF lacks the arm joints {missing}")
-    return found
-
-
 def _rotation_error_vectors(target_rot: np.ndarray, rot: np.ndarray) -> np.ndarray:
     """``(B, 3)`` rotation vectors (rad, base frame) of ``target_rot · rotᵀ`` for ``(B, 3, 3)`` inputs.
 
@@ -132,11 +92,12 @@ def _rotation_error_vectors(target_rot: np.ndarray, rot: np.ndarray) -> np.ndarr
 
 
 class ArmKinematics:
-    """Forward kinematics, Jacobian and inverse kinematics of the PR2 left arm.
+    """Forward kinematics, Jacobian and inverse kinematics of a robot's arm, built from its description.
 
-    Building parses the URDF (about 0.1–0.3 s); use :func:`default_arm` for a shared instance.
+    Building parses the kinematic source (about 0.1–0.3 s); use :func:`kinematics_of` for a shared instance.
 
     Args:
+        robot: the :class:`~lfud.robot.RobotDescription` (or the name of a shipped one).
         pos_tolerance: IK position tolerance (m).
         rot_tolerance: IK rotation tolerance (rad).
         max_iterations: IK iterations per attempt.
@@ -144,10 +105,16 @@ class ArmKinematics:
         error_damping: Levenberg–Marquardt part: ``λ² = λ₀² + error_damping · |e|²``, so large
             errors take short, stable steps and small ones converge fast.
         max_step: largest change (rad) of any joint in one iteration, keeping warm starts local.
+        rotation_weight: weight (m/rad) of the rotation error against the position error in the least
+            squares: 1 for an arm that can reach any pose; less for an arm with fewer than 6 joints, which
+            cannot, so that IK reaches the position and comes as close to the orientation as it can.
+        require_orientation: a solution must be within ``rot_tolerance`` of the target orientation too
+            (``False`` for an arm with fewer than 6 joints: only the position must converge).
     """
 
     def __init__(
         self,
+        robot: RobotDescription | str,
         *,
         pos_tolerance: float = 1e-4,
         rot_tolerance: float = 1e-3,
@@ -155,12 +122,16 @@ class ArmKinematics:
         damping: float = 1e-6,
         error_damping: float = 0.1,
         max_step: float = 0.5,
+        rotation_weight: float = 1.0,
+        require_orientation: bool = True,
     ) -> None:
         for name, value in (("pos_tolerance", pos_tolerance), ("rot_tolerance", rot_tolerance), ("max_step", max_step)):
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
         if max_iterations < 1:
             raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
+        if not rotation_weight >= 0:
+            raise ValueError(f"rotation_weight must be >= 0, got {rotation_weight}")
         if damping < 0 or error_damping < 0:
             raise ValueError(f"damping and error_damping must be >= 0, got {damping}, {error_damping}")
         self.pos_tolerance = float(pos_tolerance)
@@ -170,26 +141,28 @@ class ArmKinematics:
         self.error_damping = float(error_damping)
         self.max_step = float(max_step)
 
-        import pytorch_kinematics as pk  # heavy import, only needed here
-
-        # The bundled urdf_parser_py prints an "Unknown tag" line for every Gazebo/sensor tag.
-        noise = io.StringIO()
-        with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
-            chain = pk.build_serial_chain_from_urdf(pr2.urdf_text(strip_transmissions=True).encode(), TOOL_FRAME, BASE_FRAME)
-        self.chain = chain.to(dtype=torch.float64)
+        self.rotation_weight = float(rotation_weight)
+        self.require_orientation = bool(require_orientation)
+        self.robot = robot if isinstance(robot, RobotDescription) else load_description(str(robot))
+        self.joint_names = self.robot.joint_names
+        self.chain = _serial_chain(self.robot).to(dtype=torch.float64)
         names = tuple(self.chain.get_joint_parameter_names())
-        if names != ARM_JOINTS:
-            raise RuntimeError(f"pytorch-kinematics chain {BASE_FRAME} -> {TOOL_FRAME} has joints {names}, expected {ARM_JOINTS}")
-
-        joints = _read_urdf_joints(pr2.urdf_text(), ARM_JOINTS)
-        self._lower = np.array([joints[n].lower for n in ARM_JOINTS])
-        self._upper = np.array([joints[n].upper for n in ARM_JOINTS])
-        self._velocity = np.array([joints[n].velocity for n in ARM_JOINTS])
-        self._continuous = np.array([joints[n].continuous for n in ARM_JOINTS])
+        if names != self.joint_names:
+            raise RuntimeError(f"robot {self.robot.name!r}: the chain {self.robot.base_link} -> {self.robot.tool_link} of "
+                               f"{self.robot.source.name} has the joints {names}, but its description lists {self.joint_names}")
+        limits = self.robot.joint_limits()
+        self._lower = np.array([j.lower for j in limits])
+        self._upper = np.array([j.upper for j in limits])
+        self._velocity = np.array([j.velocity for j in limits])
+        self._continuous = np.array([j.continuous for j in limits])
         # pytorch-kinematics reads (0, 0) for continuous joints; keep its copy consistent with ours
         # so nothing that reads chain.low/high (its own IK, clamp) pins those joints at 0.
         self.chain.low = torch.as_tensor(self._lower, dtype=torch.float64)
         self.chain.high = torch.as_tensor(self._upper, dtype=torch.float64)
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
 
     # ------------------------------------------------------------------ limits
     def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
@@ -214,13 +187,13 @@ class ArmKinematics:
         """``(n, 7)`` configurations drawn uniformly within the limits (continuous joints in ±π)."""
         lower = np.where(self._continuous, -math.pi, self._lower)
         upper = np.where(self._continuous, math.pi, self._upper)
-        return rng.uniform(lower, upper, size=(n, len(ARM_JOINTS)))
+        return rng.uniform(lower, upper, size=(n, self.num_joints))
 
     # -------------------------------------------------------------- FK and J
     def forward(self, q: np.ndarray) -> np.ndarray:
         """Tool poses ``(..., 7)`` for configurations ``(..., 7)`` (rad)."""
         q = self._check_q(q)
-        flat = q.reshape(-1, len(ARM_JOINTS))
+        flat = q.reshape(-1, self.num_joints)
         with torch.no_grad():
             matrices = self.chain.forward_kinematics(torch.from_numpy(flat)).get_matrix().numpy()
         return matrix_to_pose(matrices).reshape(q.shape[:-1] + (7,))
@@ -228,7 +201,7 @@ class ArmKinematics:
     def forward_matrix(self, q: np.ndarray) -> np.ndarray:
         """Tool transforms ``(..., 4, 4)`` for configurations ``(..., 7)`` (rad)."""
         q = self._check_q(q)
-        flat = q.reshape(-1, len(ARM_JOINTS))
+        flat = q.reshape(-1, self.num_joints)
         with torch.no_grad():
             matrices = self.chain.forward_kinematics(torch.from_numpy(flat)).get_matrix().numpy()
         return matrices.reshape(q.shape[:-1] + (4, 4))
@@ -236,8 +209,8 @@ class ArmKinematics:
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobians ``(..., 6, 7)`` of the tool frame origin, in the base frame."""
         q = self._check_q(q)
-        jac, _ = self._jacobian_and_pose(q.reshape(-1, len(ARM_JOINTS)))
-        return jac.reshape(q.shape[:-1] + (6, len(ARM_JOINTS)))
+        jac, _ = self._jacobian_and_pose(q.reshape(-1, self.num_joints))
+        return jac.reshape(q.shape[:-1] + (6, self.num_joints))
 
     def _jacobian_and_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(B, 6, 7)`` Jacobians and ``(B, 4, 4)`` tool transforms of ``(B, 7)`` configurations."""
@@ -326,7 +299,7 @@ class ArmKinematics:
         if targets.ndim != 2 or targets.shape[1] != 7:
             raise ValueError(f"target_poses must have shape (N, 7), got {targets.shape}")
         n = targets.shape[0]
-        q_out = np.zeros((n, len(ARM_JOINTS)))
+        q_out = np.zeros((n, self.num_joints))
         converged = np.zeros(n, dtype=bool)
         pos_err = np.zeros(n)
         rot_err = np.zeros(n)
@@ -363,6 +336,10 @@ class ArmKinematics:
             error = np.concatenate([target[:3, 3] - pose[:, :3, 3], _rotation_error_vectors(target[:3, :3], pose[:, :3, :3])], axis=1)
             pos = np.linalg.norm(error[:, :3], axis=1)
             rot = np.linalg.norm(error[:, 3:], axis=1)
+            if self.rotation_weight != 1.0:  # weighted least squares: the rotation rows of e and J scaled
+                error[:, 3:] *= self.rotation_weight
+                jac = jac.copy()
+                jac[:, 3:] *= self.rotation_weight
             score = self._score(pos, rot)
             improved = active & (score < best_score * (1.0 - 1e-3))
             better = active & (score < best_score)
@@ -381,7 +358,7 @@ class ArmKinematics:
         lam2 = self.damping + self.error_damping * np.einsum("bi,bi->b", error, error)
         free = np.ones(q.shape, dtype=bool)
         bounded = ~self._continuous
-        for _ in range(len(ARM_JOINTS)):
+        for _ in range(self.num_joints):
             jac_free = jac * free[:, None, :]
             jjt = jac_free @ np.swapaxes(jac_free, 1, 2) + lam2[:, None, None] * np.eye(6)
             dq = np.einsum("bij,bi->bj", jac_free, np.linalg.solve(jjt, error[..., None])[..., 0])
@@ -405,25 +382,27 @@ class ArmKinematics:
         return np.clip(q, self._lower, self._upper)
 
     def _converged(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
-        return (pos <= self.pos_tolerance) & (rot <= self.rot_tolerance)
+        return self._score(pos, rot) <= 1.0
 
     def _score(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
-        """Pose error in units of the tolerances (<= 1: converged)."""
+        """Pose error in units of the tolerances (<= 1: converged); position only without ``require_orientation``."""
+        if not self.require_orientation:
+            return pos / self.pos_tolerance
         return np.maximum(pos / self.pos_tolerance, rot / self.rot_tolerance)
 
     # ------------------------------------------------------------- checking
     def _check_q(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=np.float64)
-        if q.ndim < 1 or q.shape[-1] != len(ARM_JOINTS):
-            raise ValueError(f"joint configurations must have shape (..., {len(ARM_JOINTS)}) in ARM_JOINTS order, got {q.shape}")
+        if q.ndim < 1 or q.shape[-1] != self.num_joints:
+            raise ValueError(f"joint configurations must have shape (..., {self.num_joints}) in the robot's joint order, got {q.shape}")
         if not np.all(np.isfinite(q)):
             raise ValueError("joint configurations contain NaN or inf")
         return q
 
     def _prepare_seed(self, seed_q: np.ndarray) -> np.ndarray:
         seed = self._check_q(seed_q)
-        if seed.shape != (len(ARM_JOINTS),):
-            raise ValueError(f"seed_q must have shape ({len(ARM_JOINTS)},), got {seed.shape}")
+        if seed.shape != (self.num_joints,):
+            raise ValueError(f"seed_q must have shape ({self.num_joints},), got {seed.shape}")
         return self._apply_limits(seed[None])[0]
 
     @staticmethod
@@ -439,7 +418,29 @@ class ArmKinematics:
         return pose_to_matrix(pose)
 
 
+def _serial_chain(robot: RobotDescription):
+    """The pytorch-kinematics serial chain ``base_link -> tool_link`` of the robot's kinematic source.
+
+    URDF: ``<transmission>`` elements are stripped (the bundled urdf_parser_py raises ``ParseError`` on some,
+    e.g. the PR2's) and its "Unknown tag" noise silenced. MJCF: the chain is rooted at ``base_link``, not the
+    world (walking from the world meets the objects' free joints, which pytorch-kinematics cannot map).
+    """
+    import pytorch_kinematics as pk  # heavy import, only needed here
+
+    noise = io.StringIO()
+    with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
+        if robot.source_format == "urdf":
+            text = re.sub(r"<transmission\b.*?</transmission>", "", robot.source_text(), flags=re.DOTALL)
+            return pk.build_serial_chain_from_urdf(text.encode(), robot.tool_link, robot.base_link)
+        return pk.SerialChain(pk.build_chain_from_mjcf(robot.source_text(), body=robot.base_link), robot.tool_link)
+
+
 @functools.cache
-def default_arm() -> ArmKinematics:
-    """A shared :class:`ArmKinematics` with default settings (built on first use)."""
-    return ArmKinematics()
+def _kinematics(robot: RobotDescription) -> ArmKinematics:
+    return ArmKinematics(robot)
+
+
+def kinematics_of(robot: RobotDescription | str) -> ArmKinematics:
+    """A shared :class:`ArmKinematics` with default settings for ``robot`` (a description or a shipped
+    description's name), built on first use."""
+    return _kinematics(robot if isinstance(robot, RobotDescription) else load_description(str(robot)))

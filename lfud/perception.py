@@ -2,7 +2,7 @@
 
 A perception plugin (``conf/perception/<name>.yaml``) turns what a backend offers (its camera
 frame, or, for evaluation, its ground truth) into one :class:`ObjectObservation` per object of
-:data:`lfud.task.OBJECT_NAMES`. Poses are tag poses (see :mod:`lfud.task`): ``(7,)``
+:data:`lfud.plugins.tasks.whiteboard_survey.task.OBJECT_NAMES`. Poses are tag poses (see :mod:`lfud.plugins.tasks.whiteboard_survey.task`): ``(7,)``
 ``(x, y, z, qx, qy, qz, qw)`` in the ``torso_lift_link`` frame, metres.
 """
 
@@ -22,7 +22,7 @@ class ObjectObservation:
     """What perception found out about one object.
 
     Attributes:
-        name: object name (:data:`lfud.task.OBJECT_NAMES`).
+        name: object name (:data:`lfud.plugins.tasks.whiteboard_survey.task.OBJECT_NAMES`).
         pose: ``(7,)`` tag pose in the torso frame, or ``None`` if the object was not found.
         method: how the pose was obtained (``"ground_truth"``, ``"aruco_pnp"``, ``"aruco_depth"``, ...).
         quality: confidence in ``[0, 1]`` (1 = exact); 0 when missing.
@@ -51,7 +51,7 @@ class Perception(Protocol):
     """A perception plugin: hyperparameters in the constructor, work in :meth:`perceive`."""
 
     def perceive(self, backend: "RobotBackend", frame: "CameraFrame | None" = None) -> dict[str, ObjectObservation]:
-        """Observe every object of :data:`lfud.task.OBJECT_NAMES`.
+        """Observe every object of :data:`lfud.plugins.tasks.whiteboard_survey.task.OBJECT_NAMES`.
 
         Args:
             backend: the robot (gives the camera frame if ``frame`` is None, and ground truth).

@@ -1,6 +1,6 @@
 """Recording demonstrations in simulation: the demonstrator acts, perception sees the start.
 
-The demonstrator (:class:`lfud.demonstrator.ScriptedDemonstrator`) plans and executes each
+The demonstrator (:class:`lfud.plugins.tasks.whiteboard_survey.demonstrator.ScriptedDemonstrator`) plans and executes each
 demonstration of a plan on a robot backend; the object poses stored with each episode are what
 the perception plugin reports on the episode's first head-camera frame (as the paper's AR-tag
 tracker did), and the simulator's true poses are kept beside them for evaluation only. Without a
@@ -12,11 +12,11 @@ from __future__ import annotations
 from typing import Sequence
 
 from lfud.demonstration import Demonstration
-from lfud.demonstrator import DemonstrationSpec, ScriptedDemonstrator, default_demonstration_plan
+from lfud.plugins.tasks.whiteboard_survey.demonstrator import DemonstrationSpec, ScriptedDemonstrator, default_demonstration_plan
 from lfud.errors import LfudError
 from lfud.perception import Perception
 from lfud.robot import CameraFrame, RobotBackend
-from lfud.task import named_configurations
+from lfud.plugins.tasks.whiteboard_survey.task import named_configurations
 
 
 class MissingObjectError(LfudError, RuntimeError):
@@ -38,8 +38,8 @@ def record_demonstrations(
         backend: the robot the demonstrator acts on.
         perception: reports each episode's object poses on its first camera frame; ``None`` keeps the
             simulator's true poses at the episode start (ground truth, no perception step).
-        demonstrator: ``None`` is a default :class:`~lfud.demonstrator.ScriptedDemonstrator`.
-        plan, seed: the demonstrations; ``plan`` ``None`` is :func:`~lfud.demonstrator.default_demonstration_plan` of ``seed``.
+        demonstrator: ``None`` is a default :class:`~lfud.plugins.tasks.whiteboard_survey.demonstrator.ScriptedDemonstrator`.
+        plan, seed: the demonstrations; ``plan`` ``None`` is :func:`~lfud.plugins.tasks.whiteboard_survey.demonstrator.default_demonstration_plan` of ``seed``.
         progress: show a progress bar.
     Returns:
         One demonstration per plan entry, ``episode_index`` 0, 1, ... in plan order.

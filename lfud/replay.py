@@ -36,7 +36,7 @@ One trial, stage by stage (Niekum 2013 and his ``pr2_lfd_utils`` replay code,
    is sampled at the backend's control rate; intervals where the sampled commands still exceed
    the full velocity limit are stretched and the spline refitted until none does. Samples are
    clipped to the joint limits. The gripper command is interpolated linearly on the same times.
-6. **Execute** on the backend, then :func:`lfud.task.check_success` on the execution log decides.
+6. **Execute** on the backend, then :func:`lfud.plugins.tasks.whiteboard_survey.task.check_success` on the execution log decides.
 
 The pure array functions of stages 3–5 (a plan moved out of its object's frame, gap bridging,
 re-timing, the spline) are in :mod:`lfud.trajectory`; the replay options and their checks in
@@ -76,7 +76,7 @@ from lfud.replay_options import (
     is_positive_number,
 )
 from lfud.skills import LibrarySegment, SkillLibrary
-from lfud.task import check_success
+from lfud.plugins.tasks.whiteboard_survey.task import check_success
 from lfud.trajectory import bridge_gaps, fill_nan_forward, plan_in_torso, retime_for_velocity_limits, spline_trajectory
 
 
@@ -84,10 +84,10 @@ def novel_configurations(num_configs: int, config_seed: int) -> list[Any]:
     """``num_configs`` task configurations, the ``i``-th ``sample_configuration(config_seed + i)``.
 
     Each configuration is reproducible on its own from its name ``sampled_<seed>``. The default
-    demonstrations are recorded in the fixed :func:`lfud.task.named_configurations`, so any seed
+    demonstrations are recorded in the fixed :func:`lfud.plugins.tasks.whiteboard_survey.task.named_configurations`, so any seed
     gives configurations not demonstrated.
     """
-    from lfud.task import sample_configuration
+    from lfud.plugins.tasks.whiteboard_survey.task import sample_configuration
 
     return [sample_configuration(int(config_seed) + i) for i in range(check_num_configs(num_configs))]
 
@@ -148,7 +148,7 @@ class TrialResult:
 
     Attributes:
         config_name: the task configuration replayed in.
-        success: :func:`lfud.task.check_success` passed.
+        success: :func:`lfud.plugins.tasks.whiteboard_survey.task.check_success` passed.
         reason: why (the success check's reason, the failing segment's, or the exception).
         chosen_demo: index of the demonstration replayed (``None`` if none qualified).
         demo_distance: its object-configuration distance (m, see the module docstring).

@@ -95,7 +95,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from lfud.robot import CameraFrame, ExecutionLog
     from lfud.segmentation import Segmentation
     from lfud.skills import SkillLibrary
-    from lfud.task import TaskConfiguration
+    from lfud.plugins.tasks.whiteboard_survey.task import TaskConfiguration
 
 log = logging.getLogger("lfud.viz")
 
@@ -307,7 +307,7 @@ def _log_checkboxes(rec: Any, trial: str, config: TaskConfiguration) -> None:
     import rerun as rr
 
     from lfud.geometry import transform_points
-    from lfud.task import CHECKBOX_SIDE
+    from lfud.plugins.tasks.whiteboard_survey.task import CHECKBOX_SIDE
 
     h = CHECKBOX_SIDE / 2
     square = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0], [-h, -h, 0.0]])
@@ -568,7 +568,7 @@ class RerunVisualizer:
                 used for objects without an observation.
             name: the ``<camera>`` of the entity paths (e.g. ``demo_3`` or ``head``).
         """
-        from lfud.task import TAG_SIZES
+        from lfud.plugins.tasks.whiteboard_survey.task import TAG_SIZES
 
         data = camera.as_dict() if hasattr(camera, "as_dict") else dict(camera)
         rgb, depth = data.get("rgb"), data.get("depth")
@@ -744,7 +744,7 @@ class RerunVisualizer:
             raise ValueError(f"execution.rate_hz must be > 0, got {execution.rate_hz}")
         contact_colors = np.tile(_CONTACT_UNKNOWN, (contacts.shape[0], 1))
         if config is not None:
-            from lfud.task import box_of_point
+            from lfud.plugins.tasks.whiteboard_survey.task import box_of_point
 
             inside = np.array([box_of_point(config, p) == "robot" for p in contacts], dtype=bool)
             contact_colors = np.where(inside[:, None], _CONTACT_IN_ROBOT_BOX, _CONTACT_OUTSIDE).astype(np.uint8)

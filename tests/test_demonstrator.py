@@ -7,7 +7,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import pytest
 
-from lfud.demonstrator import (
+from lfud.plugins.tasks.whiteboard_survey.demonstrator import (
     PHASE_NAMES,
     ArmIK,
     ScriptedDemonstrator,
@@ -18,7 +18,7 @@ from lfud.geometry import quaternion_angle
 from lfud.plugins.robots.mujoco_backend import MujocoBackend
 from lfud.recording import record_demonstrations
 from lfud.robot import ARM_JOINTS, TOOL_FRAME
-from lfud.task import OBJECT_NAMES, TASK_DESCRIPTION, check_success, named_configurations
+from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, TASK_DESCRIPTION, check_success, named_configurations
 
 FAST = ScriptedDemonstrator(time_scale=0.5)  # half the durations: same plan shape, quicker tests
 SEED = 3

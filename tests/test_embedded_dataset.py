@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lfud.dataset import load_demonstrations, open_lerobot_dataset
-from lfud.task import OBJECT_NAMES, named_configurations
+from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, named_configurations
 
 ROOT = Path(__file__).resolve().parents[1] / "datasets" / "whiteboard_survey"
 

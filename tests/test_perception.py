@@ -22,8 +22,8 @@ from lfud.geometry import compose_poses, invert_pose, matrix_to_pose, quaternion
 from lfud.perception import Perception, observed_poses
 from lfud.plugins.perception.aruco import ArucoPerception, fit_plane_robust, quad_mask
 from lfud.robot import CameraFrame
-from lfud.sensing import SensorNoise, kinect_depth_sigma
-from lfud.task import OBJECT_NAMES, TAG_IDS, TAG_SIZES, named_configurations
+from lfud.plugins.tasks.whiteboard_survey.sensing import SensorNoise, kinect_depth_sigma
+from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, TAG_IDS, TAG_SIZES, named_configurations
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 K = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])

@@ -400,14 +400,14 @@ def test_learned_library_draws_the_x_in_a_novel_configuration(tmp_path):
     """Record two fast demonstrations, learn (true phases as the segmentation: an oracle, so this
     tests replay, not the segmenters), infer frames, build and save the library, replay the loaded
     library in a configuration not demonstrated, and pass the success check."""
-    from lfud.demonstrator import DemonstrationSpec, ScriptedDemonstrator
+    from lfud.plugins.tasks.whiteboard_survey.demonstrator import DemonstrationSpec, ScriptedDemonstrator
     from lfud.plugins.frames.endpoint_cluster import EndpointClusterFrames
     from lfud.plugins.perception.ground_truth import GroundTruthPerception
     from lfud.plugins.robots.mujoco_backend import MujocoBackend
     from lfud.preprocess import Preprocessor
     from lfud.recording import record_demonstrations
     from lfud.segmentation import true_phase_segmentation
-    from lfud.task import sample_configuration
+    from lfud.plugins.tasks.whiteboard_survey.task import sample_configuration
 
     backend = MujocoBackend(width=160, height=120, render_depth=False)
     plan = [DemonstrationSpec("config_a", 11), DemonstrationSpec("config_c", 12)]
@@ -446,7 +446,7 @@ def test_replayer_builds_from_its_yaml(library):
     import yaml
 
     from lfud.replay import novel_configurations
-    from lfud.task import named_configurations
+    from lfud.plugins.tasks.whiteboard_survey.task import named_configurations
 
     settings = yaml.safe_load((Path(__file__).resolve().parents[1] / "conf" / "replay" / "default.yaml").read_text())
     replayer = Replayer.from_config(library, {**settings, "translation_only": True, "time_scale": 2.0})

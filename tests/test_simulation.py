@@ -8,14 +8,14 @@ import cv2
 import numpy as np
 import pytest
 
-from lfud.demonstrator import PEN_DOWN_QUAT, ArmIK
+from lfud.plugins.tasks.whiteboard_survey.demonstrator import PEN_DOWN_QUAT, ArmIK
 from lfud.geometry import compose_poses, invert_pose, quaternion_angle, transform_points
 from lfud.perception import Perception, observed_poses
 from lfud.plugins.perception.ground_truth import GroundTruthPerception
 from lfud.plugins.robots.mujoco_backend import MujocoBackend
-from lfud.plugins.robots.mujoco_scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder
+from lfud.plugins.tasks.whiteboard_survey.scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder
 from lfud.robot import RobotBackend
-from lfud.task import CHECKBOX_TAG_SIZE, HOLDER_TAG_SIZE, OBJECT_NAMES, TAG_IDS, named_configurations, sample_configuration
+from lfud.plugins.tasks.whiteboard_survey.task import CHECKBOX_TAG_SIZE, HOLDER_TAG_SIZE, OBJECT_NAMES, TAG_IDS, named_configurations, sample_configuration
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import pytest
 
 from lfud.geometry import relative_pose, transform_points
 from lfud.robot import ExecutionLog
-from lfud.task import (
+from lfud.plugins.tasks.whiteboard_survey.task import (
     CHECKBOX_SIDE,
     CHECKBOX_TAG_SIZE,
     INCH,

@@ -207,7 +207,7 @@ def test_camera_images_with_detected_and_projected_tags(tmp_path, monkeypatch):
     assert {"/camera/head/rgb", "/camera/head/depth", "/camera/head/tags", "/world/camera/head"} <= set(static)
     strips = [np.array(s) for s in cols["/camera/head/tags"]["LineStrips2D:strips"][0]]
     np.testing.assert_allclose(strips[0], np.vstack([detected, detected[:1]]))
-    from lfud.task import TAG_SIZES
+    from lfud.plugins.tasks.whiteboard_survey.task import TAG_SIZES
 
     projected, _ = project_points(tag_corners(observations["male_box"].pose, TAG_SIZES["male_box"]), frame.pose, K)
     np.testing.assert_allclose(strips[1][:4], projected, atol=1e-4)
@@ -255,7 +255,7 @@ def test_plans_against_examples(tmp_path, monkeypatch):
 
 def test_execution_contacts_coloured_by_robot_box(tmp_path, monkeypatch):
     monkeypatch.delenv("RERUN", raising=False)
-    from lfud.task import named_configurations
+    from lfud.plugins.tasks.whiteboard_survey.task import named_configurations
 
     config = named_configurations()["config_a"]
     n = 10
@@ -478,7 +478,7 @@ def test_trial_as_the_pipeline_logs_it_result_library_and_config(tmp_path, monke
     configuration are at hand; the chosen demonstration's examples and the checkboxes are drawn beside the goals."""
     monkeypatch.delenv("RERUN", raising=False)
     from lfud.replay import SegmentReport, TrialResult
-    from lfud.task import named_configurations
+    from lfud.plugins.tasks.whiteboard_survey.task import named_configurations
 
     config = named_configurations()["config_a"]
     goal = np.array([0.5, 0.2, -0.2, 0, 0, 0, 1.0])

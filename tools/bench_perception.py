@@ -1,6 +1,6 @@
 """Benchmark of ArUco perception (``perception=aruco``) against the simulator's ground truth.
 
-Over ``--num-configs`` random task configurations (:func:`lfud.task.sample_configuration` with
+Over ``--num-configs`` random task configurations (:func:`lfud.plugins.tasks.whiteboard_survey.task.sample_configuration` with
 seeds ``seed-start ...``) the MuJoCo backend (``conf/robot/mujoco.yaml``) renders the head RGB-D
 frame of each configuration once; the configured sensor noise (``sensor_noise`` of that file,
 applied exactly as the backend applies it) makes the noisy frame. Conditions (table rows):
@@ -45,8 +45,8 @@ from omegaconf import OmegaConf  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from lfud.geometry import quaternion_angle  # noqa: E402
-from lfud.sensing import SensorNoise  # noqa: E402
-from lfud.task import OBJECT_NAMES, sample_configuration  # noqa: E402
+from lfud.plugins.tasks.whiteboard_survey.sensing import SensorNoise  # noqa: E402
+from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, sample_configuration  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -22,10 +22,10 @@ import time  # noqa: E402
 
 import mujoco  # noqa: E402
 
-from lfud.demonstrator import ScriptedDemonstrator, default_demonstration_plan  # noqa: E402
+from lfud.plugins.tasks.whiteboard_survey.demonstrator import ScriptedDemonstrator, default_demonstration_plan  # noqa: E402
 from lfud.plugins.robots.mujoco_backend import MujocoBackend  # noqa: E402
 from lfud.recording import record_demonstrations  # noqa: E402
-from lfud.task import check_success, named_configurations  # noqa: E402
+from lfud.plugins.tasks.whiteboard_survey.task import check_success, named_configurations  # noqa: E402
 
 
 def best_of(fn, repeats: int) -> float:

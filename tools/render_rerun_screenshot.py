@@ -65,7 +65,7 @@ def replay_one_trial(viz, cfg, learned) -> None:
     from lfud.perception import observed_poses
     from lfud.replay import Replayer
     from lfud.skills import build_library
-    from lfud.task import named_configurations
+    from lfud.plugins.tasks.whiteboard_survey.task import named_configurations
 
     library = build_library(learned.demos, learned.preprocessed, learned.segmentation, learned.assignment, lambda: instantiate(cfg.policy))
     replayer = Replayer(library)

@@ -31,10 +31,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lfud.demonstrator import PHASE_NAMES, ScriptedDemonstrator  # noqa: E402
+from lfud.plugins.tasks.whiteboard_survey.demonstrator import PHASE_NAMES, ScriptedDemonstrator  # noqa: E402
 from lfud.geometry import make_quaternions_continuous  # noqa: E402
 from lfud.plugins.robots.mujoco_backend import MujocoBackend  # noqa: E402
-from lfud.task import named_configurations  # noqa: E402
+from lfud.plugins.tasks.whiteboard_survey.task import named_configurations  # noqa: E402
 
 _PHASE_COLOURS = {
     "twitch": "#9e9e9e", "reach": "#64b5f6", "grasp": "#ffb74d", "lift": "#81c784", "move_to_box": "#ba68c8",

@@ -1,8 +1,8 @@
 # ArUco tags seen by the head RGB-D camera, poses refined on the depth image
-# (lfud/plugins/perception/aruco.py). Object poses are tag poses (lfud/task.py).
+# (lfud/plugins/perception/aruco.py). Object poses are tag poses (lfud/plugins/tasks/whiteboard_survey/task.py).
 _target_: lfud.plugins.perception.aruco.ArucoPerception
 dictionary: DICT_4X4_50
-tags:                      # object -> ArUco id and side of the tag's black square (m); as lfud.task.TAG_IDS / TAG_SIZES
+tags:                      # object -> ArUco id and side of the tag's black square (m); as lfud.plugins.tasks.whiteboard_survey.task.TAG_IDS / TAG_SIZES
   robot_box: {id: 0, size_m: 0.05}
   male_box: {id: 1, size_m: 0.05}
   female_box: {id: 2, size_m: 0.05}

@@ -8,7 +8,7 @@ physics_timestep: 0.002    # s, must divide the control period
 control_bandwidth_hz: 8.0  # natural frequency of the joint PD loops
 grasp_tolerance: 0.012     # m, tool frame to marker grasp point for a grasp to take
 render_depth: true
-sensor_noise:              # lfud.sensing.SensorNoise applied to every camera frame; null = perfect sensing
+sensor_noise:              # lfud.plugins.tasks.whiteboard_survey.sensing.SensorNoise applied to every camera frame; null = perfect sensing
   depth_noise: true        # Kinect-v1 axial noise 1.2 mm + 1.9 mm (z - 0.4 m)^2, then quantised
   depth_quantum_m: 0.001
   misregistration_px: [1.0, 0.0]   # depth image shifted (du, dv) px relative to RGB

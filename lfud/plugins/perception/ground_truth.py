@@ -6,7 +6,7 @@ import numpy as np
 
 from lfud.errors import ConfigError
 from lfud.perception import ObjectObservation
-from lfud.task import OBJECT_NAMES
+from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES
 
 
 class GroundTruthPerception:

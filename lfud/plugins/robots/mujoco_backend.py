@@ -29,10 +29,10 @@ import numpy as np
 from lfud.errors import ConfigError
 from lfud.geometry import compose_poses, invert_pose, matrix_to_pose
 from lfud.robot import ARM_JOINTS, CameraFrame, ExecutionLog
-from lfud.sensing import SensorNoise
-from lfud.task import OBJECT_NAMES, TaskConfiguration
+from lfud.plugins.tasks.whiteboard_survey.sensing import SensorNoise
+from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, TaskConfiguration
 
-from .mujoco_scene import (
+from lfud.plugins.tasks.whiteboard_survey.scene import (
     GRIPPER_ON_MARKER_ANGLE,
     GRIPPER_OPEN_ANGLE,
     INK_RADIUS,
@@ -64,7 +64,7 @@ class MujocoBackend:
         grasp_tolerance: max distance (m) between the tool frame and the marker's grasp point
             for a closing gripper to take the marker.
         render_depth: also render depth in :meth:`camera_frame` (else depth is all NaN).
-        sensor_noise: keyword arguments of a :class:`lfud.sensing.SensorNoise` applied to every
+        sensor_noise: keyword arguments of a :class:`lfud.plugins.tasks.whiteboard_survey.sensing.SensorNoise` applied to every
             :meth:`camera_frame` (Kinect-like depth noise, RGB-depth misregistration, image noise),
             or None for perfect sensing. Its noise stream restarts at every :meth:`reset` from its
             ``seed`` and the configuration's name, so a given configuration gives the same frames.
@@ -102,7 +102,7 @@ class MujocoBackend:
     def reset(self, config: TaskConfiguration) -> None:
         """Rebuild the scene for ``config`` and put the robot at the start pose, marker in its holder."""
         if not isinstance(config, TaskConfiguration):
-            raise TypeError(f"reset expects a lfud.task.TaskConfiguration, got {type(config).__name__}")
+            raise TypeError(f"reset expects a lfud.plugins.tasks.whiteboard_survey.task.TaskConfiguration, got {type(config).__name__}")
         substeps = self.physics_timestep * self.control_rate_hz
         if self.physics_timestep <= 0 or abs(1.0 / substeps - round(1.0 / substeps)) > 1e-9:
             raise ConfigError(f"physics_timestep {self.physics_timestep} s must divide the control period 1/{self.control_rate_hz} s")

@@ -23,9 +23,9 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from lfud.demonstration import Demonstration
 from lfud.geometry import compose_poses, invert_pose, matrix_to_pose, transform_points
-from lfud.plugins.robots.mujoco_scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder
+from lfud.plugins.tasks.whiteboard_survey.scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder
 from lfud.robot import ARM_JOINTS
-from lfud.task import TASK_DESCRIPTION, TaskConfiguration
+from lfud.plugins.tasks.whiteboard_survey.task import TASK_DESCRIPTION, TaskConfiguration
 
 #: Phase labels, in the index order used by ``Demonstration.true_phase``.
 PHASE_NAMES: tuple[str, ...] = ("twitch", "reach", "grasp", "lift", "move_to_box", "draw", "retract", "lift_overhead")
@@ -51,7 +51,7 @@ class DemonstrationSpec:
     """One entry of a demonstration plan.
 
     Attributes:
-        config_name: key into :func:`lfud.task.named_configurations` (or a sampled config's name).
+        config_name: key into :func:`lfud.plugins.tasks.whiteboard_survey.task.named_configurations` (or a sampled config's name).
         seed: seed of this demonstration's variability.
         twitch: begin with the teacher's shoulder twitch.
         variant: ``"draw"`` (the task) or ``"lift_overhead"`` (pick the marker up, lift it above the head).
@@ -139,7 +139,7 @@ class ArmIK:
 
     Args:
         model: the compiled scene (``MujocoBackend.model``).
-        index: its :class:`lfud.plugins.robots.mujoco_scene.SceneIndex`.
+        index: its :class:`lfud.plugins.tasks.whiteboard_survey.scene.SceneIndex`.
         damping: DLS damping λ (m / rad).
         max_iterations: iterations per target.
         tolerance: stop when position error (m) and rotation error (rad) are both below it.

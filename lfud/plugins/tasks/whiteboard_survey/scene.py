@@ -1,13 +1,13 @@
 """MuJoCo whiteboard-survey scene built with ``mujoco.MjSpec``: PR2 + table + board + tags + marker.
 
-What the scene contains (positions from a :class:`lfud.task.TaskConfiguration`, torso frame):
+What the scene contains (positions from a :class:`lfud.plugins.tasks.whiteboard_survey.task.TaskConfiguration`, torso frame):
 
 * the PR2 from example-robot-data's URDF (:func:`lfud.pr2.mujoco_urdf_text`), every body
   gravity-compensated (``gravcomp = 1``) and every joint held by the backend's joint controller
   (the left arm follows trajectories; torso, head, right arm and laser stay at :data:`START_POSE`);
 * a table, the whiteboard lying on it, three checkbox squares drawn on the board with their
   labels printed to their right and their ArUco tags (``DICT_4X4_50``, ids
-  :data:`lfud.task.TAG_IDS`) one inch to their left, and the marker holder with its tag on the
+  :data:`lfud.plugins.tasks.whiteboard_survey.task.TAG_IDS`) one inch to their left, and the marker holder with its tag on the
   front face;
 * the red marker, a free body. It is held in the holder by the weld equality
   ``marker_in_holder`` and, once grasped, in the gripper by the weld ``marker_in_gripper``
@@ -42,7 +42,7 @@ import numpy as np
 from lfud.geometry import compose_poses, wxyz_to_xyzw, xyzw_to_wxyz
 from lfud.pr2 import BASE_LINK, mujoco_urdf_text
 from lfud.robot import ARM_JOINTS, TOOL_FRAME
-from lfud.task import (
+from lfud.plugins.tasks.whiteboard_survey.task import (
     BOARD_HALF_SIZE,
     CHECKBOX_LABELS,
     CHECKBOX_SIDE,
@@ -291,7 +291,7 @@ def _add_room(spec: mujoco.MjSpec) -> None:
 
 
 def _add_table(world: mujoco.MjsBody) -> None:
-    """The table, its top surface at :data:`lfud.task.TABLE_TOP_Z` in the torso frame."""
+    """The table, its top surface at :data:`lfud.plugins.tasks.whiteboard_survey.task.TABLE_TOP_Z` in the torso frame."""
     top_pos, _ = _to_world(np.array([*_TABLE_CENTER_XY_TORSO, TABLE_TOP_Z, 0, 0, 0, 1.0]))
     table = world.add_body(name="table", pos=top_pos)
     table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(_TABLE_HALF), pos=[0, 0, -_TABLE_HALF[2]],
