@@ -6,16 +6,22 @@ flat float32 with a name for each element:
 ================================  =========  ================================================
 feature                           shape      content
 ================================  =========  ================================================
-``observation.state``             (8,)       7 arm joint positions (rad) + gripper opening [0, 1]
-``observation.ee_pose``           (7,)       tool pose by FK: x y z (m), qx qy qz qw
+``observation.state``             (J+1,)     the robot's arm joint positions (rad), named per robot, + gripper
+                                             opening [0, 1]
+``observation.ee_pose``           (7,)       tool pose (recorded, else by FK): x y z (m), qx qy qz qw
 ``observation.object_poses``      (7·N,)     perceived pose of each tagged object at the episode
                                              start (tagged objects do not move within an episode),
                                              named ``<object>.x`` ... ``<object>.qw``
-``action``                        (8,)       commanded joint positions + gripper
+``action``                        (C,)       the commands as the robot took them: joint positions + gripper
+                                             (joint control) or tool pose + gripper (end-effector control)
 ``episode.config_name``           (1,) str   task configuration the episode was recorded in
 ``eval.phase``                    (1,) int   true phase index (evaluation only, never learned from)
 ``eval.object_poses``             (7·N,)     true object poses at the start (evaluation only)
 ================================  =========  ================================================
+
+The robot is lerobot's own ``robot_type`` in ``info.json``: the name of the robot description
+(:class:`lfud.robot.RobotDescription`) the dataset was recorded with; replay refuses a dataset of
+another robot than its backend's.
 
 Per-episode facts (object poses at the start, configuration name) are per-frame features that
 are constant within an episode, so they survive lerobot's own tools (``delete_episodes``,
@@ -44,7 +50,6 @@ import numpy as np
 from lfud.demonstration import Demonstration, first_non_finite
 from lfud.errors import InputError, OutputExistsError
 from lfud.files import check_replaceable, contained_path, install, read_json, read_manifest, read_npz_arrays, staging_folder, write_manifest
-from lfud.pr2 import ARM_JOINTS
 
 CODEBASE_VERSION = "v3.0"
 SCHEMA_VERSION = 1
@@ -55,14 +60,15 @@ WRITTEN_BY_FILE = "meta/lfud/written_by.json"
 #: lfud's mark on a folder of datasets it wrote (``lfud-export-skills``): every file in it
 EXPORT_MARKER = "lfud_export.json"
 POSE_ELEMENTS = ("x", "y", "z", "qx", "qy", "qz", "qw")
-STATE_NAMES = (*ARM_JOINTS, "gripper")
 DEFAULT_REPO_ID = "lfud/demonstrations"
 
-#: Features every lfud dataset must have: name -> (dtype, shape or None when it depends on N objects).
-REQUIRED_FEATURES: dict[str, tuple[str, tuple[int, ...] | None]] = {
-    "observation.state": ("float32", (len(STATE_NAMES),)),
-    "observation.object_poses": ("float32", None),
+#: Features every lfud dataset must have: name -> (dtype, what the shape must be: "state" (J + 1,) with
+#: J >= 1, "poses" (7 * N,)).
+REQUIRED_FEATURES: dict[str, tuple[str, str]] = {
+    "observation.state": ("float32", "state"),
+    "observation.object_poses": ("float32", "poses"),
 }
+_SHAPE_WORDS = {"state": "(J + 1,): arm joints + gripper", "poses": "(7*N,)"}
 
 
 class DatasetError(InputError):
@@ -88,14 +94,18 @@ def object_names_from_pose_names(names: Sequence[str]) -> list[str]:
     return objects
 
 
-def dataset_features(object_names: Sequence[str], *, with_ground_truth: bool = True) -> dict:
-    """The LeRobot feature dict of an lfud dataset with the given tagged objects."""
+def dataset_features(object_names: Sequence[str], joint_names: Sequence[str], *, action_names: Sequence[str] | None = None,
+                     with_ground_truth: bool = True) -> dict:
+    """The LeRobot feature dict of an lfud dataset of a robot with the given arm joints and tagged objects
+    (``action_names``: the action's elements, default the state's: joints + gripper)."""
     n = len(object_names)
+    state_names = [*joint_names, "gripper"]
+    action_names = list(action_names) if action_names else state_names
     features = {
-        "observation.state": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)},
+        "observation.state": {"dtype": "float32", "shape": (len(state_names),), "names": state_names},
         "observation.ee_pose": {"dtype": "float32", "shape": (7,), "names": list(POSE_ELEMENTS)},
         "observation.object_poses": {"dtype": "float32", "shape": (7 * n,), "names": object_pose_names(object_names)},
-        "action": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)},
+        "action": {"dtype": "float32", "shape": (len(action_names),), "names": action_names},
         "episode.config_name": {"dtype": "string", "shape": (1,), "names": None},
     }
     if with_ground_truth:
@@ -130,9 +140,12 @@ def _flat_poses(poses: dict[str, np.ndarray], object_names: Sequence[str], what:
 
 def _episode_frames(demo: Demonstration, object_names: Sequence[str], k: int, with_ground_truth: bool) -> Iterable[dict]:
     """Yield the ``add_frame`` dicts of one demonstration."""
-    from lfud.kinematics import default_arm
+    if demo.ee_pose is not None:
+        ee = demo.ee_pose
+    else:
+        from lfud.kinematics import kinematics_of
 
-    ee = demo.ee_pose if demo.ee_pose is not None else default_arm().forward(demo.joint_positions)
+        ee = kinematics_of(demo.robot).forward(demo.joint_positions)
     action = demo.action if demo.action is not None else demo.state
     state = demo.state.astype(np.float32)
     ee = np.asarray(ee, dtype=np.float32)
@@ -161,17 +174,17 @@ def save_demonstrations(
     root: str | os.PathLike,
     *,
     repo_id: str = DEFAULT_REPO_ID,
-    robot_type: str = "pr2",
     overwrite: bool = False,
     progress: bool = False,
 ) -> Path:
     """Write demonstrations as a new LeRobot v3.0 dataset at ``root``.
 
     Args:
-        demos: at least one demonstration, all at the same integer rate and with the same objects.
+        demos: at least one demonstration, all at the same integer rate, of the same robot (``robot`` and
+            ``joint_names`` set: the schema follows the robot; ``robot`` is stored as lerobot's ``robot_type``)
+            and with the same objects.
         root: destination folder; must not exist unless ``overwrite``.
         repo_id: the dataset's repository id (stored in the metadata; nothing is uploaded).
-        robot_type: stored in ``info.json``.
         overwrite: replace an existing dataset at ``root`` (the old one is removed only after
             the new one is complete).
         progress: show a progress bar over episodes.
@@ -189,9 +202,15 @@ def save_demonstrations(
     check_output(root, overwrite)
     fps = _fps_as_int(demos)
     object_names = list(demos[0].object_poses)
+    robot, joint_names, action_names = demos[0].robot, demos[0].joint_names, demos[0].action_names
+    if not robot or not joint_names:
+        raise ValueError("demonstration 0 does not say its robot and joint names (Demonstration.robot, .joint_names): the dataset schema follows the robot")
     for k, d in enumerate(demos):
         if list(d.object_poses) != object_names:
             raise ValueError(f"demonstration {k} has objects {list(d.object_poses)}, demonstration 0 has {object_names}")
+        if (d.robot, d.joint_names, d.action_names) != (robot, joint_names, action_names):
+            raise ValueError(f"demonstration {k} is of the robot {d.robot!r} with joints {list(d.joint_names)} and actions "
+                             f"{list(d.action_names)}, demonstration 0 of {robot!r} with {list(joint_names)} and {list(action_names)}")
     with_ground_truth = any(d.true_phase is not None or d.true_object_poses for d in demos)
     phase_names = next((d.phase_names for d in demos if d.phase_names), [])
     _quiet_lerobot()
@@ -199,8 +218,8 @@ def save_demonstrations(
     with staging_folder(root) as staging:
         tmp_root = staging / "dataset"
         ds = LeRobotDataset.create(
-            repo_id, fps=fps, features=dataset_features(object_names, with_ground_truth=with_ground_truth),
-            root=tmp_root, robot_type=robot_type, use_videos=False, video_backend="pyav",
+            repo_id, fps=fps, features=dataset_features(object_names, joint_names, action_names=action_names, with_ground_truth=with_ground_truth),
+            root=tmp_root, robot_type=robot, use_videos=False, video_backend="pyav",
         )
         try:
             episodes = enumerate(demos)
@@ -214,13 +233,13 @@ def save_demonstrations(
                 ds.save_episode()
         finally:
             ds.finalize()
-        _write_sidecar(tmp_root, demos, object_names, phase_names)
+        _write_sidecar(tmp_root, demos, object_names, phase_names, list(joint_names))
         mark_dataset(tmp_root, "lfud.dataset.save_demonstrations")
         install_dataset(tmp_root, root, overwrite)
     return root
 
 
-def _write_sidecar(root: Path, demos: Sequence[Demonstration], object_names: list[str], phase_names: list[str]) -> None:
+def _write_sidecar(root: Path, demos: Sequence[Demonstration], object_names: list[str], phase_names: list[str], joint_names: list[str]) -> None:
     side = root / SIDECAR_DIR
     side.mkdir(parents=True, exist_ok=True)
     cameras = {}
@@ -234,7 +253,7 @@ def _write_sidecar(root: Path, demos: Sequence[Demonstration], object_names: lis
         "schema_version": SCHEMA_VERSION,
         "object_names": object_names,
         "phase_names": list(phase_names),
-        "joint_names": list(ARM_JOINTS),
+        "joint_names": joint_names,
         "camera_files": cameras,
     }
     (root / SIDECAR_FILE).write_text(json.dumps(meta, indent=2) + "\n")
@@ -308,13 +327,12 @@ def read_info(root: str | os.PathLike) -> dict:
         raise DatasetError(f"dataset {root}: meta/info.json has no 'features' table")
     for name, (dtype, shape) in REQUIRED_FEATURES.items():
         if name not in features:
-            raise DatasetError(f"dataset {root}: required feature '{name}' is missing (expected {dtype} of shape {shape or '(7*N,)'}); has {sorted(features)}")
+            raise DatasetError(f"dataset {root}: required feature '{name}' is missing (expected {dtype} of shape {_SHAPE_WORDS[shape]}); has {sorted(features)}")
         feat = features[name]
         got_shape = tuple(feat.get("shape", ()))
-        if feat.get("dtype") != dtype or (shape is not None and got_shape != shape) or (shape is None and (len(got_shape) != 1 or got_shape[0] % 7)):
-            raise DatasetError(
-                f"dataset {root}: feature '{name}' is {feat.get('dtype')} of shape {got_shape}, expected {dtype} of shape {shape or '(7*N,)'}"
-            )
+        bad_shape = len(got_shape) != 1 or (got_shape[0] % 7 if shape == "poses" else got_shape[0] < 2)
+        if feat.get("dtype") != dtype or bad_shape:
+            raise DatasetError(f"dataset {root}: feature '{name}' is {feat.get('dtype')} of shape {got_shape}, expected {dtype} of shape {_SHAPE_WORDS[shape]}")
     try:
         object_names_from_pose_names(features["observation.object_poses"].get("names") or [])
     except ValueError as err:
@@ -474,6 +492,8 @@ def load_demonstrations(root: str | os.PathLike, *, episodes: Sequence[int] | No
         col = {c: np.asarray(data[c])[rows] for c in columns}
         _check_finite(root, e, col, features)
         state = col["observation.state"].astype(np.float64)
+        state_names = features["observation.state"].get("names")
+        action_names = features.get("action", {}).get("names")
         poses0 = col["observation.object_poses"][0].astype(np.float64).reshape(-1, 7)
         demo = Demonstration(
             joint_positions=state[:, :-1],
@@ -485,6 +505,9 @@ def load_demonstrations(root: str | os.PathLike, *, episodes: Sequence[int] | No
             task=tasks.get(int(task_index[rows[0]]), ""),
             config_name=str(np.asarray(col["episode.config_name"]).reshape(-1)[0]) if "episode.config_name" in col else "",
             episode_index=e,
+            robot=str(info.get("robot_type") or ""),
+            joint_names=tuple(state_names[:-1]) if isinstance(state_names, list) and len(state_names) == state.shape[1] else (),
+            action_names=tuple(action_names) if isinstance(action_names, list) and "action" in col and len(action_names) == col["action"].shape[1] else (),
         )
         if "eval.phase" in col:
             phase = col["eval.phase"].reshape(-1).astype(np.int64)

@@ -6,8 +6,8 @@ read (true phase labels, true object poses). The same type comes out of the simu
 demonstrator, the conversion tools and :func:`lfud.dataset.load_demonstrations`.
 
 Conventions: positions in metres, angles in radians, quaternions ``(x, y, z, w)``, every pose a
-7-vector ``(x, y, z, qx, qy, qz, qw)`` expressed in the robot's torso frame
-(``torso_lift_link``), time in seconds.
+7-vector ``(x, y, z, qx, qy, qz, qw)`` expressed in the robot's base frame
+(:attr:`lfud.robot.RobotDescription.base_link`), time in seconds.
 """
 
 from __future__ import annotations
@@ -45,18 +45,23 @@ class Demonstration:
     """One demonstration (one LeRobot episode).
 
     Attributes:
-        joint_positions: ``(T, 7)`` arm joint angles (rad), in :data:`lfud.pr2.ARM_JOINTS` order.
+        joint_positions: ``(T, J)`` arm joint angles (rad), in ``joint_names`` order.
         gripper: ``(T,)`` gripper opening in ``[0, 1]`` (0 closed, 1 open).
         fps: sampling rate of the arrays (Hz).
         object_poses: perceived pose ``(7,)`` of every tagged object at the episode start, by object name.
         ee_pose: ``(T, 7)`` tool pose from forward kinematics, or ``None`` (then computed on demand).
-        action: ``(T, 8)`` commanded joint positions + gripper, or ``None`` (then taken equal to the state).
+        action: ``(T, C)`` the commands as the robot took them (joint positions + gripper for a joint-controlled
+            robot, tool pose + gripper for an end-effector-controlled one), or ``None`` (then taken equal to the state).
         task: the natural-language task string.
         config_name: name of the task configuration the episode was recorded in ("" if unknown).
         episode_index: index of the episode in its dataset (-1 if not from a dataset).
         true_phase: ``(T,)`` int ground-truth phase index, evaluation only, or ``None``.
         phase_names: names of the phase indices used by ``true_phase``.
         true_object_poses: ground-truth object poses ``(7,)`` at the start, evaluation only.
+        robot: name of the robot description it was recorded with (:class:`lfud.robot.RobotDescription`; ""
+            if unknown).
+        joint_names: the arm joints of ``joint_positions`` (empty if unknown).
+        action_names: element names of ``action`` (empty: the state's names).
         camera: first-frame head camera data (``rgb`` ``(H, W, 3)`` uint8, ``depth`` ``(H, W)``
             float32 metres, ``intrinsics`` ``(3, 3)``, ``pose`` ``(7,)`` camera pose in the torso
             frame, OpenCV optical convention), or empty.
@@ -75,6 +80,9 @@ class Demonstration:
     phase_names: list[str] = field(default_factory=list)
     true_object_poses: dict[str, np.ndarray] = field(default_factory=dict)
     camera: dict[str, np.ndarray] = field(default_factory=dict)
+    robot: str = ""
+    joint_names: tuple[str, ...] = ()
+    action_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.joint_positions = np.asarray(self.joint_positions, dtype=np.float64)
@@ -84,11 +92,16 @@ class Demonstration:
         T = self.joint_positions.shape[0]
         if self.gripper.shape != (T,):
             raise ValueError(f"gripper must have shape ({T},), got {self.gripper.shape}")
-        for name, arr, width in (("ee_pose", self.ee_pose, 7), ("action", self.action, self.joint_positions.shape[1] + 1)):
+        self.joint_names = tuple(self.joint_names)
+        self.action_names = tuple(self.action_names)
+        if self.joint_names and len(self.joint_names) != self.joint_positions.shape[1]:
+            raise ValueError(f"joint_names has {len(self.joint_names)} names for {self.joint_positions.shape[1]} joint columns")
+        action_width = len(self.action_names) if self.action_names else (self.joint_positions.shape[1] + 1 if self.action is None else None)
+        for name, arr, width in (("ee_pose", self.ee_pose, 7), ("action", self.action, action_width)):
             if arr is not None:
                 arr = np.asarray(arr, dtype=np.float64)
-                if arr.shape != (T, width):
-                    raise ValueError(f"{name} must have shape ({T}, {width}), got {arr.shape}")
+                if arr.ndim != 2 or arr.shape[0] != T or (width is not None and arr.shape[1] != width):
+                    raise ValueError(f"{name} must have shape ({T}, {width if width is not None else 'C'}), got {arr.shape}")
                 setattr(self, name, arr)
         if self.true_phase is not None:
             self.true_phase = np.asarray(self.true_phase, dtype=np.int64).reshape(-1)
@@ -113,5 +126,5 @@ class Demonstration:
 
     @property
     def state(self) -> np.ndarray:
-        """``(T, 8)``: joint positions followed by the gripper."""
+        """``(T, J + 1)``: joint positions followed by the gripper."""
         return np.column_stack([self.joint_positions, self.gripper])

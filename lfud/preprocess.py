@@ -22,7 +22,6 @@ from scipy.spatial.transform import Rotation, Slerp
 from lfud.demonstration import Demonstration, first_non_finite
 from lfud.errors import ConfigError, InputError
 from lfud.geometry import make_quaternions_continuous, normalize_quaternions
-from lfud.pr2 import ARM_JOINTS
 
 #: Names of the preprocessed dimensions (the first seven without the gripper).
 DIMENSION_NAMES: tuple[str, ...] = ("x", "y", "z", "qx", "qy", "qz", "qw", "gripper")
@@ -364,7 +363,7 @@ class Preprocessor:
         episode = episode_name(demo, index)
         if not (np.isfinite(demo.fps) and demo.fps > 0):
             raise InputError(f"episode {episode}: fps is {demo.fps} (expected a finite rate > 0 Hz)")
-        inputs = [("ee_pose", demo.ee_pose, DIMENSION_NAMES[:7])] if self.use_recorded_ee_pose else [("joint_positions", demo.joint_positions, ARM_JOINTS)]
+        inputs = [("ee_pose", demo.ee_pose, DIMENSION_NAMES[:7])] if self.use_recorded_ee_pose else [("joint_positions", demo.joint_positions, demo.joint_names or None)]
         if self.include_gripper:
             inputs.append(("gripper", demo.gripper, None))
         for name, values, names in inputs:
@@ -378,14 +377,21 @@ class Preprocessor:
             if demo.ee_pose is None:
                 raise ValueError(f"demos[{index}] has no ee_pose but use_recorded_ee_pose=True")
             return demo.ee_pose
-        from lfud.kinematics import ARM_JOINTS, default_arm  # torch and the URDF parse only when needed
+        from lfud.kinematics import kinematics_of  # torch and the kinematic source parse only when needed
+        from lfud.robot import RobotDescriptionError
 
-        if demo.joint_positions.shape[1] != len(ARM_JOINTS):
-            raise ValueError(
-                f"demos[{index}].joint_positions must have {len(ARM_JOINTS)} columns ({', '.join(ARM_JOINTS)}), "
-                f"got {demo.joint_positions.shape[1]}"
-            )
-        return default_arm().forward(demo.joint_positions)
+        episode = episode_name(demo, index)
+        if not demo.robot:
+            raise InputError(f"episode {episode}: its robot is not known (no robot_type in the dataset), so its tool pose cannot "
+                             "be computed from its joints; use the recorded one (preprocess.use_recorded_ee_pose=true)")
+        try:
+            arm = kinematics_of(demo.robot)
+        except RobotDescriptionError as err:
+            raise InputError(f"episode {episode}: {err}; or use the recorded tool pose (preprocess.use_recorded_ee_pose=true)") from None
+        if demo.joint_positions.shape[1] != arm.num_joints or (demo.joint_names and demo.joint_names != arm.joint_names):
+            raise InputError(f"episode {episode}: its joints {list(demo.joint_names) or demo.joint_positions.shape[1]} are not the "
+                             f"{arm.num_joints} arm joints {list(arm.joint_names)} of the robot {demo.robot!r}")
+        return arm.forward(demo.joint_positions)
 
     def check_params(self) -> None:
         if self.rate_hz is not None and not self.rate_hz > 0:
