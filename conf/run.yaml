@@ -9,7 +9,8 @@ defaults:
   - segmenter: bparhmm
   - frames: endpoint_cluster
   - policy: dmp
-  - robot: mujoco
+  - task: whiteboard_survey   # what is done, and its success check (task=metaworld task.name=pick-place-v3 with robot=metaworld)
+  - robot: mujoco             # the robot backend (mujoco: the simulated PR2; metaworld: MetaWorld's Sawyer)
   - perception: aruco         # the tags as the head camera sees them (perception=ground_truth: the simulator's poses)
   - replay: default
   - viz: none             # viz=rerun writes lfud.rrd into the output directory

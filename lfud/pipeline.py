@@ -1,7 +1,7 @@
 """The pipeline's stages wired together from a Hydra config (the apps are thin shells over this).
 
     demonstrations --preprocess--> 8-D series --segment--> Segmentation --infer frames--> skill library
-    skill library + robot + perception --replay--> trials --success check--> metrics.json
+    skill library + robot + perception + task --replay--> trials --task's success check--> metrics.json
 
 Every stage's plugin is built with ``hydra.utils.instantiate`` from its config group; the one
 ``seed`` of the config seeds every plugin that takes one (``seed: ${seed}`` in its config, or
@@ -62,8 +62,44 @@ def plugin_config(cfg: DictConfig, group: str, **runtime: Any) -> dict[str, Any]
         elif node[key] != value:
             log.info("%s.%s=%r is used (set for this plugin), not the run's %s=%r", group, key, node[key], key, value)
     if "_target_" in node:
-        check_option_types(get_object(node["_target_"]), {k: v for k, v in node.items() if not k.startswith("_")}, group)
+        try:
+            target = get_object(node["_target_"])
+        except Exception as err:  # e.g. an optional dependency of the plugin is missing
+            raise ConfigError(f"{group}: cannot import {node['_target_']} ({type(err).__name__}: {err})") from None
+        check_option_types(target, {k: v for k, v in node.items() if not k.startswith("_")}, group)
     return node
+
+
+def build_task(cfg: DictConfig) -> Any:
+    """The task plugin of ``cfg.task`` (:class:`lfud.task.Task`)."""
+    return build(cfg, "task")
+
+
+def robot_factory(cfg: DictConfig, task: Any) -> Callable[[], Any]:
+    """A picklable ``() -> backend``: the robot plugin of ``cfg.robot``, built for ``task`` (``task=`` keyword)."""
+    return partial(instantiate, plugin_config(cfg, "robot"), task=task)
+
+
+def perception_config(cfg: DictConfig, task: Any) -> dict[str, Any]:
+    """``cfg.perception`` for instantiate, with the run's seed and the task's tag table (``tags``, for a
+    plugin that leaves them to the run) filled in."""
+    return plugin_config(cfg, "perception", seed=cfg.seed, tags=getattr(task, "tags", None))
+
+
+def check_dataset_robot(cfg: DictConfig, demos: list[Demonstration]) -> None:
+    """Refuse demonstrations recorded with another robot than the one ``cfg.robot`` describes (``description``),
+    before minutes of learning on them."""
+    from lfud.robot import check_dataset_robot as check
+
+    robot = cfg.get("robot")
+    expected = robot.get("description") if robot is not None else None
+    if not expected:
+        return
+    from lfud.robot import load_description
+
+    name = load_description(str(expected)).name
+    for demo in demos:
+        check(demo.robot, name, f"the dataset's episode {demo.episode_index}")
 
 
 @dataclass
@@ -164,6 +200,7 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
         demos = build(cfg, "dataset").load()
     if not demos:
         raise InputError("the dataset has no demonstrations")
+    check_dataset_robot(cfg, demos)
     with timer("preprocess"):
         pre = preprocessor.transform(demos)
         # Smoothing helps the segmenter but moves where a skill really ends (the default 1 s
@@ -326,6 +363,7 @@ def check_replay_config(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]
     check_seed(cfg.seed, "seed")
     plugin_config(cfg, "robot")  # the option types of the plugins replay builds, before any learning
     plugin_config(cfg, "perception", seed=cfg.seed)
+    plugin_config(cfg, "task")
     return arguments
 
 
@@ -338,17 +376,19 @@ def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
     interpreter (not defined in ``__main__``), and what they log goes to the workers' stderr, not
     to the app's log file. ``replay.n_jobs=1`` replays in this process.
     """
-    from lfud.replay import Replayer, novel_configurations
+    from lfud.replay import Replayer
+    from lfud.task import novel_configurations
 
     policy_settings, arguments = check_replay_config(cfg)
-    replayer = Replayer(library, policy_settings, **arguments)
-    configs = novel_configurations(cfg.replay.num_configs, cfg.replay.config_seed)
-    robot, perception = plugin_config(cfg, "robot"), plugin_config(cfg, "perception", seed=cfg.seed)
+    task = build_task(cfg)
+    replayer = Replayer(library, policy_settings, task=task, **arguments)
+    configs = novel_configurations(task, cfg.replay.num_configs, cfg.replay.config_seed)
+    make_backend, perception = robot_factory(cfg, task), perception_config(cfg, task)
     n_jobs = min(replay_jobs(cfg), len(configs))
     if n_jobs > 1:
-        results = replayer.replay_trials_in_workers(partial(instantiate, robot), partial(instantiate, perception), configs, n_jobs)
+        results = replayer.replay_trials_in_workers(make_backend, partial(instantiate, perception), configs, n_jobs)
     else:
-        backend = instantiate(robot)
+        backend = make_backend()
         try:
             results = replayer.replay_trials(backend, instantiate(perception), configs, progress=True)
         finally:

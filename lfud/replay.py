@@ -3,8 +3,8 @@
 One trial, stage by stage (Niekum 2013 and his ``pr2_lfd_utils`` replay code,
 ``reference/dmp_and_replay.md`` §2):
 
-1. **Observe**: reset the backend to the configuration, perceive every tagged object (tag
-   poses, torso frame).
+1. **Observe**: reset the backend to the task configuration, perceive every object (poses in the
+   robot's base frame, called "torso" below after the PR2's base link).
 2. **Choose a demonstration**: the one whose start object configuration is nearest to what is
    seen now. Distance = sum over the objects seen both now and at that demonstration's start of
    the distance (m) between the object's position then and now (orientations are ignored: the
@@ -21,7 +21,8 @@ One trial, stage by stage (Niekum 2013 and his ``pr2_lfd_utils`` replay code,
    object's pose now; with ``translation_only`` the frame keeps its demonstrated orientation),
    so the motion turns with the object; a torso-frame policy plans in torso coordinates. The
    plan's gripper profile is the gripper command.
-4. **Inverse kinematics** (:mod:`lfud.kinematics`), waypoint by waypoint, each seeded with the
+4. **Inverse kinematics** (:mod:`lfud.kinematics`, built from the backend's robot description; skipped
+   for a robot whose backend takes end-effector targets, ``RobotDescription.control == "ee"``), waypoint by waypoint, each seeded with the
    previous solution. A run of failed waypoints no longer than ``max_gap_duration`` with solved
    waypoints on both sides is bridged by linear interpolation in joint space (Niekum's
    ``fillInIKMissGaps``); a longer run, or one reaching the segment's end, fails the segment (the
@@ -29,14 +30,17 @@ One trial, stage by stage (Niekum 2013 and his ``pr2_lfd_utils`` replay code,
    on the way"). The first failing segment fails the plan; later segments are not attempted.
    A failed plan moves on to the next-nearest qualifying demonstration, up to ``demo_attempts``
    demonstrations (1: the nearest only, as in the paper); the trial fails if none plans.
-5. **Timing**: the joint waypoints, ``dt`` apart, are re-timed so that no joint moves faster than
+5. **Timing** (joint control): the joint waypoints, ``dt`` apart, are re-timed so that no joint moves faster than
    ``velocity_limit_scale`` times its URDF velocity limit between waypoints (the interval is
    slowed down, never sped up: Niekum's ``modifyForJointLimits`` with the inserted points ending
    at the target), then a clamped cubic spline (zero velocity at both ends) through the waypoints
    is sampled at the backend's control rate; intervals where the sampled commands still exceed
    the full velocity limit are stretched and the spline refitted until none does. Samples are
    clipped to the joint limits. The gripper command is interpolated linearly on the same times.
-6. **Execute** on the backend, then :func:`lfud.plugins.tasks.whiteboard_survey.task.check_success` on the execution log decides.
+   End-effector control: the tool-pose waypoints are sampled at the control rate on the plans' own
+   times (positions linearly, orientations by slerp); the backend's controller does the rest.
+6. **Execute** on the backend, then the task's success check (:meth:`lfud.task.Task.check_success`)
+   on the execution log decides.
 
 The pure array functions of stages 3–5 (a plan moved out of its object's frame, gap bridging,
 re-timing, the spline) are in :mod:`lfud.trajectory`; the replay options and their checks in
@@ -46,8 +50,8 @@ No rendering happens in replay beyond what the perception plugin needs (ground-t
 renders nothing). Everything is planned before execution starts, so Niekum's planning delay and
 re-planning splice do not arise.
 
-Conventions: poses ``(x, y, z, qx, qy, qz, qw)`` in the torso frame, metres, scalar-last
-quaternions; joint angles (rad) in :data:`lfud.robot.ARM_JOINTS` order; time in seconds.
+Conventions: poses ``(x, y, z, qx, qy, qz, qw)`` in the robot's base frame, metres, scalar-last
+quaternions; joint angles (rad) in the robot description's joint order; time in seconds.
 """
 
 from __future__ import annotations
@@ -75,21 +79,10 @@ from lfud.replay_options import (
     check_replayer_arguments,
     is_positive_number,
 )
+from lfud.robot import check_dataset_robot
 from lfud.skills import LibrarySegment, SkillLibrary
-from lfud.plugins.tasks.whiteboard_survey.task import check_success
+from lfud.task import novel_configurations  # noqa: F401  (re-exported: the configurations trials replay in)
 from lfud.trajectory import bridge_gaps, fill_nan_forward, plan_in_torso, retime_for_velocity_limits, spline_trajectory
-
-
-def novel_configurations(num_configs: int, config_seed: int) -> list[Any]:
-    """``num_configs`` task configurations, the ``i``-th ``sample_configuration(config_seed + i)``.
-
-    Each configuration is reproducible on its own from its name ``sampled_<seed>``. The default
-    demonstrations are recorded in the fixed :func:`lfud.plugins.tasks.whiteboard_survey.task.named_configurations`, so any seed
-    gives configurations not demonstrated.
-    """
-    from lfud.plugins.tasks.whiteboard_survey.task import sample_configuration
-
-    return [sample_configuration(int(config_seed) + i) for i in range(check_num_configs(num_configs))]
 
 
 # --------------------------------------------------------------------------------------------
@@ -148,15 +141,15 @@ class TrialResult:
 
     Attributes:
         config_name: the task configuration replayed in.
-        success: :func:`lfud.plugins.tasks.whiteboard_survey.task.check_success` passed.
+        success: the task's success check passed.
         reason: why (the success check's reason, the failing segment's, or the exception).
         chosen_demo: index of the demonstration replayed (``None`` if none qualified).
         demo_distance: its object-configuration distance (m, see the module docstring).
         segments: per replayed segment, its :class:`SegmentReport`.
         seconds: wall time per stage (``reset``, ``perceive``, ``choose``, ``plan``, ``ik``,
             ``timing``, ``execute``, ``check``) and ``total``.
-        execution: summary of the execution log (``steps``, ``duration``, ``grasp_step``,
-            ``releases``, ``contacts``, ``lift_height``, ``max_tracking_error``), empty if not executed.
+        execution: summary of the execution log (``steps``, ``duration``, ``max_tracking_error`` and the
+            task's :meth:`~lfud.task.Task.execution_summary`), empty if not executed.
         details: the success check's measured facts (strokes, contacts per box, ...).
         failed_plans: plans that failed before the one replayed (``"demo d: reason"``; see
             ``Replayer.demo_attempts`` and ``Replayer.hold_failed_goals``).
@@ -213,8 +206,9 @@ class TaskPlan:
         demo: the demonstration replayed.
         plans: per replayed segment its Cartesian :class:`~lfud.policy.Plan` (``None`` if not planned).
         reports: per replayed segment its :class:`SegmentReport`.
-        joint_waypoints: ``(N, 7)`` joint angles (rad): the start configuration, then every solved
-            (or bridged) plan waypoint after each plan's start, segments in order.
+        joint_waypoints: ``(N, J)`` joint angles (rad): the start configuration, then every solved
+            (or bridged) plan waypoint after each plan's start, segments in order; for end-effector
+            control ``(N, 7)`` the tool poses themselves (no IK).
         gripper: ``(N,)`` gripper command at each waypoint.
         segment_of_waypoint: ``(N,)`` int, order of the segment each waypoint belongs to (-1: start).
         intervals: ``(N - 1,)`` planned seconds between consecutive waypoints (the plans' steps).
@@ -252,7 +246,11 @@ class Replayer:
             default 1, > 1 is slower).
         translation_only: move goals by the frame's translation only (the paper's text) instead
             of the full pose transform.
-        kinematics: an :class:`lfud.kinematics.ArmKinematics` (default :func:`lfud.kinematics.default_arm`).
+        task: the :class:`lfud.task.Task` whose success check judges each trial (required by the trials).
+        kinematics: an :class:`lfud.kinematics.ArmKinematics` (default: :func:`lfud.kinematics.kinematics_of`
+            the backend's robot, or the library's before a backend is seen).
+        control: ``"joint"`` (IK, joint trajectories) or ``"ee"`` (tool-pose trajectories); default: the
+            backend's robot description says (``RobotDescription.control``).
         max_gap_duration: longest run of failed IK waypoints (s of plan) that is bridged.
         velocity_limit_scale: fraction of the URDF joint velocity limits the re-timing aims at
             (the spline is then held to the full limits).
@@ -279,8 +277,10 @@ class Replayer:
         library: SkillLibrary,
         policy_settings: Mapping[str, float] | None = None,
         *,
+        task: Any = None,
         translation_only: bool = False,
         kinematics: Any = None,
+        control: str | None = None,
         max_gap_duration: float = 0.3,
         velocity_limit_scale: float = 0.8,
         settle_time: float = 0.3,
@@ -291,8 +291,10 @@ class Replayer:
     ) -> None:
         self.library = library
         self.policy_settings = dict(policy_settings or {})
+        self.task = task
         self.translation_only = translation_only
         self.kinematics = kinematics
+        self.control = control
         self.max_gap_duration = max_gap_duration
         self.velocity_limit_scale = velocity_limit_scale
         self.settle_time = settle_time
@@ -306,12 +308,14 @@ class Replayer:
         check_replayer_arguments(self.policy_settings, **{name: getattr(self, name) for name in ARGUMENT_RULES})
         if not isinstance(self.library, SkillLibrary):
             raise TypeError(f"library must be a lfud.skills.SkillLibrary, got {type(self.library).__name__}")
+        if self.control not in (None, "joint", "ee"):
+            raise ConfigError(f"control must be 'joint', 'ee' or None (the backend's robot says), got {self.control!r}")
 
     @classmethod
-    def from_config(cls, library: SkillLibrary, settings: Mapping[str, Any]) -> "Replayer":
+    def from_config(cls, library: SkillLibrary, settings: Mapping[str, Any], task: Any = None) -> "Replayer":
         """Build from the keys of ``conf/replay/<name>.yaml`` (see :meth:`arguments_from_config`)."""
         policy_settings, kwargs = cls.arguments_from_config(settings)
-        return cls(library, policy_settings, **kwargs)
+        return cls(library, policy_settings, task=task, **kwargs)
 
     @staticmethod
     def arguments_from_config(settings: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -341,11 +345,32 @@ class Replayer:
 
     @property
     def arm(self):
+        """The arm's kinematics (built from the library's robot until a backend is seen)."""
         if self.kinematics is None:
-            from lfud.kinematics import default_arm
+            from lfud.kinematics import kinematics_of
 
-            self.kinematics = default_arm()
+            if not self.library.robot:
+                raise ValueError("the skill library does not say its robot; give Replayer(kinematics=...) or replay on a backend")
+            self.kinematics = kinematics_of(self.library.robot)
         return self.kinematics
+
+    def use_backend(self, backend: Any) -> None:
+        """Take the robot of ``backend``: refuse a library learnt on another robot, use its kinematics and control mode."""
+        description = getattr(backend, "description", None)
+        if description is None:
+            return
+        check_dataset_robot(self.library.robot, description.name, "the skill library (its demonstrations)")
+        if self.kinematics is None or self.kinematics.robot is not description:
+            from lfud.kinematics import kinematics_of
+
+            self.kinematics = kinematics_of(description)
+        if self.control is None:
+            self.control = description.control
+
+    @property
+    def ee_control(self) -> bool:
+        """Plans go to the backend as tool poses (no IK)."""
+        return self.control == "ee"
 
     @property
     def plan_dt(self) -> float:
@@ -411,23 +436,27 @@ class Replayer:
 
     # ------------------------------------------------------------------ planning
     def plan_task(self, demo: int, observed: Mapping[str, np.ndarray], q_start: np.ndarray,
-                  gripper_start: float | None = None, held_goals: frozenset[int] = frozenset()) -> TaskPlan:
-        """Plan every segment of ``demo`` and solve its joints, starting from ``q_start`` ``(7,)``.
+                  gripper_start: float | None = None, held_goals: frozenset[int] = frozenset(),
+                  tool_start: np.ndarray | None = None) -> TaskPlan:
+        """Plan every segment of ``demo`` and solve its joints, starting from ``q_start`` ``(J,)``.
 
         ``gripper_start`` (opening now) is the gripper command of the start waypoint (default:
         the first plan's first gripper value). The segments whose orders are in ``held_goals``
-        are planned where they were demonstrated (see ``hold_failed_goals``).
+        are planned where they were demonstrated (see ``hold_failed_goals``). For end-effector
+        control the plans start from ``tool_start`` ``(7,)`` (the measured tool pose; default FK of
+        ``q_start``) and their poses are the waypoints (no IK).
         """
-        lib, arm = self.library, self.arm
+        lib = self.library
+        arm = None if self.ee_control and tool_start is not None else self.arm
         segments = lib.replayed_segments(demo)
         if not segments:
             raise ValueError(f"demonstration {demo} has no segment with a fitted policy")
         q_start = np.asarray(q_start, dtype=np.float64)
         rng = np.random.default_rng(self.seed)
         max_gap = int(math.floor(self.max_gap_duration / self.plan_dt + 1e-9))
-        pose = arm.forward(q_start)
-        q_prev = q_start.copy()
-        q_rows, g_rows, owner, steps = [q_start[None]], [], [np.array([-1])], []
+        pose = np.asarray(tool_start, dtype=np.float64) if tool_start is not None else arm.forward(q_start)
+        q_prev = pose.copy() if self.ee_control else q_start.copy()
+        q_rows, g_rows, owner, steps = [q_prev[None]], [], [np.array([-1])], []
         plans: list[Plan | None] = []
         reports = [SegmentReport(order=k, segment=lib.demos[demo].segments[s.order], skill=s.skill, label=s.label, frame=s.frame)
                    for k, s in enumerate(segments)]
@@ -445,9 +474,12 @@ class Replayer:
             plans.append(plan)
             rep.plan_steps, rep.plan_duration, rep.at_goal = plan.num_steps, plan.duration, bool(plan.at_goal)
             targets = plan.poses[1:]
-            with timer("ik"):
-                q_seg, ok_seg, err = self._solve_path(targets, q_prev, max_gap, rng)
-                q_fill, bridged, bad_run = bridge_gaps(q_seg, ok_seg, q_prev, max_gap)
+            if self.ee_control:  # the backend's controller follows tool poses: no IK
+                q_fill, ok_seg, err, bridged, bad_run = targets, np.ones(len(targets), dtype=bool), np.zeros(len(targets)), 0, None
+            else:
+                with timer("ik"):
+                    q_seg, ok_seg, err = self._solve_path(targets, q_prev, max_gap, rng)
+                    q_fill, bridged, bad_run = bridge_gaps(q_seg, ok_seg, q_prev, max_gap)
             rep.ik_failed, rep.bridged = int((~ok_seg).sum()), bridged
             rep.max_position_error = float(err[ok_seg].max()) if ok_seg.any() else float("nan")
             if bad_run is not None:
@@ -535,6 +567,27 @@ class Replayer:
         return f"IK failed on {where}, error {e * 1000:.0f} mm: more than the {max_gap} waypoints ({self.max_gap_duration:.2f} s) that are bridged"
 
     # ------------------------------------------------------------------ timing
+    def tool_trajectory(self, task: TaskPlan, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(M, 8)`` tool poses + gripper at ``rate_hz`` for a planned :class:`TaskPlan` of end-effector control,
+        and the ``(N,)`` knot time of each waypoint (s): the plans' own times, sampled at the control rate
+        (positions linearly, orientations by slerp), then the final command held ``settle_time``."""
+        from lfud.preprocess import resample_linear, resample_quaternions
+
+        times = np.concatenate([[0.0], np.cumsum(task.intervals)])
+        t = np.arange(1, int(math.ceil(times[-1] * rate_hz - 1e-9)) + 1) / rate_hz
+        t = np.minimum(t, times[-1]) if t.size else np.array([times[-1]])
+        way = task.joint_waypoints
+        traj = np.column_stack([resample_linear(times, way[:, :3], t), resample_quaternions(times, way[:, 3:7], t),
+                                np.interp(t, times, task.gripper)])
+        hold = int(round(self.settle_time * rate_hz))
+        if hold:
+            traj = np.vstack([traj, np.repeat(traj[-1:], hold, axis=0)])
+        for rep in task.reports:
+            rows = np.flatnonzero(task.segment_of_waypoint == rep.order)
+            if rows.size:
+                rep.duration = float(times[rows[-1]] - times[rows[0] - 1])
+        return traj, times
+
     def joint_trajectory(self, task: TaskPlan, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
         """``(M, 8)`` joint commands + gripper at ``rate_hz`` for a solved :class:`TaskPlan`, and
         the ``(N,)`` knot time of each waypoint (s, after re-timing)."""
@@ -561,6 +614,9 @@ class Replayer:
 
         Planning and IK failures are reported in the result, not raised.
         """
+        if self.task is None:
+            raise ValueError("Replayer(task=...) is needed to judge trials: the task's success check decides")
+        self.use_backend(backend)
         timer = StageTimer()
         start = time.perf_counter()
         name = getattr(config, "name", str(config))
@@ -580,10 +636,11 @@ class Replayer:
             why = "; ".join(f"demo {d}: {r}" for d, r in sorted(choice.excluded.items())) or "the library has no demonstrations"
             return finish(TrialResult(name, False, f"no demonstration qualifies for replay ({why})"))
         q0, g0 = backend.joint_state()
+        tool0 = backend.tool_pose() if self.ee_control else None
         failed: list[str] = []
 
         def plan(demo: int, held: frozenset[int]) -> TaskPlan:
-            task = self.plan_task(demo, observed, q0, gripper_start=g0, held_goals=held)
+            task = self.plan_task(demo, observed, q0, gripper_start=g0, held_goals=held, tool_start=tool0)
             for stage, seconds in task.seconds.items():
                 timer.seconds[stage] = timer.seconds.get(stage, 0.0) + seconds
             if not task.ok:
@@ -605,16 +662,16 @@ class Replayer:
                 result.reason = "every plan failed (" + "; ".join(failed) + ")"
             return finish(result)
         with timer("timing"):
-            traj, _ = self.joint_trajectory(task, backend.control_rate_hz)
+            trajectory = self.tool_trajectory if self.ee_control else self.joint_trajectory
+            traj, _ = trajectory(task, backend.control_rate_hz)
         with timer("execute"):
             log = backend.execute(traj, rate_hz=backend.control_rate_hz)
         with timer("check"):
-            report = check_success(log, config)
+            report = self.task.check_success(log, config)
         result.success, result.reason, result.details = bool(report.success), report.reason, report.details
         result.execution = {
-            "steps": int(log.num_steps), "duration": float(log.num_steps / log.rate_hz), "grasp_step": int(log.grasp_step),
-            "releases": len(log.release_steps), "contacts": int(len(log.pen_contact_steps)),
-            "lift_height": float(log.marker_lift_height), "max_tracking_error": float(log.max_tracking_error),
+            "steps": int(log.num_steps), "duration": float(log.num_steps / log.rate_hz),
+            "max_tracking_error": float(log.max_tracking_error), **self.task.execution_summary(log),
         }
         return finish(result)
 

@@ -119,6 +119,7 @@ def _to_payload(library: SkillLibrary) -> tuple[dict[str, Any], dict[str, np.nda
         "rate_hz": float(library.rate_hz),
         "policy": library.policy_config,
         "dimension_names": list(library.dimension_names),
+        "robot": library.robot,
         "skills": [{"index": s.index, "label": int(s.label), "frame": s.frame} for s in library.skills],
         "demos": [
             {"episode_index": d.episode_index, "config_name": d.config_name, "num_steps": d.num_steps,
@@ -179,6 +180,9 @@ def _from_payload(payload: dict, r: "_Reader", library_class: type[SkillLibrary]
     except ConfigError as e:
         raise SkillLibraryFormatError(f"{json_path}: field 'policy' is refused: {e}") from None
     dimension_names = tuple(r.get(payload, "dimension_names", list))
+    robot = payload.get("robot") or ""  # absent in libraries saved before robots were described
+    if not isinstance(robot, str):
+        raise r._fail("robot", f"must be a robot description's name (a string), got {robot!r:.60}")
     if not all(isinstance(name, str) for name in dimension_names):
         raise SkillLibraryFormatError(f"{json_path}: field 'dimension_names' must be a list of strings, got {list(dimension_names)!r}")
     skills = []
@@ -265,7 +269,7 @@ def _from_payload(payload: dict, r: "_Reader", library_class: type[SkillLibrary]
         ))
     _check_rate(rate_hz, segments, json_path, npz_path)
     return library_class(skills=skills, demos=demos, segments=segments, labels=labels, rate_hz=rate_hz,
-               policy_config=policy_config, dimension_names=dimension_names)
+               policy_config=policy_config, dimension_names=dimension_names, robot=robot)
 
 
 def _check_rate(rate_hz: float, segments: list[LibrarySegment], json_path: Path, npz_path: Path) -> None:

@@ -129,6 +129,8 @@ class SkillLibrary:
         rate_hz: the segmentation rate (Hz) that ``start``/``end`` steps count in.
         policy_config: ``_target_`` and constructor arguments of the policies (Hydra form).
         dimension_names: names of the preprocessed dimensions the examples came from.
+        robot: the robot description the demonstrations were recorded with ("" if unknown); replay
+            refuses a backend of another robot.
     """
 
     skills: list[Skill]
@@ -138,6 +140,7 @@ class SkillLibrary:
     rate_hz: float
     policy_config: dict[str, Any]
     dimension_names: tuple[str, ...] = DIMENSION_NAMES
+    robot: str = ""
 
     # ------------------------------------------------------------------ queries
     @property
@@ -346,4 +349,4 @@ def build_library(
         config = policy_config(policy_factory())
     return SkillLibrary(skills=list(assignment.skills), demos=lib_demos, segments=lib_segments,
                         labels=[lab.copy() for lab in segmentation.labels], rate_hz=rate_hz, policy_config=config,
-                        dimension_names=names)
+                        dimension_names=names, robot=next((d.robot for d in demos if d.robot), ""))

@@ -2,7 +2,7 @@
 # warm-started IK, velocity-limited spline timing; and the evaluation protocol of lfud-run.
 # Built with lfud.replay.Replayer.from_config(library, <this node>).
 num_configs: 100              # novel configurations replayed in (evaluation protocol)
-config_seed: 1000             # configuration i = lfud.plugins.tasks.whiteboard_survey.task.sample_configuration(config_seed + i)
+config_seed: 1000             # configuration i = the task's sample_configuration(config_seed + i)
 n_jobs: 2                     # worker processes replaying trials, each with its own simulator (1: in the app's process); results do not depend on it
 translation_only: false       # true: goals shift by the frame's translation only (the paper's text)
 plan_dt: null                 # DMP plan step (s); null = the segmentation period (0.1 s at 10 Hz)
