@@ -13,7 +13,7 @@ seed: 0                    # variability of the demonstrations (same seed, same 
 num_demonstrations: null   # how many (null: the task's own plan; a task with an endless plan needs a number)
 output: ${hydra:runtime.output_dir}/dataset   # relative paths are taken from the current directory
 overwrite: false           # refuse to replace an existing dataset unless true
-repo_id: lfud/whiteboard_survey
+repo_id: lfud/${task.name}       # the dataset's LeRobot repository id (nothing is uploaded)
 
 hydra:
   job:

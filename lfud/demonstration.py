@@ -60,7 +60,7 @@ class Demonstration:
         true_object_poses: ground-truth object poses ``(7,)`` at the start, evaluation only.
         robot: name of the robot description it was recorded with (:class:`lfud.robot.RobotDescription`; ""
             if unknown).
-        joint_names: the arm joints of ``joint_positions`` (empty if unknown).
+        joint_names: the arm joints of ``joint_positions`` (default: the robot description's; empty if unknown).
         action_names: element names of ``action`` (empty: the state's names).
         camera: first-frame head camera data (``rgb`` ``(H, W, 3)`` uint8, ``depth`` ``(H, W)``
             float32 metres, ``intrinsics`` ``(3, 3)``, ``pose`` ``(7,)`` camera pose in the torso
@@ -93,6 +93,10 @@ class Demonstration:
         if self.gripper.shape != (T,):
             raise ValueError(f"gripper must have shape ({T},), got {self.gripper.shape}")
         self.joint_names = tuple(self.joint_names)
+        if self.robot and not self.joint_names:  # a known robot names its joints
+            from lfud.robot import load_description
+
+            self.joint_names = load_description(self.robot).joint_names
         self.action_names = tuple(self.action_names)
         if self.joint_names and len(self.joint_names) != self.joint_positions.shape[1]:
             raise ValueError(f"joint_names has {len(self.joint_names)} names for {self.joint_positions.shape[1]} joint columns")

@@ -336,7 +336,7 @@ class ArmKinematics:
             error = np.concatenate([target[:3, 3] - pose[:, :3, 3], _rotation_error_vectors(target[:3, :3], pose[:, :3, :3])], axis=1)
             pos = np.linalg.norm(error[:, :3], axis=1)
             rot = np.linalg.norm(error[:, 3:], axis=1)
-            if self.rotation_weight != 1.0:  # weighted least squares: the rotation rows of e and J scaled
+            if self.rotation_weight != 1.0 and self.require_orientation:  # weighted least squares: rotation rows scaled
                 error[:, 3:] *= self.rotation_weight
                 jac = jac.copy()
                 jac[:, 3:] *= self.rotation_weight
@@ -354,14 +354,26 @@ class ArmKinematics:
         return best_q, best_pos, best_rot, iterations
 
     def _dls_step(self, jac: np.ndarray, error: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """``(B, 7)`` damped-least-squares step, with joints blocked at a limit taken out."""
-        lam2 = self.damping + self.error_damping * np.einsum("bi,bi->b", error, error)
+        """``(B, J)`` damped-least-squares step, with joints blocked at a limit taken out.
+
+        Without ``require_orientation`` the position is the task and the orientation a secondary one in
+        its null space (``Δq = J_p⁺ e_p + (I - J_p⁺ J_p) J_r⁺ w e_r``), so an arm that cannot reach the
+        full pose still reaches the position exactly and turns as near the orientation as it can.
+        """
+        primary = error if self.require_orientation else error[:, :3]
+        lam2 = self.damping + self.error_damping * np.einsum("bi,bi->b", primary, primary)
         free = np.ones(q.shape, dtype=bool)
         bounded = ~self._continuous
         for _ in range(self.num_joints):
             jac_free = jac * free[:, None, :]
-            jjt = jac_free @ np.swapaxes(jac_free, 1, 2) + lam2[:, None, None] * np.eye(6)
-            dq = np.einsum("bij,bi->bj", jac_free, np.linalg.solve(jjt, error[..., None])[..., 0])
+            if self.require_orientation:
+                dq = np.einsum("bij,bj->bi", _damped_pseudo_inverse(jac_free, lam2), error)
+            else:
+                inv_p = _damped_pseudo_inverse(jac_free[:, :3], lam2)
+                dq = np.einsum("bij,bj->bi", inv_p, error[:, :3])
+                null = np.eye(q.shape[1]) - inv_p @ jac_free[:, :3]
+                secondary = np.einsum("bij,bj->bi", _damped_pseudo_inverse(jac_free[:, 3:], lam2), self.rotation_weight * error[:, 3:])
+                dq = dq + np.einsum("bij,bj->bi", null, secondary)
             blocked = bounded & free & (((q <= self._lower) & (dq < 0)) | ((q >= self._upper) & (dq > 0)))
             if not blocked.any():
                 break
@@ -416,6 +428,13 @@ class ArmKinematics:
         if not 0.5 < norm < 2.0:
             raise ValueError(f"target_pose quaternion (x, y, z, w) must be (close to) unit length, got norm {norm:.3g}")
         return pose_to_matrix(pose)
+
+
+def _damped_pseudo_inverse(jac: np.ndarray, lam2: np.ndarray) -> np.ndarray:
+    """``(B, n, m)`` damped pseudo-inverses ``Jᵀ (J Jᵀ + λ² I)⁻¹`` of ``(B, m, n)`` Jacobians."""
+    m = jac.shape[1]
+    jjt = jac @ np.swapaxes(jac, 1, 2) + lam2[:, None, None] * np.eye(m)
+    return np.swapaxes(np.linalg.solve(jjt, jac), 1, 2)
 
 
 def _serial_chain(robot: RobotDescription):

@@ -25,6 +25,7 @@ def make_demo(rng: np.random.Generator, T: int, config: str, camera: bool = Fals
     q = np.cumsum(rng.normal(scale=0.01, size=(T, 7)), axis=0)
     ee = np.stack([_random_pose(rng) for _ in range(T)])
     return Demonstration(
+        robot="pr2",
         joint_positions=q,
         gripper=np.clip(np.linspace(1, 0, T) + rng.normal(scale=0.01, size=T), 0, 1),
         fps=100.0,
@@ -373,7 +374,7 @@ def test_wrong_codebase_version(written, tmp_path):
 def test_missing_required_feature(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    feats = {k: v for k, v in dataset_features(OBJECTS).items() if k != "observation.object_poses"}
+    feats = {k: v for k, v in dataset_features(OBJECTS, [f"j{k}" for k in range(7)]).items() if k != "observation.object_poses"}
     ds = LeRobotDataset.create("lfud/x", fps=10, features=feats, root=tmp_path / "x", use_videos=False)
     frame = {k: (np.zeros(v["shape"], np.float32) if v["dtype"] == "float32" else np.zeros(1, np.int64) if v["dtype"] == "int64" else "c") for k, v in feats.items()}
     for _ in range(3):
@@ -388,9 +389,9 @@ def test_wrong_feature_shape(written, tmp_path):
     bad = tmp_path / "bad"
     shutil.copytree(written, bad)
     info = json.loads((bad / "meta/info.json").read_text())
-    info["features"]["observation.state"]["shape"] = [6]
+    info["features"]["observation.state"]["shape"] = [1]
     (bad / "meta/info.json").write_text(json.dumps(info))
-    with pytest.raises(DatasetError, match=r"feature 'observation.state' is float32 of shape \(6,\), expected float32 of shape \(8,\)"):
+    with pytest.raises(DatasetError, match=r"feature 'observation.state' is float32 of shape \(1,\), expected float32 of shape \(J \+ 1,\): arm joints \+ gripper"):
         load_demonstrations(bad)
 
 
@@ -422,3 +423,36 @@ def test_a_non_finite_value_is_refused_at_load_naming_episode_frame_and_element(
     with pytest.raises(DatasetError, match=rf"^dataset .*ds: episode 2, frame 7: observation.state element '{element}' is {value} \(expected a finite number\)"):
         load_demonstrations(root, episodes=[2, 0])
     assert len(load_demonstrations(root, episodes=[0, 1])) == 2  # the other episodes still load
+
+
+def test_the_schema_follows_the_robot(tmp_path):
+    """A robot with other joints: observation.state is named by its description, robot_type is its name,
+    an action of another width (tool pose + gripper) keeps its names; all read back."""
+    rng = np.random.default_rng(3)
+    action_names = ("x", "y", "z", "qx", "qy", "qz", "qw", "gripper")
+    demos = []
+    for k in range(2):
+        demo = make_demo(rng, 12, f"c{k}")
+        demo = Demonstration(robot="sawyer", joint_positions=demo.joint_positions, gripper=demo.gripper, fps=demo.fps,
+                             object_poses=demo.object_poses, ee_pose=demo.ee_pose, action=np.zeros((12, 8)),
+                             action_names=action_names, config_name=f"c{k}")
+        demos.append(demo)
+    root = save_demonstrations(demos, tmp_path / "sawyer")
+    info = json.loads((root / "meta/info.json").read_text())
+    assert info["robot_type"] == "sawyer"
+    assert info["features"]["observation.state"]["names"] == [f"right_j{k}" for k in range(7)] + ["gripper"]
+    assert info["features"]["action"]["names"] == list(action_names)
+    back = load_demonstrations(root)
+    assert back[0].robot == "sawyer" and back[0].joint_names == tuple(f"right_j{k}" for k in range(7))
+    assert back[0].action_names == action_names and back[0].action.shape == (12, 8)
+    np.testing.assert_allclose(back[1].joint_positions, demos[1].joint_positions, atol=1e-6)
+
+
+def test_demonstrations_of_two_robots_do_not_go_into_one_dataset(tmp_path):
+    rng = np.random.default_rng(4)
+    a, b = make_demo(rng, 10, "a"), make_demo(rng, 10, "b")
+    b = Demonstration(robot="sawyer", joint_positions=b.joint_positions, gripper=b.gripper, fps=b.fps, object_poses=b.object_poses,
+                      ee_pose=b.ee_pose)
+    with pytest.raises(ValueError, match=r"demonstration 1 is of the robot 'sawyer'.*demonstration 0 of 'pr2'"):
+        save_demonstrations([a, b], tmp_path / "mixed")
+    assert not (tmp_path / "mixed").exists()

@@ -150,7 +150,7 @@ def _umask() -> int:
 def _demos() -> list[Demonstration]:
     rng = np.random.default_rng(0)
     poses = {"robot_box": np.array([0.6, 0.1, -0.3, 0, 0, 0, 1.0]), "marker_holder": np.array([0.5, 0.3, -0.25, 0, 0, 0, 1.0])}
-    return [Demonstration(joint_positions=np.cumsum(rng.normal(scale=0.01, size=(T, 7)), axis=0), gripper=np.linspace(1, 0, T),
+    return [Demonstration(robot="pr2", joint_positions=np.cumsum(rng.normal(scale=0.01, size=(T, 7)), axis=0), gripper=np.linspace(1, 0, T),
                           fps=30.0, object_poses=poses, config_name="config_a") for T in (60, 45)]
 
 

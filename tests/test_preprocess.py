@@ -29,6 +29,7 @@ CONF = Path(__file__).resolve().parents[1] / "conf" / "preprocess"
 def _demo(positions, quaternions, gripper, fps, joints=None) -> Demonstration:
     t = len(positions)
     return Demonstration(
+        robot="pr2",
         joint_positions=np.zeros((t, 7)) if joints is None else joints,
         gripper=gripper,
         fps=fps,
@@ -172,7 +173,7 @@ def test_normalisation_zero_mean_unit_within_sequence_difference_std():
 
 def _joint_demo(joints: np.ndarray, episode: int, gripper: float = 0.4) -> Demonstration:
     """A demonstration from its ``(T, 7)`` arm joints (the default pose source: FK), a constant gripper."""
-    return Demonstration(joint_positions=joints, gripper=np.full(len(joints), gripper), fps=30.0, episode_index=episode)
+    return Demonstration(robot="pr2", joint_positions=joints, gripper=np.full(len(joints), gripper), fps=30.0, episode_index=episode)
 
 
 def _moving_joints(phase: float) -> np.ndarray:
@@ -204,7 +205,7 @@ def test_a_non_finite_input_is_refused_naming_its_episode_frame_and_element():
     with pytest.raises(InputError, match=r"^episode #1, frame 4: ee_pose element 'qw' is -inf"):
         Preprocessor(use_recorded_ee_pose=True).transform([_analytic_demo(2.0, 10.0), recorded])
     with pytest.raises(InputError, match=r"^episode 0: fps is nan \(expected a finite rate > 0 Hz\)$"):
-        Preprocessor().transform([Demonstration(joint_positions=_moving_joints(0.0), gripper=np.zeros(90), fps=np.nan, episode_index=0)])
+        Preprocessor().transform([Demonstration(robot="pr2", joint_positions=_moving_joints(0.0), gripper=np.zeros(90), fps=np.nan, episode_index=0)])
 
 
 def test_a_dimension_that_never_moves_warns_and_is_centred_not_scaled_by_round_off():
@@ -274,12 +275,12 @@ def test_labels_map_back_to_the_original_rate():
 
 
 def test_forward_kinematics_is_the_default_pose_source():
-    from lfud.kinematics import default_arm
+    from lfud.kinematics import kinematics_of
 
-    arm = default_arm()
+    arm = kinematics_of("pr2")
     rng = np.random.default_rng(3)
     joints = np.linspace(arm.sample_configurations(1, rng)[0], arm.sample_configurations(1, rng)[0], 50)
-    demo = Demonstration(joint_positions=joints, gripper=np.linspace(0, 1, 50), fps=10.0, ee_pose=np.zeros((50, 7)) + [0, 0, 0, 0, 0, 0, 1])
+    demo = Demonstration(robot="pr2", joint_positions=joints, gripper=np.linspace(0, 1, 50), fps=10.0, ee_pose=np.zeros((50, 7)) + [0, 0, 0, 0, 0, 0, 1])
     result = Preprocessor(rate_hz=None, smoothing_radius=0, normalize=False).transform([demo])
     expected = arm.forward(joints)
     np.testing.assert_allclose(result.raw[0][:, :3], expected[:, :3], atol=1e-12)
@@ -292,10 +293,15 @@ def test_forward_kinematics_is_the_default_pose_source():
 def test_bad_input_names_the_problem():
     with pytest.raises(ValueError, match="at least one"):
         Preprocessor().transform([])
-    with pytest.raises(ValueError, match="7 columns"):
+    with pytest.raises(ValueError, match="7 names for 6 joint columns"):
+        Demonstration(robot="pr2", joint_positions=np.zeros((5, 6)), gripper=np.zeros(5), fps=10.0)
+    with pytest.raises(ValueError, match=r"episode 0: its joints \['a', 'b', .*\] are not the 7 arm joints \['l_shoulder_pan_joint'"):
+        Preprocessor().transform([Demonstration(robot="pr2", joint_positions=np.zeros((5, 7)), gripper=np.zeros(5), fps=10.0, episode_index=0,
+                                                joint_names=("a", "b", "c", "d", "e", "f", "g"))])
+    with pytest.raises(ValueError, match="its robot is not known.*use_recorded_ee_pose=true"):
         Preprocessor().transform([Demonstration(joint_positions=np.zeros((5, 6)), gripper=np.zeros(5), fps=10.0)])
     with pytest.raises(ValueError, match="no ee_pose"):
-        Preprocessor(use_recorded_ee_pose=True).transform([Demonstration(joint_positions=np.zeros((5, 7)), gripper=np.zeros(5), fps=10.0)])
+        Preprocessor(use_recorded_ee_pose=True).transform([Demonstration(robot="pr2", joint_positions=np.zeros((5, 7)), gripper=np.zeros(5), fps=10.0)])
     with pytest.raises(ValueError, match="rate_hz"):
         Preprocessor(rate_hz=0.0).transform([_analytic_demo(1.0, 10.0)])
     with pytest.raises(TypeError, match="Demonstration"):

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from lfud.demonstration import Demonstration
 from lfud.frames import FrameAssignment, transfer_pose
 from lfud.geometry import quaternion_angle, relative_pose
-from lfud.kinematics import default_arm
+from lfud.kinematics import kinematics_of
 from lfud.perception import ObjectObservation
 from lfud.plugins.policies.dmp import DMPPolicy
 from lfud.preprocess import DIMENSION_NAMES, PreprocessedDemos
@@ -73,7 +73,7 @@ class Config:
 def arm_demo_library(policy=DMPPolicy, policies_in_skill_frames: bool = True) -> SkillLibrary:
     """One demonstration, two segments: reach from the start to a pose near ``tag`` (frame "tag"),
     then back part of the way (frame "torso"). Poses by FK of a joint-space path (reachable)."""
-    arm = default_arm()
+    arm = kinematics_of("pr2")
     s = np.linspace(0.0, 1.0, 31)
     smooth = s**3 * (10 - 15 * s + 6 * s**2)
     q_out = Q_START + smooth[:, None] * (Q_REACH - Q_START)
@@ -84,7 +84,7 @@ def arm_demo_library(policy=DMPPolicy, policies_in_skill_frames: bool = True) ->
     raw = np.column_stack([poses, np.r_[np.ones(31), np.zeros(T - 31)]])
     ts = np.arange(T) / RATE
     pre = PreprocessedDemos([ts], [raw], [raw], np.zeros(8), np.ones(8), [ts], DIMENSION_NAMES)
-    demo = Demonstration(joint_positions=q, gripper=raw[:, 7], fps=RATE, object_poses={"tag": TAG_DEMO}, config_name="demo_config")
+    demo = Demonstration(robot="pr2", joint_positions=q, gripper=raw[:, 7], fps=RATE, object_poses={"tag": TAG_DEMO}, config_name="demo_config")
     seg = Segmentation(labels=[np.r_[np.zeros(30, int), np.ones(T - 30, int)]])
     fa = FrameAssignment.from_frames(seg.segments, ["tag", "torso"])
     return build_library([demo], pre, seg, fa, policy, policies_in_skill_frames=policies_in_skill_frames)
@@ -172,12 +172,12 @@ def test_goal_keeps_its_pose_relative_to_the_moved_tag(library):
     plan0, plan1 = task.plans
     np.testing.assert_allclose(plan0.poses[-1], task.reports[0].goal, atol=0.01)
     end_of_reach = task.joint_waypoints[task.segment_of_waypoint == 0][-1]
-    np.testing.assert_allclose(default_arm().forward(end_of_reach)[:3], plan0.poses[-1, :3], atol=2e-4)
+    np.testing.assert_allclose(kinematics_of("pr2").forward(end_of_reach)[:3], plan0.poses[-1, :3], atol=2e-4)
     # The torso-frame goal stays; the second plan starts where the first ended.
     np.testing.assert_array_equal(task.reports[1].goal, back.goal)
     np.testing.assert_allclose(plan1.poses[0], plan0.poses[-1], atol=1e-12)
     # The first plan starts at the tool pose of the start configuration.
-    np.testing.assert_allclose(plan0.poses[0], default_arm().forward(Q_START), atol=1e-12)
+    np.testing.assert_allclose(plan0.poses[0], kinematics_of("pr2").forward(Q_START), atol=1e-12)
 
 
 def test_the_whole_motion_moves_and_turns_with_its_frame(library):
@@ -351,7 +351,7 @@ def test_spline_respects_velocity_limits_and_reaches_every_waypoint():
 
 def test_replayed_joint_commands_stay_within_velocity_limits(library):
     """A 10x faster replay than demonstrated must be slowed down to the arm's velocity limits."""
-    arm = default_arm()
+    arm = kinematics_of("pr2")
     fast = Replayer(library, {"time_scale": 0.1}, settle_time=0.0)
     task = fast.plan_task(0, {"tag": moved_tag()}, Q_START)
     assert task.ok, task.reason

@@ -41,7 +41,7 @@ def make_inputs(lengths=(20, 17), labels=None):
                             scale=np.ones(8), original_timestamps=timestamps, dimension_names=DIMENSION_NAMES)
     poses = [{"cup": np.array([0.5, 0.1 * i, 0.0, 0, 0, 0, 1.0]), "board": np.array([0.6, -0.1, 0.0, 0, 0, 0.3826834, 0.9238795])}
              for i in range(len(lengths))]
-    demos = [Demonstration(joint_positions=np.zeros((T, 7)), gripper=np.ones(T), fps=RATE, object_poses=p,
+    demos = [Demonstration(robot="pr2", joint_positions=np.zeros((T, 7)), gripper=np.ones(T), fps=RATE, object_poses=p,
                            config_name=f"config_{i}", episode_index=10 + i) for i, (T, p) in enumerate(zip(lengths, poses))]
     seg = Segmentation(labels=labels)
     frame_of_label = {0: "torso", 1: "cup", 2: "board"}
@@ -279,14 +279,14 @@ def test_broken_files_give_clear_errors(library, tmp_path):
 
 def test_true_phase_segmentation_is_nearest_in_time_and_compact():
     phase = np.r_[[3] * 7, [5] * 8, [3] * 5]  # 20 samples at 20 Hz: 0.0 .. 0.95 s
-    demo = Demonstration(joint_positions=np.zeros((20, 7)), gripper=np.ones(20), fps=20.0, true_phase=phase)
+    demo = Demonstration(robot="pr2", joint_positions=np.zeros((20, 7)), gripper=np.ones(20), fps=20.0, true_phase=phase)
     ts = np.arange(10) / 10.0  # resampled at 10 Hz: sample k <-> original 2k
     pre = PreprocessedDemos([ts], [np.zeros((10, 8))], [np.zeros((10, 8))], np.zeros(8), np.ones(8), [np.arange(20) / 20.0], DIMENSION_NAMES)
     seg = true_phase_segmentation([demo], pre)
     np.testing.assert_array_equal(seg.labels[0], [0, 0, 0, 0, 1, 1, 1, 1, 0, 0])
     assert seg.diagnostics["phase_of_label"] == [3, 5]
     with pytest.raises(ValueError, match="has no true_phase"):
-        true_phase_segmentation([Demonstration(joint_positions=np.zeros((20, 7)), gripper=np.ones(20), fps=20.0)], pre)
+        true_phase_segmentation([Demonstration(robot="pr2", joint_positions=np.zeros((20, 7)), gripper=np.ones(20), fps=20.0)], pre)
 
 
 def test_a_library_cannot_make_lfud_import_a_module_of_its_choosing(library, tmp_path, monkeypatch):
