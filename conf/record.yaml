@@ -3,9 +3,9 @@
 #   lfud-record                                        # into this run's output directory
 #   lfud-record output=datasets/whiteboard_survey overwrite=true   # regenerate the embedded default
 defaults:
-  - task: whiteboard_survey   # the task whose demonstrator records (task=metaworld task.name=... with robot=metaworld)
-  - robot: mujoco
   - perception: aruco         # the tags as the head camera sees them (perception=ground_truth: the simulator's poses)
+  - robot: mujoco
+  - task: whiteboard_survey   # the task whose demonstrator records (task=metaworld task.name=<v3 task>: MetaWorld, its expert)
   - viz: none             # viz=rerun writes lfud.rrd into the output directory
   - _self_
 

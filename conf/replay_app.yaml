@@ -2,9 +2,9 @@
 # in novel configurations, without re-learning.
 #   lfud-replay library=outputs/2026-12-13/15-00-00/library replay.num_configs=10
 defaults:
-  - task: whiteboard_survey
-  - robot: mujoco
   - perception: ground_truth
+  - robot: mujoco
+  - task: whiteboard_survey
   - replay: default
   - viz: none
   - _self_

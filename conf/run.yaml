@@ -9,9 +9,9 @@ defaults:
   - segmenter: bparhmm
   - frames: endpoint_cluster
   - policy: dmp
-  - task: whiteboard_survey   # what is done, and its success check (task=metaworld task.name=pick-place-v3 with robot=metaworld)
-  - robot: mujoco             # the robot backend (mujoco: the simulated PR2; metaworld: MetaWorld's Sawyer)
   - perception: aruco         # the tags as the head camera sees them (perception=ground_truth: the simulator's poses)
+  - robot: mujoco             # the robot backend (mujoco: the simulated PR2; metaworld: MetaWorld's Sawyer)
+  - task: whiteboard_survey   # what is done, and its success check; task=metaworld task.name=<v3 task> also picks robot=metaworld, perception=ground_truth
   - replay: default
   - viz: none             # viz=rerun writes lfud.rrd into the output directory
   - _self_
