@@ -85,6 +85,14 @@ from lfud.task import novel_configurations  # noqa: F401  (re-exported: the conf
 from lfud.trajectory import bridge_gaps, fill_nan_forward, plan_in_torso, retime_for_velocity_limits, spline_trajectory
 
 
+def start_distance(observed: Mapping[str, np.ndarray], demo_poses: Mapping[str, np.ndarray]) -> float:
+    """How far the objects seen now are from where they were at a demonstration's start: the sum, over the
+    objects in both, of the distance (m) between their positions (orientations are ignored; see the module
+    docstring)."""
+    common = [name for name in demo_poses if name in observed]
+    return float(sum(np.linalg.norm(np.asarray(observed[n])[:3] - np.asarray(demo_poses[n])[:3]) for n in common))
+
+
 # --------------------------------------------------------------------------------------------
 # Result types
 # --------------------------------------------------------------------------------------------
@@ -360,7 +368,7 @@ class Replayer:
         if description is None:
             return
         check_dataset_robot(self.library.robot, description.name, "the skill library (its demonstrations)")
-        if self.kinematics is None or self.kinematics.robot is not description:
+        if self.kinematics is None and description.control == "joint":
             from lfud.kinematics import kinematics_of
 
             self.kinematics = kinematics_of(description)
@@ -419,8 +427,7 @@ class Replayer:
             if absent:
                 excluded[d] = f"its frame(s) {absent} have no pose at its start"
                 continue
-            common = [name for name in demo.object_poses if name in observed]
-            distances[d] = float(sum(np.linalg.norm(np.asarray(observed[n])[:3] - demo.object_poses[n][:3]) for n in common))
+            distances[d] = start_distance(observed, demo.object_poses)
         if not np.isfinite(distances).any():
             return DemoChoice(None, float("inf"), distances, excluded)
         best = int(np.argmin(distances))  # argmin: ties go to the earliest demonstration, as in DemoChoice.ranked

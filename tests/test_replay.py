@@ -57,8 +57,24 @@ class FakeBackend:
         self.executed.append(np.asarray(trajectory))
         n = len(trajectory)
         return ExecutionLog(rate_hz=self.control_rate_hz, commanded=np.asarray(trajectory), joint_positions=np.asarray(trajectory)[:, :7],
-                            gripper=np.asarray(trajectory)[:, 7], tool_poses=np.zeros((n, 7)), pen_contact_steps=np.zeros(0, int),
-                            pen_contact_points=np.zeros((0, 3)), marker_attached=np.zeros(n, bool))
+                            gripper=np.asarray(trajectory)[:, 7], tool_poses=np.zeros((n, 7)))
+
+
+class FakeTask:
+    """Judges nothing: a trial that executes is not a success (the replay tests look at the plans)."""
+
+    name = "fake"
+
+    def check_success(self, log, config):
+        from lfud.task import SuccessReport
+
+        return SuccessReport(False, "the fake task is never done", {"steps": log.num_steps})
+
+    def execution_summary(self, log):
+        return {"fake_steps": log.num_steps}
+
+
+FAKE_TASK = FakeTask()
 
 
 class FakePerception:
@@ -146,7 +162,7 @@ def test_nearest_demo_is_chosen_among_those_with_every_frame():
 def test_no_qualifying_demo_fails_the_trial_without_executing():
     lib = constructed_library([["tag", None]], [{"tag": TAG_DEMO[:3]}])
     backend = FakeBackend(TAG_DEMO)
-    result = Replayer(lib).replay_trial(backend, FakePerception(), Config())
+    result = Replayer(lib, task=FAKE_TASK).replay_trial(backend, FakePerception(), Config())
     assert not result.success and result.chosen_demo is None
     assert result.reason == "no demonstration qualifies for replay (demo 0: segment(s) [1] have no frame)"
     assert backend.executed == []
@@ -219,7 +235,7 @@ def test_translation_only_shifts_the_goal_and_keeps_its_orientation(library):
 def test_unreachable_goal_is_reported_per_segment_and_nothing_runs(library):
     far = moved_tag(dx=(3.0, 0.0, 0.0), yaw_deg=0.0)
     backend = FakeBackend(far)
-    result = Replayer(library).replay_trial(backend, FakePerception(), Config())
+    result = Replayer(library, task=FAKE_TASK).replay_trial(backend, FakePerception(), Config())
     assert not result.success and backend.executed == []
     first, second = result.segments
     assert not first.ok and first.reason.startswith("goal unreachable")
@@ -247,10 +263,10 @@ def library_with_an_unreachable_twin(library: SkillLibrary) -> SkillLibrary:
 
 def test_a_failed_plan_moves_on_to_the_next_nearest_demo(library):
     lib = library_with_an_unreachable_twin(library)
-    nearest_only = Replayer(lib, demo_attempts=1).replay_trial(FakeBackend(TAG_DEMO), FakePerception(), Config())
+    nearest_only = Replayer(lib, demo_attempts=1, task=FAKE_TASK).replay_trial(FakeBackend(TAG_DEMO), FakePerception(), Config())
     assert nearest_only.chosen_demo == 0 and nearest_only.reason.startswith("segment 0") and "goal unreachable" in nearest_only.reason
     backend = FakeBackend(TAG_DEMO)
-    result = Replayer(lib, demo_attempts=2).replay_trial(backend, FakePerception(), Config())
+    result = Replayer(lib, demo_attempts=2, task=FAKE_TASK).replay_trial(backend, FakePerception(), Config())
     # Demo 0 (the tie goes to the earlier) fails to plan, demo 1 plans and runs; nothing ran before.
     assert result.chosen_demo == 1 and len(backend.executed) == 1
     assert len(result.failed_plans) == 1 and result.failed_plans[0].startswith("demo 0: segment 0") and "goal unreachable" in result.failed_plans[0]
@@ -259,7 +275,7 @@ def test_a_failed_plan_moves_on_to_the_next_nearest_demo(library):
     both = copy.deepcopy(lib)
     both.segments[both.demos[1].segments[0]].poses[-1, 0] += 3.0
     backend = FakeBackend(TAG_DEMO)
-    failed = Replayer(both, demo_attempts=5).replay_trial(backend, FakePerception(), Config())
+    failed = Replayer(both, demo_attempts=5, task=FAKE_TASK).replay_trial(backend, FakePerception(), Config())
     assert not failed.success and backend.executed == [] and failed.failed_plans[0].startswith("demo 0")
     assert failed.reason.startswith("every plan failed (demo 0: segment 0") and "; demo 1: segment 0" in failed.reason
     with pytest.raises(ValueError, match="demo_attempts must be an integer >= 1"):
@@ -269,7 +285,7 @@ def test_a_failed_plan_moves_on_to_the_next_nearest_demo(library):
 def test_hold_failed_goals_keeps_an_unreachable_object_frame_goal_where_it_was_demonstrated(library):
     far = moved_tag(dx=(3.0, 0.0, 0.0), yaw_deg=0.0)  # segment 0 (frame "tag") moved out of reach
     backend = FakeBackend(far)
-    result = Replayer(library, hold_failed_goals=True).replay_trial(backend, FakePerception(), Config())
+    result = Replayer(library, hold_failed_goals=True, task=FAKE_TASK).replay_trial(backend, FakePerception(), Config())
     first, second = result.segments
     assert first.ok and first.goal_held and not second.goal_held and second.ok
     np.testing.assert_array_equal(first.goal, library.replayed_segments(0)[0].goal)
@@ -283,7 +299,7 @@ def test_hold_failed_goals_keeps_an_unreachable_object_frame_goal_where_it_was_d
     at_demo = Replayer(library).plan_task(0, {"tag": TAG_DEMO}, Q_START)
     np.testing.assert_allclose(held.plans[0].poses, at_demo.plans[0].poses, atol=1e-12)
     # Off (the constructor default): nothing is held and nothing runs.
-    off = Replayer(library).replay_trial(FakeBackend(far), FakePerception(), Config())
+    off = Replayer(library, task=FAKE_TASK).replay_trial(FakeBackend(far), FakePerception(), Config())
     assert not off.segments[0].ok and not off.segments[0].goal_held
 
 
@@ -293,7 +309,7 @@ def test_hold_failed_goals_never_holds_a_torso_frame_goal(library):
     assert torso_segment.frame == "torso"
     torso_segment.poses[-1, 0] += 3.0  # its goal is out of reach wherever the tag is
     backend = FakeBackend(TAG_DEMO)
-    result = Replayer(lib, hold_failed_goals=True).replay_trial(backend, FakePerception(), Config())
+    result = Replayer(lib, hold_failed_goals=True, task=FAKE_TASK).replay_trial(backend, FakePerception(), Config())
     assert not result.success and backend.executed == []
     assert result.reason.startswith("segment 1 (skill") and not any(s.goal_held for s in result.segments)
     with pytest.raises(ValueError, match="unknown replay settings"):
@@ -386,7 +402,7 @@ def test_one_broken_trial_does_not_stop_the_others(library):
     good, bad = Config(), Config()
     bad.name = "bad"
     backend = Broken(moved_tag(dx=(3.0, 0.0, 0.0)))
-    results = Replayer(library).replay_trials(backend, FakePerception(), [bad, good], progress=False)
+    results = Replayer(library, task=FAKE_TASK).replay_trials(backend, FakePerception(), [bad, good], progress=False)
     assert results[0].reason == "RuntimeError: scene failed to build"
     assert results[1].reason.startswith("segment 0")
 
@@ -457,3 +473,54 @@ def test_replayer_builds_from_its_yaml(library):
     configs = novel_configurations(3, settings["config_seed"])
     assert [c.name for c in configs] == [f"sampled_{settings['config_seed'] + i}" for i in range(3)]
     assert not {c.name for c in configs} & set(named_configurations())
+
+
+# --------------------------------------------------------------------------------------------
+# End-effector control: the plans go to the backend as tool poses, no IK
+# --------------------------------------------------------------------------------------------
+
+
+class FakeToolBackend(FakeBackend):
+    """A backend that takes tool-pose targets (``control: ee``), like MetaWorld's mocap-driven Sawyer."""
+
+    def __init__(self, tag_pose: np.ndarray) -> None:
+        import dataclasses
+
+        from lfud.robot import RobotDescription
+
+        super().__init__(tag_pose)
+        self.description = dataclasses.replace(RobotDescription.load("pr2"), control="ee")
+        self.start_pose = kinematics_of("pr2").forward(Q_START)
+
+    def tool_pose(self):
+        return self.start_pose.copy()
+
+    def execute(self, trajectory, rate_hz=None):
+        self.executed.append(np.asarray(trajectory))
+        n = len(trajectory)
+        return ExecutionLog(rate_hz=self.control_rate_hz, commanded=np.asarray(trajectory), joint_positions=np.zeros((n, 7)),
+                            gripper=np.asarray(trajectory)[:, 7], tool_poses=np.asarray(trajectory)[:, :7])
+
+
+class NoKinematics:
+    def __getattr__(self, name):
+        raise AssertionError(f"end-effector control must not use kinematics (asked for {name})")
+
+
+def test_end_effector_control_sends_the_plans_as_tool_poses_at_the_control_rate(library):
+    tag_now = moved_tag()
+    backend = FakeToolBackend(tag_now)
+    replayer = Replayer(library, task=FAKE_TASK, kinematics=NoKinematics(), settle_time=0.2)
+    result = replayer.replay_trial(backend, FakePerception(), Config())
+    assert result.reason == "the fake task is never done" and result.execution["fake_steps"] == len(backend.executed[0])
+    traj = backend.executed[0]
+    assert traj.shape[1] == 8  # tool pose + gripper
+    np.testing.assert_allclose(np.linalg.norm(traj[:, 3:7], axis=1), 1.0, atol=1e-9)
+    planned = sum(s.duration for s in result.segments)
+    assert len(traj) == pytest.approx(planned * backend.control_rate_hz + 0.2 * backend.control_rate_hz, abs=2)
+    # the first segment (frame "tag") ends at its goal moved with the tag; the path starts at the measured tool pose
+    reach = result.segments[0]
+    end_of_reach = traj[int(round(reach.duration * backend.control_rate_hz)) - 1]
+    np.testing.assert_allclose(end_of_reach[:3], reach.goal[:3], atol=0.01)
+    assert np.linalg.norm(traj[0, :3] - backend.start_pose[:3]) < 0.02
+    np.testing.assert_allclose(traj[-1], traj[-2])  # settling: the last command held
