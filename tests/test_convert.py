@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -24,12 +25,14 @@ from lfud.convert.recordings import main as convert_main
 from lfud.convert.segmented import check_labels, copy_with_frame_features
 from lfud.dataset import DatasetError, load_demonstrations, open_lerobot_dataset, save_demonstrations
 from lfud.demonstration import Demonstration
-from lfud.pr2 import ARM_JOINTS
+from lfud.kinematics import kinematics_of
+from lfud.robot import RobotDescription
 from lfud.segmentation_file import SegmentationFileError, load_segmentation_labels, save_segmentation_labels
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "tools" / "examples" / "recordings"
-COLUMNS = ("timestamp", *ARM_JOINTS, "gripper")
+PR2 = RobotDescription.load("pr2")
+COLUMNS = ("timestamp", *PR2.joint_names, "gripper")
 f32 = lambda x: np.asarray(x, np.float32).astype(np.float64)  # noqa: E731 - datasets store float32
 
 
@@ -65,17 +68,14 @@ def converted(tmp_path_factory) -> Path:
 
 
 def test_examples_are_valid_and_within_limits():
-    from lfud.kinematics import default_arm
-
     for name in ("demo1.csv", "demo2.csv"):
         rec = read_recording(EXAMPLES / name)
-        assert np.all(default_arm().within_limits(rec.joints))
+        assert rec.robot is PR2
+        assert np.all(kinematics_of(PR2).within_limits(rec.joints))
         assert joint_limit_problems(rec) == []
 
 
 def test_csv_conversion_round_trips_through_lerobot(converted):
-    from lfud.kinematics import default_arm
-
     demos = load_demonstrations(converted)
     assert [d.config_name for d in demos] == ["config_a", "config_b"]
     assert all(d.fps == 10.0 and d.task == "pick up the marker" for d in demos)
@@ -90,7 +90,7 @@ def test_csv_conversion_round_trips_through_lerobot(converted):
     expected = np.column_stack([np.interp(grid, raw2[:, 0], raw2[:, c]) for c in range(1, 9)])
     np.testing.assert_allclose(demos[1].state, expected, atol=1e-6)
     for d in demos:  # FK of the stored joints
-        np.testing.assert_allclose(d.ee_pose, default_arm().forward(d.joint_positions), atol=2e-6)
+        np.testing.assert_allclose(d.ee_pose, kinematics_of(PR2).forward(d.joint_positions), atol=2e-6)
         np.testing.assert_array_equal(d.action, d.state)
     # Shared pose for demo1; demo2 overrides marker_holder. Object order is the YAML's.
     assert list(demos[0].object_poses) == ["whiteboard", "marker_holder"] == list(demos[1].object_poses)
@@ -176,7 +176,8 @@ CSV_CASES = {
     "not_increasing": (dict(line=9, column="timestamp", value="0.1"), "demo2.csv line 9: timestamp 0.1 s is not after the previous one"),
     "fields": (dict(line=7, column=None, drop_field=True), "demo2.csv line 7: 8 fields, expected 9"),
     "gripper": (dict(line=3, column="gripper", value="1.5"), "demo2.csv line 3, column 'gripper': 1.5 is outside [0, 1]"),
-    "joint_limit": (dict(line=6, column="l_elbow_flex_joint", value="0.35"), "demo2.csv line 6, column 'l_elbow_flex_joint': 0.35 rad is outside the joint's limits [-2.3213, 0] rad"),
+    "joint_limit": (dict(line=6, column="l_elbow_flex_joint", value="0.35"), "demo2.csv line 6, column 'l_elbow_flex_joint': 0.35 is outside the joint's limits [-2.3213, 0] by more than 0.02 (rad, "
+                   "or m for a prismatic joint; the limits of the robot 'pr2')"),
 }
 
 
@@ -214,7 +215,7 @@ def test_every_bad_file_is_listed_at_once(recordings, tmp_path):
 
 def test_joint_limits_can_be_downgraded_to_a_warning(recordings, tmp_path):
     _damage_csv(recordings, line=6, column="l_elbow_flex_joint", value="0.35")
-    with pytest.warns(UserWarning, match="demo2.csv line 6, column 'l_elbow_flex_joint': 0.35 rad is outside"):
+    with pytest.warns(UserWarning, match="demo2.csv line 6, column 'l_elbow_flex_joint': 0.35 is outside"):
         root = convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out", joint_limits="warn")
     assert load_demonstrations(root)[1].num_steps == 24
 
@@ -226,15 +227,15 @@ def test_lfuds_own_simulator_overshoot_passes_the_joint_limits_by_default(record
     assert SIMULATOR_OVERSHOOT == (0.0028, 0.0051) and JOINT_LIMIT_TOLERANCE >= 2 * SIMULATOR_OVERSHOOT[1]
     with pytest.raises(SystemExit):
         convert_main(["--help"])
-    assert "lfud's own simulated recordings pass it by 2.8-5.1 mrad" in " ".join(capsys.readouterr().out.split())  # the help says what was measured
+    assert "lfud's own simulated PR2 recordings pass it by 2.8-5.1 mrad" in " ".join(capsys.readouterr().out.split())  # the help says what was measured
     _damage_csv(recordings, line=6, column="l_shoulder_lift_joint", value="-0.5287")  # 5.1 mrad past
     root = convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "out")
     assert len(load_demonstrations(root)) == 2
-    with pytest.raises(ConversionError, match=r"demo2.csv line 6, column 'l_shoulder_lift_joint': -0.5287 rad is outside the joint's "
-                                              r"limits \[-0.5236, 1.3963\] rad by more than 0 rad"):
+    with pytest.raises(ConversionError, match=r"demo2.csv line 6, column 'l_shoulder_lift_joint': -0.5287 is outside the joint's "
+                                              r"limits \[-0.5236, 1.3963\] by more than 0 \(rad"):
         convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "exact", joint_limit_tolerance=0.0)
     _damage_csv(recordings, line=6, column="l_shoulder_lift_joint", value="-0.5736")  # 50 mrad past: a real problem
-    with pytest.raises(ConversionError, match=r"-0.5736 rad is outside the joint's limits \[-0.5236, 1.3963\] rad by more than 0.02 rad"):
+    with pytest.raises(ConversionError, match=r"-0.5736 is outside the joint's limits \[-0.5236, 1.3963\] by more than 0.02 \(rad"):
         convert_recordings(recordings, recordings / "objects.yaml", tmp_path / "far")
     assert convert_main([str(recordings), "--objects", str(recordings / "objects.yaml"), "--output", str(tmp_path / "cli"),
                          "--joint-limit-tolerance", "0.06"]) == 0
@@ -243,7 +244,7 @@ def test_lfuds_own_simulator_overshoot_passes_the_joint_limits_by_default(record
 def test_bad_npz_is_reported(tmp_path):
     raw = read_csv(EXAMPLES / "demo1.csv")
     np.savez(tmp_path / "a.npz", timestamp=raw[:, 0], joints=raw[:, 1:7], gripper=raw[:, 8])
-    with pytest.raises(ConversionError, match=r"a.npz: array 'joints' has shape \(21, 6\), expected \(T, 7\) with T = 21"):
+    with pytest.raises(ConversionError, match=r"a.npz: array 'joints' has shape \(21, 6\), expected \(T, 7\) with T = 21 \(the length of 'timestamp'\), one column per joint of the robot 'pr2'"):
         convert_recordings([tmp_path / "a.npz"], EXAMPLES / "objects.yaml", tmp_path / "out")
     np.savez(tmp_path / "b.npz", timestamp=raw[:, 0], gripper=raw[:, 8])
     with pytest.raises(ConversionError, match=r"b.npz: missing array\(s\) \['l_shoulder_pan_joint'"):
@@ -344,6 +345,160 @@ def test_refuses_to_clobber_output_or_input(recordings, tmp_path, converted):
         convert_recordings([tmp_path / "short.csv"], _shared_objects_yaml(tmp_path), tmp_path / "out", fps=10)
 
 
+# ------------------------------------------------------------------------ robots other than the PR2
+
+SAWYER_HOME = np.array([0.0, -0.6, 0.0, 1.4, 0.0, 0.8, 0.0])  # rad; the description's home
+
+
+def _robot_csv(path: Path, joints: Sequence[str], q: np.ndarray, t: np.ndarray) -> Path:
+    """A CSV recording with columns timestamp, ``joints``, gripper (the gripper closing over the take)."""
+    table = np.column_stack([t, q, np.linspace(1, 0, t.size)])
+    path.write_text(",".join(("timestamp", *joints, "gripper")) + "\n" + "\n".join(",".join(repr(float(v)) for v in row) for row in table) + "\n")
+    return path
+
+
+def _dataset_info(root: Path) -> dict:
+    return json.loads((root / "meta" / "info.json").read_text())
+
+
+def test_sawyer_recordings_convert_with_its_joints_limits_and_kinematics(tmp_path, capsys):
+    """The Sawyer's recordings: its joint columns (a CSV and an NPZ ``joints (T, 7)``), its limits, its FK, its name in the dataset."""
+    sawyer = RobotDescription.load("sawyer")
+    assert sawyer.joint_names == SAWYER_JOINTS
+    folder = tmp_path / "rec"
+    folder.mkdir()
+    t = np.arange(15) / 10
+    q = SAWYER_HOME + np.outer(t, [0.2, -0.3, 0.2, -0.3, 0.2, -0.2, 0.3])  # rad/s, inside the limits
+    _robot_csv(folder / "take1.csv", SAWYER_JOINTS, q, t)
+    np.savez(folder / "take2.npz", timestamp=t, joints=q[::-1], gripper=np.linspace(0, 1, t.size))
+    objects = folder / "objects.yaml"
+    objects.write_text("task: push the puck\nobjects:\n  puck: [0.0, 0.6, 0.02, 0, 0, 0, 1]\n")
+    root = convert_recordings(folder, objects, tmp_path / "out", robot="sawyer")
+    info = _dataset_info(root)
+    assert info["robot_type"] == "sawyer"
+    assert info["features"]["observation.state"]["names"] == [*SAWYER_JOINTS, "gripper"] == info["features"]["action"]["names"]
+    demos = load_demonstrations(root)
+    assert [d.robot for d in demos] == ["sawyer", "sawyer"] and all(d.joint_names == SAWYER_JOINTS for d in demos)
+    np.testing.assert_allclose(demos[0].joint_positions, q, atol=1e-6)
+    np.testing.assert_allclose(demos[1].joint_positions, q[::-1], atol=1e-6)
+    for d in demos:  # the Sawyer's forward kinematics, not the PR2's
+        np.testing.assert_allclose(d.ee_pose, kinematics_of(sawyer).forward(d.joint_positions), atol=2e-6)
+        assert not np.allclose(d.ee_pose[:, :3], kinematics_of(PR2).forward(d.joint_positions)[:, :3], atol=0.05)
+    # The Sawyer's limits: right_j1 lies in [-3.8, -0.5]; 0.0 is fine for the PR2's shoulder lift but not here.
+    bad = q.copy()
+    bad[4, 1] = 0.0
+    _robot_csv(folder / "take1.csv", SAWYER_JOINTS, bad, t)
+    with pytest.raises(ConversionError, match=r"take1.csv line 6, column 'right_j1': 0 is outside the joint's limits \[-3.8, -0.5\] by more "
+                                              r"than 0.02 \(rad, or m for a prismatic joint; the limits of the robot 'sawyer'\)"):
+        convert_recordings(folder, objects, tmp_path / "bad", robot="sawyer")
+    # Without --robot the recordings are taken for the PR2's: the columns are missing, and the tool says whose they are.
+    _robot_csv(folder / "take1.csv", SAWYER_JOINTS, q, t)
+    status = convert_main([str(folder / "take1.csv"), "--objects", str(objects), "--output", str(tmp_path / "as_pr2")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and not (tmp_path / "as_pr2").exists()
+    assert "take1.csv line 1: missing column(s) ['l_shoulder_pan_joint'" in err[0] and "the joints of the robot 'pr2'" in err[0]
+    assert "it has the joints of the robot 'sawyer': convert it with robot='sawyer' / --robot sawyer" in err[0]
+    assert convert_main([str(folder), "--objects", str(objects), "--output", str(tmp_path / "cli"), "--robot", "sawyer"]) == 0
+    assert _dataset_info(tmp_path / "cli")["robot_type"] == "sawyer"
+
+
+#: A planar arm of three revolute joints about z (links 0.3, 0.25, then a 0.1 m tool), its base 0.1 m below the first joint.
+PLANAR_URDF = """<?xml version="1.0"?>
+<robot name="planar3">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="tool"/>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>
+    <limit lower="-2.5" upper="2.5" velocity="2.0" effort="10"/></joint>
+  <joint name="elbow" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-2.0" upper="2.0" velocity="2.0" effort="10"/></joint>
+  <joint name="wrist" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0.25 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-1.5" upper="1.5" velocity="3.0" effort="10"/></joint>
+  <joint name="tool_joint" type="fixed"><parent link="l3"/><child link="tool"/><origin xyz="0.1 0 0"/></joint>
+</robot>
+"""
+PLANAR_JOINTS = ("shoulder", "elbow", "wrist")
+
+
+def _planar_description(folder: Path, **changes: str) -> Path:
+    """A description .yaml of the planar arm (its URDF beside it); ``changes`` replace its top-level values."""
+    folder.mkdir(exist_ok=True)
+    (folder / "planar3.urdf").write_text(PLANAR_URDF)
+    entries = {"name": "planar3", "source": "{format: urdf, file: planar3.urdf}", "base_link": "base", "tool_link": "tool",
+               "joints": "[shoulder, elbow, wrist]", "home": "[0.0, 0.5, -0.5]"} | changes
+    path = folder / "planar3.yaml"
+    path.write_text("".join(f"{key}: {value}\n" for key, value in entries.items()))
+    return path
+
+
+def test_a_robot_of_ones_own_description_file_converts(tmp_path, capsys):
+    """``--robot path/to/description.yaml``: a three-joint arm no one shipped; its columns, limits and kinematics are the file's."""
+    description = _planar_description(tmp_path / "robot")
+    folder = tmp_path / "rec"
+    folder.mkdir()
+    t = np.arange(11) / 10
+    q = np.column_stack([np.linspace(-1, 1, t.size), np.linspace(0.5, -0.5, t.size), np.linspace(0, 1, t.size)])
+    _robot_csv(folder / "a.csv", PLANAR_JOINTS, q, t)
+    np.savez(folder / "b.npz", timestamp=t, gripper=np.ones(t.size), **{j: q[:, k] for k, j in enumerate(PLANAR_JOINTS)})
+    objects = folder / "objects.yaml"
+    objects.write_text("objects:\n  peg: [0.5, 0.1, 0.1, 0, 0, 0, 1]\n")
+    assert convert_main([str(folder), "--objects", str(objects), "--output", str(tmp_path / "out"), "--robot", str(description)]) == 0
+    info = _dataset_info(tmp_path / "out")
+    assert info["robot_type"] == "planar3" and info["features"]["observation.state"]["names"] == [*PLANAR_JOINTS, "gripper"]
+    demos = load_demonstrations(tmp_path / "out")
+    assert all(d.robot == "planar3" and d.joint_names == PLANAR_JOINTS and d.joint_positions.shape == (11, 3) for d in demos)
+    for d in demos:  # planar forward kinematics by hand: the tool turns by q1 + q2 + q3 about z, 0.1 m above the base
+        c = np.cumsum(d.joint_positions, axis=1)
+        x = 0.3 * np.cos(c[:, 0]) + 0.25 * np.cos(c[:, 1]) + 0.1 * np.cos(c[:, 2])
+        y = 0.3 * np.sin(c[:, 0]) + 0.25 * np.sin(c[:, 1]) + 0.1 * np.sin(c[:, 2])
+        np.testing.assert_allclose(d.ee_pose[:, :3], np.column_stack([x, y, np.full_like(x, 0.1)]), atol=1e-6)
+        half = c[:, 2] / 2  # |q1 + q2 + q3| < pi here, so w = cos(half) > 0 as lfud's quaternions have it
+        np.testing.assert_allclose(d.ee_pose[:, 3:], np.column_stack([0 * half, 0 * half, np.sin(half), np.cos(half)]), atol=1e-6)
+    # The file's limits (wrist in [-1.5, 1.5]) and its width: a (T, 7) 'joints' array is another robot's.
+    q[3, 2] = 1.6
+    _robot_csv(folder / "a.csv", PLANAR_JOINTS, q, t)
+    np.savez(folder / "b.npz", timestamp=t, gripper=np.ones(t.size), joints=np.zeros((t.size, 7)))
+    with pytest.raises(ConversionError) as err:
+        convert_recordings(folder, objects, tmp_path / "bad", robot=description)
+    assert err.value.problems == [
+        f"{folder / 'b.npz'}: array 'joints' has shape (11, 7), expected (T, 3) with T = 11 (the length of 'timestamp'), one column per joint of the robot 'planar3'",
+    ]
+    (folder / "b.npz").unlink()
+    with pytest.raises(ConversionError, match=r"a.csv line 5, column 'wrist': 1.6 is outside the joint's limits \[-1.5, 1.5\].*the limits of the robot 'planar3'"):
+        convert_recordings(folder, objects, tmp_path / "bad", robot=description)
+    assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize("case", ["unknown_name", "missing_file", "bad_link", "clashing_joint"])
+def test_a_robot_that_cannot_be_used_is_one_line_before_anything_is_read(recordings, tmp_path, capsys, case):
+    if case == "unknown_name":
+        robot, message = "pr3", "lfud-convert: error: robot: unknown robot description 'pr3'; available: ['pr2', 'sawyer'] (or give the path of a description .yaml)"
+    elif case == "missing_file":
+        robot, message = str(tmp_path / "nowhere.yaml"), f"lfud-convert: error: robot: robot description file {tmp_path / 'nowhere.yaml'} does not exist"
+    elif case == "bad_link":
+        robot = str(_planar_description(tmp_path / "robot", tool_link="hand"))
+        message = f"lfud-convert: error: robot 'planar3' ({robot}): its kinematics cannot be built from {tmp_path / 'robot' / 'planar3.urdf'}: KeyError: 'hand'"
+    else:
+        (tmp_path / "robot").mkdir()
+        urdf = PLANAR_URDF.replace('joint name="wrist"', 'joint name="gripper"')
+        robot = str(_planar_description(tmp_path / "robot", joints="[shoulder, elbow, gripper]"))
+        (tmp_path / "robot" / "planar3.urdf").write_text(urdf)
+        message = (f"lfud-convert: error: robot 'planar3' ({robot}): joint(s) ['gripper'] are named like a recording's other columns "
+                   "('timestamp', 'gripper', the NPZ array 'joints'); rename them in the description")
+    status = convert_main([str(recordings), "--objects", str(recordings / "objects.yaml"), "--output", str(tmp_path / "out"), "--robot", robot])
+    assert status == 2 and capsys.readouterr().err.strip().splitlines() == [message]
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(ConversionError):
+        read_recording(recordings / "demo1.csv", robot)
+
+
+def test_help_names_the_robot_option():
+    from lfud.robot import available_robots
+
+    done = subprocess.run([str(Path(sys.executable).parent / "lfud-convert"), "--help"], capture_output=True, text=True, timeout=60)
+    text = " ".join(done.stdout.split())
+    assert "--robot NAME_OR_PATH" in text and f"a shipped robot description ({', '.join(available_robots())})" in text
+    assert "default: pr2" in text and "PR2's left arm" not in text
+
+
 # ------------------------------------------------------------------------ (b), (c) segmented datasets
 
 OBJECTS = ("box", "lid")
@@ -356,9 +511,15 @@ def _pose(rng: np.random.Generator) -> np.ndarray:
     return np.concatenate([rng.uniform(-1, 1, 3), q / np.linalg.norm(q)])
 
 
+#: The segmented dataset's robot: not the PR2, and with end-effector actions, which the exported skills keep.
+SEGMENTED_ROBOT = "sawyer"
+SAWYER_JOINTS = tuple(f"right_j{k}" for k in range(7))
+EE_ACTIONS = ("x", "y", "z", "qx", "qy", "qz", "qw", "gripper")
+
+
 @pytest.fixture(scope="module")
 def segmented(tmp_path_factory) -> tuple[Path, list[Demonstration]]:
-    """A small dataset with ground truth and a camera image: 2 episodes of 9 and 7 frames at 10 Hz."""
+    """A small Sawyer dataset with ground truth and a camera image: 2 episodes of 9 and 7 frames at 10 Hz."""
     rng = np.random.default_rng(3)
     demos = []
     for k, lab in enumerate(LABELS):
@@ -370,6 +531,7 @@ def segmented(tmp_path_factory) -> tuple[Path, list[Demonstration]]:
             ee_pose=np.stack([_pose(rng) for _ in range(T)]), action=rng.normal(size=(T, 8)),
             task="stack", config_name=f"config_{k}", true_phase=lab, phase_names=["p0", "p1", "p2"],
             camera={"rgb": rng.integers(0, 255, (4, 5, 3), dtype=np.uint8)} if k == 0 else {},
+            robot=SEGMENTED_ROBOT, joint_names=SAWYER_JOINTS, action_names=EE_ACTIONS,
         ))
     root = save_demonstrations(demos, tmp_path_factory.mktemp("seg") / "source")
     return root, load_demonstrations(root)
@@ -385,12 +547,14 @@ def test_export_gives_one_episode_per_segment_with_the_right_frames(segmented, t
     # Segments (episode, start, end) by label, in source order.
     expected = {0: [(0, 0, 3), (1, 2, 6)], 1: [(0, 3, 5), (1, 0, 2)], 2: [(0, 5, 9), (1, 6, 7)]}
     for label, path in enumerate(paths):
+        assert json.loads((path / "meta" / "info.json").read_text())["robot_type"] == SEGMENTED_ROBOT  # the source's, whatever it is
         exported = load_demonstrations(path)
         assert len(exported) == len(expected[label])
         table = open_lerobot_dataset(path).hf_dataset.with_format("numpy")[:]
         for k, (e, start, end) in enumerate(expected[label]):
             got, src = exported[k], demos[e]
             assert got.task == SKILLS[label] and got.config_name == src.config_name and got.fps == src.fps
+            assert (got.robot, got.joint_names, got.action_names) == (SEGMENTED_ROBOT, SAWYER_JOINTS, EE_ACTIONS)
             np.testing.assert_array_equal(got.state, src.state[start:end])
             np.testing.assert_array_equal(got.ee_pose, src.ee_pose[start:end])
             np.testing.assert_array_equal(got.action, src.action[start:end])
@@ -418,6 +582,22 @@ def test_export_is_all_or_nothing(segmented, tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="simulated crash"):
         export_skill_datasets(source, LABELS, tmp_path / "skills")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_export_of_a_source_that_does_not_name_its_robot_is_one_line(segmented, tmp_path, capsys):
+    """The skill datasets' schema follows the robot; a source without robot_type (hand-edited, or another tool's) is refused up front."""
+    source, _ = segmented
+    unnamed = tmp_path / "unnamed"
+    shutil.copytree(source, unnamed)
+    info = _dataset_info(unnamed)
+    info["robot_type"] = None
+    (unnamed / "meta" / "info.json").write_text(json.dumps(info, indent=4))
+    assert load_demonstrations(unnamed)[0].robot == ""
+    labels = save_segmentation_labels(tmp_path / "segmentation.npz", dict(enumerate(LABELS)), skill_names=SKILLS)
+    status = export_main([str(unnamed), "--labels", str(labels), "--output", str(tmp_path / "skills")])
+    assert status == 2 and capsys.readouterr().err.strip().splitlines() == [
+        f"lfud-export-skills: error: source dataset {unnamed} does not name its robot (info.json robot_type), which the skill datasets' schema follows"]
+    assert not (tmp_path / "skills").exists()
 
 
 def test_export_leaves_out_short_segments(segmented, tmp_path):
@@ -450,6 +630,7 @@ def test_skill_labels_resolve_per_frame_as_skill_index_and_subtask(segmented, tm
         np.testing.assert_array_equal(got.state, src.state)
         np.testing.assert_array_equal(got.ee_pose, src.ee_pose)
         assert got.phase_names == ["p0", "p1", "p2"]
+        assert (got.robot, got.joint_names, got.action_names) == (SEGMENTED_ROBOT, SAWYER_JOINTS, EE_ACTIONS)
     np.testing.assert_array_equal(back[0].camera["rgb"], demos[0].camera["rgb"])
     assert json.loads((out / "meta/lfud/skills.json").read_text()) == {"skill_names": SKILLS}
     # Relabelling a labelled dataset replaces the labels (its source untouched too).

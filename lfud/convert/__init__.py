@@ -3,8 +3,9 @@
 Three tools, each a module with its function and its console script's ``main``:
 
 * :mod:`lfud.convert.recordings` (``lfud-convert``): plain joint-angle recordings (CSV or NPZ, one
-  file per demonstration) plus a YAML of object poses -> a LeRobot dataset with the lfud schema; the
-  recording and object-pose formats are documented there.
+  file per demonstration) of any robot with a description (``--robot``, default the PR2) plus a YAML of
+  object poses -> a LeRobot dataset with the lfud schema; the recording and object-pose formats are
+  documented there.
 * :mod:`lfud.convert.export` (``lfud-export-skills``): a segmented dataset -> one LeRobot dataset per
   skill, one episode per segment, for training a per-skill policy elsewhere.
 * :mod:`lfud.convert.labels` (``lfud-label-dataset``): a segmented dataset -> a copy carrying the labels

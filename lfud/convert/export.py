@@ -15,7 +15,7 @@ import numpy as np
 
 from lfud.convert.common import ConversionError, refuse_output_over, run_cli
 from lfud.convert.segmented import check_labels, copy_with_frame_features, labels_parser, read_dataset_labels
-from lfud.dataset import DEFAULT_REPO_ID, check_output, install_dataset, load_demonstrations, mark_dataset, mark_export, read_info, save_demonstrations
+from lfud.dataset import DEFAULT_REPO_ID, check_output, install_dataset, load_demonstrations, mark_dataset, mark_export, save_demonstrations
 from lfud.demonstration import Demonstration
 from lfud.files import staging_folder
 from lfud.segmentation import segments_from_labels
@@ -32,7 +32,8 @@ def _slug(name: str) -> str:
 
 
 def _slice_demo(demo: Demonstration, start: int, end: int, task: str) -> Demonstration:
-    """Frames ``[start, end)`` of ``demo`` as a demonstration of its own (first-frame camera dropped: it shows the source's start)."""
+    """Frames ``[start, end)`` of ``demo`` as a demonstration of its own, of the same robot, joints and actions
+    (first-frame camera dropped: it shows the source's start)."""
     return Demonstration(
         joint_positions=demo.joint_positions[start:end],
         gripper=demo.gripper[start:end],
@@ -45,6 +46,9 @@ def _slice_demo(demo: Demonstration, start: int, end: int, task: str) -> Demonst
         true_phase=demo.true_phase[start:end] if demo.true_phase is not None else None,
         phase_names=demo.phase_names,
         true_object_poses=demo.true_object_poses,
+        robot=demo.robot,
+        joint_names=demo.joint_names,
+        action_names=demo.action_names,
     )
 
 
@@ -65,6 +69,7 @@ def export_skill_datasets(
     ``segment.source_start_frame`` (the source frame of the episode's first frame; frame ``f``
     came from source frame ``start + f``). The episodes' task string is the skill's name; the
     first-frame camera images of the source are not carried over (they show the source's start).
+    The skill datasets are of the source's robot: its ``robot_type`` and its joint and action names.
 
     Args:
         dataset_root: the segmented lfud dataset (read only).
@@ -80,7 +85,8 @@ def export_skill_datasets(
     Returns:
         The skill dataset paths, in label order (labels with no kept segment get none).
     Raises:
-        ConversionError: bad labels or names; DatasetError: bad source; FileExistsError.
+        ConversionError: bad labels or names, or a source that does not name its robot and joints;
+            DatasetError: bad source; FileExistsError.
     """
     dataset_root, output_dir = Path(dataset_root).absolute(), Path(output_dir).absolute()
     refuse_output_over(output_dir, [dataset_root], "source dataset")
@@ -88,6 +94,10 @@ def export_skill_datasets(
     if min_segment_frames < 1:
         raise ValueError(f"min_segment_frames must be >= 1, got {min_segment_frames}")
     demos = load_demonstrations(dataset_root)
+    unnamed = [what for what, missing in (("its robot (info.json robot_type)", not demos[0].robot),
+                                          ("its joints (observation.state names: the joints, then gripper)", not demos[0].joint_names)) if missing]
+    if unnamed:  # the skill datasets' schema follows the robot (lfud.dataset.save_demonstrations)
+        raise ConversionError([f"source dataset {dataset_root} does not name {' or '.join(unnamed)}, which the skill datasets' schema follows"])
     labels, names = check_labels(labels, [d.num_steps for d in demos], skill_names)
     folders = [_slug(n) for n in names]
     clashes = sorted({f for f in folders if folders.count(f) > 1})
@@ -96,7 +106,6 @@ def export_skill_datasets(
     segments = [s for s in segments_from_labels(labels) if s.length >= min_segment_frames]
     if not segments:
         raise ConversionError([f"no segment has at least {min_segment_frames} frames; nothing to export"])
-    info = read_info(dataset_root)
     written: list[Path] = []
     with staging_folder(output_dir) as staging:
         built = staging / "out"
@@ -106,7 +115,6 @@ def export_skill_datasets(
             plain = save_demonstrations(
                 [_slice_demo(demos[s.sequence], s.start, s.end, names[label]) for s in mine],
                 staging / "plain" / folders[label],
-                robot_type=info.get("robot_type") or "pr2",
             )
             copy_with_frame_features(
                 plain, built / folders[label],

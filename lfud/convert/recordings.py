@@ -1,26 +1,37 @@
-"""``lfud-convert``: plain joint-angle recordings (CSV or NPZ, one file per demonstration) plus a YAML of
-object poses -> a LeRobot dataset with the lfud schema (:func:`lfud.dataset.dataset_features`),
-end-effector pose by forward kinematics (:func:`convert_recordings`; the command line: :func:`main`).
+"""``lfud-convert``: plain joint-angle recordings (CSV or NPZ, one file per demonstration) of any robot
+with a description (:class:`lfud.robot.RobotDescription`) plus a YAML of object poses -> a LeRobot dataset
+with the lfud schema (:func:`lfud.dataset.dataset_features`), end-effector pose by forward kinematics
+(:func:`convert_recordings`; the command line: :func:`main`).
 
 The input is never modified, and no partial output is left behind: every input is validated before
 anything is written, and the dataset is built in a temporary sibling folder that is renamed into place
 only when complete.
 
+The robot
+---------
+``robot`` (``--robot``) names a shipped robot description (``pr2``, the default, or ``sawyer``: see
+:func:`lfud.robot.available_robots`) or gives the path of a description ``.yaml``. Its
+:attr:`~lfud.robot.RobotDescription.joint_names` are the recordings' joint columns, its joint limits
+(:meth:`~lfud.robot.RobotDescription.joint_limits`) check them, its kinematics
+(:func:`lfud.kinematics.kinematics_of`) give the end-effector pose, and the dataset records its name
+(lerobot's ``robot_type``) and its joint names (``observation.state``'s names).
+
 Recording files
 ---------------
-One file per demonstration. Angles in rad, time in seconds, gripper opening in ``[0, 1]``
-(0 closed, 1 open). The joints are :data:`lfud.pr2.ARM_JOINTS` (the PR2's left arm).
+One file per demonstration. Joint positions in the units of the robot description (rad, or m for a
+prismatic joint), time in seconds, gripper opening in ``[0, 1]`` (0 closed, 1 open). ``J`` below is
+the number of the robot's arm joints (7 for the PR2's left arm and for the Sawyer).
 
 * **CSV**: a header row naming the columns, then one row per sample, comma separated. Required
-  columns (any order): ``timestamp``, the seven joint names, ``gripper``. Other columns are
-  ignored. Blank lines are skipped. Example (``tools/examples/recordings/demo1.csv``)::
+  columns (any order): ``timestamp``, the robot's joint names, ``gripper``. Other columns are
+  ignored. Blank lines are skipped. Example of the PR2 (``tools/examples/recordings/demo1.csv``)::
 
       timestamp,l_shoulder_pan_joint,l_shoulder_lift_joint,...,l_wrist_roll_joint,gripper
       0.000,0.40,0.10,...,0.00,1.0
 
 * **NPZ** (``numpy.savez``), one of two layouts, all arrays numeric and of the same length ``T``:
   ``timestamp (T,)``, one ``(T,)`` array per joint name and ``gripper (T,)``; or
-  ``timestamp (T,)``, ``joints (T, 7)`` (columns in ``ARM_JOINTS`` order) and ``gripper (T,)``.
+  ``timestamp (T,)``, ``joints (T, J)`` (columns in the description's joint order) and ``gripper (T,)``.
   Other arrays are ignored. Samples are referred to by their 0-based index in messages.
 
 Timestamps must increase strictly; they need not be uniform. Every recording is resampled onto
@@ -31,9 +42,10 @@ on the ``lfud.convert`` logger. The episode's time starts at its first sample.
 
 Object-pose YAML
 ----------------
-Poses are ``[x, y, z, qx, qy, qz, qw]`` in the ``torso_lift_link`` frame (metres, unit quaternion
-scalar last; quaternions within 1e-3 of unit norm are normalised, others are an error). Every
-demonstration must end up with the same set of objects::
+Poses are ``[x, y, z, qx, qy, qz, qw]`` in the robot's base frame (its description's ``base_link``:
+``torso_lift_link`` for the PR2, ``base`` for the Sawyer), in metres with a unit quaternion, scalar
+last (quaternions within 1e-3 of unit norm are normalised, others are an error). Every demonstration
+must end up with the same set of objects::
 
     task: fill out the survey          # optional: the episodes' task string
     objects:                           # optional: poses shared by every demonstration
@@ -65,17 +77,74 @@ from lfud.convert.common import ConversionError, log, refuse_output_over, run_cl
 from lfud.dataset import DEFAULT_REPO_ID, check_output, save_demonstrations
 from lfud.demonstration import Demonstration
 from lfud.files import NpzArchive
-from lfud.pr2 import ARM_JOINTS
+from lfud.robot import RobotDescription, RobotDescriptionError, available_robots
 
+#: The robot whose recordings are converted when none is named (the whiteboard survey's).
+DEFAULT_ROBOT = "pr2"
 TIMESTAMP_COLUMN = "timestamp"
 GRIPPER_COLUMN = "gripper"
-#: Every column a recording must have, in the order they are stored.
-RECORDING_COLUMNS = (TIMESTAMP_COLUMN, *ARM_JOINTS, GRIPPER_COLUMN)
+#: The NPZ array holding every joint at once, ``(T, J)``.
+JOINTS_ARRAY = "joints"
 RECORDING_SUFFIXES = (".csv", ".npz")
 #: A recording counts as already uniform when every timestamp is this fraction of a period from the grid.
 GRID_TOLERANCE = 0.01
 #: Quaternions whose norm is this close to 1 are normalised; others are rejected.
 QUATERNION_NORM_TOLERANCE = 1e-3
+
+
+# ============================================================================ the robot
+
+
+def load_robot(robot: RobotDescription | str | os.PathLike = DEFAULT_ROBOT) -> RobotDescription:
+    """The robot description whose recordings are converted, checked for everything conversion needs.
+
+    Args:
+        robot: a description, the name of a shipped one (:func:`lfud.robot.available_robots`) or the path
+            of a description ``.yaml``.
+    Returns:
+        The description; its joint limits are readable and its kinematics (:func:`lfud.kinematics.kinematics_of`,
+        built here once and shared) have its joints, so nothing fails after the recordings are read.
+    Raises:
+        ConversionError: an unknown name (listing the shipped ones), a bad description file, a chain its
+            kinematic source does not have, or a joint named like a recording's other columns.
+    """
+    from lfud.kinematics import kinematics_of
+
+    if not isinstance(robot, RobotDescription):
+        try:
+            robot = RobotDescription.load(robot)
+        except RobotDescriptionError as err:
+            raise ConversionError([f"robot: {err}"]) from None
+    where = f"robot {robot.name!r} ({robot.description_file or 'built in code'})"
+    clashes = [j for j in robot.joint_names if j in (TIMESTAMP_COLUMN, GRIPPER_COLUMN, JOINTS_ARRAY)]
+    if clashes:
+        raise ConversionError([f"{where}: joint(s) {clashes} are named like a recording's other columns "
+                               f"({TIMESTAMP_COLUMN!r}, {GRIPPER_COLUMN!r}, the NPZ array {JOINTS_ARRAY!r}); rename them in the description"])
+    try:
+        robot.joint_limits()
+        kinematics_of(robot)
+    except (RobotDescriptionError, RuntimeError, KeyError) as err:  # KeyError: pytorch-kinematics, a link its source lacks
+        raise ConversionError([f"{where}: its kinematics cannot be built from {robot.source}: {type(err).__name__}: {err}"]) from None
+    return robot
+
+
+def recording_columns(robot: RobotDescription) -> tuple[str, ...]:
+    """Every column a recording of ``robot`` must have, in the order they are stored: time, its joints, gripper."""
+    return (TIMESTAMP_COLUMN, *robot.joint_names, GRIPPER_COLUMN)
+
+
+def _other_robot_hint(names: Sequence[str], robot: RobotDescription) -> str:
+    """`` (these are the joints of the robot 'sawyer': ...)`` when ``names`` hold every joint of another shipped robot, else ``""``."""
+    for other in available_robots():
+        if other == robot.name:
+            continue
+        try:
+            joints = RobotDescription.load(other).joint_names
+        except RobotDescriptionError:  # e.g. its source's distribution is not installed
+            continue
+        if set(joints) <= set(names):
+            return f" (it has the joints of the robot {other!r}: convert it with robot={other!r} / --robot {other})"
+    return ""
 
 
 # ============================================================================ recordings
@@ -87,40 +156,45 @@ class Recording:
 
     Attributes:
         path: the file it was read from.
+        robot: the robot it is a recording of.
         timestamps: ``(T,)`` s, strictly increasing.
-        joints: ``(T, 7)`` rad, :data:`ARM_JOINTS` order.
+        joints: ``(T, J)`` rad (m for a prismatic joint), in ``robot.joint_names`` order.
         gripper: ``(T,)`` opening in ``[0, 1]``.
         locations: ``(T,)`` where each sample is in the file, for messages ("line 14", "sample 13").
     """
 
     path: Path
+    robot: RobotDescription = field(repr=False)
     timestamps: np.ndarray
     joints: np.ndarray
     gripper: np.ndarray
     locations: list[str] = field(repr=False)
 
 
-def read_recording(path: str | os.PathLike) -> Recording:
-    """Read and check one CSV or NPZ recording (format in the module docstring).
+def read_recording(path: str | os.PathLike, robot: RobotDescription | str | os.PathLike = DEFAULT_ROBOT) -> Recording:
+    """Read and check one CSV or NPZ recording of ``robot`` (a description, or as :func:`load_robot` takes;
+    format in the module docstring).
 
     Raises:
         ConversionError: every problem found in the file, each naming file, line (or sample),
-            column and what was expected.
+            column and what was expected; or a bad ``robot`` (:func:`load_robot`).
     """
+    robot = load_robot(robot)
     path = Path(path)
     if not path.is_file():
         raise ConversionError([f"{path}: no such file"])
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        columns, locations = _read_csv_columns(path)
+        columns, locations = _read_csv_columns(path, robot)
     elif suffix == ".npz":
-        columns, locations = _read_npz_columns(path)
+        columns, locations = _read_npz_columns(path, robot)
     else:
         raise ConversionError([f"{path}: unknown recording type '{path.suffix}', expected one of {', '.join(RECORDING_SUFFIXES)}"])
     recording = Recording(
         path=path,
+        robot=robot,
         timestamps=columns[TIMESTAMP_COLUMN],
-        joints=np.column_stack([columns[j] for j in ARM_JOINTS]),
+        joints=np.column_stack([columns[j] for j in robot.joint_names]),
         gripper=columns[GRIPPER_COLUMN],
         locations=locations,
     )
@@ -128,26 +202,28 @@ def read_recording(path: str | os.PathLike) -> Recording:
     return recording
 
 
-def _read_csv_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
-    """The required columns of a CSV recording as float64 arrays, and each row's "line N"."""
+def _read_csv_columns(path: Path, robot: RobotDescription) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The required columns of a CSV recording of ``robot`` as float64 arrays, and each row's "line N"."""
+    columns = recording_columns(robot)
     problems: list[str] = []
     try:
         with path.open(newline="", encoding="utf-8-sig") as f:
             reader = csv.reader(f)
             header = next((row for row in reader if row), None)
             if header is None:
-                raise ConversionError([f"{path}: empty file, expected a header row naming the columns {', '.join(RECORDING_COLUMNS)}"])
+                raise ConversionError([f"{path}: empty file, expected a header row naming the columns {', '.join(columns)}"])
             header = [name.strip() for name in header]
             header_line = reader.line_num
             if all(_is_number(name) for name in header):
-                raise ConversionError([f"{path} line {header_line}: no header row; the first line must name the columns {', '.join(RECORDING_COLUMNS)}"])
+                raise ConversionError([f"{path} line {header_line}: no header row; the first line must name the columns {', '.join(columns)}"])
             duplicated = sorted({n for n in header if header.count(n) > 1})
             if duplicated:
                 raise ConversionError([f"{path} line {header_line}: column(s) {duplicated} appear more than once in the header"])
-            missing = [c for c in RECORDING_COLUMNS if c not in header]
+            missing = [c for c in columns if c not in header]
             if missing:
-                raise ConversionError([f"{path} line {header_line}: missing column(s) {missing}; the header must name {', '.join(RECORDING_COLUMNS)} (has {header})"])
-            index = {c: header.index(c) for c in RECORDING_COLUMNS}
+                raise ConversionError([f"{path} line {header_line}: missing column(s) {missing}; the header must name {', '.join(columns)}, "
+                                       f"the joints of the robot {robot.name!r} (has {header}){_other_robot_hint(header, robot)}"])
+            index = {c: header.index(c) for c in columns}
             values: list[list[float]] = []
             locations: list[str] = []
             for row in reader:
@@ -158,7 +234,7 @@ def _read_csv_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
                     problems.append(f"{where}: {len(row)} fields, expected {len(header)} (one per header column)")
                     continue
                 parsed = []
-                for c in RECORDING_COLUMNS:
+                for c in columns:
                     cell = row[index[c]].strip()
                     try:
                         parsed.append(float(cell))
@@ -173,8 +249,8 @@ def _read_csv_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
         raise ConversionError([f"{path}: not a valid CSV file ({err})"]) from err
     if problems:
         raise ConversionError(problems)
-    table = np.asarray(values, dtype=np.float64).reshape(-1, len(RECORDING_COLUMNS))
-    return {c: table[:, k] for k, c in enumerate(RECORDING_COLUMNS)}, locations
+    table = np.asarray(values, dtype=np.float64).reshape(-1, len(columns))
+    return {c: table[:, k] for k, c in enumerate(columns)}, locations
 
 
 def _is_number(text: str) -> bool:
@@ -185,30 +261,32 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _read_npz_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
-    """The required columns of an NPZ recording as float64 arrays, and each sample's "sample i".
+def _read_npz_columns(path: Path, robot: RobotDescription) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The required columns of an NPZ recording of ``robot`` as float64 arrays, and each sample's "sample i".
 
     Only the format's arrays are decompressed, and only once their headers' dtypes and shapes fit
     (:class:`lfud.files.NpzArchive`, which also bounds their total size): other arrays in the file
     cost nothing, and a crafted header claiming gigabytes is refused before anything is allocated.
     """
+    joints = robot.joint_names
     try:
         npz = NpzArchive(path, error=lambda message: ConversionError([message]))
     except Exception as err:  # zipfile.BadZipFile, OSError, EOFError ...
         raise ConversionError([f"{path}: not a valid .npz file ({type(err).__name__}: {err})"]) from err
     with npz:
-        per_joint = [j for j in ARM_JOINTS if j in npz]
-        if "joints" in npz and per_joint:
-            raise ConversionError([f"{path}: has both a 'joints' array and per-joint arrays {per_joint}; use one layout"])
-        if "joints" in npz:
-            layout = [TIMESTAMP_COLUMN, "joints", GRIPPER_COLUMN]
+        per_joint = [j for j in joints if j in npz]
+        if JOINTS_ARRAY in npz and per_joint:
+            raise ConversionError([f"{path}: has both a {JOINTS_ARRAY!r} array and per-joint arrays {per_joint}; use one layout"])
+        if JOINTS_ARRAY in npz:
+            layout = [TIMESTAMP_COLUMN, JOINTS_ARRAY, GRIPPER_COLUMN]
         else:
-            layout = list(RECORDING_COLUMNS)
+            layout = list(recording_columns(robot))
         missing = [name for name in layout if name not in npz]
         if missing:
             raise ConversionError([
-                f"{path}: missing array(s) {missing}; expected 'timestamp', 'gripper' and either 'joints' (T, 7) "
-                f"or one (T,) array per joint {list(ARM_JOINTS)} (has {some(sorted(npz.keys()))})"
+                f"{path}: missing array(s) {some(missing)}; expected 'timestamp', 'gripper' and either {JOINTS_ARRAY!r} (T, {len(joints)}) "
+                f"or one (T,) array per joint of the robot {robot.name!r} {list(joints)} (has {some(sorted(npz.keys()))})"
+                + _other_robot_hint(list(npz.keys()), robot)
             ])
         headers = {name: npz.header(name) for name in layout}  # (shape, dtype), nothing decompressed yet
         problems = [
@@ -220,26 +298,26 @@ def _read_npz_columns(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
             raise ConversionError([f"{path}: array 'timestamp' has shape {headers[TIMESTAMP_COLUMN][0]}, expected (T,)"])
         T = headers[TIMESTAMP_COLUMN][0][0]
         for name in layout:
-            expected = (T, len(ARM_JOINTS)) if name == "joints" else (T,)
+            expected = (T, len(joints)) if name == JOINTS_ARRAY else (T,)
             if headers[name][0] != expected:
-                what = "(T, 7)" if name == "joints" else "(T,)"
-                problems.append(f"{path}: array '{name}' has shape {headers[name][0]}, expected {what} with T = {T} (the length of 'timestamp')")
+                what, per = (f"(T, {len(joints)})", f", one column per joint of the robot {robot.name!r}") if name == JOINTS_ARRAY else ("(T,)", "")
+                problems.append(f"{path}: array '{name}' has shape {headers[name][0]}, expected {what} with T = {T} (the length of 'timestamp'){per}")
         if problems:
             raise ConversionError(problems)
         arrays = {name: npz.read(name) for name in layout}
     columns = {TIMESTAMP_COLUMN: arrays[TIMESTAMP_COLUMN].astype(np.float64), GRIPPER_COLUMN: arrays[GRIPPER_COLUMN].astype(np.float64)}
-    if "joints" in arrays:
-        columns |= {j: arrays["joints"][:, k].astype(np.float64) for k, j in enumerate(ARM_JOINTS)}
+    if JOINTS_ARRAY in arrays:
+        columns |= {j: arrays[JOINTS_ARRAY][:, k].astype(np.float64) for k, j in enumerate(joints)}
     else:
-        columns |= {j: arrays[j].astype(np.float64) for j in ARM_JOINTS}
+        columns |= {j: arrays[j].astype(np.float64) for j in joints}
     return columns, [f"sample {i}" for i in range(T)]
 
 
 def _check_samples(rec: Recording) -> None:
     """Values every recording must satisfy, whatever its format: finite, increasing time, gripper range."""
     problems = []
-    named = {TIMESTAMP_COLUMN: rec.timestamps, GRIPPER_COLUMN: rec.gripper} | {j: rec.joints[:, k] for k, j in enumerate(ARM_JOINTS)}
-    for name in RECORDING_COLUMNS:
+    named = {TIMESTAMP_COLUMN: rec.timestamps, GRIPPER_COLUMN: rec.gripper} | {j: rec.joints[:, k] for k, j in enumerate(rec.robot.joint_names)}
+    for name in recording_columns(rec.robot):
         for i in np.flatnonzero(~np.isfinite(named[name]))[:3]:
             problems.append(f"{rec.path} {rec.locations[i]}, column '{name}': {named[name][i]} is not a finite number")
     if problems:
@@ -257,32 +335,31 @@ def _check_samples(rec: Recording) -> None:
         raise ConversionError(problems)
 
 
-#: rad lfud's own simulator presses past the shoulder-lift stop, least and most measured (MuJoCo's joint
+#: rad lfud's own simulated PR2 presses past the shoulder-lift stop, least and most measured (MuJoCo's joint
 #: limits are soft constraints, and the PD loop pushes into them, the harder the faster): 2.8 mrad in
 #: datasets/whiteboard_survey, 3.2 mrad with lfud-record seed=1, 3.6 mrad with seed=2
 #: demonstrator.time_scale=0.8, 5.1 mrad with seed=3 time_scale=0.5.
 SIMULATOR_OVERSHOOT = (0.0028, 0.0051)
-#: rad a joint may pass its URDF limit before a recording is refused: 20 mrad (1.1°) passes lfud's own
-#: recordings (:data:`SIMULATOR_OVERSHOOT`) with a margin of 4x, and is still far below a real mistake
-#: (degrees for radians, columns in the wrong order, a wrong URDF).
+#: rad (m for a prismatic joint) a joint may pass its limit before a recording is refused: 20 mrad (1.1°)
+#: passes lfud's own recordings (:data:`SIMULATOR_OVERSHOOT`) with a margin of 4x, and is still far below a
+#: real mistake (degrees for radians, columns in the wrong order, another robot's recording).
 JOINT_LIMIT_TOLERANCE = 0.02
 
 
 def joint_limit_problems(rec: Recording, tolerance: float = JOINT_LIMIT_TOLERANCE) -> list[str]:
-    """One message per joint of ``rec`` that leaves its URDF limits (:meth:`ArmKinematics.joint_limits`) by more than
-    ``tolerance`` (rad), at its first offending sample."""
-    from lfud.kinematics import default_arm
-
-    lower, upper = default_arm().joint_limits()
+    """One message per joint of ``rec`` that leaves its robot's limits (:meth:`lfud.robot.RobotDescription.joint_limits`:
+    the kinematic source's, overridden by the description; continuous joints ±2π) by more than ``tolerance``
+    (rad, m for a prismatic joint), at its first offending sample."""
     problems = []
-    for k, joint in enumerate(ARM_JOINTS):
-        outside = np.flatnonzero((rec.joints[:, k] < lower[k] - tolerance) | (rec.joints[:, k] > upper[k] + tolerance))
+    for k, limit in enumerate(rec.robot.joint_limits()):
+        q = rec.joints[:, k]
+        outside = np.flatnonzero((q < limit.lower - tolerance) | (q > limit.upper + tolerance))
         if outside.size:
             i = outside[0]
             problems.append(
-                f"{rec.path} {rec.locations[i]}, column '{joint}': {rec.joints[i, k]:g} rad is outside the joint's "
-                f"limits [{lower[k]:g}, {upper[k]:g}] rad by more than {tolerance:g} rad"
-                + (f" ({outside.size} samples outside)" if outside.size > 1 else "")
+                f"{rec.path} {rec.locations[i]}, column '{limit.name}': {q[i]:g} is outside the joint's limits "
+                f"[{limit.lower:g}, {limit.upper:g}] by more than {tolerance:g} (rad, or m for a prismatic joint; the limits of the robot "
+                f"{rec.robot.name!r})" + (f" ({outside.size} samples outside)" if outside.size > 1 else "")
             )
     return problems
 
@@ -503,31 +580,37 @@ def convert_recordings(
     objects_yaml: str | os.PathLike,
     output_root: str | os.PathLike,
     *,
+    robot: RobotDescription | str | os.PathLike = DEFAULT_ROBOT,
     fps: int | None = None,
     overwrite: bool = False,
     joint_limits: str = "error",
     joint_limit_tolerance: float = JOINT_LIMIT_TOLERANCE,
     repo_id: str = DEFAULT_REPO_ID,
 ) -> Path:
-    """Convert plain recordings into a LeRobot dataset with the lfud schema.
+    """Convert plain recordings of a robot into a LeRobot dataset with the lfud schema.
 
     Args:
         inputs: a folder of recordings, or recording files (CSV / NPZ, format in the module
             docstring); each file is one episode, in the order given (a folder: natural name order).
         objects_yaml: the object-pose YAML (module docstring).
         output_root: the dataset folder to create.
+        robot: the robot the recordings are of: a description, the name of a shipped one (default ``"pr2"``) or the
+            path of a description ``.yaml`` (:func:`load_robot`; module docstring).
         fps: the dataset's integer rate (Hz); ``None`` infers ``round(1 / median step)``.
         overwrite: replace an existing dataset at ``output_root``.
-        joint_limits: ``"error"`` (default) rejects samples outside the arm's URDF joint limits;
+        joint_limits: ``"error"`` (default) rejects samples outside the robot's joint limits;
             ``"warn"`` issues a :class:`UserWarning` per offending joint and keeps the values.
-        joint_limit_tolerance: rad a joint may pass its limit unremarked (:data:`JOINT_LIMIT_TOLERANCE`,
-            what lfud's own simulated recordings need; 0: the URDF's limits exactly).
+        joint_limit_tolerance: rad (m for a prismatic joint) a joint may pass its limit unremarked
+            (:data:`JOINT_LIMIT_TOLERANCE`, what lfud's own simulated recordings need; 0: the limits exactly).
         repo_id: stored in the dataset metadata.
     Returns:
-        The absolute dataset path. The end-effector pose ``observation.ee_pose`` is the forward
-        kinematics of the (resampled) joints; ``action`` equals the state.
+        The absolute dataset path. Its ``robot_type`` is the robot's name and ``observation.state`` is
+        named by its joints + ``gripper``; the end-effector pose ``observation.ee_pose`` is the forward
+        kinematics of the (resampled) joints in the robot's base frame; ``action`` equals the state (a
+        recording holds what the arm did, not what it was commanded).
     Raises:
-        ConversionError: any bad input (every problem listed); nothing is written then.
+        ConversionError: any bad input (every problem listed), an unknown or bad robot description;
+            nothing is written then.
         FileExistsError: ``output_root`` exists and ``overwrite`` is False.
     """
     if joint_limits not in ("error", "warn"):
@@ -536,6 +619,7 @@ def convert_recordings(
         raise ConversionError([f"the joint-limit tolerance must be >= 0 rad, got {joint_limit_tolerance!r}"])
     if fps is not None and (isinstance(fps, bool) or not float(fps).is_integer() or fps < 1):
         raise ConversionError([f"fps must be a positive integer (LeRobot datasets need one), got {fps!r}"])
+    robot = load_robot(robot)
     output_root = Path(output_root)
     files = recording_files(inputs)
     refuse_output_over(output_root, [*files, Path(objects_yaml)], "input")
@@ -546,7 +630,7 @@ def convert_recordings(
     recordings: list[Recording] = []
     for f in files:
         try:
-            recordings.append(read_recording(f))
+            recordings.append(read_recording(f, robot))
         except ConversionError as err:
             problems.extend(err.problems)
     try:
@@ -574,7 +658,7 @@ def convert_recordings(
 
 
 def _demonstration(rec: Recording, facts: EpisodeFacts, fps: int) -> Demonstration:
-    from lfud.kinematics import default_arm
+    from lfud.kinematics import kinematics_of
 
     joints, gripper, resampled = resample(rec, fps)
     steps = np.diff(rec.timestamps)
@@ -594,9 +678,11 @@ def _demonstration(rec: Recording, facts: EpisodeFacts, fps: int) -> Demonstrati
         gripper=gripper,
         fps=float(fps),
         object_poses=facts.object_poses,
-        ee_pose=default_arm().forward(joints),
+        ee_pose=kinematics_of(rec.robot).forward(joints),
         task=facts.task,
         config_name=facts.config_name,
+        robot=rec.robot.name,
+        joint_names=rec.robot.joint_names,
     )
 
 
@@ -604,16 +690,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``lfud-convert``: recordings + object poses -> LeRobot dataset. Returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="lfud-convert",
-        description="Convert joint-angle recordings (CSV/NPZ, one per demonstration) and an object-pose YAML into an lfud LeRobot dataset. "
+        description="Convert joint-angle recordings of a robot (CSV/NPZ, one per demonstration; the columns are the robot "
+        "description's joint names) and an object-pose YAML into an lfud LeRobot dataset. "
         "Formats: see the lfud.convert.recordings module docstring or tools/examples/recordings/.",
     )
     parser.add_argument("inputs", nargs="+", help="a folder of recordings (*.csv, *.npz) or recording files")
     parser.add_argument("--objects", required=True, help="object-pose YAML")
     parser.add_argument("--output", required=True, help="dataset folder to create")
+    parser.add_argument("--robot", default=DEFAULT_ROBOT, metavar="NAME_OR_PATH",
+                        help=f"the robot the recordings are of: a shipped robot description ({', '.join(available_robots())}) or the path of a "
+                             f"description .yaml (default: {DEFAULT_ROBOT})")
     parser.add_argument("--fps", type=int, default=None, help="dataset rate in Hz (default: inferred from the median time step)")
-    parser.add_argument("--joint-limits", choices=("error", "warn"), default="error", help="what to do with joint angles outside the URDF limits")
+    parser.add_argument("--joint-limits", choices=("error", "warn"), default="error", help="what to do with joint positions outside the robot's joint limits")
     parser.add_argument("--joint-limit-tolerance", type=float, default=JOINT_LIMIT_TOLERANCE, metavar="RAD",
-                        help=f"how far (rad) a joint may pass its limit (default {JOINT_LIMIT_TOLERANCE:g}; lfud's own simulated recordings "
+                        help=f"how far (rad; m for a prismatic joint) a joint may pass its limit (default {JOINT_LIMIT_TOLERANCE:g}; lfud's own simulated PR2 recordings "
                              f"pass it by {1e3 * SIMULATOR_OVERSHOOT[0]:.1f}-{1e3 * SIMULATOR_OVERSHOOT[1]:.1f} mrad)")
     parser.add_argument("--repo-id", default=DEFAULT_REPO_ID, help="repository id stored in the metadata")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing output dataset")
@@ -623,8 +713,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("always")
             warnings.showwarning = lambda message, *a, **k: print(f"lfud-convert: warning: {message}", file=sys.stderr)
-            root = convert_recordings(args.inputs, args.objects, args.output, fps=args.fps, overwrite=args.overwrite, joint_limits=args.joint_limits,
-                                      joint_limit_tolerance=args.joint_limit_tolerance, repo_id=args.repo_id)
+            root = convert_recordings(args.inputs, args.objects, args.output, robot=args.robot, fps=args.fps, overwrite=args.overwrite,
+                                      joint_limits=args.joint_limits, joint_limit_tolerance=args.joint_limit_tolerance, repo_id=args.repo_id)
         print(f"wrote {root}")
 
     return run_cli("lfud-convert", body)
