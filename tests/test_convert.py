@@ -475,7 +475,7 @@ def test_a_robot_that_cannot_be_used_is_one_line_before_anything_is_read(recordi
         robot, message = str(tmp_path / "nowhere.yaml"), f"lfud-convert: error: robot: robot description file {tmp_path / 'nowhere.yaml'} does not exist"
     elif case == "bad_link":
         robot = str(_planar_description(tmp_path / "robot", tool_link="hand"))
-        message = f"lfud-convert: error: robot 'planar3' ({robot}): its kinematics cannot be built from {tmp_path / 'robot' / 'planar3.urdf'}: KeyError: 'hand'"
+        message = f"lfud-convert: error: robot 'planar3' ({robot}): its kinematics cannot be built from {tmp_path / 'robot' / 'planar3.urdf'}: "
     else:
         (tmp_path / "robot").mkdir()
         urdf = PLANAR_URDF.replace('joint name="wrist"', 'joint name="gripper"')
@@ -484,7 +484,12 @@ def test_a_robot_that_cannot_be_used_is_one_line_before_anything_is_read(recordi
         message = (f"lfud-convert: error: robot 'planar3' ({robot}): joint(s) ['gripper'] are named like a recording's other columns "
                    "('timestamp', 'gripper', the NPZ array 'joints'); rename them in the description")
     status = convert_main([str(recordings), "--objects", str(recordings / "objects.yaml"), "--output", str(tmp_path / "out"), "--robot", robot])
-    assert status == 2 and capsys.readouterr().err.strip().splitlines() == [message]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    if case == "bad_link":  # the cause is pytorch-kinematics' (a KeyError naming the link, as of 0.10.0)
+        assert err[0].startswith(message) and "'hand'" in err[0]
+    else:
+        assert err == [message]
     assert not (tmp_path / "out").exists()
     with pytest.raises(ConversionError):
         read_recording(recordings / "demo1.csv", robot)

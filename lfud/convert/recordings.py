@@ -134,7 +134,7 @@ def recording_columns(robot: RobotDescription) -> tuple[str, ...]:
 
 
 def _other_robot_hint(names: Sequence[str], robot: RobotDescription) -> str:
-    """`` (these are the joints of the robot 'sawyer': ...)`` when ``names`` hold every joint of another shipped robot, else ``""``."""
+    """`` (it has the joints of the robot 'sawyer': ...)`` when ``names`` hold every joint of another shipped robot, else ``""``."""
     for other in available_robots():
         if other == robot.name:
             continue
