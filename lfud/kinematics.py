@@ -446,12 +446,22 @@ def _serial_chain(robot: RobotDescription):
     """
     import pytorch_kinematics as pk  # heavy import, only needed here
 
+    from lfud.robot import RobotDescriptionError
+
     noise = io.StringIO()
-    with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
-        if robot.source_format == "urdf":
-            text = re.sub(r"<transmission\b.*?</transmission>", "", robot.source_text(), flags=re.DOTALL)
-            return pk.build_serial_chain_from_urdf(text.encode(), robot.tool_link, robot.base_link)
-        return pk.SerialChain(pk.build_chain_from_mjcf(robot.source_text(), body=robot.base_link), robot.tool_link)
+    try:
+        with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
+            return _build_chain(pk, robot)
+    except (KeyError, ValueError) as err:  # pytorch-kinematics names a missing link as a bare KeyError
+        raise RobotDescriptionError(f"robot description {robot.description_file or robot.name}: no chain {robot.base_link} -> "
+                                    f"{robot.tool_link} in {robot.source} ({type(err).__name__}: {err}); check base_link and tool_link") from None
+
+
+def _build_chain(pk, robot: RobotDescription):
+    if robot.source_format == "urdf":
+        text = re.sub(r"<transmission\b.*?</transmission>", "", robot.source_text(), flags=re.DOTALL)
+        return pk.build_serial_chain_from_urdf(text.encode(), robot.tool_link, robot.base_link)
+    return pk.SerialChain(pk.build_chain_from_mjcf(robot.source_text(), body=robot.base_link), robot.tool_link)
 
 
 @functools.cache

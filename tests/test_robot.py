@@ -82,6 +82,11 @@ def test_a_bad_description_names_the_file_and_the_field(tmp_path, changes, messa
         RobotDescription.load(write_planar(tmp_path, **changes)).joint_limits()
 
 
+def test_a_link_the_source_lacks_is_named(tmp_path):
+    with pytest.raises(RobotDescriptionError, match=r"no chain base -> hand in .*planar.urdf .*check base_link and tool_link"):
+        ArmKinematics(RobotDescription.load(write_planar(tmp_path, tool_link="hand")))
+
+
 def test_a_joint_without_a_velocity_limit_is_refused_by_name(tmp_path):
     (tmp_path / "planar.urdf").write_text(PLANAR_URDF.replace('velocity="2" effort="1"/></joint>\n  <joint name="tip"', 'effort="1"/></joint>\n  <joint name="tip"'))
     path = tmp_path / "planar.yaml"
