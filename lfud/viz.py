@@ -58,9 +58,9 @@ Entity paths (``<k>``: a demonstration's episode index, ``<dim>``: a name of
                                           to start with its plan
 ``world/replay/<trial>/tool_path``        static LineStrips3D: the executed tool path
 ``world/replay/<trial>/tool``             Points3D, one row per control step
-``world/replay/<trial>/contacts``         static Points3D: pen contacts, green inside the
-                                          "robot" box, red outside (orange: box unknown)
-``world/replay/<trial>/checkboxes``       static LineStrips3D: the checkbox outlines
+``world/replay/<trial>/<drawing>``        static LineStrips3D / Points3D: what the task draws
+                                          (its :class:`Drawing` s, ``Task.scene_geometry``), e.g.
+                                          the whiteboard survey's ``checkboxes`` and pen ``contacts``
 ``replay/<trial>/gripper``                Scalars per control step: measured opening
 ``replay/<trial>/gripper_command``        Scalars per control step: commanded opening
 ``replay/<trial>/tracking_error``         Scalars per control step: max joint error (rad)
@@ -68,6 +68,11 @@ Entity paths (``<k>``: a demonstration's episode index, ``<dim>``: a name of
 ========================================  =====================================================
 
 Rerun quaternions are scalar-last ``(x, y, z, w)`` like the project's; none is converted here.
+
+The visualiser knows no task. What is a task's own to draw, it asks the task given to a call
+(``task=``): the outlines and points of :meth:`scene_geometry` (an optional method of a task,
+returning :class:`Drawing` s) and the tag sizes of its tag table (``tags``, object name ->
+``{"id", "size"}``), by which tag poses are drawn as squares. Without a task those are left out.
 """
 
 from __future__ import annotations
@@ -78,6 +83,7 @@ import re
 import sys
 from contextlib import ExitStack
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
@@ -95,7 +101,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from lfud.robot import CameraFrame, ExecutionLog
     from lfud.segmentation import Segmentation
     from lfud.skills import SkillLibrary
-    from lfud.plugins.tasks.whiteboard_survey.task import TaskConfiguration
 
 log = logging.getLogger("lfud.viz")
 
@@ -126,11 +131,73 @@ DIMENSION_COLORS: np.ndarray = np.array(
 )
 #: Colour of tool positions and executed tool paths (light: the viewer's background is dark).
 _TOOL_COLOR = np.array([235, 235, 235], dtype=np.uint8)
-_CONTACT_IN_ROBOT_BOX = np.array([0, 170, 0], dtype=np.uint8)
-_CONTACT_OUTSIDE = np.array([220, 0, 0], dtype=np.uint8)
-_CONTACT_UNKNOWN = np.array([255, 140, 0], dtype=np.uint8)
 #: Length (m) of the drawn frame axes.
 AXIS_LENGTH = 0.05
+#: The kinds of :class:`Drawing`.
+DRAWING_KINDS = ("lines", "points")
+
+
+@dataclass
+class Drawing:
+    """Geometry a task asks visualisers to draw, in the robot's base frame (what ``Task.scene_geometry`` returns).
+
+    Attributes:
+        name: the entity it becomes under its trial, ``world/replay/<trial>/<name>``.
+        kind: ``"lines"``: ``positions`` is a list of ``(N_i, 3)`` polylines (m); ``"points"``:
+            ``positions`` is ``(K, 3)`` points (m).
+        positions: as ``kind`` says.
+        colors: ``(S, 3)`` uint8 RGB, one per polyline or point (``(3,)``: one for all); ``None``: the viewer's.
+        labels: one per polyline or point, or ``None``.
+        radius: of the lines or points, in UI points; ``None``: the viewer's default.
+    """
+
+    name: str
+    kind: str
+    positions: Any
+    colors: Any = None
+    labels: Sequence[str] | None = None
+    radius: float | None = None
+
+    def __post_init__(self) -> None:
+        _entity_name(self.name)
+        if self.kind not in DRAWING_KINDS:
+            raise ValueError(f"drawing {self.name!r}: kind must be one of {DRAWING_KINDS}, got {self.kind!r}")
+        if self.kind == "lines":
+            self.positions = [np.asarray(p, dtype=np.float64) for p in self.positions]
+            bad = [p.shape for p in self.positions if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 2]
+            if bad:
+                raise ValueError(f"drawing {self.name!r}: each polyline must be (N, 3) with N >= 2, got shapes {bad}")
+            count = len(self.positions)
+        else:
+            self.positions = np.asarray(self.positions, dtype=np.float64).reshape(-1, 3)
+            count = self.positions.shape[0]
+        if self.colors is not None:
+            colors = np.asarray(self.colors, dtype=np.uint8)
+            self.colors = np.tile(colors, (count, 1)) if colors.shape == (3,) else colors
+            if self.colors.shape != (count, 3):
+                raise ValueError(f"drawing {self.name!r}: colors must be ({count}, 3) RGB, one per {'polyline' if self.kind == 'lines' else 'point'}, "
+                                 f"got shape {colors.shape}")
+        if self.labels is not None and len(self.labels) != count:
+            raise ValueError(f"drawing {self.name!r}: {len(self.labels)} labels for {count} {'polylines' if self.kind == 'lines' else 'points'}")
+
+
+def task_drawings(task: Any, config: Any, execution: Any = None) -> list[Drawing]:
+    """The task's :class:`Drawing` s of ``config`` (and of an ``execution``), or none: a task without
+    ``scene_geometry`` (or no task) has nothing of its own to draw."""
+    scene_geometry = getattr(task, "scene_geometry", None)
+    if scene_geometry is None:
+        return []
+    drawings = list(scene_geometry(config, execution))
+    for d in drawings:
+        if not isinstance(d, Drawing):
+            raise TypeError(f"{type(task).__name__}.scene_geometry must return lfud.viz.Drawing objects, got {type(d).__name__}")
+    return drawings
+
+
+def tag_sizes(task: Any) -> dict[str, float]:
+    """Side (m) of each object's tag black square, from the task's tag table (``task.tags``; none without one)."""
+    tags = getattr(task, "tags", None) or {}
+    return {str(name): float(row["size"]) for name, row in tags.items()}
 
 
 def skill_colors(indices: np.ndarray | Sequence[int]) -> np.ndarray:
@@ -218,19 +285,19 @@ class Visualizer(Protocol):
 
     def log_demonstrations(self, demos: Sequence[Demonstration], preprocessed: PreprocessedDemos,
                            segmentation: Segmentation | None = None, assignment: FrameAssignment | None = None,
-                           *, cameras: bool = True) -> None: ...
+                           *, cameras: bool = True, task: Any = None) -> None: ...
 
     def log_camera(self, camera: CameraFrame | Mapping[str, np.ndarray], observations: Mapping[str, ObjectObservation] | None = None,
-                   *, object_poses: Mapping[str, np.ndarray] | None = None, name: str = "head") -> None: ...
+                   *, object_poses: Mapping[str, np.ndarray] | None = None, name: str = "head", task: Any = None) -> None: ...
 
     def log_sampler_traces(self, segmentation: Segmentation) -> None: ...
 
     def log_plans(self, plans: Sequence[Plan | None], examples: Sequence[Any], *, trial: str = "0") -> None: ...
 
-    def log_execution(self, execution: ExecutionLog, *, trial: str = "0", config: TaskConfiguration | None = None) -> None: ...
+    def log_execution(self, execution: ExecutionLog, *, trial: str = "0", config: Any = None, task: Any = None) -> None: ...
 
     def log_trial(self, result: TrialResult, *, plan: TaskPlan | None = None, library: SkillLibrary | None = None,
-                  execution: ExecutionLog | None = None, config: TaskConfiguration | None = None, trial: str | None = None) -> None: ...
+                  execution: ExecutionLog | None = None, config: Any = None, trial: str | None = None, task: Any = None) -> None: ...
 
 
 class NullVisualizer:
@@ -250,10 +317,10 @@ class NullVisualizer:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def log_demonstrations(self, demos, preprocessed, segmentation=None, assignment=None, *, cameras=True) -> None:
+    def log_demonstrations(self, demos, preprocessed, segmentation=None, assignment=None, *, cameras=True, task=None) -> None:
         pass
 
-    def log_camera(self, camera, observations=None, *, object_poses=None, name="head") -> None:
+    def log_camera(self, camera, observations=None, *, object_poses=None, name="head", task=None) -> None:
         pass
 
     def log_sampler_traces(self, segmentation) -> None:
@@ -262,10 +329,10 @@ class NullVisualizer:
     def log_plans(self, plans, examples, *, trial="0") -> None:
         pass
 
-    def log_execution(self, execution, *, trial="0", config=None) -> None:
+    def log_execution(self, execution, *, trial="0", config=None, task=None) -> None:
         pass
 
-    def log_trial(self, result, *, plan=None, library=None, execution=None, config=None, trial=None) -> None:
+    def log_trial(self, result, *, plan=None, library=None, execution=None, config=None, trial=None, task=None) -> None:
         pass
 
     def blueprint(self, active_tab: int = 0) -> None:
@@ -302,19 +369,15 @@ def _log_examples(rec: Any, trial: str, skills: Sequence[int], poses: Sequence[n
                                                                 labels=[f"skill {k}" for k in skills], show_labels=False), static=True)
 
 
-def _log_checkboxes(rec: Any, trial: str, config: TaskConfiguration) -> None:
-    """``world/replay/<trial>/checkboxes``: the outlines of the configuration's checkboxes, the "robot" box green."""
+def _log_drawings(rec: Any, trial: str, drawings: Sequence[Drawing]) -> None:
+    """``world/replay/<trial>/<drawing>``: a task's :class:`Drawing` s."""
     import rerun as rr
 
-    from lfud.geometry import transform_points
-    from lfud.plugins.tasks.whiteboard_survey.task import CHECKBOX_SIDE
-
-    h = CHECKBOX_SIDE / 2
-    square = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0], [-h, -h, 0.0]])
-    labels = list(config.checkbox_poses)
-    if labels:
-        rec.log(f"world/replay/{trial}/checkboxes", rr.LineStrips3D([transform_points(config.checkbox_poses[b], square) for b in labels], labels=labels,
-                                                                    colors=[[0, 170, 0] if b == "robot" else [120, 120, 120] for b in labels]), static=True)
+    for d in drawings:
+        radii = None if d.radius is None else rr.Radius.ui_points(d.radius)
+        labels = None if d.labels is None else list(d.labels)
+        archetype = rr.LineStrips3D if d.kind == "lines" else rr.Points3D
+        rec.log(f"world/replay/{trial}/{_entity_name(d.name)}", archetype(d.positions, colors=d.colors, labels=labels, radii=radii), static=True)
 
 
 #: The first bytes of a rerun recording (``RRF`` + format version)
@@ -444,7 +507,7 @@ class RerunVisualizer:
     # ------------------------------------------------------------------ demonstrations
     def log_demonstrations(self, demos: Sequence[Demonstration], preprocessed: PreprocessedDemos,
                            segmentation: Segmentation | None = None, assignment: FrameAssignment | None = None,
-                           *, cameras: bool = True) -> None:
+                           *, cameras: bool = True, task: Any = None) -> None:
         """The preprocessed series, segments by skill, 3-D tool paths and candidate frames per demo.
 
         Args:
@@ -456,6 +519,7 @@ class RerunVisualizer:
                 frame), otherwise by label.
             cameras: also log each demonstration's first camera frame (``Demonstration.camera``)
                 as camera ``demo_<k>``, its object poses projected (:meth:`log_camera`).
+            task: the demonstrations' task, for the sizes of its tags in the camera images (:meth:`log_camera`).
         """
         rec = self._stream()
         keys = demo_keys(demos)
@@ -488,7 +552,7 @@ class RerunVisualizer:
             if step_skill is not None:
                 self._segmented.add(key)
             if cameras and demo.camera:
-                self.log_camera(demo.camera, object_poses=demo.object_poses, name=f"demo_{key}")
+                self.log_camera(demo.camera, object_poses=demo.object_poses, name=f"demo_{key}", task=task)
 
     @staticmethod
     def _step_skills(preprocessed: PreprocessedDemos, segmentation: Segmentation | None,
@@ -554,7 +618,7 @@ class RerunVisualizer:
 
     # ------------------------------------------------------------------ camera
     def log_camera(self, camera: CameraFrame | Mapping[str, np.ndarray], observations: Mapping[str, ObjectObservation] | None = None,
-                   *, object_poses: Mapping[str, np.ndarray] | None = None, name: str = "head") -> None:
+                   *, object_poses: Mapping[str, np.ndarray] | None = None, name: str = "head", task: Any = None) -> None:
         """A camera's images with the tags: detected pixel corners, else projected object poses.
 
         Args:
@@ -567,9 +631,10 @@ class RerunVisualizer:
             object_poses: ``(7,)`` tag poses by name (e.g. ``Demonstration.object_poses``), projected;
                 used for objects without an observation.
             name: the ``<camera>`` of the entity paths (e.g. ``demo_3`` or ``head``).
+            task: the task whose tag table (``task.tags``) gives the tags' sizes: a projected pose is drawn as its
+                tag's square; without one (or for an object without a tag) as a point.
         """
-        from lfud.plugins.tasks.whiteboard_survey.task import TAG_SIZES
-
+        sizes = tag_sizes(task)
         data = camera.as_dict() if hasattr(camera, "as_dict") else dict(camera)
         rgb, depth = data.get("rgb"), data.get("depth")
         intrinsics, pose = data.get("intrinsics"), data.get("pose")
@@ -595,7 +660,7 @@ class RerunVisualizer:
                 poses[obj] = obs.pose
         if can_project:
             for obj, tag_pose in poses.items():
-                size = TAG_SIZES.get(obj)
+                size = sizes.get(obj)
                 points = tag_corners(tag_pose, size) if size else _check_pose(f"object pose {obj!r}", tag_pose)[None, :3]
                 pixels, front = project_points(points, pose, intrinsics)
                 if front.all():
@@ -723,31 +788,26 @@ class RerunVisualizer:
                 rec.send_columns(entity, indexes=[rr.TimeColumn(PLAN_TIME, duration=times)], columns=rr.Scalars.columns(scalars=values[:, d]))
         self._note_trial(t, series=True)
 
-    def log_execution(self, execution: ExecutionLog, *, trial: str = "0", config: TaskConfiguration | None = None) -> None:
-        """The executed replay: tool path and position per control step, pen contacts, gripper, events.
+    def log_execution(self, execution: ExecutionLog, *, trial: str = "0", config: Any = None, task: Any = None) -> None:
+        """The executed replay: tool path and position per control step, gripper, tracking error, events, and
+        what the task draws of it.
 
         Args:
-            execution: the backend's :class:`~lfud.robot.ExecutionLog` (``tool_poses`` ``(N, 7)``,
-                ``pen_contact_points`` ``(K, 3)`` m, ...), at ``rate_hz``.
+            execution: the backend's :class:`~lfud.robot.ExecutionLog` (``tool_poses`` ``(N, 7)``, ...),
+                at ``rate_hz``.
             trial: the ``<trial>`` of the entity paths.
-            config: the trial's task configuration: then contacts are coloured by whether they
-                lie in the "robot" box (the success check's test) and the checkboxes are drawn.
+            config: the trial's task configuration (given to the task's drawing).
+            task: the task: its :class:`Drawing` s of ``config`` and ``execution`` (``task.scene_geometry``,
+                e.g. the whiteboard survey's checkboxes and its pen contacts coloured by whether they lie
+                in the "robot" box) are drawn.
         """
         n = execution.num_steps
         tool = np.asarray(execution.tool_poses, dtype=np.float64)
-        contacts = np.asarray(execution.pen_contact_points, dtype=np.float64).reshape(-1, 3)
         if tool.shape != (n, 7):
             raise ValueError(f"execution.tool_poses must be ({n}, 7) (one pose per commanded step), got {tool.shape}")
-        if np.asarray(execution.pen_contact_steps).shape != (contacts.shape[0],):
-            raise ValueError(f"execution.pen_contact_steps must have one step per contact point ({contacts.shape[0]})")
         if not execution.rate_hz > 0:
             raise ValueError(f"execution.rate_hz must be > 0, got {execution.rate_hz}")
-        contact_colors = np.tile(_CONTACT_UNKNOWN, (contacts.shape[0], 1))
-        if config is not None:
-            from lfud.plugins.tasks.whiteboard_survey.task import box_of_point
-
-            inside = np.array([box_of_point(config, p) == "robot" for p in contacts], dtype=bool)
-            contact_colors = np.where(inside[:, None], _CONTACT_IN_ROBOT_BOX, _CONTACT_OUTSIDE).astype(np.uint8)
+        drawings = task_drawings(task, config, execution)
         rec = self._stream()
         if rec is None:
             return
@@ -760,13 +820,11 @@ class RerunVisualizer:
         self._tool_positions.append(tool[:, :3])
         rec.log(f"world/replay/{t}/tool", rr.Points3D.from_fields(radii=rr.Radius.ui_points(6.0), colors=[_TOOL_COLOR]), static=True)
         rec.send_columns(f"world/replay/{t}/tool", indexes=index, columns=rr.Points3D.columns(positions=tool[:, :3]))
-        rec.log(f"world/replay/{t}/contacts", rr.Points3D(contacts, colors=contact_colors, radii=rr.Radius.ui_points(2.0)), static=True)
-        if config is not None:
-            _log_checkboxes(rec, t, config)
+        _log_drawings(rec, t, drawings)
         series = {"gripper": np.asarray(execution.gripper, dtype=np.float64)}
         commanded = np.asarray(execution.commanded, dtype=np.float64)
-        if commanded.ndim == 2 and commanded.shape[1] >= 8:
-            series["gripper_command"] = commanded[:, 7]
+        if commanded.ndim == 2 and commanded.shape[1] >= 2:  # joint targets or tool pose, then the gripper
+            series["gripper_command"] = commanded[:, -1]
         if np.asarray(execution.tracking_error).shape == (n,):
             series["tracking_error"] = np.asarray(execution.tracking_error, dtype=np.float64)
         for name, values in series.items():
@@ -782,7 +840,7 @@ class RerunVisualizer:
         self._note_trial(t, series=True)
 
     def log_trial(self, result: TrialResult, *, plan: TaskPlan | None = None, library: SkillLibrary | None = None,
-                  execution: ExecutionLog | None = None, config: TaskConfiguration | None = None, trial: str | None = None) -> None:
+                  execution: ExecutionLog | None = None, config: Any = None, trial: str | None = None, task: Any = None) -> None:
         """One replay trial: its outcome, re-targeted goals, and (when given) plans and execution.
 
         A :class:`~lfud.replay.TrialResult` holds the outcome and each segment's goal, not the plans
@@ -796,9 +854,10 @@ class RerunVisualizer:
             library: the :class:`~lfud.skills.SkillLibrary` replayed: gives the examples of the
                 plans, or without ``plan`` the chosen demonstration's examples (3-D), beside the goals.
             execution: the executed :class:`~lfud.robot.ExecutionLog` (:meth:`log_execution`).
-            config: the trial's task configuration: the checkboxes are drawn (and with
-                ``execution`` the contacts coloured in or out of the "robot" box).
+            config: the trial's task configuration.
             trial: the ``<trial>`` of the entity paths (default: ``result.config_name``).
+            task: the task: what it draws of ``config`` (and of ``execution``) is drawn
+                (:class:`Drawing`, e.g. the whiteboard survey's checkboxes).
         """
         if plan is not None and library is None:
             raise ValueError("a plan needs the library: the library gives the plans' examples")
@@ -807,6 +866,7 @@ class RerunVisualizer:
         t = _entity_name(trial if trial is not None else result.config_name)
         reached = [r for r in result.segments if r.goal is not None]
         goals = np.array([_check_pose(f"segment {r.order} goal", r.goal)[:3] for r in reached]).reshape(-1, 3)
+        drawings = task_drawings(task, config) if execution is None and config is not None else []
         rec = self._stream()
         if rec is not None:
             import rerun as rr
@@ -821,13 +881,12 @@ class RerunVisualizer:
             if plan is None and library is not None and result.chosen_demo is not None:
                 examples = library.replayed_segments(result.chosen_demo)
                 _log_examples(rec, t, [s.skill for s in examples], [np.asarray(s.poses, dtype=np.float64) for s in examples])
-            if config is not None and execution is None:
-                _log_checkboxes(rec, t, config)
+            _log_drawings(rec, t, drawings)
             self._note_trial(t)
         if plan is not None:
             self.log_plans(plan.plans, library.replayed_segments(plan.demo), trial=t)
         if execution is not None:
-            self.log_execution(execution, trial=t, config=config)
+            self.log_execution(execution, trial=t, config=config, task=task)
 
     def _note_trial(self, trial: str, series: bool = False) -> None:
         """Remember a logged trial for the blueprint (``series``: it has plans or execution over time)."""

@@ -1,12 +1,8 @@
 # ArUco tags seen by the head RGB-D camera, poses refined on the depth image
-# (lfud/plugins/perception/aruco.py). Object poses are tag poses (lfud/plugins/tasks/whiteboard_survey/task.py).
+# (lfud/plugins/perception/aruco.py). Object poses are tag poses (e.g. lfud/plugins/tasks/whiteboard_survey/task.py).
 _target_: lfud.plugins.perception.aruco.ArucoPerception
+tags: ???                  # the task's tag table, filled in by the app (task.tags): object -> {id: ArUco id, size: black square's side, m}
 dictionary: DICT_4X4_50
-tags:                      # object -> ArUco id and side of the tag's black square (m); as lfud.plugins.tasks.whiteboard_survey.task.TAG_IDS / TAG_SIZES
-  robot_box: {id: 0, size_m: 0.05}
-  male_box: {id: 1, size_m: 0.05}
-  female_box: {id: 2, size_m: 0.05}
-  marker_holder: {id: 3, size_m: 0.04}
 corner_refinement: SUBPIX  # NONE | SUBPIX | CONTOUR | APRILTAG (tools/results/perception.md compares them)
 detector_parameters:       # cv2.aruco.DetectorParameters fields to change (the rest: OpenCV's defaults)
   # (sic, OpenCV's spelling) default 0.3; 0.5 halves the in-plane rotation error with SUBPIX.

@@ -1,4 +1,4 @@
-# Exact tag poses from the simulator (lfud/plugins/perception/ground_truth.py).
+# Exact object poses from the simulator, whatever its backend reports (lfud/plugins/perception/ground_truth.py).
 _target_: lfud.plugins.perception.ground_truth.GroundTruthPerception
 position_noise: 0.0   # m, std of optional Gaussian noise on positions
 seed: ${seed}         # the run's seed (seed=N); perception.seed=N seeds the noise alone

@@ -1,4 +1,5 @@
-# MuJoCo PR2 whiteboard-survey simulation (lfud/plugins/robots/mujoco_backend.py).
+# MuJoCo PR2 whiteboard-survey simulation (lfud/plugins/robots/mujoco_backend.py); the app builds it with
+# the task (task=whiteboard_survey, the only task it simulates) and the PR2 of lfud/plugins/robots/descriptions/pr2.yaml.
 _target_: lfud.plugins.robots.mujoco_backend.MujocoBackend
 width: 640                 # head RGB-D camera, px (fx = fy = 525 px, Kinect-v1-like)
 height: 480

@@ -210,8 +210,9 @@ class ArucoPerception:
     """Tag poses from the head RGB-D frame: ArUco detection, IPPE-square PnP, depth-plane refinement.
 
     Args:
-        tags: the tag table, object name → ``{"id": int, "size_m": float}`` (side of the black
-            square, m); ``conf/perception/aruco.yaml`` holds the whiteboard task's.
+        tags: the tag table, object name → ``{"id": int, "size": float}`` (side of the black
+            square, m): the task's (``Task.tags``, e.g. :data:`lfud.plugins.tasks.whiteboard_survey.task.TAGS`),
+            which the app passes in (``conf/perception/aruco.yaml`` says ``tags: ???``).
         dictionary: name of a predefined ArUco dictionary (``cv2.aruco.<name>``).
         corner_refinement: ``"NONE"``, ``"SUBPIX"``, ``"CONTOUR"`` or ``"APRILTAG"``
             (``cv2.aruco.CORNER_REFINE_<name>``).
@@ -257,16 +258,16 @@ class ArucoPerception:
         if self.tag_table_ is not None and self._tag_table_source == id(self.tags):
             return self.tag_table_
         if not isinstance(self.tags, Mapping) or not self.tags:
-            raise ConfigError(f"tags must be a non-empty mapping object name -> {{id, size_m}}, got {self.tags!r}")
+            raise ConfigError(f"tags must be a non-empty mapping object name -> {{id, size}} (the task's tag table), got {self.tags!r}")
         table: dict[int, TagSpec] = {}
         for name, row in self.tags.items():
-            if not isinstance(row, Mapping) or set(row) != {"id", "size_m"}:
-                raise ConfigError(f"tags[{name!r}] must have exactly the keys 'id' and 'size_m', got {row!r}")
-            tag_id, size = row["id"], row["size_m"]
+            if not isinstance(row, Mapping) or set(row) != {"id", "size"}:
+                raise ConfigError(f"tags[{name!r}] must have exactly the keys 'id' and 'size' (m), got {row!r}")
+            tag_id, size = row["id"], row["size"]
             if isinstance(tag_id, bool) or not isinstance(tag_id, (int, np.integer)) or tag_id < 0:
                 raise ConfigError(f"tags[{name!r}]['id'] must be an int >= 0, got {tag_id!r}")
             if isinstance(size, bool) or not isinstance(size, (int, float)) or not 0 < size < 1:
-                raise ConfigError(f"tags[{name!r}]['size_m'] must be the black square's side in metres, in (0, 1), got {size!r}")
+                raise ConfigError(f"tags[{name!r}]['size'] must be the black square's side in metres, in (0, 1), got {size!r}")
             if int(tag_id) in table:
                 raise ConfigError(f"tag id {tag_id} is given to both {table[int(tag_id)].name!r} and {name!r}")
             table[int(tag_id)] = TagSpec(str(name), int(tag_id), float(size))

@@ -1,4 +1,4 @@
-"""Ground-truth perception: the backend's exact tag poses (simulation / evaluation only)."""
+"""Ground-truth perception: the backend's exact object poses (simulation / evaluation only)."""
 
 from __future__ import annotations
 
@@ -6,11 +6,11 @@ import numpy as np
 
 from lfud.errors import ConfigError
 from lfud.perception import ObjectObservation
-from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES
 
 
 class GroundTruthPerception:
-    """Reports :meth:`lfud.robot.RobotBackend.object_poses`, optionally with Gaussian noise.
+    """Reports :meth:`lfud.robot.RobotBackend.object_poses` (every object the backend has), optionally with
+    Gaussian noise.
 
     Args:
         position_noise: std (m) of isotropic noise added to each position (0 = exact).
@@ -22,17 +22,17 @@ class GroundTruthPerception:
         self.seed = seed
 
     def perceive(self, backend, frame=None) -> dict[str, ObjectObservation]:
-        """One :class:`~lfud.perception.ObjectObservation` per object (``frame`` is not needed)."""
+        """One :class:`~lfud.perception.ObjectObservation` per object of ``backend.object_poses()``, in its
+        order (``frame`` is not needed); noise is drawn object after object in that order."""
         if self.position_noise < 0:
             raise ConfigError(f"position_noise must be >= 0 m, got {self.position_noise}")
         poses = backend.object_poses()
-        missing = [n for n in OBJECT_NAMES if n not in poses]
-        if missing:
-            raise KeyError(f"backend.object_poses() lacks {missing}; expected all of {OBJECT_NAMES}")
         rng = np.random.default_rng(self.seed)
         out = {}
-        for name in OBJECT_NAMES:
-            pose = np.array(poses[name], dtype=np.float64)
+        for name, given in poses.items():
+            pose = np.array(given, dtype=np.float64)
+            if pose.shape != (7,):
+                raise ValueError(f"backend.object_poses()[{name!r}] must be a (7,) pose (x, y, z, qx, qy, qz, qw), got shape {pose.shape}")
             if self.position_noise > 0:
                 pose[:3] += rng.normal(0.0, self.position_noise, 3)
             out[name] = ObjectObservation(name=name, pose=pose, method="ground_truth", quality=1.0,

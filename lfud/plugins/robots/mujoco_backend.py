@@ -1,5 +1,12 @@
 """MuJoCo simulation of the PR2 whiteboard-survey task, implementing :class:`lfud.robot.RobotBackend`.
 
+The backend is built with its task (``MujocoBackend(task=..., **conf/robot/mujoco.yaml)``): it simulates the
+whiteboard survey (:class:`lfud.plugins.tasks.whiteboard_survey.WhiteboardSurvey`) only, in the scene of
+:mod:`lfud.plugins.tasks.whiteboard_survey.scene`, with the PR2 of its robot description
+(``lfud/plugins/robots/descriptions/pr2.yaml``: joint names, base and tool links, home pose). What only
+this task's simulation can tell goes into :attr:`lfud.robot.ExecutionLog.signals`
+(:data:`lfud.plugins.tasks.whiteboard_survey.task.SIGNALS`), which the task's success check reads.
+
 Headless rendering: importing lfud sets ``MUJOCO_GL=egl`` unless it is set (see :mod:`lfud`); set
 ``MUJOCO_GL=osmesa`` beforehand to use OSMesa instead.
 
@@ -28,9 +35,9 @@ import numpy as np
 
 from lfud.errors import ConfigError
 from lfud.geometry import compose_poses, invert_pose, matrix_to_pose
-from lfud.robot import ARM_JOINTS, CameraFrame, ExecutionLog
+from lfud.robot import CameraFrame, ExecutionLog, RobotDescription, feature
 from lfud.plugins.tasks.whiteboard_survey.sensing import SensorNoise
-from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, TaskConfiguration
+from lfud.plugins.tasks.whiteboard_survey.task import TaskConfiguration, WhiteboardSurvey
 
 from lfud.plugins.tasks.whiteboard_survey.scene import (
     GRIPPER_ON_MARKER_ANGLE,
@@ -50,12 +57,16 @@ else:
 
 
 _INK_SPACING = 0.0012  # m between ink discs along a stroke
+#: Element names of a pose vector (position m, quaternion x y z w).
+_POSE_NAMES = ("x", "y", "z", "qx", "qy", "qz", "qw")
 
 
 class MujocoBackend:
     """The simulated PR2 (left arm) in the whiteboard-survey scene.
 
     Args:
+        task: the task it simulates: a :class:`~lfud.plugins.tasks.whiteboard_survey.WhiteboardSurvey`
+            (its objects and tag table build the scene); any other task is refused with a TypeError.
         width, height: head-camera image size (px).
         gravity: Earth gravity on (robot gravity-compensated).
         control_rate_hz: rate at which :meth:`execute` consumes trajectory points (Hz).
@@ -72,6 +83,7 @@ class MujocoBackend:
 
     def __init__(
         self,
+        task: WhiteboardSurvey,
         width: int = 640,
         height: int = 480,
         gravity: bool = True,
@@ -82,6 +94,13 @@ class MujocoBackend:
         render_depth: bool = True,
         sensor_noise: dict | None = None,
     ) -> None:
+        if not isinstance(task, WhiteboardSurvey):
+            raise TypeError(f"the MuJoCo PR2 backend (robot=mujoco) simulates the whiteboard survey only (task=whiteboard_survey), "
+                            f"not the task {getattr(task, 'name', None)!r} ({type(task).__module__}.{type(task).__qualname__}); "
+                            "choose a robot backend that simulates it")
+        self.task = task
+        #: The PR2 (joints, links, home pose) of lfud/plugins/robots/descriptions/pr2.yaml.
+        self.description = RobotDescription.load("pr2")
         self.width = width
         self.height = height
         self.gravity = gravity
@@ -98,6 +117,24 @@ class MujocoBackend:
         self.config_: TaskConfiguration | None = None
         self._renderer: mujoco.Renderer | None = None
 
+    # ------------------------------------------------------------------ features
+    @property
+    def observation_features(self) -> dict[str, dict]:
+        """What it reports, LeRobot-style: ``observation.state`` (arm joints rad + gripper opening),
+        ``observation.ee_pose`` (tool pose, torso frame), the head camera's ``observation.images.head``
+        (``(H, W, 3)`` uint8) and ``observation.depth.head`` (``(H, W)`` float32 m)."""
+        return {
+            "observation.state": feature(self.description.state_names),
+            "observation.ee_pose": feature(_POSE_NAMES),
+            "observation.images.head": {"dtype": "image", "shape": (self.height, self.width, 3), "names": ["height", "width", "channels"]},
+            "observation.depth.head": {"dtype": "float32", "shape": (self.height, self.width), "names": ["height", "width"]},
+        }
+
+    @property
+    def action_features(self) -> dict[str, dict]:
+        """What :meth:`execute` takes per step: ``action`` = arm joint targets (rad) + gripper opening ``[0, 1]``."""
+        return {"action": feature(self.description.state_names)}
+
     # ------------------------------------------------------------------ set-up
     def reset(self, config: TaskConfiguration) -> None:
         """Rebuild the scene for ``config`` and put the robot at the start pose, marker in its holder."""
@@ -107,7 +144,7 @@ class MujocoBackend:
         if self.physics_timestep <= 0 or abs(1.0 / substeps - round(1.0 / substeps)) > 1e-9:
             raise ConfigError(f"physics_timestep {self.physics_timestep} s must divide the control period 1/{self.control_rate_hz} s")
         self._close_renderer()
-        self.model_, self.index_ = build_scene(config, width=self.width, height=self.height, gravity=self.gravity,
+        self.model_, self.index_ = build_scene(config, self.description, self.task.tags, width=self.width, height=self.height, gravity=self.gravity,
                                                timestep=self.physics_timestep)
         self.data_ = mujoco.MjData(self.model_)
         self.config_ = config
@@ -143,7 +180,7 @@ class MujocoBackend:
 
     # ------------------------------------------------------------------ state
     def joint_state(self) -> tuple[np.ndarray, float]:
-        """``(q (7,) rad, gripper opening in [0, 1])`` measured now."""
+        """``(q (J,) rad in the description's joint order, gripper opening in [0, 1])`` measured now."""
         self._require_reset()
         q = self.data_.qpos[self.index_.arm_qpos].copy()
         return q, self._measured_gripper()
@@ -153,7 +190,7 @@ class MujocoBackend:
         return float(np.clip(angle / GRIPPER_OPEN_ANGLE, 0.0, 1.0))
 
     def tool_pose(self) -> np.ndarray:
-        """``(7,)`` pose of ``l_gripper_tool_frame`` in the torso frame."""
+        """``(7,)`` measured pose of the description's tool link (``l_gripper_tool_frame``) in its base frame (``torso_lift_link``)."""
         self._require_reset()
         return self._torso_pose(self.data_.site_xpos[self.index_.tool_site], self.data_.site_xmat[self.index_.tool_site])
 
@@ -178,37 +215,42 @@ class MujocoBackend:
         self._require_reset()
         out = {}
         geom_to_tag = invert_pose(TAG_GEOM_IN_TAG)
-        for name in OBJECT_NAMES:
+        for name in self.task.object_names:
             g = self.index_.tag_geoms[name]
             out[name] = compose_poses(self._torso_pose(self.data_.geom_xpos[g], self.data_.geom_xmat[g]), geom_to_tag)
         return out
 
     # ------------------------------------------------------------------ execution
     def execute(self, trajectory: np.ndarray, rate_hz: float | None = None) -> ExecutionLog:
-        """Execute ``(N, 8)`` arm joint positions (rad, :data:`lfud.robot.ARM_JOINTS` order) + gripper
+        """Execute ``(N, J + 1)`` arm joint positions (rad, the description's joint order) + gripper
         opening ``[0, 1]`` at ``rate_hz`` (must equal :attr:`control_rate_hz`), starting from the current state.
 
-        Returns the :class:`lfud.robot.ExecutionLog` of measured joints, tool poses, pen–board
-        contacts, grasp and release events and tracking errors, one entry per trajectory point.
+        Returns the :class:`lfud.robot.ExecutionLog` of measured joints, tool poses, tracking errors and
+        events (grasp, release, the pen touching and leaving the board), one entry per trajectory point,
+        with the task's signals (:data:`lfud.plugins.tasks.whiteboard_survey.task.SIGNALS`): pen–board
+        contacts, the marker held, grasp and release steps, the marker's lift.
         """
         self._require_reset()
         traj = self._checked_trajectory(trajectory, rate_hz)
-        gripper_cmd = np.clip(traj[:, 7], 0.0, 1.0)
+        j = self.description.num_joints
+        gripper_cmd = np.clip(traj[:, j], 0.0, 1.0)
         controller = _JointController(self, self._hold_qpos)
-        record = _ExecutionRecord(traj.shape[0])
+        record = _ExecutionRecord(traj.shape[0], j)
         for k in range(traj.shape[0]):
-            contact_point = controller.step(traj[k, :7], self._finger_target(gripper_cmd[k]), probe=self._pen_board_contact)
+            contact_point = controller.step(traj[k, :j], self._finger_target(gripper_cmd[k]), probe=self._pen_board_contact)
             self._grasp_or_release(k, gripper_cmd[k], record)
             self._pen_contact(k, contact_point, record)
-            self._measure(k, traj[k, :7], record)
+            self._measure(k, traj[k, :j], record)
         self._hold_qpos = controller.hold_qpos()
         return record.log(self.control_rate_hz, traj)
 
     def _checked_trajectory(self, trajectory: np.ndarray, rate_hz: float | None) -> np.ndarray:
-        """``trajectory`` as a float ``(N, 8)`` array, ``N >= 1``, all finite, to be executed at this backend's rate."""
+        """``trajectory`` as a float ``(N, J + 1)`` array, ``N >= 1``, all finite, to be executed at this backend's rate."""
         traj = np.asarray(trajectory, dtype=np.float64)
-        if traj.ndim != 2 or traj.shape[1] != len(ARM_JOINTS) + 1 or traj.shape[0] == 0:
-            raise ValueError(f"trajectory must be (N, {len(ARM_JOINTS) + 1}) joint positions + gripper with N >= 1, got {traj.shape}")
+        width = self.description.num_joints + 1
+        if traj.ndim != 2 or traj.shape[1] != width or traj.shape[0] == 0:
+            raise ValueError(f"trajectory must be (N, {width}) joint positions ({', '.join(self.description.joint_names)}) + gripper "
+                             f"with N >= 1, got {traj.shape}")
         if not np.all(np.isfinite(traj)):
             raise ValueError("trajectory contains NaN or inf")
         if rate_hz is not None and abs(rate_hz - self.control_rate_hz) > 1e-9:
@@ -251,7 +293,7 @@ class MujocoBackend:
         record.in_contact = contact_point is not None
 
     def _measure(self, k: int, arm_cmd: np.ndarray, record: "_ExecutionRecord") -> None:
-        """Record the measurements after control step ``k`` (commanded arm joints ``arm_cmd`` ``(7,)``)."""
+        """Record the measurements after control step ``k`` (commanded arm joints ``arm_cmd`` ``(J,)``)."""
         d, idx = self.data_, self.index_
         record.joints[k] = d.qpos[idx.arm_qpos]
         record.gripper[k] = self._measured_gripper()
@@ -404,7 +446,7 @@ class _JointController:
         self.grip_slots = np.searchsorted(idx.robot_qpos, idx.gripper_qpos)
 
     def step(self, arm_cmd: np.ndarray, finger: float, probe) -> np.ndarray | None:
-        """One control step towards arm joints ``arm_cmd`` ``(7,)`` (linear interpolation from the last command)
+        """One control step towards arm joints ``arm_cmd`` ``(J,)`` (linear interpolation from the last command)
         and finger angle ``finger`` (rad); returns the last non-None ``probe()`` after a physics step."""
         m, d, idx = self.model, self.data, self.index
         vel = (arm_cmd - self.prev_arm) * self.rate_hz
@@ -439,8 +481,8 @@ class _JointController:
 class _ExecutionRecord:
     """What :meth:`MujocoBackend.execute` measures over ``n`` control steps, turned into an :class:`ExecutionLog` by :meth:`log`."""
 
-    def __init__(self, n: int) -> None:
-        self.joints = np.zeros((n, 7))
+    def __init__(self, n: int, num_joints: int) -> None:
+        self.joints = np.zeros((n, num_joints))
         self.gripper = np.zeros(n)
         self.tools = np.zeros((n, 7))
         self.attached = np.zeros(n, dtype=bool)
@@ -459,12 +501,14 @@ class _ExecutionRecord:
             joint_positions=self.joints,
             gripper=self.gripper,
             tool_poses=self.tools,
-            pen_contact_steps=np.asarray(self.contact_steps, dtype=np.int64),
-            pen_contact_points=np.asarray(self.contact_points, dtype=np.float64).reshape(-1, 3),
-            marker_attached=self.attached,
-            grasp_step=self.grasp_step,
-            release_steps=self.release_steps,
-            marker_lift_height=self.lift,
             tracking_error=self.err,
             events=self.events,
+            signals={
+                "pen_contact_steps": np.asarray(self.contact_steps, dtype=np.int64),
+                "pen_contact_points": np.asarray(self.contact_points, dtype=np.float64).reshape(-1, 3),
+                "marker_attached": self.attached,
+                "grasp_step": self.grasp_step,
+                "release_steps": self.release_steps,
+                "marker_lift_height": self.lift,
+            },
         )

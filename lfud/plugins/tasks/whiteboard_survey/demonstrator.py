@@ -5,27 +5,31 @@ and a gripper opening, phase by phase, with the variability a person shows: segm
 scaled by ``U(0.8, 1.25)``, via points jittered, pauses and hesitations of random length, X size
 and stroke angles varied, a low-frequency hand tremor (white noise through a 2 Hz first-order
 low-pass; off while the pen is on the board), optionally the teacher's first-contact shoulder
-twitch, and the "lift over the head" variant. The path is turned into joints by damped-least-
-squares IK on MuJoCo's own site Jacobian (``mj_jacSite``), warm-started at every 100 Hz step,
-then executed on the backend; the **measured** joints and gripper are what is recorded (as in
-kinesthetic teaching), the commanded ones become the demonstration's ``action``.
+twitch, and the "lift over the head" variant. The path is turned into joints by the project's IK
+(:class:`lfud.kinematics.ArmKinematics` of the backend's robot description, damped least squares),
+warm-started at every 100 Hz step, then executed on the backend; the **measured** joints and
+gripper are what is recorded (as in kinesthetic teaching), the commanded ones become the
+demonstration's ``action``. The demonstrator drives the backend through
+:class:`lfud.robot.RobotBackend` only; its plan (the pen-down grasp, the overhead pose) is the PR2's.
 
 Ground-truth phases (:data:`PHASE_NAMES`) are kept per step for evaluation only.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from lfud.demonstration import Demonstration
-from lfud.geometry import compose_poses, invert_pose, matrix_to_pose, transform_points
+from lfud.geometry import transform_points
+from lfud.kinematics import ArmKinematics
 from lfud.plugins.tasks.whiteboard_survey.scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder
-from lfud.robot import ARM_JOINTS
-from lfud.plugins.tasks.whiteboard_survey.task import TASK_DESCRIPTION, TaskConfiguration
+from lfud.plugins.tasks.whiteboard_survey.task import TASK_DESCRIPTION, TaskConfiguration, named_configurations
+from lfud.robot import RobotDescription
+from lfud.task import DemonstrationRequest
 
 #: Phase labels, in the index order used by ``Demonstration.true_phase``.
 PHASE_NAMES: tuple[str, ...] = ("twitch", "reach", "grasp", "lift", "move_to_box", "draw", "retract", "lift_overhead")
@@ -46,30 +50,20 @@ def minimum_jerk(s: np.ndarray) -> np.ndarray:
     return s**3 * (10 - 15 * s + 6 * s**2)
 
 
-@dataclass
-class DemonstrationSpec:
-    """One entry of a demonstration plan.
-
-    Attributes:
-        config_name: key into :func:`lfud.plugins.tasks.whiteboard_survey.task.named_configurations` (or a sampled config's name).
-        seed: seed of this demonstration's variability.
-        twitch: begin with the teacher's shoulder twitch.
-        variant: ``"draw"`` (the task) or ``"lift_overhead"`` (pick the marker up, lift it above the head).
-    """
-
-    config_name: str
-    seed: int
-    twitch: bool = False
-    variant: str = "draw"
-
-
-def default_demonstration_plan(seed: int = 0) -> list[DemonstrationSpec]:
+def default_demonstration_plan(seed: int = 0) -> list[DemonstrationRequest]:
     """The seven demonstrations of Niekum (2013): two in each of the three named configurations,
-    one "lift over the head" variant, three beginning with the shoulder twitch."""
-    configs = ("config_a", "config_a", "config_b", "config_b", "config_c", "config_c", "config_b")
+    one "lift over the head" variant, three beginning with the shoulder twitch.
+
+    Each :class:`lfud.task.DemonstrationRequest` has the named configuration, the seed ``1000 · seed + i``
+    and the options ``twitch`` (begin with the teacher's shoulder twitch) and ``variant`` (``"draw"``, the
+    task, or ``"lift_overhead"``: pick the marker up and lift it above the head).
+    """
+    configs = named_configurations()
+    names = ("config_a", "config_a", "config_b", "config_b", "config_c", "config_c", "config_b")
     variants = ("draw",) * 6 + ("lift_overhead",)
     twitches = (True, False, False, True, False, True, False)
-    return [DemonstrationSpec(c, seed * 1000 + i, t, v) for i, (c, v, t) in enumerate(zip(configs, variants, twitches))]
+    return [DemonstrationRequest(configs[c], seed * 1000 + i, {"twitch": t, "variant": v})
+            for i, (c, v, t) in enumerate(zip(names, variants, twitches))]
 
 
 @dataclass
@@ -81,7 +75,7 @@ class CartesianPlan:
         quats: ``(T, 4)`` tool orientations (x y z w).
         gripper: ``(T,)`` commanded opening in ``[0, 1]``.
         phase: ``(T,)`` int phase index into :data:`PHASE_NAMES`.
-        joint_offsets: ``(T, 7)`` joint-space additions (rad) after IK (the twitch), zeros elsewhere.
+        joint_offsets: ``(T, J)`` joint-space additions (rad) after IK (the twitch), zeros elsewhere.
     """
 
     positions: np.ndarray
@@ -131,88 +125,13 @@ class _PlanBuilder:
         return (np.array(self.pos), np.array(self.quat), np.array(self.grip), np.array(self.phase), np.array(self.tremor_on))
 
 
-class ArmIK:
-    """Damped-least-squares IK of the left tool site on the backend's MuJoCo model.
-
-    Works on its own ``MjData`` (the backend's state is never touched); the robot's other joints
-    stay at the start pose. Targets are in the torso frame.
-
-    Args:
-        model: the compiled scene (``MujocoBackend.model``).
-        index: its :class:`lfud.plugins.tasks.whiteboard_survey.scene.SceneIndex`.
-        damping: DLS damping λ (m / rad).
-        max_iterations: iterations per target.
-        tolerance: stop when position error (m) and rotation error (rad) are both below it.
-    """
-
-    def __init__(self, model: mujoco.MjModel, index, damping: float = 1e-3, max_iterations: int = 30, tolerance: float = 1e-5) -> None:
-        self.model = model
-        self.index = index
-        self.damping = damping
-        self.max_iterations = max_iterations
-        self.tolerance = tolerance
-        self._data = mujoco.MjData(model)
-        self._data.qpos[:] = index.start_qpos
-        jnt = [model.joint(n).id for n in ARM_JOINTS]
-        self._limited = model.jnt_limited[jnt].astype(bool)
-        self._low = model.jnt_range[jnt, 0]
-        self._high = model.jnt_range[jnt, 1]
-        self._world_from_torso = index.torso_in_world
-        self._jacp = np.zeros((3, model.nv))
-        self._jacr = np.zeros((3, model.nv))
-
-    def tool_pose(self, q: np.ndarray) -> np.ndarray:
-        """``(7,)`` torso-frame tool pose at arm joints ``q`` ``(7,)``."""
-        self._set(q)
-        d = self._data
-        m = np.eye(4)
-        m[:3, :3] = d.site_xmat[self.index.tool_site].reshape(3, 3)
-        m[:3, 3] = d.site_xpos[self.index.tool_site]
-        return compose_poses(invert_pose(self._world_from_torso), matrix_to_pose(m))
-
-    def _set(self, q: np.ndarray) -> None:
-        self._data.qpos[self.index.arm_qpos] = q
-        mujoco.mj_kinematics(self.model, self._data)
-        mujoco.mj_comPos(self.model, self._data)
-
-    def solve(self, position: np.ndarray, quat: np.ndarray, q_init: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """Joints reaching the torso-frame ``position`` ``(3,)`` and ``quat`` ``(4,)`` from ``q_init``.
-
-        Returns ``(q (7,), position error m, rotation error rad)`` of the last iterate.
-        """
-        target = compose_poses(self._world_from_torso, np.concatenate([position, quat]))
-        p_t = target[:3]
-        r_t = Rotation.from_quat(target[3:]).as_matrix()
-        q = np.array(q_init, dtype=np.float64)
-        dofs = self.index.arm_dof
-        lam2 = self.damping**2
-        for _ in range(self.max_iterations + 1):
-            self._set(q)
-            d = self._data
-            s = self.index.tool_site
-            e_p = p_t - d.site_xpos[s]
-            e_r = Rotation.from_matrix(r_t @ d.site_xmat[s].reshape(3, 3).T).as_rotvec()
-            ep, er = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r))
-            if ep < self.tolerance and er < self.tolerance:
-                break
-            mujoco.mj_jacSite(self.model, d, self._jacp, self._jacr, s)
-            jac = np.vstack([self._jacp[:, dofs], self._jacr[:, dofs]])
-            err = np.concatenate([e_p, e_r])
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), err)
-            q = q + dq
-            q[self._limited] = np.clip(q[self._limited], self._low[self._limited], self._high[self._limited])
-        return q, ep, er
-
-    def solve_along_line(self, position: np.ndarray, quat: np.ndarray, q_init: np.ndarray, steps: int = 50) -> tuple[np.ndarray, float, float]:
-        """Like :meth:`solve`, but walks the straight line (and slerp) from the tool pose at
-        ``q_init`` to the target in ``steps`` warm-started solves, as the demonstrator's paths do
-        (a single DLS solve from far away can stall at a joint limit)."""
-        start = self.tool_pose(q_init)
-        rots = Slerp([0.0, 1.0], Rotation.from_quat([start[3:], quat]))(np.linspace(0, 1, steps + 1)[1:]).as_quat()
-        q, ep, er = np.array(q_init, dtype=np.float64), np.inf, np.inf
-        for i, s in enumerate(np.linspace(0, 1, steps + 1)[1:]):
-            q, ep, er = self.solve(start[:3] + s * (np.asarray(position) - start[:3]), rots[i], q)
-        return q, ep, er
+@functools.cache
+def _arm_kinematics(robot: RobotDescription, damping: float, iterations: int, tolerance: float) -> ArmKinematics:
+    """The demonstrator's :class:`~lfud.kinematics.ArmKinematics` of ``robot`` (one per robot and settings):
+    constant damping ``damping`` (λ², no error-dependent part), ``iterations`` per waypoint, position and
+    rotation tolerance ``tolerance`` (m, rad)."""
+    return ArmKinematics(robot, pos_tolerance=tolerance, rot_tolerance=tolerance, max_iterations=iterations,
+                         damping=damping, error_damping=0.0)
 
 
 class ScriptedDemonstrator:
@@ -232,7 +151,10 @@ class ScriptedDemonstrator:
         pen_press_depth: planned depth (m) of the pen tip below the board surface while drawing
             (the arm really presses; the board stops the pen).
         twitch_amplitude: shoulder pan/lift bump (rad) of the twitch.
-        ik_damping, ik_iterations: IK settings.
+        ik_damping: damping λ (m/rad) of the damped-least-squares IK (:class:`lfud.kinematics.ArmKinematics`
+            with ``damping = λ²`` and no error-dependent part).
+        ik_iterations: IK iterations per waypoint at most.
+        ik_tolerance: IK position (m) and rotation (rad) tolerance.
     """
 
     def __init__(
@@ -250,6 +172,7 @@ class ScriptedDemonstrator:
         twitch_amplitude: float = 0.06,
         ik_damping: float = 1e-3,
         ik_iterations: int = 30,
+        ik_tolerance: float = 1e-5,
     ) -> None:
         self.time_scale = time_scale
         self.duration_jitter = duration_jitter
@@ -264,6 +187,11 @@ class ScriptedDemonstrator:
         self.twitch_amplitude = twitch_amplitude
         self.ik_damping = ik_damping
         self.ik_iterations = ik_iterations
+        self.ik_tolerance = ik_tolerance
+
+    def kinematics(self, robot: RobotDescription) -> ArmKinematics:
+        """The :class:`~lfud.kinematics.ArmKinematics` of ``robot`` with this demonstrator's IK settings (shared)."""
+        return _arm_kinematics(robot, float(self.ik_damping) ** 2, int(self.ik_iterations), float(self.ik_tolerance))
 
     # ------------------------------------------------------------------ planning
     def plan(self, backend, config: TaskConfiguration, rng: np.random.Generator, *, twitch: bool = False,
@@ -331,7 +259,7 @@ class ScriptedDemonstrator:
             b.hold(dur(0.6), "retract")
         pos, quat, grip, phase, tremor_on = b.build()
         pos = pos + self._tremor(len(pos), rate, rng) * tremor_on[:, None]
-        offsets = np.zeros((len(pos), 7))
+        offsets = np.zeros((len(pos), backend.description.num_joints))
         if twitch:
             # A raised-cosine bump of the shoulder (the teacher grabbing the arm), back to rest.
             n = twitch_steps
@@ -371,33 +299,47 @@ class ScriptedDemonstrator:
 
     # ------------------------------------------------------------------ IK + execution
     def joint_trajectory(self, backend, plan: CartesianPlan) -> tuple[np.ndarray, dict]:
-        """``(T, 8)`` commanded joints + gripper for ``plan`` by IK warm-started along the path."""
-        ik = ArmIK(backend.model, backend.index, damping=self.ik_damping, max_iterations=self.ik_iterations)
+        """``(T, J + 1)`` commanded joints + gripper for ``plan``: IK of :meth:`kinematics` along the path, each
+        waypoint seeded with the previous one's solution, from the backend's measured joints.
+
+        Returns the commands and ``{"ik_max_position_error": m, "ik_max_rotation_error": rad,
+        "ik_unconverged": waypoints}``; the samples of a joint-space move (``plan.info["joint_move"]``) get
+        their tool poses by forward kinematics.
+        """
+        kinematics = self.kinematics(backend.description)
+        j = kinematics.num_joints
         q, _ = backend.joint_state()
-        out = np.zeros((len(plan.positions), 8))
-        pos_err = np.zeros(len(plan.positions))
-        rot_err = np.zeros(len(plan.positions))
+        n = len(plan.positions)
+        out = np.zeros((n, j + 1))
         joint_move = plan.info.get("joint_move")
-        cartesian_end = joint_move[0] if joint_move else len(plan.positions)
-        for t in range(cartesian_end):
-            q, pos_err[t], rot_err[t] = ik.solve(plan.positions[t], plan.quats[t], q)
-            out[t, :7] = q
+        cartesian_end = joint_move[0] if joint_move else n
+        path = kinematics.inverse_path(np.column_stack([plan.positions[:cartesian_end], plan.quats[:cartesian_end]]), q)
+        out[:cartesian_end, :j] = path.q
         if joint_move:
             start, goal, n_move = joint_move
+            q = path.q[-1] if cartesian_end else q
             # Keep the roll joints (continuous) where they are; move the others by minimum jerk.
-            goal = np.where(np.array([0, 0, 0, 0, 1, 0, 1], bool), q, goal)
-            s = minimum_jerk(np.arange(1, len(plan.positions) - start + 1) / n_move)
-            out[start:, :7] = q + s[:, None] * (goal - q)
-            for t in range(start, len(plan.positions)):
-                fk = ik.tool_pose(out[t, :7])
-                plan.positions[t], plan.quats[t] = fk[:3], fk[3:]
-        out[:, :7] += plan.joint_offsets
-        out[:, 7] = plan.gripper
-        return out, {"ik_max_position_error": float(pos_err.max()), "ik_max_rotation_error": float(rot_err.max())}
+            goal = np.where(kinematics.continuous_joints, q, goal)
+            s = minimum_jerk(np.arange(1, n - start + 1) / n_move)
+            out[start:, :j] = q + s[:, None] * (goal - q)
+            fk = kinematics.forward(out[start:, :j])
+            plan.positions[start:], plan.quats[start:] = fk[:, :3], fk[:, 3:]
+        out[:, :j] += plan.joint_offsets
+        out[:, j] = plan.gripper
+        info = {"ik_max_position_error": float(path.position_error.max(initial=0.0)),
+                "ik_max_rotation_error": float(path.rotation_error.max(initial=0.0)),
+                "ik_unconverged": int(np.count_nonzero(~path.converged))}
+        return out, info
 
     def demonstrate(self, backend, config: TaskConfiguration, seed: int | np.random.Generator, *, twitch: bool = False,
                     variant: str = "draw") -> Demonstration:
-        """Reset ``backend`` to ``config``, plan, execute and record one demonstration."""
+        """Reset ``backend`` to ``config``, plan, execute and record one demonstration.
+
+        The execution log, the plan and the IK figures stay in :attr:`last_log_`, :attr:`last_plan_` and
+        :attr:`last_ik_info_`.
+        """
+        if not isinstance(config, TaskConfiguration):
+            raise TypeError(f"the whiteboard-survey demonstrator demonstrates in a whiteboard TaskConfiguration, got {type(config).__name__}")
         rng = np.random.default_rng(seed)
         backend.reset(config)
         poses = backend.object_poses()

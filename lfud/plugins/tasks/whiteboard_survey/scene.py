@@ -2,13 +2,15 @@
 
 What the scene contains (positions from a :class:`lfud.plugins.tasks.whiteboard_survey.task.TaskConfiguration`, torso frame):
 
-* the PR2 from example-robot-data's URDF (:func:`lfud.pr2.mujoco_urdf_text`), every body
-  gravity-compensated (``gravcomp = 1``) and every joint held by the backend's joint controller
-  (the left arm follows trajectories; torso, head, right arm and laser stay at :data:`START_POSE`);
+* the PR2 from its robot description (:class:`lfud.robot.RobotDescription` ``pr2``: its URDF with the
+  MuJoCo compiler block of :func:`mujoco_urdf_text`), every body gravity-compensated
+  (``gravcomp = 1``) and every joint held by the backend's joint controller (the arm of the
+  description follows trajectories from its home pose; torso, head, right arm and laser stay at
+  :data:`BODY_POSE`);
 * a table, the whiteboard lying on it, three checkbox squares drawn on the board with their
-  labels printed to their right and their ArUco tags (``DICT_4X4_50``, ids
-  :data:`lfud.plugins.tasks.whiteboard_survey.task.TAG_IDS`) one inch to their left, and the marker holder with its tag on the
-  front face;
+  labels printed to their right and their ArUco tags (``DICT_4X4_50``, ids and sizes from the
+  task's tag table, :data:`lfud.plugins.tasks.whiteboard_survey.task.TAGS`) one inch to their
+  left, and the marker holder with its tag on the front face;
 * the red marker, a free body. It is held in the holder by the weld equality
   ``marker_in_holder`` and, once grasped, in the gripper by the weld ``marker_in_gripper``
   (physics grasp by weld: finger–marker contacts are disabled, the backend toggles the welds);
@@ -31,35 +33,34 @@ from __future__ import annotations
 
 import functools
 import os
-
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import mujoco
 import numpy as np
 
 from lfud.geometry import compose_poses, wxyz_to_xyzw, xyzw_to_wxyz
-from lfud.pr2 import BASE_LINK, mujoco_urdf_text
-from lfud.robot import ARM_JOINTS, TOOL_FRAME
+from lfud.robot import RobotDescription
 from lfud.plugins.tasks.whiteboard_survey.task import (
     BOARD_HALF_SIZE,
     CHECKBOX_LABELS,
     CHECKBOX_SIDE,
-    CHECKBOX_TAG_SIZE,
     HOLDER_HALF_SIZE,
-    HOLDER_TAG_SIZE,
     OBJECT_NAMES,
     TABLE_TOP_Z,
-    TAG_IDS,
     TAG_IN_OBJECT,
     TAG_THICKNESS,
     TaskConfiguration,
 )
 
-#: Joint positions (rad, m) of the start pose. Torso up 0.25 m; head looking down-left at the
-#: work area; left arm raised to the side out of the camera's view; right arm tucked.
-START_POSE: dict[str, float] = {
+#: Joint positions (rad, m) of the robot's other joints at the start: torso up 0.25 m; head looking
+#: down-left at the work area; right arm tucked. The arm's start is the description's home (the PR2's
+#: left arm raised to the side, out of the camera's view).
+BODY_POSE: dict[str, float] = {
     "torso_lift_joint": 0.25,
     "head_pan_joint": 0.42,
     "head_tilt_joint": 0.88,
@@ -71,13 +72,6 @@ START_POSE: dict[str, float] = {
     "r_forearm_roll_joint": 0.0,
     "r_wrist_flex_joint": -0.5,
     "r_wrist_roll_joint": 0.0,
-    "l_shoulder_pan_joint": 1.7,
-    "l_shoulder_lift_joint": -0.2,
-    "l_upper_arm_roll_joint": 1.2,
-    "l_elbow_flex_joint": -1.9,
-    "l_forearm_roll_joint": 0.3,
-    "l_wrist_flex_joint": -1.0,
-    "l_wrist_roll_joint": 0.0,
 }
 #: The left-gripper finger joints (all follow ``l_gripper_l_finger_joint`` with multiplier 1 in the URDF).
 GRIPPER_JOINTS: tuple[str, ...] = (
@@ -121,6 +115,31 @@ _GROUP_ROBOT = (1, 2)
 _GROUP_ENV = (2, 5)
 _GROUP_MARKER = (4, 2)
 _GROUP_HOLDER = (8, 1)
+
+
+#: The ``<mujoco>`` compiler block a URDF needs to load as this scene's robot: ``balanceinertia`` fixes
+#: the PR2's invalid ``sensor_mount_link`` inertia; ``fusestatic=false`` keeps every link as a body, so
+#: frames such as ``l_gripper_tool_frame`` exist; ``discardvisual`` is turned off again in
+#: :func:`_robot_spec`, once the URDF is read, or the scene's non-colliding geoms (tags, ink) would be dropped.
+MUJOCO_COMPILER_BLOCK = '<mujoco><compiler strippath="false" balanceinertia="true" fusestatic="false" discardvisual="true"/></mujoco>'
+
+
+def mujoco_urdf_text(robot: RobotDescription) -> str:
+    """The robot's URDF (``package://`` URIs made absolute, :meth:`~lfud.robot.RobotDescription.source_text`)
+    with :data:`MUJOCO_COMPILER_BLOCK`, as ``mujoco.MjSpec.from_string`` reads it.
+
+    Raises:
+        ValueError: the description's source is not a URDF (this scene is built around the PR2's URDF).
+    """
+    if robot.source_format != "urdf":
+        raise ValueError(f"the whiteboard-survey scene loads its robot from a URDF; robot {robot.name!r} has a {robot.source_format} source")
+    return re.sub(r"(<robot\b[^>]*>)", r"\1" + MUJOCO_COMPILER_BLOCK, robot.source_text(), count=1)
+
+
+def start_pose(robot: RobotDescription) -> dict[str, float]:
+    """Joint positions (rad, m) of the start pose by joint name: :data:`BODY_POSE` and the arm at the
+    description's home."""
+    return {**BODY_POSE, **{name: float(q) for name, q in zip(robot.joint_names, robot.home)}}
 
 
 def kinect_fovy_degrees(height: int, focal_px: float = 525.0) -> float:
@@ -173,8 +192,8 @@ def _atomic_write_png(path: Path, img: np.ndarray) -> None:
 class SceneIndex:
     """Ids and addresses the backend needs, resolved once per compiled model."""
 
-    arm_qpos: np.ndarray  #: (7,) qpos addresses of ARM_JOINTS
-    arm_dof: np.ndarray  #: (7,) dof addresses of ARM_JOINTS
+    arm_qpos: np.ndarray  #: (J,) qpos addresses of the description's arm joints, in its order
+    arm_dof: np.ndarray  #: (J,) dof addresses of the arm joints
     gripper_qpos: np.ndarray  #: (6,) qpos addresses of GRIPPER_JOINTS
     gripper_dof: np.ndarray
     robot_qpos: np.ndarray  #: qpos addresses of every robot joint (all hinge/slide)
@@ -195,30 +214,33 @@ class SceneIndex:
     tag_geoms: dict[str, int]  #: object name -> tag geom id
     camera: int
     torso_body: int
-    torso_in_world: np.ndarray  #: (7,) pose of torso_lift_link in the world at the start pose
+    torso_in_world: np.ndarray  #: (7,) pose of the base link (torso_lift_link) in the world at the start pose
 
 
 @functools.cache
-def torso_in_world() -> np.ndarray:
-    """``(7,)`` world pose of ``torso_lift_link`` at :data:`START_POSE` (the robot base is fixed)."""
-    spec = mujoco.MjSpec.from_string(mujoco_urdf_text())
+def torso_in_world(robot: RobotDescription) -> np.ndarray:
+    """``(7,)`` world pose of the robot's base link (the PR2's ``torso_lift_link``) at :func:`start_pose`
+    (the robot base is fixed)."""
+    spec = mujoco.MjSpec.from_string(mujoco_urdf_text(robot))
     model = spec.compile()
     data = mujoco.MjData(model)
-    for name, value in START_POSE.items():
+    for name, value in start_pose(robot).items():
         data.qpos[model.joint(name).qposadr[0]] = value
     mujoco.mj_kinematics(model, data)
-    body = data.body(BASE_LINK)
+    body = data.body(robot.base_link)
     return np.concatenate([body.xpos, wxyz_to_xyzw(body.xquat)])
 
 
-def _to_world(pose_torso: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _to_world(robot: RobotDescription, pose_torso: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(pos (3,), quat wxyz (4,))`` in the world of a torso-frame pose ``(7,)``."""
-    world = compose_poses(torso_in_world(), pose_torso)
+    world = compose_poses(torso_in_world(robot), pose_torso)
     return world[:3], xyzw_to_wxyz(world[3:])
 
 
 def build_scene(
     config: TaskConfiguration,
+    robot: RobotDescription,
+    tags: Mapping[str, Mapping[str, Any]],
     *,
     width: int = 640,
     height: int = 480,
@@ -229,32 +251,50 @@ def build_scene(
 
     Args:
         config: where board, checkboxes and holder are (torso frame).
+        robot: the PR2's description (its URDF, base and tool links, arm joints and home).
+        tags: the task's tag table, object name -> ``{"id": ArUco DICT_4X4_50 id, "size": black square's side (m)}``
+            (:attr:`lfud.plugins.tasks.whiteboard_survey.task.WhiteboardSurvey.tags`).
         width, height: head-camera image size (px); also the offscreen buffer size (at least 640×480).
         gravity: Earth gravity on (the robot is gravity-compensated; a released marker falls).
         timestep: physics step (s).
     Returns:
         The compiled model and the :class:`SceneIndex` of its named parts.
     """
-    spec = _robot_spec(width=width, height=height, gravity=gravity, timestep=timestep)
+    tags = _check_tags(tags)
+    spec = _robot_spec(robot, width=width, height=height, gravity=gravity, timestep=timestep)
     world = spec.worldbody
     _add_room(spec)
-    _add_table(world)
-    _add_board(world, config)
-    _add_tag_materials(spec)
-    tag_geom_names = _add_checkboxes(spec, config) | _add_holder(world, config)  # object name -> its tag's geom
-    _add_marker(world, config)
+    _add_table(robot, world)
+    _add_board(robot, world, config)
+    _add_tag_materials(spec, tags)
+    tag_geom_names = _add_checkboxes(robot, spec, config, tags) | _add_holder(robot, world, config, tags)  # object name -> its tag's geom
+    _add_marker(robot, world, config)
     _add_ink_discs(world)
-    _add_tool_site_and_camera(spec, height)
-    _add_marker_welds(spec, timestep)
+    _add_tool_site_and_camera(robot, spec, height)
+    _add_marker_welds(robot, spec, timestep)
     model = spec.compile()
     model.light_castshadow[:] = 0
-    return model, _index(model, tag_geom_names)
+    return model, _index(robot, model, tag_geom_names)
 
 
-def _robot_spec(*, width: int, height: int, gravity: bool, timestep: float) -> mujoco.MjSpec:
+def _check_tags(tags: Mapping[str, Mapping[str, Any]]) -> dict[str, tuple[int, float]]:
+    """``(id, size)`` of every object's tag, from the tag table (one row per object of :data:`OBJECT_NAMES`)."""
+    missing = [name for name in OBJECT_NAMES if name not in tags]
+    if missing:
+        raise ValueError(f"the tag table lacks {missing}; every object of {OBJECT_NAMES} carries a tag")
+    out = {}
+    for name in OBJECT_NAMES:
+        row = tags[name]
+        if not isinstance(row, Mapping) or not {"id", "size"} <= set(row):
+            raise ValueError(f"tags[{name!r}] must have 'id' and 'size' (m), got {row!r}")
+        out[name] = (int(row["id"]), float(row["size"]))
+    return out
+
+
+def _robot_spec(robot: RobotDescription, *, width: int, height: int, gravity: bool, timestep: float) -> mujoco.MjSpec:
     """The PR2 from its URDF with the scene's options: every body gravity-compensated, every geom in the robot's
     collision group, no URDF gripper equalities."""
-    spec = mujoco.MjSpec.from_string(mujoco_urdf_text())
+    spec = mujoco.MjSpec.from_string(mujoco_urdf_text(robot))
     spec.compiler.discardvisual = False  # else the non-colliding tag/ink geoms are dropped
     spec.option.timestep = timestep
     spec.option.gravity = [0.0, 0.0, -9.81] if gravity else [0.0, 0.0, 0.0]
@@ -290,9 +330,9 @@ def _add_room(spec: mujoco.MjSpec) -> None:
                    contype=_GROUP_ENV[0], conaffinity=_GROUP_ENV[1])
 
 
-def _add_table(world: mujoco.MjsBody) -> None:
+def _add_table(robot: RobotDescription, world: mujoco.MjsBody) -> None:
     """The table, its top surface at :data:`lfud.plugins.tasks.whiteboard_survey.task.TABLE_TOP_Z` in the torso frame."""
-    top_pos, _ = _to_world(np.array([*_TABLE_CENTER_XY_TORSO, TABLE_TOP_Z, 0, 0, 0, 1.0]))
+    top_pos, _ = _to_world(robot, np.array([*_TABLE_CENTER_XY_TORSO, TABLE_TOP_Z, 0, 0, 0, 1.0]))
     table = world.add_body(name="table", pos=top_pos)
     table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(_TABLE_HALF), pos=[0, 0, -_TABLE_HALF[2]],
                    rgba=[0.55, 0.38, 0.22, 1], contype=_GROUP_ENV[0], conaffinity=_GROUP_ENV[1])
@@ -304,9 +344,9 @@ def _add_table(world: mujoco.MjsBody) -> None:
                            rgba=[0.4, 0.28, 0.16, 1], contype=0, conaffinity=0)
 
 
-def _add_board(world: mujoco.MjsBody, config: TaskConfiguration) -> None:
+def _add_board(robot: RobotDescription, world: mujoco.MjsBody, config: TaskConfiguration) -> None:
     """The whiteboard and its frame; body frame = board pose (centre of the writing surface)."""
-    pos, quat = _to_world(config.board_pose)
+    pos, quat = _to_world(robot, config.board_pose)
     board = world.add_body(name="whiteboard", pos=pos, quat=quat)
     board.add_geom(name="board", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(BOARD_HALF_SIZE), pos=[0, 0, -BOARD_HALF_SIZE[2]],
                    rgba=[0.97, 0.97, 0.97, 1], contype=_GROUP_ENV[0], conaffinity=_GROUP_ENV[1], priority=1,
@@ -319,15 +359,16 @@ def _add_board(world: mujoco.MjsBody, config: TaskConfiguration) -> None:
                            rgba=[0.6, 0.6, 0.65, 1], contype=0, conaffinity=0)
 
 
-def _add_tag_materials(spec: mujoco.MjSpec) -> None:
+def _add_tag_materials(spec: mujoco.MjSpec, tags: dict[str, tuple[int, float]]) -> None:
     """A texture and a material ``tag<id>`` per object's ArUco tag."""
     for obj in OBJECT_NAMES:
-        tid = TAG_IDS[obj]
+        tid = tags[obj][0]
         spec.add_texture(name=f"tag{tid}", type=mujoco.mjtTexture.mjTEXTURE_2D, file=str(tag_texture_file(tid)))
         spec.add_material(name=f"tag{tid}", textures=["", f"tag{tid}"], specular=0.0, shininess=0.0, reflectance=0.0)
 
 
-def _add_checkboxes(spec: mujoco.MjSpec, config: TaskConfiguration) -> dict[str, str]:
+def _add_checkboxes(robot: RobotDescription, spec: mujoco.MjSpec, config: TaskConfiguration,
+                    tags: dict[str, tuple[int, float]]) -> dict[str, str]:
     """The checkbox squares drawn on the board, each with its tag and its label (texture and material added here).
     Returns the tag geoms' names (object name -> geom name)."""
     world = spec.worldbody
@@ -335,7 +376,7 @@ def _add_checkboxes(spec: mujoco.MjSpec, config: TaskConfiguration) -> dict[str,
     line_half = 0.001
     for label in CHECKBOX_LABELS:
         box_pose = config.checkbox_poses[label]
-        pos, quat = _to_world(box_pose)
+        pos, quat = _to_world(robot, box_pose)
         box = world.add_body(name=f"{label}_box", pos=pos, quat=quat)
         half = CHECKBOX_SIDE / 2
         for ex, ey, hx, hy in ((half, 0, line_half, half + line_half), (0, half, half + line_half, line_half)):
@@ -344,11 +385,12 @@ def _add_checkboxes(spec: mujoco.MjSpec, config: TaskConfiguration) -> dict[str,
                              rgba=[0.05, 0.05, 0.05, 1], contype=0, conaffinity=0)
         obj = f"{label}_box"
         tag = TAG_IN_OBJECT[obj]
-        face = CHECKBOX_TAG_SIZE * 1.5
+        tag_id, size = tags[obj]
+        face = size * 1.5  # the printed face: black square + quiet zone (tag_texture_file)
         tag_geom_names[obj] = f"{obj}_tag"
         geom_pose = compose_poses(tag, TAG_GEOM_IN_TAG)
         box.add_geom(name=f"{obj}_tag", type=mujoco.mjtGeom.mjGEOM_BOX, size=[face / 2, face / 2, TAG_THICKNESS / 2],
-                     pos=geom_pose[:3], quat=xyzw_to_wxyz(geom_pose[3:]), material=f"tag{TAG_IDS[obj]}", contype=0, conaffinity=0)
+                     pos=geom_pose[:3], quat=xyzw_to_wxyz(geom_pose[3:]), material=f"tag{tag_id}", contype=0, conaffinity=0)
         spec.add_texture(name=f"label_{label}", type=mujoco.mjtTexture.mjTEXTURE_2D, file=str(label_texture_file(label)))
         spec.add_material(name=f"label_{label}", textures=["", f"label_{label}"], specular=0.0, shininess=0.0)
         # Label printed to the box's right (-y), readable from the robot: image x along -y, image up along +x.
@@ -358,10 +400,11 @@ def _add_checkboxes(spec: mujoco.MjSpec, config: TaskConfiguration) -> dict[str,
     return tag_geom_names
 
 
-def _add_holder(world: mujoco.MjsBody, config: TaskConfiguration) -> dict[str, str]:
+def _add_holder(robot: RobotDescription, world: mujoco.MjsBody, config: TaskConfiguration,
+                tags: dict[str, tuple[int, float]]) -> dict[str, str]:
     """The marker holder with its tag on the front face; body frame at the base centre, the marker sits in a
     (visual) hole through its top. Returns its tag geom's name (object name -> geom name)."""
-    pos, quat = _to_world(config.holder_pose)
+    pos, quat = _to_world(robot, config.holder_pose)
     holder = world.add_body(name="marker_holder", pos=pos, quat=quat)
     hx, hy, hz = HOLDER_HALF_SIZE
     holder.add_geom(name="holder", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz], pos=[0, 0, hz],
@@ -369,19 +412,20 @@ def _add_holder(world: mujoco.MjsBody, config: TaskConfiguration) -> dict[str, s
     holder.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[MARKER_RADIUS + 0.003, 0.0005], pos=[0, 0, 2 * hz + 0.0005],
                     rgba=[0.05, 0.05, 0.08, 1], contype=0, conaffinity=0)
     tag = TAG_IN_OBJECT["marker_holder"]
-    face = HOLDER_TAG_SIZE * 1.5
+    tag_id, size = tags["marker_holder"]
+    face = size * 1.5
     geom_pose = compose_poses(tag, TAG_GEOM_IN_TAG)
     holder.add_geom(name="marker_holder_tag", type=mujoco.mjtGeom.mjGEOM_BOX, size=[face / 2, face / 2, TAG_THICKNESS / 2],
-                    pos=geom_pose[:3], quat=xyzw_to_wxyz(geom_pose[3:]), material=f"tag{TAG_IDS['marker_holder']}",
+                    pos=geom_pose[:3], quat=xyzw_to_wxyz(geom_pose[3:]), material=f"tag{tag_id}",
                     contype=0, conaffinity=0)
     return {"marker_holder": "marker_holder_tag"}
 
 
-def _add_marker(world: mujoco.MjsBody, config: TaskConfiguration) -> None:
+def _add_marker(robot: RobotDescription, world: mujoco.MjsBody, config: TaskConfiguration) -> None:
     """The marker, a free body resting in its holder: body frame at the barrel centre, z along the barrel
     towards the cap (tip at -L/2)."""
     marker_pose = compose_poses(config.holder_pose, marker_rest_in_holder())
-    pos, quat = _to_world(marker_pose)
+    pos, quat = _to_world(robot, marker_pose)
     marker = world.add_body(name="marker", pos=pos, quat=quat)
     marker.add_freejoint(name="marker_free")
     half_len = MARKER_LENGTH / 2
@@ -413,20 +457,20 @@ def _add_ink_discs(world: mujoco.MjsBody) -> None:
                      rgba=[0.8, 0.02, 0.02, 1], contype=0, conaffinity=0)
 
 
-def _add_tool_site_and_camera(spec: mujoco.MjSpec, height: int) -> None:
+def _add_tool_site_and_camera(robot: RobotDescription, spec: mujoco.MjSpec, height: int) -> None:
     """The ``tool`` site on the tool frame and the head RGB-D camera ``head_rgbd``."""
-    spec.body(TOOL_FRAME).add_site(name="tool")
+    spec.body(robot.tool_link).add_site(name="tool")
     # Optical frame: z forward, y down; a MuJoCo camera looks along -z with y up, hence the 180° about x.
     # Mounted HEAD_CAMERA_FORWARD ahead of the stereo frame (like a Kinect on the head) so the head shell stays out of view.
     spec.body("wide_stereo_optical_frame").add_camera(name="head_rgbd", pos=[0, 0, HEAD_CAMERA_FORWARD], quat=[0, 1, 0, 0],
                                                        fovy=kinect_fovy_degrees(height))
 
 
-def _add_marker_welds(spec: mujoco.MjSpec, timestep: float) -> None:
+def _add_marker_welds(robot: RobotDescription, spec: mujoco.MjSpec, timestep: float) -> None:
     """The welds holding the marker in its holder (active) and in the gripper (switched on at a grasp)."""
     # Weld data: anchor (3, on body2) = 0, relpose of body2 in body1 computed by the compiler at
     # the build pose (holder) or set by the backend at the grasp (gripper).
-    for name, body1, active in (("marker_in_holder", "marker_holder", True), ("marker_in_gripper", TOOL_FRAME, False)):
+    for name, body1, active in (("marker_in_holder", "marker_holder", True), ("marker_in_gripper", robot.tool_link, False)):
         eq = spec.add_equality(name=name, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
                                name1=body1, name2="marker", active=active)
         eq.data = np.zeros_like(np.asarray(eq.data))
@@ -437,13 +481,13 @@ def _add_marker_welds(spec: mujoco.MjSpec, timestep: float) -> None:
         eq.solimp = [0.99, 0.999, 0.001, 0.5, 2.0]
 
 
-def start_qpos(model: mujoco.MjModel) -> np.ndarray:
-    """``(nq,)`` the start state: :data:`START_POSE`, gripper open, marker in its holder.
+def start_qpos(robot: RobotDescription, model: mujoco.MjModel) -> np.ndarray:
+    """``(nq,)`` the start state: :func:`start_pose`, gripper open, marker in its holder.
 
     (``qpos0`` itself must stay the URDF reference, since MuJoCo measures hinge angles from it.)
     """
     qpos = model.qpos0.copy()
-    for name, value in START_POSE.items():
+    for name, value in start_pose(robot).items():
         qpos[model.joint(name).qposadr[0]] = value
     for name in GRIPPER_JOINTS:
         qpos[model.joint(name).qposadr[0]] = GRIPPER_OPEN_ANGLE
@@ -462,7 +506,7 @@ def marker_grasp_point_in_holder() -> np.ndarray:
     return rest[:3] + np.array([0.0, 0.0, MARKER_LENGTH / 2 - MARKER_GRASP_BELOW_TOP])
 
 
-def _index(model: mujoco.MjModel, tag_geom_names: dict[str, str]) -> SceneIndex:
+def _index(robot: RobotDescription, model: mujoco.MjModel, tag_geom_names: dict[str, str]) -> SceneIndex:
     def jnt(name):
         return model.joint(name)
 
@@ -471,17 +515,17 @@ def _index(model: mujoco.MjModel, tag_geom_names: dict[str, str]) -> SceneIndex:
                     and int(model.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))]
     marker_joint = jnt("marker_free")
     return SceneIndex(
-        arm_qpos=np.array([jnt(n).qposadr[0] for n in ARM_JOINTS]),
-        arm_dof=np.array([jnt(n).dofadr[0] for n in ARM_JOINTS]),
+        arm_qpos=np.array([jnt(n).qposadr[0] for n in robot.joint_names]),
+        arm_dof=np.array([jnt(n).dofadr[0] for n in robot.joint_names]),
         gripper_qpos=np.array([jnt(n).qposadr[0] for n in GRIPPER_JOINTS]),
         gripper_dof=np.array([jnt(n).dofadr[0] for n in GRIPPER_JOINTS]),
         robot_qpos=model.jnt_qposadr[robot_joints].copy(),
         robot_dof=model.jnt_dofadr[robot_joints].copy(),
-        start_qpos=start_qpos(model),
+        start_qpos=start_qpos(robot, model),
         marker_qpos=int(marker_joint.qposadr[0]),
         marker_dof=int(marker_joint.dofadr[0]),
         marker_body=model.body("marker").id,
-        tool_body=model.body(TOOL_FRAME).id,
+        tool_body=model.body(robot.tool_link).id,
         tool_site=model.site("tool").id,
         pen_tip_site=model.site("pen_tip").id,
         grasp_site=model.site("marker_grasp").id,
@@ -492,6 +536,6 @@ def _index(model: mujoco.MjModel, tag_geom_names: dict[str, str]) -> SceneIndex:
         ink_geoms=np.array([model.geom(f"ink{i}").id for i in range(NUM_INK_DOTS)]),
         tag_geoms={obj: model.geom(name).id for obj, name in tag_geom_names.items()},
         camera=model.camera("head_rgbd").id,
-        torso_body=model.body(BASE_LINK).id,
-        torso_in_world=torso_in_world(),
+        torso_body=model.body(robot.base_link).id,
+        torso_in_world=torso_in_world(robot),
     )

@@ -1,4 +1,5 @@
-"""The whiteboard-survey task (Niekum 2013): task configurations, object names, success check.
+"""The whiteboard-survey task (Niekum 2013): configurations, objects and their tags, the success check, and
+the task plugin :class:`WhiteboardSurvey` that gives them to the pipeline (:class:`lfud.task.Task`).
 
 The robot picks a red marker out of its holder and draws an X in the checkbox labelled
 "robot" on a survey form lying on a whiteboard, ignoring the "male" and "female" boxes.
@@ -26,6 +27,7 @@ out of the tag face). :data:`TAG_IN_OBJECT` gives each tag's fixed pose in its o
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,14 +35,12 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from lfud.geometry import compose_poses, invert_pose, relative_pose, transform_points
+from lfud.task import DemonstrationRequest, SuccessReport
 
 #: The tagged objects, in the order used everywhere (datasets, perception, frame inference).
 OBJECT_NAMES: tuple[str, ...] = ("robot_box", "male_box", "female_box", "marker_holder")
 #: The checkbox labels printed on the survey form; ``"<label>_box"`` is the object name.
 CHECKBOX_LABELS: tuple[str, ...] = ("robot", "male", "female")
-#: ArUco ``DICT_4X4_50`` id of each object's tag.
-TAG_IDS: dict[str, int] = {"robot_box": 0, "male_box": 1, "female_box": 2, "marker_holder": 3}
-
 #: Task string stored with every demonstration.
 TASK_DESCRIPTION = "Pick the red marker out of its holder and draw an X in the checkbox labelled 'robot'."
 
@@ -75,10 +75,14 @@ TAG_IN_OBJECT: dict[str, np.ndarray] = {
     **{f"{label}_box": np.array([0.0, _BOX_TAG_OFFSET_Y, TAG_THICKNESS, *_BOX_TAG_QUAT]) for label in CHECKBOX_LABELS},
     "marker_holder": np.array([-HOLDER_HALF_SIZE[0] - TAG_THICKNESS, 0.0, HOLDER_HALF_SIZE[2], *_HOLDER_TAG_QUAT]),
 }
-#: Side of each object's tag black square (m), as perception needs it.
-TAG_SIZES: dict[str, float] = {
-    **{f"{label}_box": CHECKBOX_TAG_SIZE for label in CHECKBOX_LABELS},
-    "marker_holder": HOLDER_TAG_SIZE,
+#: The tag table, the only place tag ids are written: each object's ArUco ``DICT_4X4_50`` id and the
+#: side (m) of its tag's black square. The scene prints these tags; perception is given this table
+#: (:attr:`WhiteboardSurvey.tags`) to find them.
+TAGS: dict[str, dict[str, Any]] = {
+    "robot_box": {"id": 0, "size": CHECKBOX_TAG_SIZE},
+    "male_box": {"id": 1, "size": CHECKBOX_TAG_SIZE},
+    "female_box": {"id": 2, "size": CHECKBOX_TAG_SIZE},
+    "marker_holder": {"id": 3, "size": HOLDER_TAG_SIZE},
 }
 
 
@@ -295,22 +299,6 @@ def named_configurations() -> dict[str, TaskConfiguration]:
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass
-class SuccessReport:
-    """Outcome of :func:`check_success`.
-
-    Attributes:
-        success: the task was done.
-        reason: one sentence saying why (the first failed condition, or what succeeded).
-        details: measured facts: ``strokes`` (per stroke: start/end step, length m, box it lies
-            in), ``grasp_step``, ``first_contact_step``, ``contacts_per_box``, ...
-    """
-
-    success: bool
-    reason: str
-    details: dict[str, Any] = field(default_factory=dict)
-
-
 def box_of_point(config: TaskConfiguration, point: np.ndarray, margin: float = 0.0) -> str | None:
     """Label of the checkbox whose square (shrunk by ``margin``) contains the board point ``(3,)``."""
     half = CHECKBOX_SIDE / 2 - margin
@@ -364,13 +352,44 @@ def extract_strokes(contact_steps: np.ndarray, max_gap_steps: int = 3) -> list[t
     return list(zip(starts.tolist(), ends.tolist()))
 
 
+#: The signals of :attr:`lfud.robot.ExecutionLog.signals` the success check reads (what a backend that
+#: simulates the whiteboard survey reports, :class:`lfud.plugins.robots.mujoco_backend.MujocoBackend`):
+#: ``pen_contact_steps`` ``(K,)`` int control steps with pen-tip–board contact, ``pen_contact_points``
+#: ``(K, 3)`` the contact positions (m, torso frame), ``marker_attached`` ``(N,)`` bool the marker is held
+#: by the gripper after each step, ``grasp_step`` int the first grasp (-1: none), ``release_steps`` list of
+#: int, ``marker_lift_height`` float the marker's highest rise above its rest height (m).
+SIGNALS: tuple[str, ...] = ("pen_contact_steps", "pen_contact_points", "marker_attached", "grasp_step", "release_steps",
+                            "marker_lift_height")
+
+
+def execution_signals(log: Any) -> dict[str, Any]:
+    """The :data:`SIGNALS` of an :class:`lfud.robot.ExecutionLog`, as arrays and numbers.
+
+    Raises:
+        ValueError: ``log.signals`` lacks one (a backend that does not simulate the whiteboard survey).
+    """
+    signals = getattr(log, "signals", None)
+    missing = [name for name in SIGNALS if not isinstance(signals, dict) or name not in signals]
+    if missing:
+        raise ValueError(f"the execution log's signals lack {missing} (has {sorted(signals or {})}): the whiteboard survey is "
+                       "judged from the pen contacts and the marker a backend that simulates it reports (robot=mujoco)")
+    return {
+        "pen_contact_steps": np.asarray(signals["pen_contact_steps"], dtype=np.int64).reshape(-1),
+        "pen_contact_points": np.asarray(signals["pen_contact_points"], dtype=np.float64).reshape(-1, 3),
+        "marker_attached": np.asarray(signals["marker_attached"], dtype=bool).reshape(-1),
+        "grasp_step": int(signals["grasp_step"]),
+        "release_steps": [int(k) for k in signals["release_steps"]],
+        "marker_lift_height": float(signals["marker_lift_height"]),
+    }
+
+
 def check_success(log: Any, config: TaskConfiguration, *, min_stroke_length: float = 0.015) -> SuccessReport:
     """Did the execution in ``log`` draw an X in the "robot" box after picking up the marker?
 
-    Judged from what the simulation recorded (``log`` is an :class:`lfud.robot.ExecutionLog`),
-    never from the plan. Conditions, checked in this order:
+    Judged from what the simulation recorded (``log`` is an :class:`lfud.robot.ExecutionLog`, its
+    :data:`SIGNALS` in ``log.signals``), never from the plan. Conditions, checked in this order:
 
-    1. the marker was grasped (``log.grasp_step >= 0``) and lifted out of its holder;
+    1. the marker was grasped (``grasp_step >= 0``) and lifted out of its holder (0.05 m);
     2. the pen touched the board only after the grasp, while held;
     3. no pen contact point lies inside the "male" or "female" box;
     4. at least two strokes of length >= ``min_stroke_length`` (m) lie entirely inside the
@@ -379,20 +398,22 @@ def check_success(log: Any, config: TaskConfiguration, *, min_stroke_length: flo
     A stroke is a run of control steps with pen–board contact (gaps of up to 3 steps bridged);
     its points are the recorded contact positions (torso frame).
     """
-    details: dict[str, Any] = {"grasp_step": int(log.grasp_step), "lift_height": float(log.marker_lift_height)}
-    contact_steps = np.asarray(log.pen_contact_steps, dtype=np.int64)
-    points = np.asarray(log.pen_contact_points, dtype=np.float64).reshape(-1, 3)
+    signals = execution_signals(log)
+    grasp_step, lift = signals["grasp_step"], signals["marker_lift_height"]
+    details: dict[str, Any] = {"grasp_step": grasp_step, "lift_height": lift}
+    contact_steps = signals["pen_contact_steps"]
+    points = signals["pen_contact_points"]
     details["num_contacts"] = int(contact_steps.size)
-    if log.grasp_step < 0:
+    if grasp_step < 0:
         return SuccessReport(False, "the marker was never grasped", details)
-    if log.marker_lift_height < 0.05:
-        return SuccessReport(False, f"the marker was lifted only {log.marker_lift_height:.3f} m out of its holder (< 0.05 m)", details)
+    if lift < 0.05:
+        return SuccessReport(False, f"the marker was lifted only {lift:.3f} m out of its holder (< 0.05 m)", details)
     if contact_steps.size == 0:
         return SuccessReport(False, "the pen never touched the board", details)
     details["first_contact_step"] = int(contact_steps[0])
-    if contact_steps[0] < log.grasp_step:
+    if contact_steps[0] < grasp_step:
         return SuccessReport(False, "the pen touched the board before the marker was picked up", details)
-    held = np.asarray(log.marker_attached, dtype=bool)
+    held = signals["marker_attached"]
     if not np.all(held[contact_steps]):
         return SuccessReport(False, "the pen touched the board while not held by the gripper", details)
     labels = [box_of_point(config, p) for p in points]
@@ -426,3 +447,157 @@ def check_success(log: Any, config: TaskConfiguration, *, min_stroke_length: flo
             if _polylines_cross(a["points_board_xy"], b["points_board_xy"]):
                 return SuccessReport(True, "the marker was picked up and an X was drawn inside the 'robot' box", details)
     return SuccessReport(False, "strokes inside the 'robot' box do not cross (no X)", details)
+
+
+# --------------------------------------------------------------------------------------------
+# The task plugin
+# --------------------------------------------------------------------------------------------
+
+#: Colours (RGB) of what :meth:`WhiteboardSurvey.scene_geometry` draws.
+_ROBOT_BOX_COLOR = (0, 170, 0)
+_OTHER_BOX_COLOR = (120, 120, 120)
+_CONTACT_IN_ROBOT_BOX = (0, 170, 0)
+_CONTACT_OUTSIDE = (220, 0, 0)
+_CONTACT_UNKNOWN = (255, 140, 0)
+
+
+class WhiteboardSurvey:
+    """The whiteboard survey as a task plugin (:class:`lfud.task.Task`; ``conf/task/whiteboard_survey.yaml``).
+
+    Performed by the PR2 in the MuJoCo scene of :mod:`lfud.plugins.tasks.whiteboard_survey.scene`
+    (``robot=mujoco``); judged by :func:`check_success` from the signals that backend reports.
+
+    Args:
+        min_stroke_length: shortest stroke (m) inside the "robot" box that counts towards the X.
+        demonstrator: settings of the scripted demonstrator
+            (:class:`lfud.plugins.tasks.whiteboard_survey.demonstrator.ScriptedDemonstrator`'s constructor
+            arguments, e.g. ``{"time_scale": 0.8}``); ``None``: its defaults.
+    """
+
+    name = "whiteboard_survey"
+    description = TASK_DESCRIPTION
+
+    def __init__(self, min_stroke_length: float = 0.015, demonstrator: dict[str, Any] | None = None) -> None:
+        self.min_stroke_length = min_stroke_length
+        self.demonstrator = demonstrator
+        self._demonstrator: Any = None
+        self._demonstrator_settings: dict[str, Any] | None = None
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        """:data:`OBJECT_NAMES`: the three checkboxes and the marker holder (their tags' poses are the frames)."""
+        return OBJECT_NAMES
+
+    @property
+    def tags(self) -> dict[str, dict[str, Any]]:
+        """The tag table :data:`TAGS` (a copy): object name -> ``{"id": ArUco DICT_4X4_50 id, "size": black square's side (m)}``."""
+        return {name: dict(row) for name, row in TAGS.items()}
+
+    # ------------------------------------------------------------------ configurations
+    def sample_configuration(self, seed: int) -> TaskConfiguration:
+        """:func:`sample_configuration` of ``seed`` (named ``"sampled_<seed>"``)."""
+        return sample_configuration(int(seed))
+
+    def named_configurations(self) -> dict[str, TaskConfiguration]:
+        """:func:`named_configurations`: the three configurations the paper's demonstrations are recorded in."""
+        return named_configurations()
+
+    # ------------------------------------------------------------------ judging
+    def check_success(self, log: Any, config: TaskConfiguration) -> SuccessReport:
+        """:func:`check_success` with this task's ``min_stroke_length``."""
+        if not isinstance(config, TaskConfiguration):
+            raise TypeError(f"the whiteboard survey judges a whiteboard TaskConfiguration, got {type(config).__name__}")
+        return check_success(log, config, min_stroke_length=self.min_stroke_length)
+
+    def execution_summary(self, log: Any) -> dict[str, Any]:
+        """``grasp_step`` (-1: never), ``releases`` (count), ``contacts`` (pen–board contact steps) and
+        ``lift_height`` (m) of an execution, from its :data:`SIGNALS`."""
+        signals = execution_signals(log)
+        return {"grasp_step": signals["grasp_step"], "releases": len(signals["release_steps"]),
+                "contacts": int(signals["pen_contact_steps"].size), "lift_height": signals["marker_lift_height"]}
+
+    # ------------------------------------------------------------------ demonstrations
+    def demonstration_plan(self, seed: int) -> list[DemonstrationRequest]:
+        """The seven demonstrations of Niekum (2013) for ``seed``
+        (:func:`lfud.plugins.tasks.whiteboard_survey.demonstrator.default_demonstration_plan`)."""
+        from lfud.plugins.tasks.whiteboard_survey.demonstrator import default_demonstration_plan
+
+        return default_demonstration_plan(int(seed))
+
+    def demonstrate(self, backend: Any, request: DemonstrationRequest) -> Any:
+        """Record ``request`` on ``backend`` with the scripted demonstrator; the
+        :class:`lfud.demonstration.Demonstration` (its object poses the simulator's, at the start).
+
+        ``request.options``: ``twitch`` (bool, begin with the teacher's shoulder twitch) and ``variant``
+        (``"draw"``, the task, or ``"lift_overhead"``: pick the marker up and lift it above the head).
+
+        Raises:
+            DemonstrationFailed: a ``"draw"`` demonstration failed the success check, or a ``"lift_overhead"``
+                one did not pick the marker up (lift it 0.05 m).
+        """
+        from lfud.task import DemonstrationFailed
+
+        options = dict(request.options)
+        unknown = sorted(set(options) - {"twitch", "variant"})
+        if unknown:
+            raise ValueError(f"demonstration options {unknown} are not whiteboard-survey options; expected twitch, variant")
+        demonstrator = self.scripted_demonstrator()
+        demo = demonstrator.demonstrate(backend, request.config, request.seed, **options)
+        log = demonstrator.last_log_
+        if options.get("variant", "draw") == "draw":
+            report = self.check_success(log, request.config)
+            if not report.success:
+                raise DemonstrationFailed(f"demonstration in {request.config.name} (seed {request.seed}) failed: {report.reason}")
+        else:
+            signals = execution_signals(log)
+            if signals["grasp_step"] < 0 or signals["marker_lift_height"] < 0.05:
+                raise DemonstrationFailed(f"demonstration in {request.config.name} (seed {request.seed}, {options['variant']}) "
+                                          f"did not pick the marker up (lifted {signals['marker_lift_height']:.3f} m)")
+        return demo
+
+    def scripted_demonstrator(self) -> Any:
+        """The :class:`~lfud.plugins.tasks.whiteboard_survey.demonstrator.ScriptedDemonstrator` with the
+        :attr:`demonstrator` settings (built on first use, again after the settings change).
+
+        Raises:
+            ConfigError: a setting it does not have (named ``task.demonstrator.<name>``, with the closest
+                one), or of the wrong type.
+        """
+        from lfud.errors import ConfigError, check_option_types
+        from lfud.plugins.tasks.whiteboard_survey.demonstrator import ScriptedDemonstrator
+
+        settings = dict(self.demonstrator or {})
+        if self._demonstrator is None or settings != self._demonstrator_settings:
+            if self.demonstrator is not None and not isinstance(self.demonstrator, Mapping):
+                raise ConfigError(f"task.demonstrator must be a mapping of ScriptedDemonstrator settings, got {self.demonstrator!r}")
+            check_option_types(ScriptedDemonstrator, settings, "task.demonstrator")
+            self._demonstrator, self._demonstrator_settings = ScriptedDemonstrator(**settings), settings
+        return self._demonstrator
+
+    # ------------------------------------------------------------------ drawing
+    def scene_geometry(self, config: TaskConfiguration | None, log: Any = None) -> list[Any]:
+        """What a visualiser draws of this task (:class:`lfud.viz.Drawing`, torso frame).
+
+        ``checkboxes``: the outline of each checkbox of ``config``, the "robot" box green; with an execution
+        ``log``, ``contacts``: its pen–board contact points, green inside the "robot" box, red outside
+        (orange without a ``config``).
+        """
+        from lfud.viz import Drawing
+
+        drawings = []
+        if config is not None:
+            h = CHECKBOX_SIDE / 2
+            square = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0], [-h, -h, 0.0]])
+            labels = list(config.checkbox_poses)
+            drawings.append(Drawing("checkboxes", "lines", [transform_points(config.checkbox_poses[b], square) for b in labels],
+                                    colors=np.array([_ROBOT_BOX_COLOR if b == "robot" else _OTHER_BOX_COLOR for b in labels], np.uint8),
+                                    labels=labels))
+        if log is not None:
+            contacts = execution_signals(log)["pen_contact_points"]
+            if config is None:
+                colors = np.tile(np.array(_CONTACT_UNKNOWN, np.uint8), (len(contacts), 1))
+            else:
+                inside = np.array([box_of_point(config, p) == "robot" for p in contacts], dtype=bool).reshape(-1, 1)
+                colors = np.where(inside, np.array(_CONTACT_IN_ROBOT_BOX, np.uint8), np.array(_CONTACT_OUTSIDE, np.uint8)).astype(np.uint8)
+            drawings.append(Drawing("contacts", "points", contacts, colors=colors, radius=2.0))
+        return drawings
