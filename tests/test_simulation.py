@@ -8,19 +8,25 @@ import cv2
 import numpy as np
 import pytest
 
-from lfud.plugins.tasks.whiteboard_survey.demonstrator import PEN_DOWN_QUAT, ArmIK
+from scipy.spatial.transform import Rotation, Slerp
+
 from lfud.geometry import compose_poses, invert_pose, quaternion_angle, transform_points
+from lfud.kinematics import kinematics_of
 from lfud.perception import Perception, observed_poses
 from lfud.plugins.perception.ground_truth import GroundTruthPerception
 from lfud.plugins.robots.mujoco_backend import MujocoBackend
+from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey
+from lfud.plugins.tasks.whiteboard_survey.demonstrator import PEN_DOWN_QUAT
 from lfud.plugins.tasks.whiteboard_survey.scene import MARKER_GRASP_BELOW_TOP, MARKER_LENGTH, marker_grasp_point_in_holder
-from lfud.robot import RobotBackend
-from lfud.plugins.tasks.whiteboard_survey.task import CHECKBOX_TAG_SIZE, HOLDER_TAG_SIZE, OBJECT_NAMES, TAG_IDS, named_configurations, sample_configuration
+from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, SIGNALS, TAGS, named_configurations, sample_configuration
+from lfud.robot import RobotBackend, RobotDescription
+
+TASK = WhiteboardSurvey()
 
 
 @pytest.fixture(scope="module")
 def backend():
-    be = MujocoBackend()
+    be = MujocoBackend(task=TASK)
     be.reset(named_configurations()["config_a"])
     yield be
     be.close()
@@ -29,6 +35,26 @@ def backend():
 def test_backend_implements_the_protocols(backend):
     assert isinstance(backend, RobotBackend)
     assert isinstance(GroundTruthPerception(), Perception)
+    pr2 = RobotDescription.load("pr2")
+    assert backend.description is pr2 and backend.task is TASK
+    names = [*pr2.joint_names, "gripper"]
+    assert backend.action_features == {"action": {"dtype": "float32", "shape": (8,), "names": names}}
+    features = backend.observation_features
+    assert features["observation.state"]["names"] == names and features["observation.ee_pose"]["shape"] == (7,)
+    assert features["observation.images.head"]["shape"] == (480, 640, 3) and features["observation.depth.head"]["shape"] == (480, 640)
+    np.testing.assert_allclose(backend.joint_state()[0], pr2.home, atol=1e-12)  # starts at the description's home
+    np.testing.assert_allclose(backend.tool_pose(), kinematics_of(pr2).forward(pr2.home), atol=1e-9)
+
+
+class _OtherTask:
+    name = "pick-place-v3"
+
+
+def test_a_task_it_cannot_simulate_is_refused_by_name():
+    with pytest.raises(TypeError, match=r"whiteboard survey only.*'pick-place-v3' \(test_simulation._OtherTask\)"):
+        MujocoBackend(task=_OtherTask())
+    with pytest.raises(TypeError, match="task"):
+        MujocoBackend()  # the task is required: the app passes it
 
 
 def test_object_poses_match_the_configuration(backend):
@@ -58,12 +84,12 @@ def test_head_camera_sees_all_four_tags_where_the_poses_say(backend):
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
     detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50), params)
     corners, ids, _ = detector.detectMarkers(cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY))
-    assert ids is not None and sorted(ids.ravel().tolist()) == sorted(TAG_IDS.values())
+    assert ids is not None and sorted(ids.ravel().tolist()) == sorted(row["id"] for row in TAGS.values())
     cam_from_torso = invert_pose(frame.pose)
     poses = backend.object_poses()
     by_id = {int(i): c.reshape(4, 2) for i, c in zip(ids.ravel(), corners)}
     for obj, pose in poses.items():
-        s = (CHECKBOX_TAG_SIZE if obj.endswith("_box") else HOLDER_TAG_SIZE) / 2
+        s = TAGS[obj]["size"] / 2
         # OpenCV corner order TL, TR, BR, BL in the marker frame (x right, y up)
         local = np.array([[-s, s, 0], [s, s, 0], [s, -s, 0], [-s, -s, 0]])
         pts_cam = transform_points(compose_poses(cam_from_torso, pose), local)
@@ -73,7 +99,7 @@ def test_head_camera_sees_all_four_tags_where_the_poses_say(backend):
         # tag is seen at ~50° and its corners are rougher. A wrong axis, offset (1 cm ≈ 5 px
         # here) or intrinsics error fails either bound.
         tolerance = 1.5 if obj.endswith("_box") else 2.5
-        assert np.max(np.linalg.norm(uv - by_id[TAG_IDS[obj]], axis=1)) < tolerance, obj
+        assert np.max(np.linalg.norm(uv - by_id[TAGS[obj]["id"]], axis=1)) < tolerance, obj
         # depth at the tag centre = the tag centre's z in the camera frame
         centre = transform_points(compose_poses(cam_from_torso, pose), np.zeros((1, 3)))[0]
         u, v = (frame.intrinsics @ centre)[:2] / centre[2]
@@ -101,8 +127,11 @@ def test_holding_still_keeps_everything_still_and_rejects_bad_input(backend):
     assert g0 == pytest.approx(1.0)
     assert log.max_tracking_error < 1e-4
     np.testing.assert_allclose(backend.marker_pose()[:3], marker0[:3], atol=5e-4)  # held by its holder under gravity
-    assert log.grasp_step == -1 and log.pen_contact_steps.size == 0 and not log.marker_attached.any()
-    with pytest.raises(ValueError, match=r"\(N, 8\)"):
+    assert set(log.signals) == set(SIGNALS)
+    assert log.signals["grasp_step"] == -1 and log.signals["pen_contact_steps"].size == 0 and not log.signals["marker_attached"].any()
+    assert log.signals["pen_contact_points"].shape == (0, 3) and log.signals["release_steps"] == []
+    assert log.joint_positions.shape == (50, 7) and log.commanded.shape == (50, 8) and log.tool_poses.shape == (50, 7)
+    with pytest.raises(ValueError, match=r"\(N, 8\) joint positions \(l_shoulder_pan_joint"):
         backend.execute(np.zeros((5, 7)))
     with pytest.raises(ValueError, match="control rate"):
         backend.execute(np.tile(np.append(q0, 1.0), (2, 1)), rate_hz=50.0)
@@ -118,27 +147,30 @@ def test_closing_the_gripper_away_from_the_marker_grasps_nothing(backend):
     traj[50:, 7] = 0.0
     log = backend.execute(traj)
     assert log.gripper[-1] < 0.05  # really closed, nothing in between
-    assert log.grasp_step == -1 and not backend.marker_attached
+    assert log.signals["grasp_step"] == -1 and not backend.marker_attached
 
 
 def test_sampled_configurations_are_reachable():
     """IK converges (0.1 mm, 0.01 rad) with the pen-down orientation at the marker's grasp point
-    and with the pen tip over every checkbox, for sampled configurations."""
+    and with the pen tip over every checkbox, for sampled configurations, each reached along a
+    straight line (and slerp) from the previous one, as the demonstrator's paths are."""
     tip_below_tool = MARKER_LENGTH - MARKER_GRASP_BELOW_TOP
-    be = MujocoBackend(render_depth=False)
+    pr2 = RobotDescription.load("pr2")
+    kinematics = kinematics_of(pr2)
     for seed in range(4):
         cfg = sample_configuration(seed)
-        be.reset(cfg)
-        ik = ArmIK(be.model, be.index, max_iterations=100)
-        q, _ = be.joint_state()
+        q = pr2.home
         grasp = transform_points(cfg.holder_pose, marker_grasp_point_in_holder()[None])[0]
         targets = [grasp + [0, 0, 0.1], grasp]
         targets += [box[:3] + [0, 0, tip_below_tool] for box in cfg.checkbox_poses.values()]
         for target in targets:
-            q, ep, er = ik.solve_along_line(target, PEN_DOWN_QUAT, q)
-            assert ep < 1e-4 and er < 1e-2, (seed, target, ep, er)
-            np.testing.assert_allclose(ik.tool_pose(q)[:3], target, atol=1e-4)
-    be.close()
+            start = kinematics.forward(q)
+            s = np.linspace(0, 1, 51)[1:]
+            quats = Slerp([0.0, 1.0], Rotation.from_quat([start[3:], PEN_DOWN_QUAT]))(s).as_quat()
+            path = kinematics.inverse_path(np.column_stack([start[:3] + s[:, None] * (target - start[:3]), quats]), q)
+            q = path.q[-1]
+            assert path.converged[-1] and path.position_error[-1] < 1e-4 and path.rotation_error[-1] < 1e-2, (seed, target)
+            np.testing.assert_allclose(kinematics.forward(q)[:3], target, atol=1e-4)
 
 
 def test_configs_instantiate_the_plugins():
@@ -148,8 +180,9 @@ def test_configs_instantiate_the_plugins():
     from omegaconf import OmegaConf
 
     conf = Path(__file__).resolve().parents[1] / "conf"
-    robot = hydra.utils.instantiate(OmegaConf.load(conf / "robot" / "mujoco.yaml"))
-    assert isinstance(robot, MujocoBackend) and robot.control_rate_hz == 100.0 and robot.width == 640
+    task = hydra.utils.instantiate(OmegaConf.load(conf / "task" / "whiteboard_survey.yaml"))
+    robot = hydra.utils.instantiate(OmegaConf.load(conf / "robot" / "mujoco.yaml"), task=task)  # as the apps build it
+    assert isinstance(robot, MujocoBackend) and robot.control_rate_hz == 100.0 and robot.width == 640 and robot.task is task
     perception = hydra.utils.instantiate(OmegaConf.load(conf / "perception" / "ground_truth.yaml"), seed=0)
     assert isinstance(perception, GroundTruthPerception) and perception.position_noise == 0.0
     robot.reset(named_configurations()["config_c"])
