@@ -22,8 +22,12 @@ from lfud.geometry import compose_poses, invert_pose, matrix_to_pose, quaternion
 from lfud.perception import Perception, observed_poses
 from lfud.plugins.perception.aruco import ArucoPerception, fit_plane_robust, quad_mask
 from lfud.robot import CameraFrame
+from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey
 from lfud.plugins.tasks.whiteboard_survey.sensing import SensorNoise, kinect_depth_sigma
-from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, TAG_IDS, TAG_SIZES, named_configurations
+from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, named_configurations
+
+#: The task whose tag table perception is given, as the apps give it (``tags=task.tags``).
+TASK = WhiteboardSurvey()
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 K = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])
@@ -37,12 +41,13 @@ def aruco_config() -> dict:
 
 
 def make_perception(**overrides) -> ArucoPerception:
+    """``conf/perception/aruco.yaml`` with the task's tag table filled in (``tags: ???`` there), as the apps build it."""
     import hydra.utils
 
     cfg = OmegaConf.load(CONF / "perception" / "aruco.yaml")
     for key, value in overrides.items():
         cfg[key] = value
-    return hydra.utils.instantiate(cfg)
+    return hydra.utils.instantiate(cfg, tags=TASK.tags)
 
 
 def normal_angle_deg(q1: np.ndarray, q2: np.ndarray) -> float:
@@ -214,10 +219,14 @@ def test_bad_settings_and_frames_give_clear_errors():
         make_perception(corner_refinement="BEST").perceive(None, frame)
     with pytest.raises(ValueError, match="dictionary"):
         make_perception(dictionary="DICT_9X9_1").perceive(None, frame)
-    with pytest.raises(ValueError, match="size_m"):
-        ArucoPerception(tags={"robot_box": {"id": 0, "size_m": 50}}).perceive(None, frame)
+    with pytest.raises(ValueError, match=r"\['size'\] must be the black square's side in metres"):
+        ArucoPerception(tags={"robot_box": {"id": 0, "size": 50}}).perceive(None, frame)
+    with pytest.raises(ValueError, match="exactly the keys 'id' and 'size'"):
+        ArucoPerception(tags={"robot_box": {"id": 0, "size_m": 0.05}}).perceive(None, frame)
     with pytest.raises(ValueError, match="both"):
-        ArucoPerception(tags={"a": {"id": 0, "size_m": 0.05}, "b": {"id": 0, "size_m": 0.05}}).perceive(None, frame)
+        ArucoPerception(tags={"a": {"id": 0, "size": 0.05}, "b": {"id": 0, "size": 0.05}}).perceive(None, frame)
+    with pytest.raises(ValueError, match="task's tag table"):
+        ArucoPerception(tags={}).perceive(None, frame)
     with pytest.raises(ValueError, match="no field 'bogus'"):
         make_perception(detector_parameters={"bogus": 1}).perceive(None, frame)
     with pytest.raises(ValueError, match="corner_refinement, not"):
@@ -230,15 +239,21 @@ def test_bad_settings_and_frames_give_clear_errors():
         make_perception().perceive(None, CameraFrame(frame.rgb[..., 0], frame.depth, K, CAMERA_POSE))
 
 
-def test_config_tag_table_agrees_with_the_task():
+def test_the_tag_table_is_the_tasks():
+    """The config leaves the table to the app (``tags: ???``); perception looks for the task's tags, at its sizes."""
     cfg = aruco_config()
     assert cfg["_target_"] == "lfud.plugins.perception.aruco.ArucoPerception"
-    assert set(cfg["tags"]) == set(OBJECT_NAMES)
-    for name in OBJECT_NAMES:
-        assert cfg["tags"][name] == {"id": TAG_IDS[name], "size_m": pytest.approx(TAG_SIZES[name], abs=1e-12)}
+    assert cfg["tags"] == "???"
     perception = make_perception()
     assert isinstance(perception, Perception) and perception.refine_with_depth
-    assert {s.tag_id: s.name for s in perception.tag_table().values()} == {v: k for k, v in TAG_IDS.items()}
+    table = perception.tag_table()
+    assert {s.name: (s.tag_id, s.size_m) for s in table.values()} == {n: (row["id"], row["size"]) for n, row in TASK.tags.items()}
+    # another table (other ids, another size) is what it then looks for: the ids and the size come from it alone
+    frame = synthetic_frame([(5, 0.03, tag_in_camera(0.6, 10.0, 20.0))])
+    obs = ArucoPerception(tags={"cup": {"id": 5, "size": 0.03}}).perceive(None, frame)
+    assert set(obs) == {"cup"} and obs["cup"].found and obs["cup"].details["size_m"] == 0.03
+    assert np.linalg.norm(obs["cup"].pose[:3] - expected_in_torso(tag_in_camera(0.6, 10.0, 20.0))[:3]) < 1e-3
+    assert not any(o.found for o in make_perception().perceive(None, frame).values())  # id 5 is not the task's
 
 
 # ---------------------------------------------------------------------------------------------
@@ -304,7 +319,7 @@ def scene():
 
     from lfud.plugins.robots.mujoco_backend import MujocoBackend
 
-    backend = hydra.utils.instantiate(OmegaConf.load(CONF / "robot" / "mujoco.yaml"))
+    backend = hydra.utils.instantiate(OmegaConf.load(CONF / "robot" / "mujoco.yaml"), task=TASK)
     assert isinstance(backend, MujocoBackend) and backend.sensor_noise is not None
     config = named_configurations()["config_a"]
     noise_cfg = backend.sensor_noise
@@ -361,7 +376,7 @@ def test_covered_tag_is_reported_missing_not_invented(scene):
     rgb = frame.rgb.copy()
     # A sheet of paper over the robot box's tag: its printed face (1.5x the black square) goes white.
     tag = scene["truth"]["robot_box"]
-    h = 0.75 * TAG_SIZES["robot_box"]
+    h = 0.75 * TASK.tags["robot_box"]["size"]
     face = transform_points(compose_poses(invert_pose(frame.pose), tag), np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]]))
     uv = (K @ face.T).T
     cv2.fillConvexPoly(rgb, np.round(uv[:, :2] / uv[:, 2:]).astype(np.int32), (250, 250, 250))
@@ -369,3 +384,20 @@ def test_covered_tag_is_reported_missing_not_invented(scene):
     obs = make_perception().perceive(scene["backend"], covered)
     assert obs["robot_box"].pose is None and obs["robot_box"].quality == 0.0
     assert set(observed_poses(obs)) == set(OBJECT_NAMES) - {"robot_box"}
+
+
+class _OtherRobot:
+    """A backend with other objects than the whiteboard's."""
+
+    def object_poses(self):
+        return {"cup": np.array([0.5, 0.1, 0.0, 0.0, 0.0, 0.0, 1.0]), "goal": np.array([0.6, -0.1, 0.1, 0.0, 0.0, 0.0, 1.0])}
+
+
+def test_ground_truth_reports_whatever_the_backend_has():
+    from lfud.plugins.perception.ground_truth import GroundTruthPerception
+
+    obs = GroundTruthPerception().perceive(_OtherRobot())
+    assert list(obs) == ["cup", "goal"] and all(o.method == "ground_truth" for o in obs.values())
+    np.testing.assert_array_equal(obs["goal"].pose, _OtherRobot().object_poses()["goal"])
+    noisy = GroundTruthPerception(position_noise=0.01, seed=2).perceive(_OtherRobot())
+    assert 0 < np.linalg.norm(noisy["cup"].pose[:3] - obs["cup"].pose[:3]) < 0.06

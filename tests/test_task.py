@@ -215,7 +215,9 @@ def test_task_yaml_builds_the_plugin_and_its_demonstrator(tmp_path):
     cfg = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "task" / "whiteboard_survey.yaml")
     cfg.demonstrator.time_scale = 0.8  # what task.demonstrator.time_scale=0.8 on the command line sets
     task = hydra.utils.instantiate(cfg)
-    assert isinstance(task, WhiteboardSurvey) and task.min_stroke_length == 0.015
+    assert isinstance(task, WhiteboardSurvey) and task.min_stroke_length == 0.015 and task.name == cfg.name == "whiteboard_survey"
+    with pytest.raises(ValueError, match="task.name of the whiteboard survey is 'whiteboard_survey', got 'pick-place-v3'.*task=metaworld"):
+        WhiteboardSurvey(name="pick-place-v3")  # task.name=pick-place-v3 without task=metaworld
     demonstrator = task.scripted_demonstrator()
     assert demonstrator.time_scale == 0.8 and list(demonstrator.duration_jitter) == [0.8, 1.25]
     # the YAML states every demonstrator setting, at the constructor's defaults

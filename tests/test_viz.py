@@ -22,6 +22,7 @@ from lfud.robot import CameraFrame, ExecutionLog
 from lfud.segmentation import Segmentation
 from lfud.viz import (
     SKILL_PALETTE,
+    Drawing,
     NullVisualizer,
     RerunVisualizer,
     project_points,
@@ -202,18 +203,25 @@ def test_camera_images_with_detected_and_projected_tags(tmp_path, monkeypatch):
                     "male_box": ObjectObservation("male_box", np.array([1.0, 0.0, 0.0, 0, 0, 0, 1.0]), "ground_truth")}
     path = tmp_path / "cam.rrd"
     with RerunVisualizer(path) as viz:
-        viz.log_camera(frame, observations)
+        viz.log_camera(frame, observations, task=_TaggedTask())
+        viz.log_camera(frame, observations, name="no_task")  # without a task's tag table: projected poses are points
     _, static, cols = read_rows(path)
     assert {"/camera/head/rgb", "/camera/head/depth", "/camera/head/tags", "/world/camera/head"} <= set(static)
     strips = [np.array(s) for s in cols["/camera/head/tags"]["LineStrips2D:strips"][0]]
     np.testing.assert_allclose(strips[0], np.vstack([detected, detected[:1]]))
-    from lfud.plugins.tasks.whiteboard_survey.task import TAG_SIZES
-
-    projected, _ = project_points(tag_corners(observations["male_box"].pose, TAG_SIZES["male_box"]), frame.pose, K)
+    projected, _ = project_points(tag_corners(observations["male_box"].pose, 0.05), frame.pose, K)  # the task's size of the male box's tag
     np.testing.assert_allclose(strips[1][:4], projected, atol=1e-4)
     # male_box 1 m ahead on the optical axis: its tag centre projects onto the principal point.
     np.testing.assert_allclose(projected.mean(axis=0), [32.0, 24.0], atol=1e-9)
     assert cols["/camera/head/tag_centres"]["Points2D:labels"][0] == ["robot_box", "male_box (projected)"]
+    assert len(cols["/camera/no_task/tags"]["LineStrips2D:strips"][0]) == 1  # the detected one only
+    np.testing.assert_allclose(cols["/camera/no_task/tag_centres"]["Points2D:positions"][0][1], [32.0, 24.0], atol=1e-4)
+
+
+class _TaggedTask:
+    """A task with a tag table (object -> id, black square's side) and nothing to draw."""
+
+    tags = {"robot_box": {"id": 0, "size": 0.05}, "male_box": {"id": 1, "size": 0.05}}
 
 
 # ------------------------------------------------------------------ plans and execution
@@ -253,32 +261,87 @@ def test_plans_against_examples(tmp_path, monkeypatch):
             viz.log_plans(plans, examples[:2])
 
 
-def test_execution_contacts_coloured_by_robot_box(tmp_path, monkeypatch):
-    monkeypatch.delenv("RERUN", raising=False)
-    from lfud.plugins.tasks.whiteboard_survey.task import named_configurations
+def _execution(n: int = 10, contacts: np.ndarray | None = None) -> ExecutionLog:
+    """A 10-step execution at 50 Hz whose signals hold the whiteboard survey's pen contacts (steps 6-8)."""
+    contacts = np.zeros((3, 3)) if contacts is None else contacts
+    return ExecutionLog(
+        rate_hz=50.0, commanded=np.zeros((n, 8)), joint_positions=np.zeros((n, 7)), gripper=np.linspace(1, 0, n),
+        tool_poses=np.tile([0.5, 0, 0, 0, 0, 0, 1.0], (n, 1)), tracking_error=np.full(n, 0.01), events=[(2, "grasp"), (6, "contact begins")],
+        signals={"pen_contact_steps": np.array([6, 7, 8]), "pen_contact_points": contacts, "marker_attached": np.ones(n, bool),
+                 "grasp_step": 2, "release_steps": [], "marker_lift_height": 0.1})
 
-    config = named_configurations()["config_a"]
+
+def test_execution_with_the_tasks_drawings(tmp_path, monkeypatch):
+    """The generic execution series, and what the task draws of it: the whiteboard survey's checkboxes and its
+    pen contacts coloured by the "robot" box (viz knows neither)."""
+    monkeypatch.delenv("RERUN", raising=False)
+    from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey
+
+    task = WhiteboardSurvey()
+    config = task.named_configurations()["config_a"]
     n = 10
     robot, male = config.checkbox_poses["robot"][:3], config.checkbox_poses["male"][:3]
-    execution = ExecutionLog(
-        rate_hz=50.0, commanded=np.zeros((n, 8)), joint_positions=np.zeros((n, 7)), gripper=np.linspace(1, 0, n),
-        tool_poses=np.tile([0.5, 0, 0, 0, 0, 0, 1.0], (n, 1)), pen_contact_steps=np.array([6, 7, 8]),
-        pen_contact_points=np.vstack([robot, robot + [0.01, 0, 0], male]), marker_attached=np.ones(n, bool),
-        tracking_error=np.full(n, 0.01), events=[(2, "grasp"), (6, "contact begins")])
+    execution = _execution(n, np.vstack([robot, robot + [0.01, 0, 0], male]))
     path = tmp_path / "exec.rrd"
     with RerunVisualizer(path) as viz:
-        viz.log_execution(execution, trial="config_a", config=config)
+        viz.log_execution(execution, trial="config_a", config=config, task=task)
+        viz.log_execution(execution, trial="no_task", config=config)
     temporal, static, cols = read_rows(path)
     for entity in ("/world/replay/config_a/tool", "/replay/config_a/gripper", "/replay/config_a/gripper_command", "/replay/config_a/tracking_error"):
         assert temporal[entity] == n
     np.testing.assert_allclose(_seconds(cols["/replay/config_a/events"]["replay_time"]), [0.04, 0.12])
-    green, red = _rgba_u32(np.array([[0, 170, 0], [220, 0, 0]], dtype=np.uint8))
+    green, red, grey = _rgba_u32(np.array([[0, 170, 0], [220, 0, 0], [120, 120, 120]], dtype=np.uint8))
     assert cols["/world/replay/config_a/contacts"]["Points3D:colors"][0] == [green, green, red]
     assert len(cols["/world/replay/config_a/checkboxes"]["LineStrips3D:strips"][0]) == 3
+    assert cols["/world/replay/config_a/checkboxes"]["LineStrips3D:colors"][0] == [green, grey, grey]
+    assert cols["/world/replay/config_a/checkboxes"]["LineStrips3D:labels"][0] == ["robot", "male", "female"]
+    # without a task: the execution, nothing of the task's
+    assert temporal["/world/replay/no_task/tool"] == n
+    assert not {"/world/replay/no_task/contacts", "/world/replay/no_task/checkboxes"} & set(static)
     bad = ExecutionLog(**{**execution.__dict__, "tool_poses": np.zeros((n - 1, 7))})
     with pytest.raises(ValueError, match=r"tool_poses must be \(10, 7\)"):
         with RerunVisualizer(tmp_path / "bad.rrd") as viz:
             viz.log_execution(bad)
+
+
+class _DrawingTask:
+    """Any task: draws a goal marker and, with an execution, its tool's end point."""
+
+    def scene_geometry(self, config, log=None):
+        drawings = [Drawing("goal", "points", [[0.5, 0.1, 0.2]], colors=[255, 0, 0], labels=[config], radius=4.0),
+                    Drawing("table edge", "lines", [[[0.3, -0.5, 0.0], [0.3, 0.5, 0.0]]])]
+        if log is not None:
+            drawings.append(Drawing("reached", "points", log.tool_poses[-1:, :3]))
+        return drawings
+
+
+def test_any_tasks_drawings_are_drawn_under_its_trial(tmp_path, monkeypatch):
+    monkeypatch.delenv("RERUN", raising=False)
+    path = tmp_path / "drawings.rrd"
+    with RerunVisualizer(path) as viz:
+        viz.log_execution(_execution(), trial="t", config="seed_3", task=_DrawingTask())
+    _, static, cols = read_rows(path)
+    np.testing.assert_allclose(cols["/world/replay/t/goal"]["Points3D:positions"][0], [[0.5, 0.1, 0.2]])
+    assert cols["/world/replay/t/goal"]["Points3D:labels"][0] == ["seed_3"]
+    assert cols["/world/replay/t/goal"]["Points3D:colors"][0] == [_rgba_u32(np.array([[255, 0, 0]], np.uint8))[0]]
+    assert len(cols["/world/replay/t/table_edge"]["LineStrips3D:strips"][0]) == 1  # the name made an entity part
+    np.testing.assert_allclose(cols["/world/replay/t/reached"]["Points3D:positions"][0], [[0.5, 0.0, 0.0]])
+    with pytest.raises(ValueError, match="kind must be one of"):
+        Drawing("x", "mesh", [])
+    with pytest.raises(ValueError, match=r"colors must be \(2, 3\)"):
+        Drawing("x", "points", np.zeros((2, 3)), colors=np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"each polyline must be \(N, 3\) with N >= 2"):
+        Drawing("x", "lines", [np.zeros((1, 3))])
+    with pytest.raises(ValueError, match="1 labels for 2 points"):
+        Drawing("x", "points", np.zeros((2, 3)), labels=["a"])
+
+    class _Wrong:
+        def scene_geometry(self, config, log=None):
+            return [{"name": "goal"}]
+
+    with pytest.raises(TypeError, match="must return lfud.viz.Drawing"):
+        with RerunVisualizer(tmp_path / "bad.rrd") as viz:
+            viz.log_execution(_execution(), task=_Wrong())
 
 
 # ------------------------------------------------------------------ off switches and bad input
@@ -478,9 +541,10 @@ def test_trial_as_the_pipeline_logs_it_result_library_and_config(tmp_path, monke
     configuration are at hand; the chosen demonstration's examples and the checkboxes are drawn beside the goals."""
     monkeypatch.delenv("RERUN", raising=False)
     from lfud.replay import SegmentReport, TrialResult
-    from lfud.plugins.tasks.whiteboard_survey.task import named_configurations
+    from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey
 
-    config = named_configurations()["config_a"]
+    task = WhiteboardSurvey()
+    config = task.named_configurations()["config_a"]
     goal = np.array([0.5, 0.2, -0.2, 0, 0, 0, 1.0])
     result = TrialResult("config_a", True, "X drawn", chosen_demo=1, demo_distance=0.02,
                          segments=[SegmentReport(0, 3, skill=2, label=1, frame="marker_holder", ok=True, goal=goal)])
@@ -488,8 +552,8 @@ def test_trial_as_the_pipeline_logs_it_result_library_and_config(tmp_path, monke
     library = _Library({0: [], 1: [example, _Example(np.arange(2) * 0.1, np.tile(goal, (2, 1)), None, 5)]})
     path = tmp_path / "trial.rrd"
     with RerunVisualizer(path) as viz:
-        viz.log_trial(result, library=library, config=config, trial="000_config_a")
-        viz.log_trial(TrialResult("config_b", False, "no demonstration qualifies"), library=library, config=config, trial="001_config_b")
+        viz.log_trial(result, library=library, config=config, trial="000_config_a", task=task)
+        viz.log_trial(TrialResult("config_b", False, "no demonstration qualifies"), library=library, config=config, trial="001_config_b", task=task)
         tabs = [tab.name for tab in viz.blueprint().root_container.contents]
     _, static, cols = read_rows(path)
     assert cols["/replay/000_config_a/outcome"]["TextLog:text"] == [["success: X drawn (demo 1, distance 0.020 m)"]]
@@ -597,3 +661,9 @@ def test_lfud_viz_refuses_an_existing_output_before_loading(tmp_path, monkeypatc
     with pytest.raises(OutputExistsError, match="not a rerun recording"):  # before the dataset (which cannot load) is read
         visualize(cfg, None)
     assert notes.read_text() == "mine"
+
+
+def test_viz_imports_no_task_code():
+    """What is a task's own (its drawings, its tags) comes from the task given to a call, never from an import."""
+    source = (REPO / "lfud" / "viz.py").read_text()
+    assert "lfud.plugins.tasks" not in source and "TaskConfiguration" not in source

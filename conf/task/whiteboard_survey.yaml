@@ -3,6 +3,7 @@
 # Its objects, tag table (ArUco ids and sizes, given to perception) and configurations are the task's own.
 #   lfud-record task.demonstrator.time_scale=0.8     # faster, shorter demonstrations
 _target_: lfud.plugins.tasks.whiteboard_survey.WhiteboardSurvey
+name: whiteboard_survey        # the task's name (its datasets' repo_id lfud/<name>); fixed for this task
 min_stroke_length: 0.015       # m, shortest stroke inside the "robot" box that counts towards the X
 demonstrator:                  # the scripted demonstrator of lfud-record (demonstrator.py, ScriptedDemonstrator)
   time_scale: 1.0              # multiplies every duration (1.0: 12-16 s per demonstration; < 1 is faster)

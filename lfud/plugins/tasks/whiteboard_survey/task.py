@@ -468,6 +468,9 @@ class WhiteboardSurvey:
     (``robot=mujoco``); judged by :func:`check_success` from the signals that backend reports.
 
     Args:
+        name: the task's name, ``"whiteboard_survey"`` (the only one: the option is there so that every task's
+            config has a ``name``, e.g. for a dataset's repository id; ``task=metaworld task.name=...`` chooses
+            a MetaWorld task).
         min_stroke_length: shortest stroke (m) inside the "robot" box that counts towards the X.
         demonstrator: settings of the scripted demonstrator
             (:class:`lfud.plugins.tasks.whiteboard_survey.demonstrator.ScriptedDemonstrator`'s constructor
@@ -477,7 +480,14 @@ class WhiteboardSurvey:
     name = "whiteboard_survey"
     description = TASK_DESCRIPTION
 
-    def __init__(self, min_stroke_length: float = 0.015, demonstrator: dict[str, Any] | None = None) -> None:
+    def __init__(self, name: str = "whiteboard_survey", min_stroke_length: float = 0.015,
+                 demonstrator: dict[str, Any] | None = None) -> None:
+        if name != WhiteboardSurvey.name:
+            from lfud.errors import ConfigError
+
+            raise ConfigError(f"task.name of the whiteboard survey is {WhiteboardSurvey.name!r}, got {name!r} "
+                              "(another task is chosen by task=..., e.g. task=metaworld task.name=pick-place-v3)")
+        self.name = name
         self.min_stroke_length = min_stroke_length
         self.demonstrator = demonstrator
         self._demonstrator: Any = None
