@@ -336,7 +336,7 @@ class ArmKinematics:
             error = np.concatenate([target[:3, 3] - pose[:, :3, 3], _rotation_error_vectors(target[:3, :3], pose[:, :3, :3])], axis=1)
             pos = np.linalg.norm(error[:, :3], axis=1)
             rot = np.linalg.norm(error[:, 3:], axis=1)
-            if self.rotation_weight != 1.0:  # weighted least squares: the rotation rows of e and J scaled
+            if self.rotation_weight != 1.0 and self.require_orientation:  # weighted least squares: rotation rows scaled
                 error[:, 3:] *= self.rotation_weight
                 jac = jac.copy()
                 jac[:, 3:] *= self.rotation_weight
@@ -354,14 +354,26 @@ class ArmKinematics:
         return best_q, best_pos, best_rot, iterations
 
     def _dls_step(self, jac: np.ndarray, error: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """``(B, 7)`` damped-least-squares step, with joints blocked at a limit taken out."""
-        lam2 = self.damping + self.error_damping * np.einsum("bi,bi->b", error, error)
+        """``(B, J)`` damped-least-squares step, with joints blocked at a limit taken out.
+
+        Without ``require_orientation`` the position is the task and the orientation a secondary one in
+        its null space (``Δq = J_p⁺ e_p + (I - J_p⁺ J_p) J_r⁺ w e_r``), so an arm that cannot reach the
+        full pose still reaches the position exactly and turns as near the orientation as it can.
+        """
+        primary = error if self.require_orientation else error[:, :3]
+        lam2 = self.damping + self.error_damping * np.einsum("bi,bi->b", primary, primary)
         free = np.ones(q.shape, dtype=bool)
         bounded = ~self._continuous
         for _ in range(self.num_joints):
             jac_free = jac * free[:, None, :]
-            jjt = jac_free @ np.swapaxes(jac_free, 1, 2) + lam2[:, None, None] * np.eye(6)
-            dq = np.einsum("bij,bi->bj", jac_free, np.linalg.solve(jjt, error[..., None])[..., 0])
+            if self.require_orientation:
+                dq = np.einsum("bij,bj->bi", _damped_pseudo_inverse(jac_free, lam2), error)
+            else:
+                inv_p = _damped_pseudo_inverse(jac_free[:, :3], lam2)
+                dq = np.einsum("bij,bj->bi", inv_p, error[:, :3])
+                null = np.eye(q.shape[1]) - inv_p @ jac_free[:, :3]
+                secondary = np.einsum("bij,bj->bi", _damped_pseudo_inverse(jac_free[:, 3:], lam2), self.rotation_weight * error[:, 3:])
+                dq = dq + np.einsum("bij,bj->bi", null, secondary)
             blocked = bounded & free & (((q <= self._lower) & (dq < 0)) | ((q >= self._upper) & (dq > 0)))
             if not blocked.any():
                 break
@@ -418,6 +430,13 @@ class ArmKinematics:
         return pose_to_matrix(pose)
 
 
+def _damped_pseudo_inverse(jac: np.ndarray, lam2: np.ndarray) -> np.ndarray:
+    """``(B, n, m)`` damped pseudo-inverses ``Jᵀ (J Jᵀ + λ² I)⁻¹`` of ``(B, m, n)`` Jacobians."""
+    m = jac.shape[1]
+    jjt = jac @ np.swapaxes(jac, 1, 2) + lam2[:, None, None] * np.eye(m)
+    return np.swapaxes(np.linalg.solve(jjt, jac), 1, 2)
+
+
 def _serial_chain(robot: RobotDescription):
     """The pytorch-kinematics serial chain ``base_link -> tool_link`` of the robot's kinematic source.
 
@@ -427,12 +446,22 @@ def _serial_chain(robot: RobotDescription):
     """
     import pytorch_kinematics as pk  # heavy import, only needed here
 
+    from lfud.robot import RobotDescriptionError
+
     noise = io.StringIO()
-    with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
-        if robot.source_format == "urdf":
-            text = re.sub(r"<transmission\b.*?</transmission>", "", robot.source_text(), flags=re.DOTALL)
-            return pk.build_serial_chain_from_urdf(text.encode(), robot.tool_link, robot.base_link)
-        return pk.SerialChain(pk.build_chain_from_mjcf(robot.source_text(), body=robot.base_link), robot.tool_link)
+    try:
+        with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
+            return _build_chain(pk, robot)
+    except (KeyError, ValueError) as err:  # pytorch-kinematics names a missing link as a bare KeyError
+        raise RobotDescriptionError(f"robot description {robot.description_file or robot.name}: no chain {robot.base_link} -> "
+                                    f"{robot.tool_link} in {robot.source} ({type(err).__name__}: {err}); check base_link and tool_link") from None
+
+
+def _build_chain(pk, robot: RobotDescription):
+    if robot.source_format == "urdf":
+        text = re.sub(r"<transmission\b.*?</transmission>", "", robot.source_text(), flags=re.DOTALL)
+        return pk.build_serial_chain_from_urdf(text.encode(), robot.tool_link, robot.base_link)
+    return pk.SerialChain(pk.build_chain_from_mjcf(robot.source_text(), body=robot.base_link), robot.tool_link)
 
 
 @functools.cache
