@@ -36,6 +36,8 @@ def recorded():
 def test_demonstration_content(recorded):
     backend, cfg, demo, log = recorded
     assert demo.fps == 100.0 and demo.task == TASK_DESCRIPTION and demo.config_name == "config_a"
+    assert demo.robot == "pr2" and demo.joint_names == backend.description.joint_names
+    assert demo.action_names == (*backend.description.joint_names, "gripper")
     assert demo.joint_positions.shape == (demo.num_steps, 7) and demo.action.shape == (demo.num_steps, 8)
     assert 5.0 < demo.duration < 10.0  # half of the 10-20 s of a full-speed demonstration
     assert _runs(demo.true_phase) == ["twitch", "reach", "grasp", "lift", "move_to_box", "draw", "retract"]

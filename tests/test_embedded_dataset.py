@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from lfud.dataset import load_demonstrations, open_lerobot_dataset
-from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, named_configurations
+from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey
+
+TASK = WhiteboardSurvey()
 
 ROOT = Path(__file__).resolve().parents[1] / "datasets" / "whiteboard_survey"
 
@@ -29,11 +31,11 @@ def test_lerobot_and_lfud_read_the_embedded_dataset(demos):
 
 
 def test_object_poses_match_the_scene(demos):
-    configs = named_configurations()
+    configs = TASK.named_configurations()
     for d in demos:
         tags = configs[d.config_name].tag_poses()
-        assert list(d.object_poses) == list(OBJECT_NAMES)
-        for name in OBJECT_NAMES:
+        assert list(d.object_poses) == list(TASK.object_names)
+        for name in TASK.object_names:
             np.testing.assert_allclose(d.true_object_poses[name], tags[name], atol=1e-6)  # float32 storage
             # perceived (ArUco + depth, with sensor noise) within a few millimetres of the truth
             assert np.linalg.norm(d.object_poses[name][:3] - tags[name][:3]) < 0.005, (d.episode_index, name)

@@ -1,4 +1,5 @@
-"""Left-arm kinematics against MuJoCo's independent parse of the same URDF, and IK behaviour."""
+"""The PR2's left-arm kinematics (built from its description) against MuJoCo's independent parse of the same
+URDF (as the whiteboard scene loads it), and IK behaviour."""
 
 import math
 
@@ -7,19 +8,23 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from lfud import pr2
 from lfud.geometry import matrix_to_pose, pose_to_matrix, quaternion_angle, relative_pose, wxyz_to_xyzw
-from lfud.kinematics import ARM_JOINTS, CONTINUOUS_JOINT_LIMIT, TOOL_FRAME, ArmKinematics, IKPathResult, default_arm
+from lfud.kinematics import CONTINUOUS_JOINT_LIMIT, ArmKinematics, IKPathResult, kinematics_of
+from lfud.plugins.tasks.whiteboard_survey.scene import mujoco_urdf_text
+from lfud.robot import RobotDescription
+
+PR2 = RobotDescription.load("pr2")
+ARM_JOINTS, TOOL_FRAME = PR2.joint_names, PR2.tool_link
 
 
 @pytest.fixture(scope="module")
 def arm() -> ArmKinematics:
-    return default_arm()
+    return kinematics_of(PR2)
 
 
 @pytest.fixture(scope="module")
 def mj():
-    model = mujoco.MjModel.from_xml_string(pr2.mujoco_urdf_text())
+    model = mujoco.MjModel.from_xml_string(mujoco_urdf_text(PR2))
     return model, mujoco.MjData(model)
 
 
@@ -44,7 +49,7 @@ def _mujoco_body_pose(data, body: int) -> np.ndarray:
 
 def _mujoco_tool_in_torso(model, data, q: np.ndarray) -> np.ndarray:
     _mujoco_set_arm(model, data, q)
-    torso = _mujoco_body_pose(data, _body_id(model, pr2.BASE_LINK))
+    torso = _mujoco_body_pose(data, _body_id(model, PR2.base_link))
     tool = _mujoco_body_pose(data, _body_id(model, TOOL_FRAME))
     return relative_pose(torso, tool)
 
@@ -94,7 +99,7 @@ def test_forward_is_batched_over_leading_axes(arm):
 
 def test_jacobian_matches_mujoco(arm, mj):
     model, data = mj
-    torso, tool = _body_id(model, pr2.BASE_LINK), _body_id(model, TOOL_FRAME)
+    torso, tool = _body_id(model, PR2.base_link), _body_id(model, TOOL_FRAME)
     dofs = [model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)] for n in ARM_JOINTS]
     q = arm.sample_configurations(5, np.random.default_rng(2))
     ours = arm.jacobian(q)
@@ -230,9 +235,19 @@ def test_bad_input_names_the_problem(arm):
     with pytest.raises(ValueError, match=r"\(N, 7\)"):
         arm.inverse_path(np.zeros(7), np.zeros(7))
     with pytest.raises(ValueError, match="pos_tolerance"):
-        ArmKinematics(pos_tolerance=0.0)
+        ArmKinematics(PR2, pos_tolerance=0.0)
 
 
 def test_matrix_round_trip_of_forward(arm):
     q = arm.sample_configurations(3, np.random.default_rng(6))
     np.testing.assert_allclose(matrix_to_pose(arm.forward_matrix(q)), arm.forward(q), atol=1e-12)
+
+
+def test_the_scene_loads_the_descriptions_urdf_with_the_compiler_block():
+    from lfud.plugins.tasks.whiteboard_survey.scene import MUJOCO_COMPILER_BLOCK
+
+    text = mujoco_urdf_text(PR2)
+    assert MUJOCO_COMPILER_BLOCK in text and "package://" not in text
+    assert text.replace(MUJOCO_COMPILER_BLOCK, "", 1) == PR2.source_text()  # the block is the one change
+    with pytest.raises(ValueError, match="from a URDF; robot 'sawyer' has a mjcf source"):
+        mujoco_urdf_text(RobotDescription.load("sawyer"))

@@ -405,7 +405,7 @@ def _small_dataset(root: Path) -> list[Demonstration]:
     for T in (60, 45):
         demos.append(Demonstration(
             joint_positions=np.cumsum(rng.normal(scale=0.01, size=(T, 7)), axis=0), gripper=np.linspace(1, 0, T), fps=30.0,
-            object_poses=OBJECT_POSES, task="fill out the survey", config_name="config_a",
+            object_poses=OBJECT_POSES, task="fill out the survey", config_name="config_a", robot="pr2",
             camera={"rgb": rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), "depth": rng.random((48, 64), dtype=np.float32),
                     "intrinsics": K, "pose": np.array([0, 0, 0.5, 0, 0, 0, 1.0])}))
     save_demonstrations(demos, root)

@@ -360,6 +360,9 @@ class ScriptedDemonstrator:
             phase_names=list(PHASE_NAMES),
             true_object_poses={k: v.copy() for k, v in poses.items()},
             camera=camera,
+            robot=backend.description.name,
+            joint_names=backend.description.joint_names,
+            action_names=tuple(backend.action_features["action"]["names"]),
         )
         self.last_log_ = log
         self.last_plan_ = plan
