@@ -1,4 +1,4 @@
-"""Benchmark of lfud.kinematics (FK, Jacobian, IK) vs pytorch-kinematics PseudoInverseIK."""
+"""Benchmark of lfud.kinematics (FK, Jacobian, IK) of the PR2 (its description, lfud/plugins/robots/descriptions/pr2.yaml) vs pytorch-kinematics PseudoInverseIK."""
 import os, time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np, torch
@@ -11,7 +11,7 @@ def best(f, n=7):
         t = time.perf_counter(); f(); ts.append(time.perf_counter() - t)
     return min(ts)
 
-t = time.perf_counter(); arm = ArmKinematics(); print(f"build chain: {time.perf_counter()-t:.3f} s")
+t = time.perf_counter(); arm = ArmKinematics("pr2"); print(f"build chain: {time.perf_counter()-t:.3f} s")
 rng = np.random.default_rng(0)
 Q = arm.sample_configurations(1000, rng)
 print(f"FK 1000 configs: {best(lambda: arm.forward(Q))*1e3:.1f} ms (best of 7)")

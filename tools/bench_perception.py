@@ -46,7 +46,10 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 
 from lfud.geometry import quaternion_angle  # noqa: E402
 from lfud.plugins.tasks.whiteboard_survey.sensing import SensorNoise  # noqa: E402
-from lfud.plugins.tasks.whiteboard_survey.task import OBJECT_NAMES, sample_configuration  # noqa: E402
+
+#: The task (conf/task/whiteboard_survey.yaml): its objects, its tag table (given to perception), its configurations.
+TASK = hydra.utils.instantiate(OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "task" / "whiteboard_survey.yaml"))
+OBJECT_NAMES = TASK.object_names
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -94,8 +97,10 @@ def main(argv: list[str] | None = None) -> dict:
     # (same SensorNoise, same per-configuration stream; tests/test_perception.py checks the
     # equality), so both sensors are measured on one render per configuration.
     robot_cfg.sensor_noise = None
-    backend = hydra.utils.instantiate(robot_cfg)
-    perception_cfg = OmegaConf.merge(OmegaConf.load(ROOT / "conf" / "perception" / "aruco.yaml"), OmegaConf.from_dotlist(args.set))
+    backend = hydra.utils.instantiate(robot_cfg, task=TASK)
+    # the task's tag table filled in where the config leaves it to the app (tags: ???), as lfud-run does
+    perception_cfg = OmegaConf.merge(OmegaConf.load(ROOT / "conf" / "perception" / "aruco.yaml"), {"tags": TASK.tags},
+                                     OmegaConf.from_dotlist(args.set))
     configured = str(perception_cfg.corner_refinement)
     conditions: dict[str, tuple[object, str]] = {}  # label -> (perception, "noisy" | "perfect")
     for method in args.refinements:
@@ -126,7 +131,7 @@ def main(argv: list[str] | None = None) -> dict:
     render_s = []
     start = time.perf_counter()
     for k, seed in enumerate(seeds):
-        config = sample_configuration(seed)
+        config = TASK.sample_configuration(seed)
         backend.reset(config)
         t0 = time.perf_counter()
         frames = {"perfect": backend.camera_frame()}

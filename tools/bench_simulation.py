@@ -22,10 +22,9 @@ import time  # noqa: E402
 
 import mujoco  # noqa: E402
 
-from lfud.plugins.tasks.whiteboard_survey.demonstrator import ScriptedDemonstrator, default_demonstration_plan  # noqa: E402
 from lfud.plugins.robots.mujoco_backend import MujocoBackend  # noqa: E402
-from lfud.recording import record_demonstrations  # noqa: E402
-from lfud.plugins.tasks.whiteboard_survey.task import check_success, named_configurations  # noqa: E402
+from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey  # noqa: E402
+from lfud.task import DemonstrationRequest  # noqa: E402
 
 
 def best_of(fn, repeats: int) -> float:
@@ -41,22 +40,22 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
-    config = named_configurations()["config_a"]
+    task = WhiteboardSurvey()
+    config = task.named_configurations()["config_a"]
     rows: list[tuple[str, str]] = []
 
-    backend = MujocoBackend()
+    backend = MujocoBackend(task=task)
     rows.append(("scene build + reset (s)", f"{best_of(lambda: backend.reset(config), args.repeats):.3f}"))
 
     # Execution throughput on a real demonstration trajectory (with pen contacts and a grasp).
-    demonstrator = ScriptedDemonstrator()
-    demo = demonstrator.demonstrate(backend, config, 0)
+    demo = task.demonstrate(backend, DemonstrationRequest(config, 0))
     steps = demo.num_steps
     substeps = int(round(1 / (backend.control_rate_hz * backend.physics_timestep)))
 
     def replay():
         backend.reset(config)
         log = backend.execute(demo.state)
-        assert check_success(log, config).success
+        assert task.check_success(log, config).success
 
     t_exec = best_of(replay, args.repeats) - best_of(lambda: backend.reset(config), 1)
     rows.append((f"execute: control steps/s (100 Hz, {substeps} physics steps each)", f"{steps / t_exec:.0f}"))
@@ -77,7 +76,8 @@ def main(argv: list[str] | None = None) -> None:
     rows.append((f"render head camera {backend.width}x{backend.height} RGB + depth (ms)", f"{1000 * t_rgbd:.1f}"))
 
     t0 = time.perf_counter()
-    demos = record_demonstrations(backend, seed=0)
+    plan = task.demonstration_plan(0)
+    demos = [task.demonstrate(backend, request) for request in plan]
     t_demos = time.perf_counter() - t0
     total_s = sum(d.duration for d in demos)
     rows.append(("record the 7 default demonstrations (s, wall)", f"{t_demos:.1f}"))
@@ -85,8 +85,6 @@ def main(argv: list[str] | None = None) -> None:
     rows.append(("  demonstrated time (s, sum of 7)", f"{total_s:.1f}"))
     rows.append(("  demonstration lengths (s)", ", ".join(f"{d.duration:.1f}" for d in demos)))
     backend.close()
-    plan = default_demonstration_plan(0)
-    assert len(plan) == len(demos)
 
     print(f"Simulation benchmark — {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"mujoco {mujoco.__version__}, MUJOCO_GL={os.environ['MUJOCO_GL']}, best of {args.repeats}\n")

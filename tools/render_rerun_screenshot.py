@@ -40,7 +40,7 @@ def make_recording(path: Path, chains: int, iterations: int, seed: int, replay: 
     from hydra import compose, initialize_config_dir
 
     import lfud.apps.common  # noqa: F401  (registers the lfud_path resolver)
-    from lfud.pipeline import learn
+    from lfud.pipeline import build_task, learn
     from lfud.viz import RerunVisualizer
 
     overrides = [f"segmenter.num_chains={chains}", f"segmenter.num_iterations={iterations}", "segmenter.n_jobs=1",
@@ -51,7 +51,8 @@ def make_recording(path: Path, chains: int, iterations: int, seed: int, replay: 
     learned = learn(cfg)
     print(f"learned in {time.perf_counter() - t0:.1f} s: {learned.segmentation.num_labels} labels, {learned.assignment.num_skills} skills")
     with RerunVisualizer(path, application_id="lfud", recording_id="lfud_example") as viz:
-        viz.log_demonstrations(learned.demos, learned.preprocessed, learned.segmentation, learned.assignment)
+        task = build_task(cfg) if "task" in cfg else None  # the tags' sizes in the camera images (lfud-learn has no task)
+        viz.log_demonstrations(learned.demos, learned.preprocessed, learned.segmentation, learned.assignment, task=task)
         viz.log_sampler_traces(learned.segmentation)
         if replay:
             replay_one_trial(viz, cfg, learned)
@@ -63,34 +64,35 @@ def replay_one_trial(viz, cfg, learned) -> None:
     from hydra.utils import instantiate
 
     from lfud.perception import observed_poses
+    from lfud.pipeline import build_task, perception_config, robot_factory
     from lfud.replay import Replayer
     from lfud.skills import build_library
-    from lfud.plugins.tasks.whiteboard_survey.task import named_configurations
 
     library = build_library(learned.demos, learned.preprocessed, learned.segmentation, learned.assignment, lambda: instantiate(cfg.policy))
-    replayer = Replayer(library)
-    config = named_configurations()["config_b"]
-    backend = instantiate(cfg.robot)
+    task = build_task(cfg)  # the run's task (the whiteboard survey): its configurations, tags and drawings
+    replayer = Replayer(library, task=task)
+    config = task.named_configurations()["config_b"]
+    backend = robot_factory(cfg, task)()
     try:
         backend.reset(config)
         frame = backend.camera_frame()
-        observations = instantiate(cfg.perception).perceive(backend, frame)
-        viz.log_camera(frame, observations, name="replay_config_b")
+        observations = instantiate(perception_config(cfg, task)).perceive(backend, frame)
+        viz.log_camera(frame, observations, name="replay_config_b", task=task)
         observed = observed_poses(observations)
         choice = replayer.choose_demo(observed)
         if choice.demo is None:
             print(f"replay: no demonstration qualifies ({choice.excluded}); no replay logged")
             return
         q0, g0 = backend.joint_state()
-        task = replayer.plan_task(choice.demo, observed, q0, gripper_start=g0)
-        viz.log_plans(task.plans, library.replayed_segments(choice.demo), trial="config_b")
-        if not task.ok:
-            print(f"replay: planning failed ({task.reason}); plans logged, nothing executed")
+        plan = replayer.plan_task(choice.demo, observed, q0, gripper_start=g0)
+        viz.log_plans(plan.plans, library.replayed_segments(choice.demo), trial="config_b")
+        if not plan.ok:
+            print(f"replay: planning failed ({plan.reason}); plans logged, nothing executed")
             return
-        trajectory, _ = replayer.joint_trajectory(task, backend.control_rate_hz)
+        trajectory, _ = replayer.joint_trajectory(plan, backend.control_rate_hz)
         execution = backend.execute(trajectory, rate_hz=backend.control_rate_hz)
-        viz.log_execution(execution, trial="config_b", config=config)
-        print(f"replay: demo {choice.demo}, {execution.num_steps} control steps, {len(execution.pen_contact_steps)} pen contacts")
+        viz.log_execution(execution, trial="config_b", config=config, task=task)
+        print(f"replay: demo {choice.demo}, {execution.num_steps} control steps, {task.execution_summary(execution)['contacts']} pen contacts")
     finally:
         backend.close()
 

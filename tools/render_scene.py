@@ -31,10 +31,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lfud.plugins.tasks.whiteboard_survey.demonstrator import PHASE_NAMES, ScriptedDemonstrator  # noqa: E402
 from lfud.geometry import make_quaternions_continuous  # noqa: E402
 from lfud.plugins.robots.mujoco_backend import MujocoBackend  # noqa: E402
-from lfud.plugins.tasks.whiteboard_survey.task import named_configurations  # noqa: E402
+from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey  # noqa: E402
+from lfud.plugins.tasks.whiteboard_survey.demonstrator import PHASE_NAMES  # noqa: E402
+from lfud.task import DemonstrationRequest  # noqa: E402
+
+TASK = WhiteboardSurvey()
 
 _PHASE_COLOURS = {
     "twitch": "#9e9e9e", "reach": "#64b5f6", "grasp": "#ffb74d", "lift": "#81c784", "move_to_box": "#ba68c8",
@@ -83,21 +86,20 @@ def plot_trajectory(demo, path: Path) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("docs/images"))
-    parser.add_argument("--config", default="config_a", choices=sorted(named_configurations()))
+    parser.add_argument("--config", default="config_a", choices=sorted(TASK.named_configurations()))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--twitch", action="store_true", help="begin the demonstration with the shoulder twitch")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    config = named_configurations()[args.config]
+    config = TASK.named_configurations()[args.config]
 
-    backend = MujocoBackend()
+    backend = MujocoBackend(task=TASK)
     backend.reset(config)
     rgb, ids = annotate_tags(backend.camera_frame().rgb)
     cv2.imwrite(str(args.out / "scene_head_camera.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     print(f"head camera: tags detected {ids}")
 
-    demonstrator = ScriptedDemonstrator()
-    demo = demonstrator.demonstrate(backend, config, args.seed, twitch=args.twitch)
+    demo = TASK.demonstrate(backend, DemonstrationRequest(config, args.seed, {"twitch": args.twitch}))
     plan_phase = demo.true_phase
     # Third-person view mid-draw: replay the recording up to the middle of the second stroke.
     draw_steps = np.flatnonzero(plan_phase == PHASE_NAMES.index("draw"))
