@@ -55,6 +55,8 @@ def test_a_task_it_cannot_simulate_is_refused_by_name():
         MujocoBackend(task=_OtherTask())
     with pytest.raises(TypeError, match="task"):
         MujocoBackend()  # the task is required: the app passes it
+    with pytest.raises(ValueError, match="robot.description: the MuJoCo whiteboard scene is built around the PR2.*'sawyer'"):
+        MujocoBackend(task=TASK, description="sawyer")
 
 
 def test_object_poses_match_the_configuration(backend):
@@ -183,6 +185,7 @@ def test_configs_instantiate_the_plugins():
     task = hydra.utils.instantiate(OmegaConf.load(conf / "task" / "whiteboard_survey.yaml"))
     robot = hydra.utils.instantiate(OmegaConf.load(conf / "robot" / "mujoco.yaml"), task=task)  # as the apps build it
     assert isinstance(robot, MujocoBackend) and robot.control_rate_hz == 100.0 and robot.width == 640 and robot.task is task
+    assert robot.description is RobotDescription.load("pr2")
     perception = hydra.utils.instantiate(OmegaConf.load(conf / "perception" / "ground_truth.yaml"), seed=0)
     assert isinstance(perception, GroundTruthPerception) and perception.position_noise == 0.0
     robot.reset(named_configurations()["config_c"])

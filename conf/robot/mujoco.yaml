@@ -1,6 +1,7 @@
 # MuJoCo PR2 whiteboard-survey simulation (lfud/plugins/robots/mujoco_backend.py); the app builds it with
 # the task (task=whiteboard_survey, the only task it simulates) and the PR2 of lfud/plugins/robots/descriptions/pr2.yaml.
 _target_: lfud.plugins.robots.mujoco_backend.MujocoBackend
+description: pr2           # the robot description (lfud/plugins/robots/descriptions/pr2.yaml, or a .yaml path); datasets of another robot are refused
 width: 640                 # head RGB-D camera, px (fx = fy = 525 px, Kinect-v1-like)
 height: 480
 gravity: true              # robot gravity-compensated; a released marker falls

@@ -67,6 +67,9 @@ class MujocoBackend:
     Args:
         task: the task it simulates: a :class:`~lfud.plugins.tasks.whiteboard_survey.WhiteboardSurvey`
             (its objects and tag table build the scene); any other task is refused with a TypeError.
+        description: the robot's description, a shipped name or the path of a description ``.yaml``
+            (:meth:`lfud.robot.RobotDescription.load`); it must describe the PR2 (``name: pr2``), whose head
+            camera, torso and fingers the scene uses. :attr:`description` is the loaded description.
         width, height: head-camera image size (px).
         gravity: Earth gravity on (robot gravity-compensated).
         control_rate_hz: rate at which :meth:`execute` consumes trajectory points (Hz).
@@ -84,6 +87,7 @@ class MujocoBackend:
     def __init__(
         self,
         task: WhiteboardSurvey,
+        description: str = "pr2",
         width: int = 640,
         height: int = 480,
         gravity: bool = True,
@@ -99,8 +103,11 @@ class MujocoBackend:
                             f"not the task {getattr(task, 'name', None)!r} ({type(task).__module__}.{type(task).__qualname__}); "
                             "choose a robot backend that simulates it")
         self.task = task
-        #: The PR2 (joints, links, home pose) of lfud/plugins/robots/descriptions/pr2.yaml.
-        self.description = RobotDescription.load("pr2")
+        #: The PR2 (joints, links, home pose), by default of lfud/plugins/robots/descriptions/pr2.yaml.
+        self.description = RobotDescription.load(description)
+        if self.description.name != "pr2":
+            raise ConfigError(f"robot.description: the MuJoCo whiteboard scene is built around the PR2 (its head camera, torso and "
+                              f"fingers), got the robot {self.description.name!r} ({self.description.description_file})")
         self.width = width
         self.height = height
         self.gravity = gravity
