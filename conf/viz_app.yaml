@@ -9,6 +9,7 @@
 defaults:
   - dataset: whiteboard_survey
   - preprocess: default
+  - task: whiteboard_survey   # what is drawn of the scene (checkboxes, tags); task=metaworld for a MetaWorld dataset
   - _self_
 
 output: null      # .rrd path (relative: from the current directory); null: <hydra output dir>/lfud.rrd (none with spawn=true)

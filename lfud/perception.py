@@ -1,9 +1,10 @@
 """Perception: where the tagged objects are, as the robot sees them.
 
 A perception plugin (``conf/perception/<name>.yaml``) turns what a backend offers (its camera
-frame, or, for evaluation, its ground truth) into one :class:`ObjectObservation` per object of
-:data:`lfud.plugins.tasks.whiteboard_survey.task.OBJECT_NAMES`. Poses are tag poses (see :mod:`lfud.plugins.tasks.whiteboard_survey.task`): ``(7,)``
-``(x, y, z, qx, qy, qz, qw)`` in the ``torso_lift_link`` frame, metres.
+frame, or, for evaluation, its ground truth) into one :class:`ObjectObservation` per object of the
+task (:attr:`lfud.task.Task.object_names`; a task whose objects carry fiducial tags gives their
+table, ``Task.tags``, to the plugin that reads them). Poses ``(7,)`` ``(x, y, z, qx, qy, qz, qw)`` in
+the robot's base frame, metres.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ class ObjectObservation:
     """What perception found out about one object.
 
     Attributes:
-        name: object name (:data:`lfud.plugins.tasks.whiteboard_survey.task.OBJECT_NAMES`).
-        pose: ``(7,)`` tag pose in the torso frame, or ``None`` if the object was not found.
+        name: object name (one of the task's :attr:`~lfud.task.Task.object_names`).
+        pose: ``(7,)`` pose in the robot's base frame, or ``None`` if the object was not found.
         method: how the pose was obtained (``"ground_truth"``, ``"aruco_pnp"``, ``"aruco_depth"``, ...).
         quality: confidence in ``[0, 1]`` (1 = exact); 0 when missing.
         details: method-specific extras (reprojection error px, pixel corners, ...).
@@ -51,7 +52,7 @@ class Perception(Protocol):
     """A perception plugin: hyperparameters in the constructor, work in :meth:`perceive`."""
 
     def perceive(self, backend: "RobotBackend", frame: "CameraFrame | None" = None) -> dict[str, ObjectObservation]:
-        """Observe every object of :data:`lfud.plugins.tasks.whiteboard_survey.task.OBJECT_NAMES`.
+        """Observe every object of the task.
 
         Args:
             backend: the robot (gives the camera frame if ``frame`` is None, and ground truth).

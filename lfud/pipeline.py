@@ -223,7 +223,7 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
     result = LearnResult(demos, pre, segmentation, labels_original, assignment, library, timer.seconds,
                          evaluate_against_phases(demos, labels_original), skill_phase_steps(demos, pre, assignment))
     if viz is not None:
-        viz.log_demonstrations(demos, pre, segmentation, assignment)
+        viz.log_demonstrations(demos, pre, segmentation, assignment, task=build_task(cfg) if "task" in cfg else None)
         viz.log_sampler_traces(segmentation)
     if out_dir is not None:
         save_learn_outputs(result, Path(out_dir), cfg)
@@ -395,7 +395,7 @@ def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
             backend.close()
     if viz is not None:
         for i, (result, config) in enumerate(zip(results, configs)):
-            viz.log_trial(result, library=library, config=config, trial=f"{i:03d}_{config.name}")
+            viz.log_trial(result, library=library, config=config, trial=f"{i:03d}_{config.name}", task=task)
     return results
 
 

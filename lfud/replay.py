@@ -75,7 +75,6 @@ from lfud.replay_options import (
     ARGUMENT_RULES,
     PROTOCOL_KEYS,
     REPLAYER_ARGUMENTS,
-    check_num_configs,
     check_replayer_arguments,
     is_positive_number,
 )

@@ -368,7 +368,7 @@ class ExecutionLog:
 class RobotBackend(Protocol):
     """A robot (simulated or real) the pipeline can record on and replay on.
 
-    A backend is built with the task it works on (``task=`` keyword, :class:`lfud.plugins.tasks.whiteboard_survey.task.Task`): a simulator
+    A backend is built with the task it works on (``task=`` keyword, :class:`lfud.task.Task`): a simulator
     builds that task's scene; a real robot may only check the task's objects are there.
     """
 

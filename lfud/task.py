@@ -62,7 +62,18 @@ class DemonstrationRequest:
 
 @runtime_checkable
 class Task(Protocol):
-    """A task plugin: hyperparameters in the constructor (``conf/task/<name>.yaml``), no global state."""
+    """A task plugin: hyperparameters in the constructor (``conf/task/<name>.yaml``), no global state.
+
+    Optional members (looked up with ``getattr``; a task without them still is a :class:`Task`):
+
+    * ``tags: dict[str, dict]``: the tag table, object name -> ``{"id": marker id, "size": side of the
+      tag's black square (m)}``; given to a perception plugin whose config leaves ``tags: ???``, and to
+      visualisers. Written once, here.
+    * ``named_configurations() -> dict[str, Any]``: fixed configurations by name (those a
+      demonstration plan uses).
+    * ``scene_geometry(config, log=None) -> list[lfud.viz.Drawing]``: what a visualiser draws of this
+      task in ``config`` (and of an execution ``log``), in the robot's base frame.
+    """
 
     #: The task's name (``"whiteboard_survey"``, ``"pick-place-v3"``).
     name: str

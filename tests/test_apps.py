@@ -98,7 +98,7 @@ def test_lfud_run_checks_replay_settings_before_learning(tmp_path):
 @pytest.mark.slow
 def test_lfud_record_writes_a_dataset_lerobot_and_lfud_can_read(tmp_path):
     out = tmp_path / "ds"
-    res = _run([str(BIN / "lfud-record"), f"output={out}", "demonstrator.time_scale=0.5", f"hydra.run.dir={tmp_path / 'rec'}"], tmp_path)
+    res = _run([str(BIN / "lfud-record"), f"output={out}", "task.demonstrator.time_scale=0.5", f"hydra.run.dir={tmp_path / 'rec'}"], tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
     from lfud.dataset import load_demonstrations
 

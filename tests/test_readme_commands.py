@@ -351,10 +351,10 @@ def test_readme_lfud_record_perception_viz_and_overwrite(tmp_path, rerun_on, cap
     from lfud.dataset import load_demonstrations
 
     out = tmp_path / "whiteboard_survey"
-    run_app("lfud-record", f"output={out}", "demonstrator.time_scale=0.5", "perception=ground_truth", "viz=rerun", f"hydra.run.dir={tmp_path / 'rec'}")
+    run_app("lfud-record", f"output={out}", "task.demonstrator.time_scale=0.5", "perception=ground_truth", "viz=rerun", f"hydra.run.dir={tmp_path / 'rec'}")
     assert len(load_demonstrations(out)) == 7
     assert "/camera/demo_6/rgb" in read_recording(tmp_path / "rec" / "lfud.rrd")
-    run_app("lfud-record", f"output={out}", "overwrite=true", "demonstrator.time_scale=0.5", f"hydra.run.dir={tmp_path / 'rec2'}")
+    run_app("lfud-record", f"output={out}", "overwrite=true", "task.demonstrator.time_scale=0.5", f"hydra.run.dir={tmp_path / 'rec2'}")
     assert f"dataset written to {out}" in capsys.readouterr().out and len(load_demonstrations(out)) == 7
 
 

@@ -416,18 +416,21 @@ def test_learned_library_draws_the_x_in_a_novel_configuration(tmp_path):
     """Record two fast demonstrations, learn (true phases as the segmentation: an oracle, so this
     tests replay, not the segmenters), infer frames, build and save the library, replay the loaded
     library in a configuration not demonstrated, and pass the success check."""
-    from lfud.plugins.tasks.whiteboard_survey.demonstrator import DemonstrationSpec, ScriptedDemonstrator
     from lfud.plugins.frames.endpoint_cluster import EndpointClusterFrames
     from lfud.plugins.perception.ground_truth import GroundTruthPerception
     from lfud.plugins.robots.mujoco_backend import MujocoBackend
+    from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey
     from lfud.preprocess import Preprocessor
-    from lfud.recording import record_demonstrations
     from lfud.segmentation import true_phase_segmentation
-    from lfud.plugins.tasks.whiteboard_survey.task import sample_configuration
+    from lfud.task import DemonstrationRequest
 
-    backend = MujocoBackend(width=160, height=120, render_depth=False)
-    plan = [DemonstrationSpec("config_a", 11), DemonstrationSpec("config_c", 12)]
-    demos = record_demonstrations(backend, demonstrator=ScriptedDemonstrator(time_scale=0.6), plan=plan)
+    task = WhiteboardSurvey(demonstrator={"time_scale": 0.6})
+    backend = MujocoBackend(task=task, width=160, height=120, render_depth=False)
+    named = task.named_configurations()
+    demos = []
+    for k, (name, seed) in enumerate((("config_a", 11), ("config_c", 12))):
+        demos.append(task.demonstrate(backend, DemonstrationRequest(named[name], seed)))
+        demos[-1].episode_index = k
     pre = Preprocessor().transform(demos)
     unsmoothed = Preprocessor(smoothing_radius=0).transform(demos)  # examples and endpoints where they really were
     segmentation = true_phase_segmentation(demos, pre)
@@ -438,17 +441,17 @@ def test_learned_library_draws_the_x_in_a_novel_configuration(tmp_path):
     assert by_phase == {"reach": "marker_holder", "grasp": "marker_holder", "lift": "marker_holder",
                         "move_to_box": "robot_box", "draw": "robot_box", "retract": "robot_box"}
     loaded = SkillLibrary.load(library.save(tmp_path / "library"))
-    config = sample_configuration(4242)
-    result = Replayer(loaded).replay_trial(backend, GroundTruthPerception(), config)
+    config = task.sample_configuration(4242)
+    result = Replayer(loaded, task=task).replay_trial(backend, GroundTruthPerception(), config)
     assert result.success, (result.reason, [s.as_dict() for s in result.segments])
     assert result.execution["grasp_step"] >= 0 and result.execution["contacts"] > 0
 
     # in two worker processes, each with its own simulator: the same trials, in the same order
-    configs = [sample_configuration(seed) for seed in (4242, 7, 99)]
-    serial = Replayer(loaded).replay_trials(backend, GroundTruthPerception(), configs, progress=False)
+    configs = [task.sample_configuration(seed) for seed in (4242, 7, 99)]
+    serial = Replayer(loaded, task=task).replay_trials(backend, GroundTruthPerception(), configs, progress=False)
     backend.close()
-    make_backend = functools.partial(MujocoBackend, width=160, height=120, render_depth=False)
-    parallel = Replayer(loaded).replay_trials_in_workers(make_backend, GroundTruthPerception, configs, n_jobs=2, progress=False)
+    make_backend = functools.partial(MujocoBackend, task=task, width=160, height=120, render_depth=False)
+    parallel = Replayer(loaded, task=task).replay_trials_in_workers(make_backend, GroundTruthPerception, configs, n_jobs=2, progress=False)
 
     def comparable(r):
         return {k: v for k, v in r.as_dict().items() if k != "seconds"}
@@ -461,8 +464,8 @@ def test_replayer_builds_from_its_yaml(library):
 
     import yaml
 
+    from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey
     from lfud.replay import novel_configurations
-    from lfud.plugins.tasks.whiteboard_survey.task import named_configurations
 
     settings = yaml.safe_load((Path(__file__).resolve().parents[1] / "conf" / "replay" / "default.yaml").read_text())
     replayer = Replayer.from_config(library, {**settings, "translation_only": True, "time_scale": 2.0})
@@ -470,9 +473,10 @@ def test_replayer_builds_from_its_yaml(library):
     assert replayer.velocity_limit_scale == settings["velocity_limit_scale"]
     with pytest.raises(ValueError, match=r"unknown replay settings \['speed'\]"):
         Replayer.from_config(library, {**settings, "speed": 1.0})
-    configs = novel_configurations(3, settings["config_seed"])
+    task = WhiteboardSurvey()
+    configs = novel_configurations(task, 3, settings["config_seed"])
     assert [c.name for c in configs] == [f"sampled_{settings['config_seed'] + i}" for i in range(3)]
-    assert not {c.name for c in configs} & set(named_configurations())
+    assert not {c.name for c in configs} & set(task.named_configurations())
 
 
 # --------------------------------------------------------------------------------------------

@@ -47,7 +47,7 @@ def main(cfg: DictConfig) -> None:
         with build(cfg, "viz") as viz:
             for k, demo in enumerate(demos):
                 if demo.camera:
-                    viz.log_camera(demo.camera, object_poses=demo.object_poses, name=f"demo_{k}")
+                    viz.log_camera(demo.camera, object_poses=demo.object_poses, name=f"demo_{k}", task=task)
         root = save_demonstrations(demos, output, repo_id=cfg.repo_id, overwrite=flag(cfg, "overwrite"), progress=False)
         print(summarize(demos))
         print(recorded.summary())

@@ -135,7 +135,7 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     from lfud.errors import InputError
     from hydra.utils import instantiate
 
-    from lfud.pipeline import plugin_config
+    from lfud.pipeline import build_task, plugin_config
     from lfud.viz import RerunVisualizer, check_recording_output
 
     if cfg.output:
@@ -154,7 +154,8 @@ def visualize(cfg: DictConfig, default_output: Path | None) -> Path | None:
     if cfg.learn_dir:
         segmentation, assignment = load_learned(user_path(cfg.learn_dir), demos, preprocessed, inputs)
     with RerunVisualizer(path=path, spawn=flag(cfg, "spawn"), application_id="lfud", overwrite=flag(cfg, "overwrite")) as viz:
-        viz.log_demonstrations(demos, preprocessed, segmentation, assignment, cameras=flag(cfg, "cameras"))
+        task = build_task(cfg) if "task" in cfg else None
+        viz.log_demonstrations(demos, preprocessed, segmentation, assignment, cameras=flag(cfg, "cameras"), task=task)
         if segmentation is not None:
             viz.log_sampler_traces(segmentation)
     return path
