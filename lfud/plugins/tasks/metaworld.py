@@ -44,6 +44,13 @@ GRIPPER_MOVING = 0.01
 #: Steps (0.1 s) after a gripper command changes during which the gripper counts as moving (the fingers are
 #: slow to start: armature 100, damping 1000).
 GRIPPER_START = 8
+#: Steps (0.5 s) after a gripper command changes after which the gripper no longer counts as moving, whatever
+#: the finger gap does (a held object shifting in the fingers moves the gap too).
+GRIPPER_WINDOW = 40
+#: Values of :attr:`DemonstratorSettings.grasp_pace`.
+GRASP_PACES = ("auto", "slowed", "expert")
+#: Seconds over which the hand slows back from the expert's speed to the demonstration's after a grasp or release.
+SPEED_RAMP = 0.25
 #: Seeds reserved for one plan seed's demonstrations: plan ``p`` uses ``BASE + p · STRIDE + i``, ``0 <= i < STRIDE``.
 DEMONSTRATION_SEED_STRIDE = 1_000_000
 
@@ -78,11 +85,15 @@ class DemonstratorSettings:
         rest_after_success: ``[lo, hi]`` s the hand rests, still, once MetaWorld reports success; then the
             demonstration ends.
         max_duration: s; a demonstration that has not succeeded by then fails (:class:`lfud.task.DemonstrationFailed`).
-        grip_at_expert_speed: while the gripper opens or closes (the expert's gripper command changed in the last
-            :data:`GRIPPER_START` steps, or the finger gap still moves by more than :data:`GRIPPER_MOVING` a step), the hand moves at
-            the expert's own speed and no pause starts. Several experts time a grasp to the fingers' closing
-            speed, starting to close while still descending (assembly, hammer): slowed through the grasp they
-            close above the object (assembly 0/6, hammer 0/6 at speed 0.25-0.5).
+        grasp_pace: how fast the hand moves while the gripper opens or closes (the expert's gripper command
+            changed in the last :data:`GRIPPER_START` steps, or the finger gap still moves by more than
+            :data:`GRIPPER_MOVING` a step, within :data:`GRIPPER_WINDOW` steps of the change). ``"slowed"``: at the
+            demonstration's speed, like the rest. ``"expert"``: at the expert's own speed, and no pause starts
+            (then back to the demonstration's speed over :data:`SPEED_RAMP` s). Several experts time a grasp to
+            the fingers' closing speed, starting to close while still descending (assembly, hammer): slowed
+            through the grasp they close above the object (assembly 0/8, hammer 0/8 at speed 0.25-0.5).
+            ``"auto"``: ``"slowed"``, and if that demonstration fails, the same demonstration (same seed) again
+            with ``"expert"``.
         camera: also store the first camera frame (:meth:`MetaWorldBackend.camera_frame`) with the demonstration.
     """
 
@@ -93,7 +104,7 @@ class DemonstratorSettings:
     pause_duration: tuple[float, float] = (0.2, 0.6)
     rest_after_success: tuple[float, float] = (0.2, 0.5)
     max_duration: float = 20.0
-    grip_at_expert_speed: bool = True
+    grasp_pace: str = "auto"
     camera: bool = False
 
     def __post_init__(self) -> None:
@@ -107,6 +118,8 @@ class DemonstratorSettings:
                 bounds = "0 < lo <= hi <= 1" if name == "speed" else "0 <= lo <= hi"
                 raise ConfigError(f"task.demonstrator.{name} must be [lo, hi] with {bounds}, got {value!r}")
             object.__setattr__(self, name, (lo, hi))
+        if self.grasp_pace not in GRASP_PACES:
+            raise ConfigError(f"task.demonstrator.grasp_pace must be one of {', '.join(GRASP_PACES)}, got {self.grasp_pace!r}")
         for name, ok, what in (("noise", self.noise >= 0, ">= 0 m/s"), ("noise_time", self.noise_time > 0, "> 0 s"),
                                ("pause_rate", self.pause_rate >= 0, ">= 0 per second"),
                                ("max_duration", self.max_duration > 0, "> 0 s")):
@@ -271,11 +284,24 @@ class ExpertDemonstrator:
 
     def run(self, backend: Any, request: DemonstrationRequest) -> dict[str, Any]:
         """Perform ``request`` on ``backend``: ``joint_positions`` (T, 7), ``gripper`` (T,), ``ee_pose`` (T, 7),
-        ``action`` (T, 8), ``object_poses`` (at the start), ``camera`` ({} unless asked), ``first_success_step``.
+        ``action`` (T, 8), ``object_poses`` (at the start), ``camera`` ({} unless asked), ``first_success_step``,
+        ``speed`` and ``grasp_pace`` (the one that succeeded).
 
         Raises:
-            DemonstrationFailed: no success within ``max_duration``.
+            DemonstrationFailed: no success within ``max_duration`` (with either pace, for ``grasp_pace="auto"``).
         """
+        pace = self.settings.grasp_pace
+        if pace != "auto":
+            return self._attempt(backend, request, pace)
+        try:
+            return self._attempt(backend, request, "slowed")
+        except DemonstrationFailed as slowed:
+            try:
+                return self._attempt(backend, request, "expert")
+            except DemonstrationFailed as expert:
+                raise DemonstrationFailed(f"{expert}; slowed through grasps too") from slowed
+
+    def _attempt(self, backend: Any, request: DemonstrationRequest, grasp_pace: str) -> dict[str, Any]:
         from lfud.plugins.robots.metaworld_backend import import_metaworld
 
         import_metaworld()
@@ -296,27 +322,32 @@ class ExpertDemonstrator:
         max_steps = int(round(s.max_duration / dt))
         joints, grippers, tools, actions = [], [], [], []
         noise = rng.normal(0.0, noise_std, 3)
-        pause_left, rest_left, effort, first_success = 0, -1, -1.0, -1
+        pause_left, rest_left, first_success = 0, -1, -1
         gap_before = gap_now = backend.finger_gap
-        since_command = GRIPPER_START  # steps since the applied gripper command last changed
+        command = None  # the gripper command in force (None before the first step)
+        since_command = GRIPPER_WINDOW  # steps since it last changed
+        pace = speed  # the hand's speed factor now: 1 (the expert's) through a grasp or release, else ``speed``
+        slow_down = (1.0 - speed) / max(1.0, SPEED_RAMP / dt)  # per step, back from 1 to ``speed``
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the experts warn when their gains saturate the action
             for k in range(max_steps):
                 expert = np.clip(policy.get_action(backend.observation()), -1.0, 1.0)
                 noise = rho * noise + np.sqrt(1.0 - rho**2) * rng.normal(0.0, noise_std, 3)
-                changing = float(expert[3]) != effort
-                gripping = s.grip_at_expert_speed and (changing or since_command < GRIPPER_START
-                                                       or abs(gap_now - gap_before) > GRIPPER_MOVING)
+                changing = command is not None and float(expert[3]) != command
+                gripping = grasp_pace == "expert" and (
+                    changing or since_command < GRIPPER_START
+                    or (since_command < GRIPPER_WINDOW and abs(gap_now - gap_before) > GRIPPER_MOVING))
                 if pause_left == 0 and rest_left < 0 and not gripping and rng.random() < s.pause_rate * dt:
                     pause_left = max(1, int(round(rng.uniform(*s.pause_duration) / dt)))
                 if pause_left > 0 or rest_left >= 0:
                     move = np.zeros(3)
                     pause_left = max(0, pause_left - 1)
                 else:
-                    move = (1.0 if gripping else speed) * expert[:3] + noise
-                    if changing:
-                        since_command, effort = 0, float(expert[3])
-                _, info = backend.step(np.concatenate([move, [effort]]))
+                    pace = 1.0 if gripping else max(speed, pace - slow_down)
+                    move = pace * expert[:3] + noise
+                    if command is None or changing:
+                        since_command, command = 0, float(expert[3])
+                _, info = backend.step(np.concatenate([move, [command]]))
                 since_command += 1
                 gap_before, gap_now = gap_now, backend.finger_gap
                 q, opening = backend.joint_state()
@@ -333,7 +364,8 @@ class ExpertDemonstrator:
                     break
         if first_success < 0:
             raise DemonstrationFailed(f"MetaWorld's {self.name} expert did not succeed in {request.config.name} within "
-                                      f"{s.max_duration:g} s (demonstration seed {request.seed}, speed {speed:.2f})")
+                                      f"{s.max_duration:g} s (demonstration seed {request.seed}, speed {speed:.2f}, "
+                                      f"grasp pace {grasp_pace})")
         return {"joint_positions": np.array(joints), "gripper": np.array(grippers), "ee_pose": np.array(tools),
                 "action": np.array(actions), "object_poses": start_poses, "camera": camera,
-                "first_success_step": first_success, "speed": speed}
+                "first_success_step": first_success, "speed": speed, "grasp_pace": grasp_pace}

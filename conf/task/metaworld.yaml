@@ -1,0 +1,16 @@
+# Any MetaWorld v3 task (lfud/plugins/tasks/metaworld.py): pip install -e ".[metaworld]"; use with robot=metaworld.
+# Configurations are MetaWorld's seeded arrangements; success is MetaWorld's info["success"] at any step;
+# demonstrations are MetaWorld's scripted expert made to look like a person's (measured in
+# tools/results/metaworld_demonstrator.md).
+_target_: lfud.plugins.tasks.metaworld.MetaWorldTask
+name: pick-place-v3         # any v3 task: assembly-v3, bin-picking-v3, hammer-v3, ... (an unknown name lists them)
+demonstrator:
+  speed: [0.25, 0.5]        # fraction of the expert's hand speed, drawn per demonstration (the expert is done in 0.4-2.5 s)
+  noise: 0.03               # m/s, smooth random velocity added to the hand's motion (the expert corrects it)
+  noise_time: 0.3           # s, correlation time of that noise
+  pause_rate: 0.25          # pauses per second on average (hand still, gripper held)
+  pause_duration: [0.2, 0.6]      # s
+  rest_after_success: [0.2, 0.5]  # s of rest once MetaWorld reports success; then the demonstration ends
+  max_duration: 20.0        # s; no success by then: the demonstration fails and is skipped
+  grasp_pace: auto          # slowed | expert | auto: the hand keeps the expert's pace while the fingers move only if slowed fails (the experts time some grasps to the fingers)
+  camera: false             # store the first corner2 frame with each demonstration
