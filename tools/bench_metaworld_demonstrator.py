@@ -6,7 +6,10 @@ rate (a failure is :class:`lfud.task.DemonstrationFailed`), duration median and 
 step. Variability: ``--same-config`` demonstrations in one configuration with different demonstrator seeds,
 their durations and the mean distance (m) between their tool paths resampled to a common length. Speed:
 ``execute()`` of the first demonstration's own ``action`` on its configuration (env steps per second, one
-core), and whether that replay succeeds and reproduces the tool path.
+core), and whether that replay succeeds and reproduces the tool path. ``--tracking``: how well three ways of
+turning a tool target into MetaWorld's mocap action track a still target 7 cm away and a 15 cm minimum-jerk
+move in 1.5 s (pick-place-v3, gripper open): the mocap put at the target, the hand error fed back
+(``(target - hand) / action_scale``), and the backend's ``execute`` (mocap at target + filtered offset).
 
     PYTHONPATH=$PWD MUJOCO_GL=egl python tools/bench_metaworld_demonstrator.py --seeds 20 \\
         --tasks pick-place-v3 assembly-v3 bin-picking-v3 hammer-v3 --out /tmp/mw_demo.json
@@ -98,12 +101,46 @@ def run_task(name: str, settings: dict, seeds: int, same_config: int) -> dict:
     }
 
 
+def tracking_comparison(name: str = "pick-place-v3", seed: int = 0) -> dict:
+    """Tool position error (mm) of three controllers on a still target and on a minimum-jerk move (see the docstring)."""
+    task = MetaWorldTask(name)
+    backend = MetaWorldBackend(task)
+    env, config = backend.env, task.sample_configuration(seed)
+    backend.reset(config)
+    start = backend.tool_pose()
+    s = np.linspace(0.0, 1.0, 120)
+    shape = s**3 * (10 - 15 * s + 6 * s**2)
+    move = np.vstack([start[:3] + np.outer(shape, [0.10, 0.08, -0.10]), np.tile(start[:3] + [0.10, 0.08, -0.10], (80, 1))])
+    still = np.tile(start[:3] + [0.05, 0.03, -0.04], (120, 1))
+    out = {}
+    for path_name, path in (("still", still), ("move", move)):
+        for method in ("mocap_at_target", "hand_error_feedback", "execute"):
+            backend.reset(config)
+            if method == "execute":
+                traj = np.column_stack([path, np.tile(start[3:], (len(path), 1)), np.ones(len(path))])
+                err = backend.execute(traj).tracking_error
+            else:
+                err = []
+                for target in backend.to_world(path):
+                    hand, mocap = env.data.body("hand").xpos.copy(), env.data.mocap_pos[0].copy()
+                    delta = (target - mocap) if method == "mocap_at_target" else (target - hand)
+                    backend.step(np.concatenate([np.clip(delta / env.action_scale, -1, 1), [-1.0]]))
+                    err.append(np.linalg.norm(env.data.body("hand").xpos - target))
+                err = np.asarray(err)
+            moving = err[:120] if path_name == "move" else err[40:]
+            out[f"{path_name}/{method}"] = {"final_mm": 1e3 * float(err[-1]), "mean_mm": 1e3 * float(np.mean(moving)),
+                                           "max_mm": 1e3 * float(np.max(moving))}
+    backend.close()
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--tasks", nargs="+", default=["pick-place-v3", "assembly-v3", "bin-picking-v3", "hammer-v3"])
+    p.add_argument("--tasks", nargs="*", default=["pick-place-v3", "assembly-v3", "bin-picking-v3", "hammer-v3"])
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--same-config", type=int, default=5)
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=YAML", help="demonstrator setting overrides, e.g. speed=[0.3,0.6]")
+    p.add_argument("--tracking", action="store_true", help="also compare tool-target controllers (see the docstring)")
     p.add_argument("--out", default=None)
     a = p.parse_args()
     settings = yaml.safe_load((ROOT / "conf" / "task" / "metaworld.yaml").read_text())["demonstrator"]
@@ -112,6 +149,11 @@ def main() -> None:
         settings[key] = yaml.safe_load(value)
     print("settings", settings, flush=True)
     results = {"settings": settings, "tasks": []}
+    if a.tracking:
+        results["tracking"] = tracking_comparison()
+        for key, value in results["tracking"].items():
+            print(f"tracking {key:32s} final {value['final_mm']:6.2f} mm, mean {value['mean_mm']:6.2f} mm, max {value['max_mm']:6.2f} mm "
+                  "(move: over the move; still: after 0.5 s)", flush=True)
     for name in a.tasks:
         t = time.perf_counter()
         r = run_task(name, settings, a.seeds, a.same_config)

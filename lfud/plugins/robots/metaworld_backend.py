@@ -14,10 +14,10 @@ tool-pose target can be commanded; :meth:`MetaWorldBackend.execute` ignores the 
 Because of gravity and the soft weld the hand settles 4–5 mm from the mocap. The backend therefore puts the
 mocap at ``target + offset``, ``offset`` a low-pass estimate of ``mocap - hand`` (gain
 :attr:`~MetaWorldBackend.offset_gain` per step, at most :attr:`~MetaWorldBackend.offset_limit` m):
-measured on pick-place-v3 (tools/results/metaworld_demonstrator.md), a still target is reached to 0.0 mm
-instead of 4.3 mm, a 15 cm minimum-jerk move in 1.5 s is tracked to 2.3 mm mean instead of 5.7 mm, and
-feeding the hand error back directly (``action = (target - hand) / action_scale``, an integrator on the
-lagging hand) oscillates (23 mm). The offset is estimated at every step, whoever commands it (``execute``
+measured on pick-place-v3 (tools/results/metaworld_demonstrator.md), a still target is reached to 0.00 mm
+instead of 3.96 mm (mocap at the target), a 15 cm minimum-jerk move in 1.5 s is tracked to 2.3 mm mean
+instead of 5.7 mm, and feeding the hand error back directly (``action = (target - hand) / action_scale``,
+an integrator on the lagging hand) oscillates (17-33 mm). The offset is estimated at every step, whoever commands it (``execute``
 or the demonstrator's :meth:`~MetaWorldBackend.step`), so :attr:`~MetaWorldBackend.last_target` — the
 target ``execute`` would have been given to produce the last step — replays a demonstration exactly.
 
