@@ -280,6 +280,10 @@ def test_a_failed_expert_is_a_failed_demonstration(backend, demo_request):
     hurried = MetaWorldTask("pick-place-v3", demonstrator={"max_duration": 0.2})
     with pytest.raises(DemonstrationFailed, match="did not succeed .* within 0.2 s .*slowed through grasps too"):
         hurried.demonstrate(backend, demo_request)
+    # a pause may start at the very first step (before any gripper command was in force)
+    paused = MetaWorldTask("pick-place-v3", demonstrator={"pause_rate": 80.0, "max_duration": 0.5})
+    with pytest.raises(DemonstrationFailed, match="within 0.5 s"):
+        paused.demonstrate(backend, demo_request)
     with pytest.raises(InputError, match="needs a MetaWorld backend of that task"):
         MetaWorldTask("reach-v3").demonstrate(backend, next(iter(MetaWorldTask("reach-v3").demonstration_plan(0))))
 

@@ -329,7 +329,10 @@ class MetaWorldBackend:
         gripper opening and :attr:`last_target`."""
         self._require_reset()
         env = self.env_
-        action = np.clip(np.asarray(action, dtype=np.float64).reshape(4), -1.0, 1.0)
+        action = np.asarray(action, dtype=np.float64).reshape(4)
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"a MetaWorld action must be 4 finite numbers, got {action}")
+        action = np.clip(action, -1.0, 1.0)
         if env.curr_path_length >= env.max_path_length:
             raise RuntimeError(f"the MetaWorld episode has reached robot.max_path_length = {env.max_path_length} steps; "
                                "reset, or raise robot.max_path_length")

@@ -274,8 +274,11 @@ class ExpertDemonstrator:
     """MetaWorld's scripted expert of one task, slowed, perturbed and paused like a person (:class:`DemonstratorSettings`).
 
     Per step (80 Hz): the expert's action ``a`` on the current observation, clipped to ``[-1, 1]``; the hand
-    moves by ``speed · a[:3] + noise`` (action units, 0.01 m) and the gripper gets ``a[3]``, except during a
-    pause or the final rest, when the hand holds still and the gripper keeps its last command.
+    moves by ``pace · a[:3] + noise`` (action units, 0.01 m) and the gripper gets ``a[3]``, except during a
+    pause or the final rest, when the hand holds still and the gripper keeps its last command. ``pace`` is the
+    demonstration's ``speed``, or 1 through grasps and releases with ``grasp_pace="expert"`` (see
+    :class:`DemonstratorSettings`). The random draws (speed, noise, pauses, rest) come from ``request.seed``
+    only, so a request gives the same demonstration every time.
     """
 
     def __init__(self, name: str, settings: DemonstratorSettings) -> None:
@@ -324,7 +327,7 @@ class ExpertDemonstrator:
         noise = rng.normal(0.0, noise_std, 3)
         pause_left, rest_left, first_success = 0, -1, -1
         gap_before = gap_now = backend.finger_gap
-        command = None  # the gripper command in force (None before the first step)
+        command: float | None = None  # the gripper command in force
         since_command = GRIPPER_WINDOW  # steps since it last changed
         pace = speed  # the hand's speed factor now: 1 (the expert's) through a grasp or release, else ``speed``
         slow_down = (1.0 - speed) / max(1.0, SPEED_RAMP / dt)  # per step, back from 1 to ``speed``
@@ -333,7 +336,9 @@ class ExpertDemonstrator:
             for k in range(max_steps):
                 expert = np.clip(policy.get_action(backend.observation()), -1.0, 1.0)
                 noise = rho * noise + np.sqrt(1.0 - rho**2) * rng.normal(0.0, noise_std, 3)
-                changing = command is not None and float(expert[3]) != command
+                if command is None:  # the first command is no change: the fingers start open whatever it is
+                    command = float(expert[3])
+                changing = float(expert[3]) != command
                 gripping = grasp_pace == "expert" and (
                     changing or since_command < GRIPPER_START
                     or (since_command < GRIPPER_WINDOW and abs(gap_now - gap_before) > GRIPPER_MOVING))
@@ -345,7 +350,7 @@ class ExpertDemonstrator:
                 else:
                     pace = 1.0 if gripping else max(speed, pace - slow_down)
                     move = pace * expert[:3] + noise
-                    if command is None or changing:
+                    if changing:
                         since_command, command = 0, float(expert[3])
                 _, info = backend.step(np.concatenate([move, [command]]))
                 since_command += 1
