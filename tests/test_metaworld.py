@@ -16,6 +16,7 @@ from lfud.plugins.robots.metaworld_backend import MetaWorldBackend, task_names  
 from lfud.plugins.tasks.metaworld import (  # noqa: E402
     DEMONSTRATION_SEED_BASE,
     DemonstratorSettings,
+    ExpertDemonstrator,
     MetaWorldConfiguration,
     MetaWorldTask,
 )
@@ -70,13 +71,24 @@ def test_unknown_task_name_lists_the_available_ones():
     assert len(task_names()) == 50
 
 
+def test_missing_metaworld_says_how_to_install_it(monkeypatch):
+    import sys
+
+    from lfud.plugins.robots.metaworld_backend import import_metaworld
+
+    monkeypatch.setitem(sys.modules, "metaworld", None)  # as if not installed
+    with pytest.raises(ImportError, match=r'pip install -e "\.\[metaworld\]"'):
+        import_metaworld()
+
+
 def test_demonstrator_settings_are_checked():
     with pytest.raises(ConfigError, match="did you mean task.demonstrator.speed"):
         MetaWorldTask("reach-v3", demonstrator={"sped": [0.2, 0.3]})
     with pytest.raises(ConfigError, match="speed must be"):
         DemonstratorSettings(speed=(0.5, 1.5))
-    with pytest.raises(ConfigError, match="grasp_pace must be one of"):
-        DemonstratorSettings(grasp_pace="fast")
+    with pytest.raises(ConfigError, match="paces must be a list of some of slowed, grasps, expert"):
+        DemonstratorSettings(paces=["slowed", "fast"])
+    assert DemonstratorSettings(paces="grasps").paces == ("grasps",)
     assert DemonstratorSettings.from_options({"noise": 0.0}).noise == 0.0
 
 
@@ -183,6 +195,10 @@ def test_execute_refuses_another_rate_and_malformed_trajectories(task, backend):
     with pytest.raises(ValueError, match="NaN"):
         backend.execute(bad)
     assert backend.execute(row, rate_hz=80.0).num_steps == 3
+    far = row.copy()
+    far[:, 2] = 2.0  # 2 m up: above MetaWorld's hand box
+    log = backend.execute(far)
+    assert log.events[0][0] == 0 and "3 targets outside MetaWorld's hand box" in log.events[0][1]
 
 
 def test_kinematics_match_the_backend_tool_pose_along_a_motion(task, backend):
@@ -278,7 +294,7 @@ def test_demonstrations_are_reproducible_and_differ_across_seeds(task, backend, 
 
 def test_a_failed_expert_is_a_failed_demonstration(backend, demo_request):
     hurried = MetaWorldTask("pick-place-v3", demonstrator={"max_duration": 0.2})
-    with pytest.raises(DemonstrationFailed, match="did not succeed .* within 0.2 s .*slowed through grasps too"):
+    with pytest.raises(DemonstrationFailed, match=r"did not succeed .* within 0.2 s .*pace expert\); at the paces slowed, grasps too"):
         hurried.demonstrate(backend, demo_request)
     # a pause may start at the very first step (before any gripper command was in force)
     paused = MetaWorldTask("pick-place-v3", demonstrator={"pause_rate": 80.0, "max_duration": 0.5})
@@ -288,18 +304,20 @@ def test_a_failed_expert_is_a_failed_demonstration(backend, demo_request):
         MetaWorldTask("reach-v3").demonstrate(backend, next(iter(MetaWorldTask("reach-v3").demonstration_plan(0))))
 
 
-def test_grasp_pace_auto_keeps_the_experts_pace_where_slowing_fails():
+def test_paces_fall_back_to_the_experts_pace_through_grasps_where_slowing_fails():
     """assembly's expert closes while still descending: slowed through the grasp it misses the nut."""
     name = "assembly-v3"
-    slowed = MetaWorldTask(name, demonstrator={"grasp_pace": "slowed", "max_duration": 6.0})
-    auto = MetaWorldTask(name, demonstrator={"max_duration": 6.0})
-    b = MetaWorldBackend(auto)
+    slowed = MetaWorldTask(name, demonstrator={"paces": ["slowed"], "max_duration": 6.0})
+    default = MetaWorldTask(name, demonstrator={"max_duration": 6.0})
+    b = MetaWorldBackend(default)
     try:
-        request = next(iter(auto.demonstration_plan(0)))
-        with pytest.raises(DemonstrationFailed):
+        request = next(iter(default.demonstration_plan(0)))
+        with pytest.raises(DemonstrationFailed, match="pace slowed"):
             slowed.demonstrate(b, request)
-        demo = auto.demonstrate(b, request)
-        assert demo.gripper.min() < 0.5 and demo.duration > 1.0
+        record = ExpertDemonstrator(name, default.demonstrator).run(b, request)
+        assert record["pace"] == "grasps" and record["gripper"].min() < 0.5 and len(record["gripper"]) > 80
+        demo = default.demonstrate(b, request)
+        np.testing.assert_array_equal(demo.ee_pose, record["ee_pose"])
     finally:
         b.close()
 

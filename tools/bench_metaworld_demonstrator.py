@@ -58,7 +58,7 @@ def run_task(name: str, settings: dict, seeds: int, same_config: int) -> dict:
         n = len(record["gripper"])
         durations.append((n - 1) / backend.control_rate_hz)
         first_steps.append(record["first_success_step"])
-        paces[record["grasp_pace"]] = paces.get(record["grasp_pace"], 0) + 1
+        paces[record["pace"]] = paces.get(record["pace"], 0) + 1
         steps += n
     wall = time.perf_counter() - t0
 
@@ -90,7 +90,7 @@ def run_task(name: str, settings: dict, seeds: int, same_config: int) -> dict:
     backend.close()
     return {
         "task": name, "demonstrations": seeds, "successes": len(records), "failed_config_seeds": failures,
-        "grasp_pace": paces, "first_success_step_median": float(np.median(first_steps)) if first_steps else None,
+        "paces": paces, "first_success_step_median": float(np.median(first_steps)) if first_steps else None,
         "duration_s": {"median": float(np.median(durations)), "min": float(np.min(durations)),
                        "max": float(np.max(durations))} if durations else None,
         "demonstrate_steps_per_s": steps / wall if wall else None,
@@ -160,7 +160,7 @@ def main() -> None:
         r["wall_s"] = time.perf_counter() - t
         results["tasks"].append(r)
         d, sc, rp = r["duration_s"] or {}, r["same_config"], r["replay_own_action"]
-        print(f"{name:24s} {r['successes']:2d}/{r['demonstrations']} pace {r['grasp_pace']} duration median {d.get('median', float('nan')):.2f} s "
+        print(f"{name:24s} {r['successes']:2d}/{r['demonstrations']} pace {r['paces']} duration median {d.get('median', float('nan')):.2f} s "
               f"[{d.get('min', float('nan')):.2f}, {d.get('max', float('nan')):.2f}] fails {r['failed_config_seeds']} | "
               f"same config {sc['successes']}/{sc['of']} durations {sc['durations_s']} path dist mean "
               f"{(sc['mean_pairwise_path_distance_m'] or float('nan')) * 1e3:.1f} mm min {(sc['min_pairwise_path_distance_m'] or float('nan')) * 1e3:.1f} mm | "

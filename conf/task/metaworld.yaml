@@ -12,5 +12,6 @@ demonstrator:
   pause_duration: [0.2, 0.6]      # s
   rest_after_success: [0.2, 0.5]  # s of rest once MetaWorld reports success; then the demonstration ends
   max_duration: 20.0        # s; no success by then: the demonstration fails and is skipped
-  grasp_pace: auto          # slowed | expert | auto: the hand keeps the expert's pace while the fingers move only if slowed fails (the experts time some grasps to the fingers)
+  paces: [slowed, grasps, expert]  # tried in order until one succeeds: the hand at `speed` throughout; at the expert's pace
+                            # through grasps (some experts time grasps to the fingers); at the expert's pace throughout
   camera: false             # store the first corner2 frame with each demonstration

@@ -358,7 +358,8 @@ class MetaWorldBackend:
         position error (m) per step, and ``signals``: ``success`` ``(N,)`` bool (MetaWorld's
         ``info["success"]``), ``finger_gap`` ``(N,)``, ``reward`` ``(N,)``, every other number MetaWorld's
         ``info`` holds (``grasp_success``, ``near_object``, ``obj_to_target``, ...) ``(N,)``, and
-        ``object_poses`` ``(N, K, 7)`` (base frame, :attr:`object_names` order). Events: the first success.
+        ``object_poses`` ``(N, K, 7)`` (base frame, :attr:`object_names` order). Events: the first success, and
+        targets outside the box MetaWorld clips its mocap into (``hand_low`` .. ``hand_high`` of the task).
 
         Raises:
             ValueError: a malformed trajectory, or ``rate_hz`` other than :attr:`control_rate_hz`.
@@ -371,11 +372,16 @@ class MetaWorldBackend:
                              f"steps ({self.env_.curr_path_length} already taken since the reset); raise robot.max_path_length")
         targets = self.to_world(traj[:, :3])
         openings = np.clip(traj[:, 7], 0.0, 1.0)
+        env = self.env_
+        outside = np.flatnonzero(np.any((targets < env.mocap_low) | (targets > env.mocap_high), axis=1))
         joints, grippers, tools, errors = np.zeros((n, 7)), np.zeros(n), np.zeros((n, 7)), np.zeros(n)
         objects = np.zeros((n, len(self.object_names), 7))
         infos: dict[str, np.ndarray] = {}
         success, gap, reward = np.zeros(n, dtype=bool), np.zeros(n), np.zeros(n)
         events: list[tuple[int, str]] = []
+        if outside.size:  # MetaWorld clips the mocap into its box: the hand stops at the wall
+            events.append((int(outside[0]), f"{outside.size} targets outside MetaWorld's hand box "
+                                            f"{np.round(env.mocap_low, 3).tolist()}..{np.round(env.mocap_high, 3).tolist()} (world): clipped"))
         for k in range(n):
             obs, info = self.step(self._action_towards(targets[k], openings[k]))
             joints[k], grippers[k] = self.joint_state()

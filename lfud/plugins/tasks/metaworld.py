@@ -47,8 +47,8 @@ GRIPPER_START = 8
 #: Steps (0.5 s) after a gripper command changes after which the gripper no longer counts as moving, whatever
 #: the finger gap does (a held object shifting in the fingers moves the gap too).
 GRIPPER_WINDOW = 40
-#: Values of :attr:`DemonstratorSettings.grasp_pace`.
-GRASP_PACES = ("auto", "slowed", "expert")
+#: Values of :attr:`DemonstratorSettings.paces`.
+PACES = ("slowed", "grasps", "expert")
 #: Seconds over which the hand slows back from the expert's speed to the demonstration's after a grasp or release.
 SPEED_RAMP = 0.25
 #: Seeds reserved for one plan seed's demonstrations: plan ``p`` uses ``BASE + p · STRIDE + i``, ``0 <= i < STRIDE``.
@@ -85,15 +85,16 @@ class DemonstratorSettings:
         rest_after_success: ``[lo, hi]`` s the hand rests, still, once MetaWorld reports success; then the
             demonstration ends.
         max_duration: s; a demonstration that has not succeeded by then fails (:class:`lfud.task.DemonstrationFailed`).
-        grasp_pace: how fast the hand moves while the gripper opens or closes (the expert's gripper command
-            changed in the last :data:`GRIPPER_START` steps, or the finger gap still moves by more than
-            :data:`GRIPPER_MOVING` a step, within :data:`GRIPPER_WINDOW` steps of the change). ``"slowed"``: at the
-            demonstration's speed, like the rest. ``"expert"``: at the expert's own speed, and no pause starts
-            (then back to the demonstration's speed over :data:`SPEED_RAMP` s). Several experts time a grasp to
-            the fingers' closing speed, starting to close while still descending (assembly, hammer): slowed
+        paces: the paces tried in order, each a new attempt at the same demonstration (same seed), until one
+            succeeds. ``slowed``: the hand moves at the demonstration's ``speed`` throughout. ``grasps``: at the
+            expert's own speed while the gripper opens or closes (the expert's gripper command changed in the
+            last :data:`GRIPPER_START` steps, or the finger gap still moves by more than
+            :data:`GRIPPER_MOVING` a step, within :data:`GRIPPER_WINDOW` steps of the change), with no pause
+            starting then, and back to ``speed`` over :data:`SPEED_RAMP` s; several experts time a grasp to the
+            fingers' closing speed, starting to close while still descending (assembly, hammer), and slowed
             through the grasp they close above the object (assembly 0/8, hammer 0/8 at speed 0.25-0.5).
-            ``"auto"``: ``"slowed"``, and if that demonstration fails, the same demonstration (same seed) again
-            with ``"expert"``.
+            ``expert``: the expert's own speed throughout (noise, pauses and the rest still apply), for experts
+            whose success hangs on their speed (basketball: 10/10 at the expert's speed, 1/20 with ``grasps``).
         camera: also store the first camera frame (:meth:`MetaWorldBackend.camera_frame`) with the demonstration.
     """
 
@@ -104,7 +105,7 @@ class DemonstratorSettings:
     pause_duration: tuple[float, float] = (0.2, 0.6)
     rest_after_success: tuple[float, float] = (0.2, 0.5)
     max_duration: float = 20.0
-    grasp_pace: str = "auto"
+    paces: tuple[str, ...] = ("slowed", "grasps", "expert")
     camera: bool = False
 
     def __post_init__(self) -> None:
@@ -118,8 +119,10 @@ class DemonstratorSettings:
                 bounds = "0 < lo <= hi <= 1" if name == "speed" else "0 <= lo <= hi"
                 raise ConfigError(f"task.demonstrator.{name} must be [lo, hi] with {bounds}, got {value!r}")
             object.__setattr__(self, name, (lo, hi))
-        if self.grasp_pace not in GRASP_PACES:
-            raise ConfigError(f"task.demonstrator.grasp_pace must be one of {', '.join(GRASP_PACES)}, got {self.grasp_pace!r}")
+        paces = (self.paces,) if isinstance(self.paces, str) else tuple(self.paces)
+        if not paces or any(p not in PACES for p in paces):
+            raise ConfigError(f"task.demonstrator.paces must be a list of some of {', '.join(PACES)}, got {self.paces!r}")
+        object.__setattr__(self, "paces", paces)
         for name, ok, what in (("noise", self.noise >= 0, ">= 0 m/s"), ("noise_time", self.noise_time > 0, "> 0 s"),
                                ("pause_rate", self.pause_rate >= 0, ">= 0 per second"),
                                ("max_duration", self.max_duration > 0, "> 0 s")):
@@ -276,8 +279,8 @@ class ExpertDemonstrator:
     Per step (80 Hz): the expert's action ``a`` on the current observation, clipped to ``[-1, 1]``; the hand
     moves by ``pace · a[:3] + noise`` (action units, 0.01 m) and the gripper gets ``a[3]``, except during a
     pause or the final rest, when the hand holds still and the gripper keeps its last command. ``pace`` is the
-    demonstration's ``speed``, or 1 through grasps and releases with ``grasp_pace="expert"`` (see
-    :class:`DemonstratorSettings`). The random draws (speed, noise, pauses, rest) come from ``request.seed``
+    demonstration's ``speed``, or 1 through grasps and releases (pace ``grasps``) or throughout (pace
+    ``expert``; see :attr:`DemonstratorSettings.paces`). The random draws (speed, noise, pauses, rest) come from ``request.seed``
     only, so a request gives the same demonstration every time.
     """
 
@@ -288,23 +291,22 @@ class ExpertDemonstrator:
     def run(self, backend: Any, request: DemonstrationRequest) -> dict[str, Any]:
         """Perform ``request`` on ``backend``: ``joint_positions`` (T, 7), ``gripper`` (T,), ``ee_pose`` (T, 7),
         ``action`` (T, 8), ``object_poses`` (at the start), ``camera`` ({} unless asked), ``first_success_step``,
-        ``speed`` and ``grasp_pace`` (the one that succeeded).
+        ``speed`` and ``pace`` (the one that succeeded).
 
         Raises:
-            DemonstrationFailed: no success within ``max_duration`` (with either pace, for ``grasp_pace="auto"``).
+            DemonstrationFailed: no success within ``max_duration`` at any of the settings' ``paces``.
         """
-        pace = self.settings.grasp_pace
-        if pace != "auto":
-            return self._attempt(backend, request, pace)
-        try:
-            return self._attempt(backend, request, "slowed")
-        except DemonstrationFailed as slowed:
+        failures = []
+        for pace in self.settings.paces:
             try:
-                return self._attempt(backend, request, "expert")
-            except DemonstrationFailed as expert:
-                raise DemonstrationFailed(f"{expert}; slowed through grasps too") from slowed
+                return self._attempt(backend, request, pace)
+            except DemonstrationFailed as err:
+                failures.append(err)
+        if len(failures) == 1:
+            raise failures[0]
+        raise DemonstrationFailed(f"{failures[-1]}; at the paces {', '.join(self.settings.paces[:-1])} too") from failures[0]
 
-    def _attempt(self, backend: Any, request: DemonstrationRequest, grasp_pace: str) -> dict[str, Any]:
+    def _attempt(self, backend: Any, request: DemonstrationRequest, pace_name: str) -> dict[str, Any]:
         from lfud.plugins.robots.metaworld_backend import import_metaworld
 
         import_metaworld()
@@ -339,7 +341,7 @@ class ExpertDemonstrator:
                 if command is None:  # the first command is no change: the fingers start open whatever it is
                     command = float(expert[3])
                 changing = float(expert[3]) != command
-                gripping = grasp_pace == "expert" and (
+                gripping = pace_name == "grasps" and (
                     changing or since_command < GRIPPER_START
                     or (since_command < GRIPPER_WINDOW and abs(gap_now - gap_before) > GRIPPER_MOVING))
                 if pause_left == 0 and rest_left < 0 and not gripping and rng.random() < s.pause_rate * dt:
@@ -348,7 +350,7 @@ class ExpertDemonstrator:
                     move = np.zeros(3)
                     pause_left = max(0, pause_left - 1)
                 else:
-                    pace = 1.0 if gripping else max(speed, pace - slow_down)
+                    pace = 1.0 if gripping or pace_name == "expert" else max(speed, pace - slow_down)
                     move = pace * expert[:3] + noise
                     if changing:
                         since_command, command = 0, float(expert[3])
@@ -370,7 +372,7 @@ class ExpertDemonstrator:
         if first_success < 0:
             raise DemonstrationFailed(f"MetaWorld's {self.name} expert did not succeed in {request.config.name} within "
                                       f"{s.max_duration:g} s (demonstration seed {request.seed}, speed {speed:.2f}, "
-                                      f"grasp pace {grasp_pace})")
+                                      f"pace {pace_name})")
         return {"joint_positions": np.array(joints), "gripper": np.array(grippers), "ee_pose": np.array(tools),
                 "action": np.array(actions), "object_poses": start_poses, "camera": camera,
-                "first_success_step": first_success, "speed": speed, "grasp_pace": grasp_pace}
+                "first_success_step": first_success, "speed": speed, "pace": pace_name}
