@@ -270,7 +270,9 @@ class MetaWorldTask:
         return Demonstration(
             joint_positions=record["joint_positions"], gripper=record["gripper"], fps=backend.control_rate_hz,
             object_poses=record["object_poses"], true_object_poses=record["object_poses"], ee_pose=record["ee_pose"],
-            action=record["action"], task=self.description, config_name=request.config.name, camera=record["camera"])
+            action=record["action"], task=self.description, config_name=request.config.name, camera=record["camera"],
+            robot=backend.description.name, joint_names=backend.description.joint_names,
+            action_names=tuple(backend.action_features["action"]["names"]))
 
 
 class ExpertDemonstrator:
