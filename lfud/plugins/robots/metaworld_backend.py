@@ -27,8 +27,11 @@ at the origin). Quaternions ``(x, y, z, w)``, ``w >= 0``. MetaWorld's observatio
 orders: some tasks give ``data.body(...).xquat`` (MuJoCo's ``w x y z``), others scipy's ``x y z w``,
 some none (zeros). The backend tells them apart at the first reset: a quaternion that equals one of the
 model's body quaternions ``data.xquat`` bit for bit is in MuJoCo's order, any other in scipy's, and
-zeros mean the observation gives no orientation (identity is reported). Checked against each task's
-source on all 50 v3 tasks.
+zeros mean the observation gives no orientation (identity is reported). This matched each task's source
+(``xquat`` or scipy's ``as_quat`` in its ``_get_quat_objects``) for all 50 v3 tasks, at reset and 60 expert
+steps later, in a probe during development; tests/test_metaworld.py checks five. How many objects a task
+has is the env's own count (``len(_get_pos_objects()) // 3``), not a non-zero quaternion: stick-push's and
+stick-pull's second object has a position but zeros for its quaternion.
 
 Gripper (an ``effort`` gripper, :class:`lfud.robot.GripperDescription`): the state is the commanded
 opening in ``[0, 1]`` (``effort = 1 - 2 · opening``); the measured finger gap (MetaWorld's ``obs[3]``,
@@ -130,7 +133,8 @@ class MetaWorldBackend:
         camera: MetaWorld camera :meth:`camera_frame` renders (``corner2`` is the one lerobot uses).
         width, height: camera image size (px), at most 640 × 480 (MetaWorld's offscreen buffer).
         render_depth: also render depth in :meth:`camera_frame` (else depth is all NaN).
-        shadows: render shadows (three times slower on a software renderer: 290 against 100 ms a frame).
+        shadows: render shadows (about three times slower on a software renderer: 289 against 97 ms a frame
+            under load in tools/results/mujoco38_metaworld_probe.md).
     """
 
     def __init__(self, task: Any, *, max_path_length: int = 100_000, offset_gain: float = 0.1, offset_limit: float = 0.02,
