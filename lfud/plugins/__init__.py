@@ -120,9 +120,13 @@ def _extends_constructor(path: Path, node: Any) -> bool:
     if defaults is None:
         return False
     entry = _constructor_entry(path.parent.name, path.stem)
-    if list(defaults) != [entry, "_self_"] or not isinstance(node.get("_target_"), str):
+    # Other groups' choices may be overridden too ("override /perception@_global_.perception: ground_truth").
+    own = [d for d in defaults if not (isinstance(d, dict) and len(d) == 1 and str(next(iter(d))).startswith("override "))]
+    if own == ["_self_"]:
+        return False
+    if own != [entry, "_self_"] or not isinstance(node.get("_target_"), str):
         raise ConfigError(f"{path}: defaults must be [{entry}, _self_] (the constructor's defaults, then this file's "
-                          f"values) beside a _target_, got {defaults!r}")
+                          f"values; overrides of other groups may come before _self_) beside a _target_, got {defaults!r}")
     return True
 
 

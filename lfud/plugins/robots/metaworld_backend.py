@@ -126,6 +126,8 @@ class MetaWorldBackend:
 
     Args:
         task: the :class:`lfud.plugins.tasks.metaworld.MetaWorldTask` (its ``name`` picks the environment).
+        description: the robot description (name or path) of MetaWorld's Sawyer: its joints and links must be
+            those of MetaWorld's model (``sawyer``, shipped).
         max_path_length: steps one reset allows (MetaWorld's own 500 would cut long replays off): 100 000
             steps is 21 minutes at 80 Hz.
         offset_gain: per-step gain of the low-pass estimate of the mocap-to-hand offset, in ``(0, 1]``.
@@ -137,7 +139,7 @@ class MetaWorldBackend:
             under load in tools/results/mujoco38_metaworld_probe.md).
     """
 
-    def __init__(self, task: Any, *, max_path_length: int = 100_000, offset_gain: float = 0.1, offset_limit: float = 0.02,
+    def __init__(self, task: Any, *, description: str = "sawyer", max_path_length: int = 100_000, offset_gain: float = 0.1, offset_limit: float = 0.02,
                  camera: str = "corner2", width: int = 480, height: int = 480, render_depth: bool = True,
                  shadows: bool = False) -> None:
         name = getattr(task, "name", None)
@@ -160,7 +162,7 @@ class MetaWorldBackend:
         self.render_depth = bool(render_depth)
         self.shadows = bool(shadows)
 
-        self.description = RobotDescription.load("sawyer")
+        self.description = RobotDescription.load(description)
         self.env_ = make_env(name, max_path_length)
         self.task_name = name
         model = self.env_.model
