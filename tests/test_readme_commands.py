@@ -65,6 +65,15 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "segmenter.kappa=50": ("test_readme_lfud_run[segmenter.kappa=50]",),
     "lfud-replay library=...": ("test_readme_lfud_replay[perception=ground_truth]", APPS_RUN),
     "HYDRA_FULL_ERROR=1": ("test_apps.py::test_a_user_error_is_one_line_naming_the_setting",),
+    ".venv/bin/lfud-record robot=metaworld task=metaworld task.name=pick-place-v3 num_demonstrations=10 output=data/pick-place":
+        ("test_readme_metaworld_record_then_run",),
+    ".venv/bin/lfud-run robot=metaworld task=metaworld task.name=pick-place-v3 dataset.root=data/pick-place": ("test_readme_metaworld_record_then_run",),
+    "robot=metaworld": ("test_readme_metaworld_record_then_run", "test_readme_config_options_compose[robot=metaworld]"),
+    "robot=metaworld task=metaworld": ("test_readme_metaworld_record_then_run",),
+    "task=": ("test_readme_metaworld_record_then_run", "test_readme_config_options_compose[task=whiteboard_survey]"),
+    "task=whiteboard_survey": ("test_readme_config_options_compose[task=whiteboard_survey]",),
+    "task.demonstrator.time_scale=0.8": ("test_task.py::test_task_yaml_builds_the_plugin_and_its_demonstrator", *RECORD[:1]),
+    "lfud-convert --robot my_arm.yaml": ("test_convert.py::test_a_robot_of_ones_own_description_file_converts",),
     # Errors, overwriting and files you are handed
     "segmenter.seed=5": ("test_apps.py::test_a_plugins_own_seed_wins_over_the_runs_seed", "test_apps.py::test_learn_json_records_the_seed_the_segmenter_used"),
     "overwrite=true": ("test_outputs.py::test_an_earlier_run_folder_is_refused_unless_overwrite_and_then_replaced_whole", *RECORD[:1],
@@ -361,6 +370,23 @@ def test_readme_lfud_record_perception_viz_and_overwrite(tmp_path, rerun_on, cap
 # --------------------------------------------------------------------------------------------
 # Config options and launchers that cannot (or need not) run here: they compose
 # --------------------------------------------------------------------------------------------
+def test_readme_metaworld_record_then_run(tmp_path, capsys):
+    """The README's MetaWorld pair, tiny: two demonstrations of the expert, then learning (one short chain)
+    and one trial judged by MetaWorld's success signal; the dataset is the Sawyer's, the run's outputs complete."""
+    task = ["robot=metaworld", "task=metaworld", "task.name=pick-place-v3"]
+    data = tmp_path / "pick-place"
+    run_app("lfud-record", *task, "num_demonstrations=2", f"output={data}", f"hydra.run.dir={tmp_path / 'rec'}")
+    assert "recorded 2 demonstrations" in capsys.readouterr().out
+    info = json.loads((data / "meta" / "info.json").read_text())
+    assert info["robot_type"] == "sawyer" and info["features"]["observation.state"]["names"][0] == "right_j0"
+    run_app("lfud-run", *task, f"dataset.root={data}", *TINY, *ONE_TRIAL, f"hydra.run.dir={tmp_path / 'run'}")
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["replay.trials"] == 1 and metrics["learn.num_demonstrations"] == 2
+    trial = metrics["replay.per_trial"][0]
+    assert trial["config"] == "pick-place-v3/seed_1000"
+    assert "MetaWorld's success signal" in trial["reason"] or "no demonstration qualifies" in trial["reason"], trial
+
+
 def compose(config: str, overrides: list[str]):
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
@@ -373,7 +399,7 @@ def compose(config: str, overrides: list[str]):
         return hydra_compose(config_name=config, overrides=overrides, return_hydra_config=True)
 
 
-@pytest.mark.parametrize("override", ["robot=mujoco", "policy=dmp", "frames=endpoint_cluster"])
+@pytest.mark.parametrize("override", ["robot=mujoco", "robot=metaworld", "task=whiteboard_survey", "policy=dmp", "frames=endpoint_cluster"])
 def test_readme_config_options_compose(override):
     """The defaults the README names by their override: they compose and build."""
     from hydra.utils import instantiate

@@ -54,6 +54,7 @@ PLUGIN_GROUPS: dict[str, str] = {
     "robot": "lfud.robots",
     "perception": "lfud.perception",
     "dataset": "lfud.datasets",
+    "task": "lfud.tasks",
 }
 
 
