@@ -278,7 +278,9 @@ def test_a_demonstration_records_what_the_robot_did(task, backend, demo, demo_re
         np.testing.assert_array_equal(demo.true_object_poses[name], start[name])
     # the recorded action is what execute() needs to do it again: same path, success
     log = backend.execute(demo.action)
-    assert np.max(np.linalg.norm(log.tool_poses[:, :3] - demo.ee_pose[:, :3], axis=1)) < 1e-6
+    error = np.linalg.norm(log.tool_poses[:, :3] - demo.ee_pose[:, :3], axis=1)
+    assert error[: -backend.lead].max() < 1e-6  # exactly; the last `lead` steps aim at the last row (held)
+    assert error.max() < 1e-4
     assert task.check_success(log, demo_request.config).success
 
 

@@ -10,7 +10,8 @@ demonstrator:
   noise_time: 0.3           # s, correlation time of that noise
   pause_rate: 0.25          # pauses per second on average (hand still, gripper held)
   pause_duration: [0.2, 0.6]      # s
-  rest_after_success: [0.2, 0.5]  # s of rest once MetaWorld reports success; then the demonstration ends
+  finish_after_success: 1.0 # s the expert goes on after MetaWorld's first success (its experts stop at the region's edge)
+  rest_after_success: [0.2, 0.5]  # s of rest after that; then the demonstration ends
   max_duration: 20.0        # s; no success by then: the demonstration fails and is skipped
   paces: [slowed, grasps, expert]  # tried in order until one succeeds: the hand at `speed` throughout; at the expert's pace
                             # through grasps (some experts time grasps to the fingers); at the expert's pace throughout

@@ -132,6 +132,9 @@ class MetaWorldBackend:
             steps is 21 minutes at 80 Hz.
         offset_gain: per-step gain of the low-pass estimate of the mocap-to-hand offset, in ``(0, 1]``.
         offset_limit: largest offset (m) the estimate may reach (a hand blocked by contact must not wind it up).
+        lead: steps ahead along the trajectory each step aims the mocap at (the last row held): the hand follows
+            the mocap's soft weld 2-3 steps late, and a replay whose gripper closes on time but whose hand comes
+            late closes beside the object (measured: pick-place grasp misses 8/18 -> 0 with lead 3).
         camera: MetaWorld camera :meth:`camera_frame` renders (``corner2`` is the one lerobot uses).
         width, height: camera image size (px), at most 640 × 480 (MetaWorld's offscreen buffer).
         render_depth: also render depth in :meth:`camera_frame` (else depth is all NaN).
@@ -140,6 +143,7 @@ class MetaWorldBackend:
     """
 
     def __init__(self, task: Any, *, description: str = "sawyer", max_path_length: int = 100_000, offset_gain: float = 0.1, offset_limit: float = 0.02,
+                 lead: int = 3,
                  camera: str = "corner2", width: int = 480, height: int = 480, render_depth: bool = True,
                  shadows: bool = False) -> None:
         name = getattr(task, "name", None)
@@ -149,6 +153,9 @@ class MetaWorldBackend:
             raise ConfigError(f"robot.max_path_length must be an integer >= 1, got {max_path_length!r}")
         if not 0 < offset_gain <= 1:
             raise ConfigError(f"robot.offset_gain must be in (0, 1], got {offset_gain!r}")
+        if isinstance(lead, bool) or not isinstance(lead, int) or lead < 0:
+            raise ConfigError(f"robot.lead must be a whole number of steps >= 0, got {lead!r}")
+        self.lead = lead
         if not offset_limit >= 0:
             raise ConfigError(f"robot.offset_limit must be >= 0 m, got {offset_limit!r}")
         if not (0 < width <= 640 and 0 < height <= 480):
@@ -389,7 +396,7 @@ class MetaWorldBackend:
             events.append((int(outside[0]), f"{outside.size} targets outside MetaWorld's hand box "
                                             f"{np.round(env.mocap_low, 3).tolist()}..{np.round(env.mocap_high, 3).tolist()} (world): clipped"))
         for k in range(n):
-            obs, info = self.step(self._action_towards(targets[k], openings[k]))
+            obs, info = self.step(self._action_towards(targets[min(k + self.lead, n - 1)], openings[k]))  # see `lead`
             joints[k], grippers[k] = self.joint_state()
             tools[k] = self.tool_pose()
             errors[k] = np.linalg.norm(self._hand_pos() - targets[k])

@@ -82,8 +82,10 @@ class DemonstratorSettings:
         pause_rate: pauses per second of demonstration, on average (a Poisson process; 0: none). During a
             pause the hand holds still and the gripper keeps its command.
         pause_duration: ``[lo, hi]`` s, a pause's length, uniform.
-        rest_after_success: ``[lo, hi]`` s the hand rests, still, once MetaWorld reports success; then the
-            demonstration ends.
+        finish_after_success: s the expert goes on once MetaWorld first reports success (while it holds): the
+            experts stop at the edge of MetaWorld's success region (pick-place: the object 6-7 cm from the goal,
+            the region's radius is 7 cm), which leaves a replay no margin; a person finishes the motion.
+        rest_after_success: ``[lo, hi]`` s the hand rests, still, after that; then the demonstration ends.
         max_duration: s; a demonstration that has not succeeded by then fails (:class:`lfud.task.DemonstrationFailed`).
         paces: the paces tried in order, each a new attempt at the same demonstration (same seed), until one
             succeeds. ``slowed``: the hand moves at the demonstration's ``speed`` throughout. ``grasps``: at the
@@ -103,6 +105,7 @@ class DemonstratorSettings:
     noise_time: float = 0.3
     pause_rate: float = 0.25
     pause_duration: tuple[float, float] = (0.2, 0.6)
+    finish_after_success: float = 1.0
     rest_after_success: tuple[float, float] = (0.2, 0.5)
     max_duration: float = 20.0
     paces: tuple[str, ...] = ("slowed", "grasps", "expert")
@@ -125,6 +128,7 @@ class DemonstratorSettings:
         object.__setattr__(self, "paces", paces)
         for name, ok, what in (("noise", self.noise >= 0, ">= 0 m/s"), ("noise_time", self.noise_time > 0, "> 0 s"),
                                ("pause_rate", self.pause_rate >= 0, ">= 0 per second"),
+                               ("finish_after_success", self.finish_after_success >= 0, ">= 0 s"),
                                ("max_duration", self.max_duration > 0, "> 0 s")):
             if not ok:
                 raise ConfigError(f"task.demonstrator.{name} must be {what}, got {getattr(self, name)!r}")
@@ -326,10 +330,11 @@ class ExpertDemonstrator:
         start_poses = backend.object_poses()
         camera = backend.camera_frame().as_dict() if s.camera else {}
         orientation = backend.target_orientation
+        first_target = backend.last_target  # where the hand is aimed at the reset
         max_steps = int(round(s.max_duration / dt))
         joints, grippers, tools, actions = [], [], [], []
         noise = rng.normal(0.0, noise_std, 3)
-        pause_left, rest_left, first_success = 0, -1, -1
+        pause_left, rest_left, first_success, finish_left = 0, -1, -1, -1
         gap_before = gap_now = backend.finger_gap
         command: float | None = None  # the gripper command in force
         since_command = GRIPPER_WINDOW  # steps since it last changed
@@ -346,7 +351,7 @@ class ExpertDemonstrator:
                 gripping = pace_name == "grasps" and (
                     changing or since_command < GRIPPER_START
                     or (since_command < GRIPPER_WINDOW and abs(gap_now - gap_before) > GRIPPER_MOVING))
-                if pause_left == 0 and rest_left < 0 and not gripping and rng.random() < s.pause_rate * dt:
+                if pause_left == 0 and rest_left < 0 and finish_left <= 0 and not gripping and rng.random() < s.pause_rate * dt:
                     pause_left = max(1, int(round(rng.uniform(*s.pause_duration) / dt)))
                 if pause_left > 0 or rest_left >= 0:
                     move = np.zeros(3)
@@ -366,7 +371,14 @@ class ExpertDemonstrator:
                 actions.append(np.concatenate([backend.last_target, orientation, [opening]]))
                 if first_success < 0 and info.get("success"):
                     first_success = k
-                    rest_left = int(round(rng.uniform(*s.rest_after_success) / dt))
+                    finish_left = int(round(s.finish_after_success / dt))
+                    if finish_left == 0:
+                        rest_left = int(round(rng.uniform(*s.rest_after_success) / dt))
+                elif finish_left > 0:  # the expert goes on past the threshold while success holds, then rests
+                    finish_left -= 1
+                    if finish_left == 0 or not info.get("success"):
+                        finish_left = 0
+                        rest_left = int(round(rng.uniform(*s.rest_after_success) / dt))
                 elif rest_left > 0:
                     rest_left -= 1
                 if rest_left == 0:
@@ -375,6 +387,12 @@ class ExpertDemonstrator:
             raise DemonstrationFailed(f"MetaWorld's {self.name} expert did not succeed in {request.config.name} within "
                                       f"{s.max_duration:g} s (demonstration seed {request.seed}, speed {speed:.2f}, "
                                       f"pace {pace_name})")
+        # execute() aims each step `lead` rows ahead (the hand lags its mocap): the row of step k holds the target
+        # of step k - lead, so that executing the action column reproduces the demonstration
+        actions = np.array(actions)
+        lead = min(backend.lead, len(actions))
+        if lead:
+            actions[:, :3] = np.vstack([np.repeat(first_target[None], lead, axis=0), actions[:-lead, :3]])
         return {"joint_positions": np.array(joints), "gripper": np.array(grippers), "ee_pose": np.array(tools),
-                "action": np.array(actions), "object_poses": start_poses, "camera": camera,
+                "action": actions, "object_poses": start_poses, "camera": camera,
                 "first_success_step": first_success, "speed": speed, "pace": pace_name}
