@@ -90,6 +90,20 @@ def test_demonstrator_settings_are_checked():
         DemonstratorSettings(paces=["slowed", "fast"])
     assert DemonstratorSettings(paces="grasps").paces == ("grasps",)
     assert DemonstratorSettings.from_options({"noise": 0.0}).noise == 0.0
+    with pytest.raises(ConfigError, match="finish_after_success must be >= 0 s"):
+        DemonstratorSettings(finish_after_success=-1.0)
+    with pytest.raises(ConfigError, match="robot.lead must be a whole number of steps >= 0"):
+        MetaWorldBackend(MetaWorldTask("pick-place-v3"), lead=-1)
+
+
+def test_the_expert_finishes_past_the_success_threshold(task, backend, demo_request):
+    """The demonstration goes on ``finish_after_success`` s after MetaWorld's first success (the experts stop at
+    the region's edge); without it, it rests as soon as success fires."""
+    finishing = task.demonstrate(backend, demo_request)
+    hasty = MetaWorldTask("pick-place-v3", demonstrator={"finish_after_success": 0.0}).demonstrate(backend, demo_request)
+    rest = task.demonstrator.rest_after_success[1] * 80
+    first = len(hasty.gripper) - rest  # at the latest
+    assert len(finishing.gripper) >= first + 0.9 * task.demonstrator.finish_after_success * 80
 
 
 # --------------------------------------------------------------------------- reset, poses
