@@ -40,6 +40,13 @@ CONTROL_MODES = ("joint", "ee")
 SOURCE_FORMATS = ("urdf", "mjcf")
 
 
+from lfud.errors import LfudError  # noqa: E402
+
+
+class UnsupportedTaskError(LfudError, TypeError):
+    """A backend was built for a task it cannot perform (e.g. the PR2 whiteboard simulator for a MetaWorld task)."""
+
+
 class RobotDescriptionError(ValueError):
     """A robot description file is missing, malformed or inconsistent with its kinematic source."""
 

@@ -2,10 +2,10 @@
 
 Per task (MetaWorld v3 name), the README's commands, as a user runs them:
 
-1. ``lfud-record task=metaworld task.name=<task> num_demonstrations=10 output=<out>/<task>/dataset``: the
+1. ``lfud-record robot=metaworld task=metaworld task.name=<task> num_demonstrations=10 output=<out>/<task>/dataset``: the
    expert with human-like variability, 10 demonstrations, each in its own configuration (a failed one is
    skipped and counted);
-2. ``lfud-run task=metaworld task.name=<task> dataset.root=<out>/<task>/dataset replay.num_configs=100``:
+2. ``lfud-run robot=metaworld task=metaworld task.name=<task> dataset.root=<out>/<task>/dataset replay.num_configs=100``:
    segment, infer frames, fit DMPs, replay in 100 novel configurations (seeds 1000..1099), success by
    MetaWorld's own ``info["success"]``.
 
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.tasks:
         folder = args.out / name
         folder.mkdir(exist_ok=True)
-        task_args = ["task=metaworld", f"task.name={name}", f"seed={args.seed}"]
+        task_args = ["robot=metaworld", "task=metaworld", f"task.name={name}", f"seed={args.seed}"]
         record = task_args + [f"num_demonstrations={args.num_demos}", f"output={folder / 'dataset'}", "overwrite=true",
                               f"hydra.run.dir={folder / 'record'}"]
         print(f"[{name}] lfud-record ...", file=sys.stderr, flush=True)

@@ -49,7 +49,7 @@ import numpy as np
 
 from lfud.errors import ConfigError, InputError
 from lfud.geometry import quat_conjugate, quat_multiply, wxyz_to_xyzw
-from lfud.robot import CameraFrame, ExecutionLog, RobotDescription, feature
+from lfud.robot import CameraFrame, ExecutionLog, RobotDescription, UnsupportedTaskError, feature
 
 #: Elements of a flat pose vector (as :data:`lfud.dataset.POSE_ELEMENTS`).
 POSE_ELEMENTS = ("x", "y", "z", "qx", "qy", "qz", "qw")
@@ -147,8 +147,9 @@ class MetaWorldBackend:
                  camera: str = "corner2", width: int = 480, height: int = 480, render_depth: bool = True,
                  shadows: bool = False) -> None:
         name = getattr(task, "name", None)
-        if not isinstance(name, str):
-            raise TypeError(f"MetaWorldBackend needs a task with a MetaWorld task name (task=MetaWorldTask(...)), got {task!r}")
+        if not isinstance(name, str) or name not in task_names():
+            raise UnsupportedTaskError(f"the MetaWorld backend (robot=metaworld) performs MetaWorld tasks only (task=metaworld "
+                                       f"task.name=<v3 task>), not {getattr(task, 'name', task)!r} ({type(task).__module__}.{type(task).__name__})")
         if not (isinstance(max_path_length, int) and max_path_length >= 1):
             raise ConfigError(f"robot.max_path_length must be an integer >= 1, got {max_path_length!r}")
         if not 0 < offset_gain <= 1:

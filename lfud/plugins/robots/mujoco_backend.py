@@ -35,7 +35,7 @@ import numpy as np
 
 from lfud.errors import ConfigError
 from lfud.geometry import compose_poses, invert_pose, matrix_to_pose
-from lfud.robot import CameraFrame, ExecutionLog, RobotDescription, feature
+from lfud.robot import CameraFrame, ExecutionLog, RobotDescription, UnsupportedTaskError, feature
 from lfud.plugins.tasks.whiteboard_survey.sensing import SensorNoise
 from lfud.plugins.tasks.whiteboard_survey.task import TaskConfiguration, WhiteboardSurvey
 
@@ -99,7 +99,7 @@ class MujocoBackend:
         sensor_noise: dict | None = None,
     ) -> None:
         if not isinstance(task, WhiteboardSurvey):
-            raise TypeError(f"the MuJoCo PR2 backend (robot=mujoco) simulates the whiteboard survey only (task=whiteboard_survey), "
+            raise UnsupportedTaskError(f"the MuJoCo PR2 backend (robot=mujoco) simulates the whiteboard survey only (task=whiteboard_survey), "
                             f"not the task {getattr(task, 'name', None)!r} ({type(task).__module__}.{type(task).__qualname__}); "
                             "choose a robot backend that simulates it")
         self.task = task
