@@ -58,6 +58,9 @@ def expert_successes(task, configs, max_steps: int) -> list[bool]:
 
     from lfud.plugins.robots.metaworld_backend import MetaWorldBackend
 
+    import warnings
+
+    warnings.filterwarnings("ignore", message="Constant", category=UserWarning)  # metaworld.policies, on every action
     policy = ENV_POLICY_MAP[task.name]()
     backend = MetaWorldBackend(task=task)
     results = []
