@@ -64,6 +64,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "viz=rerun": ("test_readme_lfud_run[viz=rerun]", "test_readme_lfud_learn[viz=rerun]", "test_readme_lfud_replay[viz=rerun]", *RECORD[:1]),
     "segmenter.kappa=50": ("test_readme_lfud_run[segmenter.kappa=50]",),
     "lfud-replay library=...": ("test_readme_lfud_replay[perception=ground_truth]", APPS_RUN),
+    ".venv/bin/python tools/bench_metaworld.py --out /tmp/bench_mw": ("test_readme_tool_runs[bench_metaworld.py]",),
     "HYDRA_FULL_ERROR=1": ("test_apps.py::test_a_user_error_is_one_line_naming_the_setting",),
     ".venv/bin/lfud-record robot=metaworld task=metaworld task.name=pick-place-v3 num_demonstrations=10 output=data/pick-place":
         ("test_readme_metaworld_record_then_run",),
@@ -529,6 +530,8 @@ TOOL_RUNS = {  # id: (script, arguments) -- each in seconds, writing into tmp_pa
     "render_scene.py": ("render_scene.py", ["--out={tmp}"]),
     "render_rerun_screenshot.py --contents-only": ("render_rerun_screenshot.py", ["--rrd={rrd}", "--contents-only", "--contents={tmp}/contents.txt"]),
     "bench_kinematics.py": ("bench_kinematics.py", []),
+    "bench_metaworld.py": ("bench_metaworld.py", ["--out={tmp}", "--tasks", "pick-place-v3", "--num-demos=2", "--num-configs=1", "--extra",
+                                                  "segmenter.num_chains=1", "segmenter.num_iterations=20", "segmenter.n_jobs=1", "replay.n_jobs=1"]),
 }
 
 
@@ -546,6 +549,10 @@ def test_readme_tool_runs(case, tmp_path, rerun_on, capsys):
     assert capsys.readouterr().out.strip()
     if script == "render_scene.py":
         assert (tmp_path / "scene_head_camera_after.png").read_bytes()[:4] == b"\x89PNG"
+    if script == "bench_metaworld.py":  # the table's row: lfud's run, the expert and the nearest demonstration, one trial each
+        row = json.loads((tmp_path / "results.json").read_text())[0]
+        assert row["task"] == "pick-place-v3" and row["trials"] == 1 and row["expert"] == 1 and row["nearest_demo"] in (0, 1)
+        assert "| pick-place-v3 |" in (tmp_path / "results.md").read_text()
 
 
 def test_tools_find_their_checkout_by_their_own_path():

@@ -20,7 +20,7 @@ Beside it, on the same 100 configurations:
 Writes ``<out>/results.json`` and ``<out>/results.md`` (the table, the skills and frames of each task from
 its ``summary.txt``, the commands). The README's MetaWorld table comes from:
 
-    MUJOCO_GL=egl .venv/bin/python tools/bench_metaworld.py --out /tmp/bench_metaworld
+    .venv/bin/python tools/bench_metaworld.py --out /tmp/bench_mw
 """
 
 from __future__ import annotations
