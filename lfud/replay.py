@@ -585,6 +585,10 @@ class Replayer:
         way = task.joint_waypoints
         traj = np.column_stack([resample_linear(times, way[:, :3], t), resample_quaternions(times, way[:, 3:7], t),
                                 np.interp(t, times, task.gripper)])
+        return self._settled(traj, task, times, rate_hz), times
+
+    def _settled(self, traj: np.ndarray, task: TaskPlan, times: np.ndarray, rate_hz: float) -> np.ndarray:
+        """``traj`` with its last command held ``settle_time``; each segment's report gets its duration (s) from the knot ``times``."""
         hold = int(round(self.settle_time * rate_hz))
         if hold:
             traj = np.vstack([traj, np.repeat(traj[-1:], hold, axis=0)])
@@ -592,7 +596,7 @@ class Replayer:
             rows = np.flatnonzero(task.segment_of_waypoint == rep.order)
             if rows.size:
                 rep.duration = float(times[rows[-1]] - times[rows[0] - 1])
-        return traj, times
+        return traj
 
     def joint_trajectory(self, task: TaskPlan, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
         """``(M, 8)`` joint commands + gripper at ``rate_hz`` for a solved :class:`TaskPlan`, and
@@ -605,14 +609,7 @@ class Replayer:
         t = np.arange(1, samples.shape[0] + 1) / rate_hz
         gripper = np.interp(np.minimum(t, times[-1]), times, task.gripper)
         traj = np.column_stack([samples, gripper])
-        hold = int(round(self.settle_time * rate_hz))
-        if hold:
-            traj = np.vstack([traj, np.repeat(traj[-1:], hold, axis=0)])
-        for rep in task.reports:
-            rows = np.flatnonzero(task.segment_of_waypoint == rep.order)
-            if rows.size:
-                rep.duration = float(times[rows[-1]] - times[rows[0] - 1])
-        return traj, times
+        return self._settled(traj, task, times, rate_hz), times
 
     # ------------------------------------------------------------------ trials
     def replay_trial(self, backend: Any, perception: Any, config: Any) -> TrialResult:
