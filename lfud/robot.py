@@ -24,12 +24,11 @@ import importlib.metadata
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover
-    pass
+from lfud.errors import LfudError
 
 #: Where the shipped robot descriptions are: ``<name>.yaml`` each.
 DESCRIPTIONS_DIR = Path(__file__).resolve().parent / "plugins" / "robots" / "descriptions"
@@ -38,9 +37,6 @@ DESCRIPTIONS_DIR = Path(__file__).resolve().parent / "plugins" / "robots" / "des
 CONTROL_MODES = ("joint", "ee")
 #: Kinematic source formats.
 SOURCE_FORMATS = ("urdf", "mjcf")
-
-
-from lfud.errors import LfudError  # noqa: E402
 
 
 class UnsupportedTaskError(LfudError, TypeError):
