@@ -86,18 +86,34 @@ def perception_config(cfg: DictConfig, task: Any) -> dict[str, Any]:
     return plugin_config(cfg, "perception", seed=cfg.seed, tags=getattr(task, "tags", None))
 
 
+def _configured_robot(cfg: DictConfig) -> str | None:
+    """The name of the robot description ``cfg.robot`` names (``description``), or None."""
+    robot = cfg.get("robot")
+    expected = robot.get("description") if robot is not None else None
+    if not expected:
+        return None
+    from lfud.robot import load_description
+
+    return load_description(str(expected)).name
+
+
+def check_library_robot(cfg: DictConfig, library: SkillLibrary) -> None:
+    """Refuse, before any trial, a library learnt on another robot than the one ``cfg.robot`` describes."""
+    from lfud.robot import check_dataset_robot as check
+
+    name = _configured_robot(cfg)
+    if name is not None:
+        check(library.robot, name, "the skill library (its demonstrations)")
+
+
 def check_dataset_robot(cfg: DictConfig, demos: list[Demonstration]) -> None:
     """Refuse demonstrations recorded with another robot than the one ``cfg.robot`` describes (``description``),
     before minutes of learning on them."""
     from lfud.robot import check_dataset_robot as check
 
-    robot = cfg.get("robot")
-    expected = robot.get("description") if robot is not None else None
-    if not expected:
+    name = _configured_robot(cfg)
+    if name is None:
         return
-    from lfud.robot import load_description
-
-    name = load_description(str(expected)).name
     for demo in demos:
         check(demo.robot, name, f"the dataset's episode {demo.episode_index}")
 
@@ -380,6 +396,7 @@ def replay(cfg: DictConfig, library: SkillLibrary, viz: Any = None) -> list:
     from lfud.task import novel_configurations
 
     policy_settings, arguments = check_replay_config(cfg)
+    check_library_robot(cfg, library)
     task = build_task(cfg)
     replayer = Replayer(library, policy_settings, task=task, **arguments)
     configs = novel_configurations(task, cfg.replay.num_configs, cfg.replay.config_seed)

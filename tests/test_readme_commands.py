@@ -386,6 +386,12 @@ def test_readme_metaworld_record_then_run(tmp_path, capsys):
     trial = metrics["replay.per_trial"][0]
     assert trial["config"] == "pick-place-v3/seed_1000"
     assert "MetaWorld's success signal" in trial["reason"] or "no demonstration qualifies" in trial["reason"], trial
+    # the Sawyer's dataset and library on the PR2's backend: refused before any work, naming both robots
+    for app, args in (("lfud-run", [f"dataset.root={data}", f"hydra.run.dir={tmp_path / 'run_pr2'}"]),
+                      ("lfud-replay", [f"library={tmp_path / 'run' / 'library'}", f"hydra.run.dir={tmp_path / 'replay_pr2'}"])):
+        with pytest.raises(SystemExit):
+            run_app(app, *args)
+        assert "recorded with the robot 'sawyer', but the backend drives 'pr2'" in capsys.readouterr().err
 
 
 def compose(config: str, overrides: list[str]):
