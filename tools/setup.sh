@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Set up lfud: create the virtual environment .venv in the repository root (Python 3.12) and
-# install lfud in editable mode with its test extras. Safe to run again: it does nothing when
+# install lfud in editable mode with its test extras and MetaWorld (the second robot and task of the suite). Safe to run again: it does nothing when
 # .venv is already up to date with pyproject.toml.
 #
 # Python: $LFUD_PYTHON if set, else python3.12 on PATH, else pyenv's 3.12, else python3 if it is 3.12/3.13.
@@ -48,7 +48,7 @@ else
         echo "lfud: removing mujoco 4 (mujoco, mujoco-core, mujoco-studio*) before installing the pinned mujoco"
         .venv/bin/python -m pip uninstall --quiet -y mujoco mujoco-core mujoco-studio mujoco-studio-wasm
     fi
-    .venv/bin/python -m pip install --progress-bar off --quiet -e ".[test]"
+    .venv/bin/python -m pip install --progress-bar off --quiet -e ".[test,metaworld]"
     echo "$want" > "$stamp"
     echo "lfud: installed into .venv"
 fi
