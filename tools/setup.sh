@@ -26,7 +26,8 @@ find_python() {
 }
 
 stamp=".venv/.lfud-installed"
-want="$(sha256sum pyproject.toml | cut -d' ' -f1)"
+extras="test,metaworld"
+want="$( (cat pyproject.toml; echo "extras=$extras") | sha256sum | cut -d' ' -f1)"  # a new extra reinstalls too
 if [[ -x .venv/bin/python ]] && [[ -f "$stamp" ]] && [[ "$(cat "$stamp")" == "$want" ]]; then
     echo "lfud: .venv is up to date"
 else
@@ -48,7 +49,7 @@ else
         echo "lfud: removing mujoco 4 (mujoco, mujoco-core, mujoco-studio*) before installing the pinned mujoco"
         .venv/bin/python -m pip uninstall --quiet -y mujoco mujoco-core mujoco-studio mujoco-studio-wasm
     fi
-    .venv/bin/python -m pip install --progress-bar off --quiet -e ".[test,metaworld]"
+    .venv/bin/python -m pip install --progress-bar off --quiet -e ".[$extras]"
     echo "$want" > "$stamp"
     echo "lfud: installed into .venv"
 fi
