@@ -98,10 +98,6 @@ def record_demonstrations(
             if len(result.demos) == wanted:
                 break
             name = getattr(request.config, "name", str(request.config))
-            seen = None
-            if perception is not None:  # the scene as the episode starts: the demonstration moves the objects
-                backend.reset(request.config)
-                seen = perception.perceive(backend)
             try:
                 demo = task.demonstrate(backend, request)
             except DemonstrationFailed as err:
@@ -112,7 +108,7 @@ def record_demonstrations(
                 continue
             k = len(result.demos)
             if perception is not None:
-                demo.object_poses = _perceived_poses(perception, backend, demo, seen, f"demonstration {k} ({name})")
+                demo.object_poses = _perceived_poses(perception, backend, demo, request.config, f"demonstration {k} ({name})")
             demo.episode_index = k
             result.demos.append(demo)
             if bar is not None:
@@ -126,15 +122,17 @@ def record_demonstrations(
     return result
 
 
-def _perceived_poses(perception: Perception, backend: RobotBackend, demo: Demonstration, seen: dict, where: str) -> dict:
+def _perceived_poses(perception: Perception, backend: RobotBackend, demo: Demonstration, config, where: str) -> dict:
     """The object poses ``perception`` reports on ``demo``'s first camera frame, or, for a demonstration
-    without one, ``seen`` (what it reported on the backend reset to the episode's configuration); one per
-    object the demonstration has a true pose of (``where`` names the demonstration in the error)."""
+    without one, on the backend reset again to the episode's configuration ``config`` (the demonstration
+    moved the objects; a reset arranges them as the episode started); one per object the demonstration has
+    a true pose of (``where`` names the demonstration in the error)."""
     if demo.camera:
         frame = CameraFrame(**{key: demo.camera[key] for key in ("rgb", "depth", "intrinsics", "pose")})
         observations = perception.perceive(backend, frame=frame)
     else:
-        observations = seen
+        backend.reset(config)
+        observations = perception.perceive(backend)
     missing = [name for name in demo.true_object_poses if name not in observations or observations[name].pose is None]
     if missing:
         raise MissingObjectError(f"{where}: perception did not find {missing} at the episode start")

@@ -80,7 +80,6 @@ from lfud.replay_options import (
 )
 from lfud.robot import check_dataset_robot
 from lfud.skills import LibrarySegment, SkillLibrary
-from lfud.task import novel_configurations  # noqa: F401  (re-exported: the configurations trials replay in)
 from lfud.trajectory import bridge_gaps, fill_nan_forward, plan_in_torso, retime_for_velocity_limits, spline_trajectory
 
 

@@ -38,13 +38,6 @@ class DemonstrationFailed(LfudError, RuntimeError):
     """A scripted demonstration did not achieve the task: it is skipped, never recorded."""
 
 
-@runtime_checkable
-class TaskConfiguration(Protocol):
-    """One arrangement of a task's objects; ``name`` identifies it (and reproduces it, for sampled ones)."""
-
-    name: str
-
-
 @dataclass
 class DemonstrationRequest:
     """One demonstration a task's plan asks for: in which configuration, with which seed, how.

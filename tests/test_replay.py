@@ -465,7 +465,7 @@ def test_replayer_builds_from_its_yaml(library):
     import yaml
 
     from lfud.plugins.tasks.whiteboard_survey import WhiteboardSurvey
-    from lfud.replay import novel_configurations
+    from lfud.task import novel_configurations
 
     settings = yaml.safe_load((Path(__file__).resolve().parents[1] / "conf" / "replay" / "default.yaml").read_text())
     replayer = Replayer.from_config(library, {**settings, "translation_only": True, "time_scale": 2.0})
