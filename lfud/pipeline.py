@@ -29,7 +29,7 @@ from lfud.files import (StageTimer, atomic_output, check_writable, foreign_entri
                         staging_folder, user_path, write_json_atomic, write_manifest)
 from lfud.frames import TORSO_FRAME, FrameAssignment
 from lfud.outputs import LEARN_JSON, LIBRARY_DIR, METRICS_JSON, RUN_MANIFEST, SEGMENTATION_NPZ, SUMMARY_TXT
-from lfud.preprocess import PreprocessedDemos
+from lfud.preprocess import PreprocessedDemos, labels_at_steps
 from lfud.segmentation import Segmentation, SequenceError
 from lfud.segmentation_file import DIAGNOSTICS as SEGMENTATION_DIAGNOSTICS, save_segmentation_labels
 from lfud.skills import SkillLibrary, build_library
@@ -236,6 +236,25 @@ def drop_short_episodes(demos: list[Demonstration], preprocessor: Any, segmenter
     return [d for i, d in enumerate(demos) if i not in left_out], [(int(demos[i].episode_index), demos[i].num_steps) for i, _ in short]
 
 
+def examples_at_their_rate(preprocessor: Any, demos: list[Demonstration], unsmoothed: PreprocessedDemos, segmentation: Segmentation,
+                           assignment: FrameAssignment) -> tuple[PreprocessedDemos, Segmentation, FrameAssignment]:
+    """The skill examples at the preprocessor's examples rate (``Preprocessor.examples_rate_hz``), unsmoothed, with the
+    segmentation and the frames moved onto their steps: the same segments in the same order, each keeping its frame.
+
+    ``unsmoothed``, ``segmentation`` and ``assignment`` come back unchanged when the examples rate is the segmentation's.
+    """
+    make = getattr(preprocessor, "examples_preprocessor", None)
+    finer = make() if make is not None else None
+    if finer is None or finer.rate_hz == getattr(preprocessor, "rate_hz", None):
+        return unsmoothed, segmentation, assignment
+    examples = finer.transform(demos)
+    moved = Segmentation(labels_at_steps(segmentation.labels, unsmoothed, examples), segmentation.log_likelihood, segmentation.diagnostics)
+    segments = moved.segments
+    if [(s.sequence, s.label) for s in segments] != [(s.sequence, s.label) for s in assignment.segments]:
+        raise RuntimeError("moving the segmentation onto the examples' steps changed its segments")  # a finer grid keeps every run
+    return examples, moved, FrameAssignment.from_frames(segments, assignment.frames, assignment.diagnostics)
+
+
 #: ``segment(demos, preprocessed) -> Segmentation``: replaces the configured segmenter in :func:`learn`
 SegmentFunction = Callable[[list[Demonstration], PreprocessedDemos], Segmentation]
 
@@ -278,7 +297,8 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
         ee_poses = [series[:, :7] for series in unsmoothed.raw]
         assignment = frame_inferer.infer(segmentation, ee_poses, [d.object_poses for d in demos])
     with timer("skills"):
-        library = build_library(demos, pre, segmentation, assignment, lambda: build(cfg, "policy"), examples=unsmoothed)
+        examples, example_segmentation, example_assignment = examples_at_their_rate(preprocessor, demos, unsmoothed, segmentation, assignment)
+        library = build_library(demos, examples, example_segmentation, example_assignment, lambda: build(cfg, "policy"), examples=examples)
     labels_original = [pre.labels_to_original(lab, i) for i, lab in enumerate(segmentation.labels)]
     result = LearnResult(demos, pre, segmentation, labels_original, assignment, library, timer.seconds,
                          evaluate_against_phases(demos, labels_original), skill_phase_steps(demos, pre, assignment), skipped)

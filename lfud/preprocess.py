@@ -236,6 +236,21 @@ class PreprocessedDemos:
             raise IndexError(f"demo_index {demo_index} out of range for {len(self.raw)} demonstrations")
 
 
+def labels_at_steps(labels: Sequence[np.ndarray], source: PreprocessedDemos, target: PreprocessedDemos) -> list[np.ndarray]:
+    """Per-step labels on ``source``'s steps (``labels[i].shape == source.timestamps[i].shape``) moved onto
+    ``target``'s steps of the same demonstrations: each target step takes the label of the source step
+    nearest in time (ties: the earlier). A finer target keeps every constant-label run."""
+    if len(labels) != len(source) or len(source) != len(target):
+        raise ValueError(f"need one label sequence per demonstration of both: {len(labels)} labels, {len(source)} and {len(target)} demonstrations")
+    out = []
+    for i, (lab, src, dst) in enumerate(zip(labels, source.timestamps, target.timestamps)):
+        lab = np.asarray(lab)
+        if lab.shape != src.shape:
+            raise ValueError(f"labels[{i}] has shape {lab.shape}, expected {src.shape} (one per source step)")
+        out.append(lab[_nearest_indices(src, dst)])
+    return out
+
+
 def _nearest_indices(grid: np.ndarray, times: np.ndarray) -> np.ndarray:
     """For each of ``times``, the index of the nearest point of the increasing ``grid`` (ties: earlier)."""
     if len(grid) == 1:
@@ -284,6 +299,12 @@ class Preprocessor:
             (seed 0) it raised replay from 38 to 73 of 100 assembly trials but left pick-place's carry to
             the goal a label of its own in each demonstration, without a frame, and pick-place fell from
             100 to 0. The orientation stays in every other output (frames, skills).
+        examples_rate_hz: rate (Hz) the skill examples are cut at, their policies fitted at and replay plans
+            at (:meth:`examples_preprocessor`); ``None``, or a rate not above ``rate_hz``, uses the
+            segmentation's steps. Segmentation needs few steps (its cost grows with them), a motion
+            primitive needs enough to keep a sub-second approach and grasp: on MetaWorld's 2-5 s
+            demonstrations, 10 Hz examples lost the grasp in 6 of 10 replays of assembly's demonstrations
+            in their own configurations, 40 Hz in none (``tools/results/metaworld_benchmark.md``).
     """
 
     def __init__(
@@ -296,6 +317,7 @@ class Preprocessor:
         use_recorded_ee_pose: bool = False,
         align_quaternion_signs: bool = True,
         segment_orientation: bool | None = True,
+        examples_rate_hz: float | None = None,
     ) -> None:
         self.rate_hz = rate_hz
         self.smoothing_radius = smoothing_radius
@@ -305,6 +327,7 @@ class Preprocessor:
         self.use_recorded_ee_pose = use_recorded_ee_pose
         self.align_quaternion_signs = align_quaternion_signs
         self.segment_orientation = segment_orientation
+        self.examples_rate_hz = examples_rate_hz
 
     def transform(
         self,
@@ -433,8 +456,22 @@ class Preprocessor:
                              f"{arm.num_joints} arm joints {list(arm.joint_names)} of the robot {demo.robot!r}")
         return arm.forward(demo.joint_positions)
 
+    def examples_preprocessor(self, smoothing_radius: int = 0) -> "Preprocessor":
+        """The same preprocessing at the examples' rate (:attr:`examples_rate_hz`), unsmoothed by default.
+
+        Its steps are the segmentation's when :attr:`examples_rate_hz` is ``None`` or not above
+        :attr:`rate_hz` (or :attr:`rate_hz` is ``None``: the demonstrations' own samples).
+        """
+        rate = self.rate_hz
+        if self.examples_rate_hz is not None and rate is not None and self.examples_rate_hz > rate:
+            rate = self.examples_rate_hz
+        return Preprocessor(rate, smoothing_radius, self.normalize, self.junction_differences, self.include_gripper,
+                            self.use_recorded_ee_pose, self.align_quaternion_signs, self.segment_orientation, None)
+
     def check_params(self) -> None:
         if self.rate_hz is not None and not self.rate_hz > 0:
             raise ConfigError(f"rate_hz must be > 0 or None, got {self.rate_hz}")
+        if self.examples_rate_hz is not None and not (isinstance(self.examples_rate_hz, (int, float)) and self.examples_rate_hz > 0):
+            raise ConfigError(f"examples_rate_hz must be > 0 or None, got {self.examples_rate_hz!r}")
         if self.smoothing_radius < 0 or int(self.smoothing_radius) != self.smoothing_radius:
             raise ConfigError(f"smoothing_radius must be an integer >= 0, got {self.smoothing_radius}")

@@ -263,3 +263,19 @@ def test_clusters_from_one_arrangement_are_uninformative():
     assert plain.frames[0] is not None  # the plain rule picks a frame by a tie-break it cannot justify
     informed = EndpointClusterFrames(distance_threshold=0.02).infer(Segmentation([np.zeros(10, int)] * 2), paths[:2], frames[:2])
     assert informed.frames == [None, None] and informed.diagnostics["num_uninformative"] == 3
+
+
+def test_pooled_clusters_give_a_frame_to_a_label_seen_once():
+    """A reach the segmenter labelled differently in one demonstration (label 2, one example) ends at the cup like
+    every other reach (label 0): with ``pool_unclustered`` it takes the cup frame from the pooled endpoints; without, none.
+    A segment that ends nowhere consistent (label 3) stays unassigned either way; assigned frames never change."""
+    rng = np.random.default_rng(1)
+    demos = [[(0, noisy(compose_poses(CUPS[i], REACH), rng)), (1, noisy(HOME, rng))] for i in range(3)]
+    demos.append([(2, noisy(compose_poses(CUPS[3], REACH), rng)), (1, noisy(HOME, rng)), (3, pose([-0.4, 0.9, 0.6]))])
+    seg, poses = build(demos)
+    plain = EndpointClusterFrames(distance_threshold=0.03).infer(seg, poses, frames_of(4))
+    pooled = EndpointClusterFrames(distance_threshold=0.03, pool_unclustered=True).infer(seg, poses, frames_of(4))
+    assert plain.frames == ["cup", TORSO_FRAME] * 3 + [None, TORSO_FRAME, None]
+    assert pooled.frames == ["cup", TORSO_FRAME] * 3 + ["cup", TORSO_FRAME, None]
+    assert pooled.diagnostics["num_pooled"] == 1 and plain.diagnostics["num_pooled"] == 0
+    assert [(s.label, s.frame) for s in pooled.skills] == [(0, "cup"), (1, TORSO_FRAME), (2, "cup"), (3, None)]

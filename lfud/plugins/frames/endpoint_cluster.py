@@ -49,7 +49,7 @@ threshold: 99.7 %). The threshold should be ≥ 3-5 σ.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from scipy.sparse.csgraph import connected_components
@@ -105,11 +105,12 @@ class EndpointClusterFrames:
     """
 
     def __init__(self, distance_threshold: float = 0.05, orientation_weight: float = 0.0, min_cluster_size: int = 2,
-                 arrangement_tolerance: float = 0.01):
+                 arrangement_tolerance: float = 0.01, pool_unclustered: bool = False):
         self.distance_threshold = distance_threshold
         self.orientation_weight = orientation_weight
         self.min_cluster_size = min_cluster_size
         self.arrangement_tolerance = arrangement_tolerance
+        self.pool_unclustered = pool_unclustered
 
     def check_params(self) -> None:
         if not (np.isfinite(self.distance_threshold) and self.distance_threshold > 0):
@@ -169,13 +170,42 @@ class EndpointClusterFrames:
                 cur = best.get(m)
                 if cur is None or key < rank(cur):
                     best[m] = cl
+        num_pooled = 0
+        if self.pool_unclustered:
+            unassigned = [k for k in range(len(table.segments)) if k not in best]
+            if unassigned:
+                pooled = self._pooled_clusters(table, available, segment_arrangement)
+                for k in unassigned:
+                    candidates = [cl for cl in pooled if k in cl.members]
+                    if candidates:
+                        best[k] = min(candidates, key=rank)
+                        num_pooled += 1
         frames = [best[k].frame if k in best else None for k in range(len(table.segments))]
         return FrameAssignment.from_frames(
             table.segments,
             frames,
             {"frame_names": table.frame_names, "clusters": clusters, "num_singletons": num_singletons,
-             "arrangements": arrangement.tolist(), "num_uninformative": num_uninformative},
+             "arrangements": arrangement.tolist(), "num_uninformative": num_uninformative, "num_pooled": num_pooled},
         )
+
+    def _pooled_clusters(self, table: Any, available: np.ndarray, segment_arrangement: np.ndarray) -> list[EndpointCluster]:
+        """Clusters of every segment's endpoint, whatever its label, per frame (label ``-1``); the same rule otherwise."""
+        clusters = []
+        for j, frame in enumerate(table.frame_names):
+            idx = np.flatnonzero(available[:, j])
+            if idx.size == 0:
+                continue
+            pts = table.endpoints[idx, j]
+            _, comp = connected_components(pairwise_pose_distances(pts, self.orientation_weight) < self.distance_threshold, directed=False)
+            for c in np.unique(comp):
+                members = idx[comp == c]
+                if members.size < self.min_cluster_size or np.unique(segment_arrangement[members]).size < 2:
+                    continue
+                xyz = table.endpoints[members, j, :3]
+                centroid = xyz.mean(axis=0)
+                radius = float(np.sqrt(np.mean(np.sum((xyz - centroid) ** 2, axis=1))))
+                clusters.append(EndpointCluster(-1, frame, tuple(int(m) for m in members), centroid, radius))
+        return clusters
 
 
 def arrangement_ids(candidate_frames: Sequence[Mapping[str, np.ndarray]], tolerance: float) -> np.ndarray:
