@@ -304,7 +304,9 @@ class Preprocessor:
             segmentation's steps. Segmentation needs few steps (its cost grows with them), a motion
             primitive needs enough to keep a sub-second approach and grasp: on MetaWorld's 2-5 s
             demonstrations, 10 Hz examples lost the grasp in 6 of 10 replays of assembly's demonstrations
-            in their own configurations, 40 Hz in none (``tools/results/metaworld_benchmark.md``).
+            in their own configurations, 40 Hz in none (true-phase segments, ``tools/results/metaworld_benchmark.md``).
+            ``conf/preprocess/default.yaml`` sets 40 Hz (the PR2 whiteboard survey: 100 of 100 either way);
+            the class default ``None`` is the paper's (examples at the segmentation's 10 Hz).
     """
 
     def __init__(

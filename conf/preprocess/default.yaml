@@ -13,4 +13,4 @@ include_gripper: true
 use_recorded_ee_pose: false   # false: tool pose recomputed from the joints by FK
 align_quaternion_signs: true  # whole demos flipped so all use the same quaternion hemisphere
 segment_orientation: true    # null: not when the robot holds it (tool_orientation: held, MetaWorld's Sawyer); not the default (Preprocessor's docstring)
-examples_rate_hz: null        # Hz skill examples are cut, fitted and planned at (null: the segmentation's rate_hz); finer keeps sub-second grasps
+examples_rate_hz: 40.0        # Hz skill examples are cut, fitted and planned at (null: the segmentation's rate_hz); finer keeps sub-second grasps

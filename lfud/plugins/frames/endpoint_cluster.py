@@ -33,6 +33,16 @@ Choices (documented for the README):
   arrangements among their members, then by size. Two demonstrations share an arrangement when
   every object they both observed is within ``arrangement_tolerance`` of its position in the other.
   ``arrangement_tolerance=0`` restores the plain rule (every demonstration its own arrangement).
+* **Pooled clusters for what no cluster of its label explains** (``pool_unclustered``; on in
+  ``conf/frames/endpoint_cluster.yaml``, off in the class, the paper's rule). On short demonstrations the
+  segmenter often gives one occurrence of a skill a label of its own (a reach labelled 7 once and 0
+  elsewhere); such a segment is a singleton in every frame and stays unassigned, and replay cannot use its
+  demonstration. With the option, such a segment takes the best cluster, by the same ranking, of *all*
+  segments' endpoints in each frame, whatever their labels: a reach that ends at the cup like the other
+  reaches gets the cup's frame. It never changes a frame that its own label's clusters gave. Chosen on
+  MetaWorld validation configurations (4 tasks x 3 segmenter seeds x 20 configurations, seeds
+  5000-5019, with ``preprocess.examples_rate_hz=40``): 217 of 240 replays succeeded with it, 186 without;
+  the worst task and seed went from 0 to 13 of 20 (``tools/results/metaworld_benchmark.md``).
 * **Ties** between equally large clusters in different frames go to the tighter cluster (smaller
   RMS distance of its members to their centroid), then to the earlier frame (torso first, then
   objects by name). Ties are the norm when the objects hardly moved between demonstrations:
@@ -96,12 +106,15 @@ class EndpointClusterFrames:
         arrangement_tolerance: object-position distance (m) below which two demonstrations count
             as given in the same arrangement of the objects; a cluster must span at least two
             arrangements to count. 0 treats every demonstration as its own arrangement.
+        pool_unclustered: give a segment that no cluster of its own label contains the best cluster of all
+            segments' endpoints in some frame, whatever their labels (module docstring); ``False``: it stays
+            unassigned (the paper's rule).
 
     Diagnostics of the result: ``"frame_names"`` (candidate frames), ``"clusters"`` (every
     :class:`EndpointCluster` kept, ordered by label, frame, first member), ``"num_singletons"``
     (endpoint-frame pairs discarded as singletons), ``"arrangements"`` (per demonstration, the
     index of its object arrangement), ``"num_uninformative"`` (clusters discarded because all their
-    members come from one arrangement).
+    members come from one arrangement), ``"num_pooled"`` (segments given a frame by the pooled clusters).
     """
 
     def __init__(self, distance_threshold: float = 0.05, orientation_weight: float = 0.0, min_cluster_size: int = 2,
