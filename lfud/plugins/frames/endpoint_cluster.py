@@ -33,16 +33,19 @@ Choices (documented for the README):
   arrangements among their members, then by size. Two demonstrations share an arrangement when
   every object they both observed is within ``arrangement_tolerance`` of its position in the other.
   ``arrangement_tolerance=0`` restores the plain rule (every demonstration its own arrangement).
-* **Pooled clusters for what no cluster of its label explains** (``pool_unclustered``; on in
+* **A pooled vote for what no cluster of its label explains** (``pool_unclustered``; on in
   ``conf/frames/endpoint_cluster.yaml``, off in the class, the paper's rule). On short demonstrations the
   segmenter often gives one occurrence of a skill a label of its own (a reach labelled 7 once and 0
   elsewhere); such a segment is a singleton in every frame and stays unassigned, and replay cannot use its
-  demonstration. With the option, such a segment takes the best cluster, by the same ranking, of *all*
-  segments' endpoints in each frame, whatever their labels: a reach that ends at the cup like the other
-  reaches gets the cup's frame. It never changes a frame that its own label's clusters gave. Chosen on
+  demonstration. With the option, such a segment takes the frame in which the most other arrangements have
+  a segment, of any label, ending within ``distance_threshold`` of its endpoint (ties: the nearer
+  neighbours, then the earlier frame): a reach that ends at the cup like the other reaches gets the cup's
+  frame. A vote of neighbours rather than single-linkage clusters over all labels: those chain across the
+  workspace in the robot's frame (a grasp at the puck then joined a chain of 5 arrangements in the torso
+  frame and lost the puck's). It never changes a frame that its own label's clusters gave. Chosen on
   MetaWorld validation configurations (4 tasks x 3 segmenter seeds x 20 configurations, seeds
-  5000-5019, with ``preprocess.examples_rate_hz=40``): 217 of 240 replays succeeded with it, 186 without;
-  the worst task and seed went from 0 to 13 of 20 (``tools/results/metaworld_benchmark.md``).
+  5000-5019, with ``preprocess.examples_rate_hz=40``): 222 of 240 replays succeeded with the vote, 217 with
+  pooled single-linkage clusters, 186 without (``tools/results/metaworld_examples_rate_pooled_frames.md``).
 * **Ties** between equally large clusters in different frames go to the tighter cluster (smaller
   RMS distance of its members to their centroid), then to the earlier frame (torso first, then
   objects by name). Ties are the norm when the objects hardly moved between demonstrations:
@@ -106,15 +109,15 @@ class EndpointClusterFrames:
         arrangement_tolerance: object-position distance (m) below which two demonstrations count
             as given in the same arrangement of the objects; a cluster must span at least two
             arrangements to count. 0 treats every demonstration as its own arrangement.
-        pool_unclustered: give a segment that no cluster of its own label contains the best cluster of all
-            segments' endpoints in some frame, whatever their labels (module docstring); ``False``: it stays
-            unassigned (the paper's rule).
+        pool_unclustered: give a segment that no cluster of its own label contains the frame of
+            :func:`pooled_frames`, a vote of all segments' endpoints whatever their labels (module docstring);
+            ``False``: it stays unassigned (the paper's rule).
 
     Diagnostics of the result: ``"frame_names"`` (candidate frames), ``"clusters"`` (every
     :class:`EndpointCluster` kept, ordered by label, frame, first member), ``"num_singletons"``
     (endpoint-frame pairs discarded as singletons), ``"arrangements"`` (per demonstration, the
     index of its object arrangement), ``"num_uninformative"`` (clusters discarded because all their
-    members come from one arrangement), ``"num_pooled"`` (segments given a frame by the pooled clusters).
+    members come from one arrangement), ``"num_pooled"`` (segments given a frame by the pooled vote).
     """
 
     def __init__(self, distance_threshold: float = 0.05, orientation_weight: float = 0.0, min_cluster_size: int = 2,
@@ -183,42 +186,47 @@ class EndpointClusterFrames:
                 cur = best.get(m)
                 if cur is None or key < rank(cur):
                     best[m] = cl
-        num_pooled = 0
+        pooled: dict[int, str] = {}
         if self.pool_unclustered:
             unassigned = [k for k in range(len(table.segments)) if k not in best]
-            if unassigned:
-                pooled = self._pooled_clusters(table, available, segment_arrangement)
-                for k in unassigned:
-                    candidates = [cl for cl in pooled if k in cl.members]
-                    if candidates:
-                        best[k] = min(candidates, key=rank)
-                        num_pooled += 1
-        frames = [best[k].frame if k in best else None for k in range(len(table.segments))]
+            pooled = pooled_frames(table, available, segment_arrangement, unassigned, self.distance_threshold, self.orientation_weight)
+        frames = [best[k].frame if k in best else pooled.get(k) for k in range(len(table.segments))]
         return FrameAssignment.from_frames(
             table.segments,
             frames,
             {"frame_names": table.frame_names, "clusters": clusters, "num_singletons": num_singletons,
-             "arrangements": arrangement.tolist(), "num_uninformative": num_uninformative, "num_pooled": num_pooled},
+             "arrangements": arrangement.tolist(), "num_uninformative": num_uninformative, "num_pooled": len(pooled)},
         )
 
-    def _pooled_clusters(self, table: Any, available: np.ndarray, segment_arrangement: np.ndarray) -> list[EndpointCluster]:
-        """Clusters of every segment's endpoint, whatever its label, per frame (label ``-1``); the same rule otherwise."""
-        clusters = []
+
+def pooled_frames(table: Any, available: np.ndarray, segment_arrangement: np.ndarray, segments: Sequence[int],
+                  distance_threshold: float, orientation_weight: float) -> dict[int, str]:
+    """For each of ``segments`` (indices into ``table.segments``), the frame in which most other arrangements have a
+    segment, of any label, ending within ``distance_threshold`` of its endpoint (ties: the smaller mean distance to
+    those neighbours, then the earlier frame); segments with no such neighbour in any frame are left out.
+
+    A vote of neighbours, not single-linkage clusters: pooled over every label, endpoints in the robot's frame
+    chain across the whole workspace, and a chain's size says nothing about this endpoint.
+    """
+    out: dict[int, str] = {}
+    for k in segments:
+        best_key, best_frame = None, None
         for j, frame in enumerate(table.frame_names):
-            idx = np.flatnonzero(available[:, j])
-            if idx.size == 0:
+            if not available[k, j]:
                 continue
-            pts = table.endpoints[idx, j]
-            _, comp = connected_components(pairwise_pose_distances(pts, self.orientation_weight) < self.distance_threshold, directed=False)
-            for c in np.unique(comp):
-                members = idx[comp == c]
-                if members.size < self.min_cluster_size or np.unique(segment_arrangement[members]).size < 2:
-                    continue
-                xyz = table.endpoints[members, j, :3]
-                centroid = xyz.mean(axis=0)
-                radius = float(np.sqrt(np.mean(np.sum((xyz - centroid) ** 2, axis=1))))
-                clusters.append(EndpointCluster(-1, frame, tuple(int(m) for m in members), centroid, radius))
-        return clusters
+            others = np.flatnonzero(available[:, j] & (segment_arrangement != segment_arrangement[k]))
+            if others.size == 0:
+                continue
+            d = pairwise_pose_distances(table.endpoints[np.r_[k, others], j], orientation_weight)[0, 1:]
+            near = d < distance_threshold
+            if not near.any():
+                continue
+            key = (-np.unique(segment_arrangement[others[near]]).size, float(d[near].mean()), j)
+            if best_key is None or key < best_key:
+                best_key, best_frame = key, frame
+        if best_frame is not None:
+            out[k] = best_frame
+    return out
 
 
 def arrangement_ids(candidate_frames: Sequence[Mapping[str, np.ndarray]], tolerance: float) -> np.ndarray:
