@@ -30,7 +30,7 @@ from lfud.files import (StageTimer, atomic_output, check_writable, foreign_entri
 from lfud.frames import TORSO_FRAME, FrameAssignment
 from lfud.outputs import LEARN_JSON, LIBRARY_DIR, METRICS_JSON, RUN_MANIFEST, SEGMENTATION_NPZ, SUMMARY_TXT
 from lfud.preprocess import PreprocessedDemos, labels_at_steps
-from lfud.segmentation import Segmentation, SequenceError
+from lfud.segmentation import Segmentation, SequenceError, split_at_gripper_events
 from lfud.segmentation_file import DIAGNOSTICS as SEGMENTATION_DIAGNOSTICS, save_segmentation_labels
 from lfud.skills import SkillLibrary, build_library
 
@@ -293,6 +293,9 @@ def learn(cfg: DictConfig, out_dir: Path | None = None, viz: Any = None, segment
             demo, steps = demos[err.sequence], len(pre.timestamps[err.sequence])
             raise InputError(f"episode {demo.episode_index} ({demo.num_steps} frames, {steps} step{'s' * (steps != 1)} after "
                              f"preprocessing) {err.problem}; leave it out (dataset.episodes=[...])") from err
+    if getattr(preprocessor, "gripper_boundaries", False) and "gripper" in unsmoothed.dimension_names:
+        column = list(unsmoothed.dimension_names).index("gripper")
+        segmentation = split_at_gripper_events(segmentation, [series[:, column] for series in unsmoothed.raw])
     with timer("frames"):
         ee_poses = [series[:, :7] for series in unsmoothed.raw]
         assignment = frame_inferer.infer(segmentation, ee_poses, [d.object_poses for d in demos])
@@ -380,7 +383,7 @@ def save_learn_outputs(result: LearnResult, out_dir: Path, cfg: DictConfig) -> N
         "segmenter": plugin_config(cfg, "segmenter", seed=cfg.seed),  # as built: the seed it used
         "seed": cfg.seed,
     }
-    for group in ("dataset", "preprocess"):  # what lfud-viz checks before it shows these segments on a dataset
+    for group in ("dataset", "preprocess", "frames"):  # lfud-viz checks the first two before it shows these segments on a dataset
         if group in cfg:
             payload[group] = plugin_config(cfg, group)
     if isinstance(payload.get("dataset", {}).get("root"), str):

@@ -307,6 +307,9 @@ class Preprocessor:
             in their own configurations, 40 Hz in none (true-phase segments, ``tools/results/metaworld_benchmark.md``).
             ``conf/preprocess/default.yaml`` sets 40 Hz (the PR2 whiteboard survey: 100 of 100 either way);
             the class default ``None`` is the paper's (examples at the segmentation's 10 Hz).
+        gripper_boundaries: make every grasp and release a segment boundary after segmentation
+            (:func:`lfud.segmentation.split_at_gripper_events`; needs ``include_gripper``). ``conf/preprocess/default.yaml``
+            turns it on; the class default ``False`` is the paper's (the segmenter's boundaries only).
     """
 
     def __init__(
@@ -320,6 +323,7 @@ class Preprocessor:
         align_quaternion_signs: bool = True,
         segment_orientation: bool | None = True,
         examples_rate_hz: float | None = None,
+        gripper_boundaries: bool = False,
     ) -> None:
         self.rate_hz = rate_hz
         self.smoothing_radius = smoothing_radius
@@ -330,6 +334,7 @@ class Preprocessor:
         self.align_quaternion_signs = align_quaternion_signs
         self.segment_orientation = segment_orientation
         self.examples_rate_hz = examples_rate_hz
+        self.gripper_boundaries = gripper_boundaries
 
     def transform(
         self,
@@ -468,7 +473,7 @@ class Preprocessor:
         if self.examples_rate_hz is not None and rate is not None and self.examples_rate_hz > rate:
             rate = self.examples_rate_hz
         return Preprocessor(rate, smoothing_radius, self.normalize, self.junction_differences, self.include_gripper,
-                            self.use_recorded_ee_pose, self.align_quaternion_signs, self.segment_orientation, None)
+                            self.use_recorded_ee_pose, self.align_quaternion_signs, self.segment_orientation, None, self.gripper_boundaries)
 
     def check_params(self) -> None:
         if self.rate_hz is not None and not self.rate_hz > 0:

@@ -167,3 +167,54 @@ def true_phase_segmentation(demos: Sequence[Demonstration], preprocessed: Prepro
     cuts = np.cumsum([p.size for p in per_demo])[:-1]
     return Segmentation(labels=np.split(inverse.astype(np.int64), cuts),
                         diagnostics={"oracle": True, "phase_of_label": used.tolist()})
+
+
+def split_at_gripper_events(segmentation: Segmentation, gripper: Sequence[np.ndarray], min_range: float = 0.1) -> Segmentation:
+    """Make every grasp and release a segment boundary.
+
+    A grasp or a release changes what the motion is about: before it the hand goes to the object,
+    after it the object goes with the hand. A segment through which the gripper closes (a reach,
+    the grasp and half the lift under one label) has one frame for both, taken where it ends, and the
+    reach is not moved with the object. Here each demonstration's gripper events are where its
+    opening crosses the middle of its own range (demonstrations whose gripper moves less than
+    ``min_range`` have none); a segment that runs through an event is cut there, and its part after
+    the event takes a new label, shared by every part after an event of the same label, so the parts
+    still cluster across demonstrations. Labels are then renumbered ``0 ..`` in order of first use by
+    label value (the old labels keep their order).
+
+    Args:
+        segmentation: the segmenter's result.
+        gripper: per sequence ``(T_i,)`` gripper opening (``[0, 1]``) at the segmentation's steps.
+        min_range: smallest opening range (max - min) of a demonstration that has events.
+    Returns:
+        A new :class:`Segmentation` (same log-likelihood; ``diagnostics`` gains ``"gripper_splits"``, the
+        number of segments cut).
+    """
+    if len(gripper) != segmentation.num_sequences:
+        raise ValueError(f"gripper: expected one (T_i,) series per sequence ({segmentation.num_sequences}), got {len(gripper)}")
+    labels = [lab.copy() for lab in segmentation.labels]
+    next_label = max((int(lab.max()) for lab in labels if lab.size), default=-1) + 1
+    after: dict[int, int] = {}
+    splits = 0
+    for i, (lab, g) in enumerate(zip(labels, gripper)):
+        g = np.asarray(g, dtype=np.float64)
+        if g.shape != lab.shape:
+            raise ValueError(f"gripper[{i}] has shape {g.shape}, expected {lab.shape} (one value per labelled step)")
+        if g.size < 2 or g.max() - g.min() < min_range:
+            continue
+        closed = g < 0.5 * (g.max() + g.min())
+        for event in np.flatnonzero(closed[1:] != closed[:-1]) + 1:
+            label = int(lab[event])
+            if lab[event - 1] != label:
+                continue  # already a boundary
+            end = event
+            while end < lab.size and lab[end] == label:
+                end += 1
+            if label not in after:
+                after[label] = next_label
+                next_label += 1
+            lab[event:end] = after[label]
+            splits += 1
+    used = np.unique(np.concatenate(labels)) if labels else np.zeros(0, dtype=np.int64)
+    compact = [np.searchsorted(used, lab) for lab in labels]
+    return Segmentation(compact, segmentation.log_likelihood, {**segmentation.diagnostics, "gripper_splits": splits})

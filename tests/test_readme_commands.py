@@ -109,6 +109,9 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     ".venv/bin/python tools/bench_generate.py --episodes 200 --n-jobs 2": ("test_readme_commands.py::test_readme_tool_help[bench_generate.py]",),
     "tools/bench_segmentation_panel.py": ("test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",),
     ".venv/bin/python tools/bench_segmentation_panel.py --seeds 2 --chains 4 --iterations 500": ("test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",),
+    "preprocess.examples_rate_hz=null": ("test_readme_lfud_learn[preprocess.examples_rate_hz=null]", "test_examples_rate.py::test_examples_at_the_segmentation_rate_are_the_segmentation_steps"),
+    "frames.pool_unclustered=false": ("test_readme_lfud_learn[frames.pool_unclustered=false]", "test_frames.py::test_pooled_clusters_give_a_frame_to_a_label_seen_once"),
+    "preprocess.gripper_boundaries=false": ("test_readme_lfud_learn[preprocess.gripper_boundaries=false]", "test_segmentation.py::test_split_at_gripper_events_cuts_a_segment_through_a_grasp_and_shares_the_new_label"),
     "preprocess.segment_orientation=null": ("test_preprocess.py::test_the_segmenter_sees_no_orientation_the_robot_holds",),
     ".venv/bin/python tools/bench_mocap6.py ../shared/benchmarks/mocap6 --seeds 5 --chains 10 --iterations 1000 --models bparhmm arhmm bparhmm_mocap6 bparhmm_niekum2013 --tag _standardized": ("test_readme_commands.py::test_readme_tool_help[bench_mocap6.py]",),
     "segmenter.standardize=false": ("test_segmenter_units.py::test_the_readme_override_turns_standardisation_off",),
@@ -324,6 +327,9 @@ LEARN_CASES = {
     "frames=endpoint_variance": (["frames=endpoint_variance"], lambda learn: learn["num_labels"] > 0),
     "preprocess=niekum2013": (["preprocess=niekum2013"], lambda learn: learn["preprocess"]["smoothing_radius"] == 10),
     "viz=rerun": (["viz=rerun"], None),
+    "preprocess.examples_rate_hz=null": (["preprocess.examples_rate_hz=null"], lambda learn: learn["preprocess"]["examples_rate_hz"] is None),
+    "frames.pool_unclustered=false": (["frames.pool_unclustered=false"], lambda learn: learn["frames"]["pool_unclustered"] is False),
+    "preprocess.gripper_boundaries=false": (["preprocess.gripper_boundaries=false"], lambda learn: learn["preprocess"]["gripper_boundaries"] is False),
 }
 
 

@@ -14,3 +14,4 @@ use_recorded_ee_pose: false   # false: tool pose recomputed from the joints by F
 align_quaternion_signs: true  # whole demos flipped so all use the same quaternion hemisphere
 segment_orientation: true    # null: not when the robot holds it (tool_orientation: held, MetaWorld's Sawyer); not the default (Preprocessor's docstring)
 examples_rate_hz: 40.0        # Hz skill examples are cut, fitted and planned at (null: the segmentation's rate_hz); finer keeps sub-second grasps
+gripper_boundaries: true      # every grasp and release becomes a segment boundary after segmentation (lfud.segmentation.split_at_gripper_events)
