@@ -279,3 +279,24 @@ def test_pooled_clusters_give_a_frame_to_a_label_seen_once():
     assert pooled.frames == ["cup", TORSO_FRAME] * 3 + ["cup", TORSO_FRAME, None]
     assert pooled.diagnostics["num_pooled"] == 1 and plain.diagnostics["num_pooled"] == 0
     assert [(s.label, s.frame) for s in pooled.skills] == [(0, "cup"), (1, TORSO_FRAME), (2, "cup"), (3, None)]
+
+
+def test_pooled_vote_breaks_a_tie_between_frames_that_two_close_arrangements_leave_open():
+    """Label 5 is seen twice, in two demonstrations whose cups stood 1.5 cm apart, ending 1 mm apart: its
+    endpoints cluster in the torso frame as well as in the cup's, two members from two arrangements each, and
+    the tighter torso cluster wins the paper's ranking. Every other demonstration's grasp (label 0) ends at its cup:
+    the pooled vote of all labels' endpoints sides with the cup."""
+    rng = np.random.default_rng(2)
+    cups = CUPS[:3] + [CUPS[3], pose(CUPS[3][:3] + [0.015, 0.0, 0.0], [0, 0.2, 2.5])]
+    frames = [{"cup": c, "board": BOARDS[i % 4]} for i, c in enumerate(cups)]
+    demos = [[(0, noisy(compose_poses(cups[i], REACH), rng)), (1, noisy(HOME, rng))] for i in range(3)]
+    at_cup = compose_poses(cups[3], REACH)  # demo 4 ends where demo 3 did, 1 mm on: 1.5 cm off its own cup
+    demos += [[(5, at_cup), (1, noisy(HOME, rng))], [(5, pose(at_cup[:3] + [0.001, 0, 0], [np.pi, 0, 0])), (1, noisy(HOME, rng))]]
+    seg, poses = build(demos)
+    plain = EndpointClusterFrames(distance_threshold=0.03).infer(seg, poses, frames)
+    voted = EndpointClusterFrames(distance_threshold=0.03, pool_unclustered=True).infer(seg, poses, frames)
+    clusters = {(c.label, c.frame) for c in plain.diagnostics["clusters"]}
+    assert {(5, "cup"), (5, TORSO_FRAME)} <= clusters
+    assert plain.frames[6] == plain.frames[8] == TORSO_FRAME
+    assert voted.frames[6] == voted.frames[8] == "cup"
+    assert voted.frames[:6] == plain.frames[:6] == ["cup", TORSO_FRAME] * 3

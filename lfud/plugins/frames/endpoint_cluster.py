@@ -68,7 +68,7 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components
 
 from lfud.errors import ConfigError
-from lfud.frames import FrameAssignment, endpoints_in_frames, pairwise_pose_distances
+from lfud.frames import TORSO_FRAME, FrameAssignment, endpoints_in_frames, pairwise_pose_distances
 from lfud.segmentation import Segmentation
 
 
@@ -174,22 +174,32 @@ class EndpointClusterFrames:
                     clusters.append(EndpointCluster(int(label), frame, tuple(int(m) for m in members), centroid, radius))
 
         frame_order = {name: j for j, name in enumerate(table.frame_names)}
-        # Per segment, the best cluster containing it: most arrangements, largest, tightest, earliest frame.
-        def rank(cl: EndpointCluster) -> tuple:
+        votes: dict[int, dict[str, tuple[int, float]]] = {}  # per segment, per frame: the pooled vote (pool_unclustered)
+
+        def vote(m: int, frame: str) -> tuple[int, float]:
+            if m not in votes:
+                votes[m] = neighbour_votes(table, available, segment_arrangement, m, self.distance_threshold, self.orientation_weight)
+            return votes[m].get(frame, (0, np.inf))
+
+        # Per segment, the best cluster containing it: most arrangements, largest, (most pooled votes), tightest, earliest frame.
+        def rank(cl: EndpointCluster, m: int) -> tuple:
             spread = np.unique(segment_arrangement[list(cl.members)]).size
-            return (-spread, -cl.size, cl.radius, frame_order[cl.frame])
+            return (-spread, -cl.size, -vote(m, cl.frame)[0] if self.pool_unclustered else 0, cl.radius, frame_order[cl.frame])
 
         best: dict[int, EndpointCluster] = {}
         for cl in clusters:
-            key = rank(cl)
             for m in cl.members:
                 cur = best.get(m)
-                if cur is None or key < rank(cur):
+                if cur is None or rank(cl, m) < rank(cur, m):
                     best[m] = cl
         pooled: dict[int, str] = {}
-        if self.pool_unclustered:
-            unassigned = [k for k in range(len(table.segments)) if k not in best]
-            pooled = pooled_frames(table, available, segment_arrangement, unassigned, self.distance_threshold, self.orientation_weight)
+        if self.pool_unclustered:  # what no cluster of its label explains: the frame of the most votes (ties: nearer, earlier)
+            for k in range(len(table.segments)):
+                if k not in best:
+                    vote(k, TORSO_FRAME)
+                    candidates = [(-n, mean, frame_order[f], f) for f, (n, mean) in votes[k].items()]
+                    if candidates:
+                        pooled[k] = min(candidates)[3]
         frames = [best[k].frame if k in best else pooled.get(k) for k in range(len(table.segments))]
         return FrameAssignment.from_frames(
             table.segments,
@@ -199,33 +209,26 @@ class EndpointClusterFrames:
         )
 
 
-def pooled_frames(table: Any, available: np.ndarray, segment_arrangement: np.ndarray, segments: Sequence[int],
-                  distance_threshold: float, orientation_weight: float) -> dict[int, str]:
-    """For each of ``segments`` (indices into ``table.segments``), the frame in which most other arrangements have a
-    segment, of any label, ending within ``distance_threshold`` of its endpoint (ties: the smaller mean distance to
-    those neighbours, then the earlier frame); segments with no such neighbour in any frame are left out.
+def neighbour_votes(table: Any, available: np.ndarray, segment_arrangement: np.ndarray, k: int, distance_threshold: float,
+                    orientation_weight: float) -> dict[str, tuple[int, float]]:
+    """The pooled vote for segment ``k`` (an index into ``table.segments``): per frame, how many other arrangements
+    have a segment, of any label, ending within ``distance_threshold`` of its endpoint, and the mean distance of
+    those neighbours (m); frames without a neighbour are left out.
 
     A vote of neighbours, not single-linkage clusters: pooled over every label, endpoints in the robot's frame
     chain across the whole workspace, and a chain's size says nothing about this endpoint.
     """
-    out: dict[int, str] = {}
-    for k in segments:
-        best_key, best_frame = None, None
-        for j, frame in enumerate(table.frame_names):
-            if not available[k, j]:
-                continue
-            others = np.flatnonzero(available[:, j] & (segment_arrangement != segment_arrangement[k]))
-            if others.size == 0:
-                continue
-            d = pairwise_pose_distances(table.endpoints[np.r_[k, others], j], orientation_weight)[0, 1:]
-            near = d < distance_threshold
-            if not near.any():
-                continue
-            key = (-np.unique(segment_arrangement[others[near]]).size, float(d[near].mean()), j)
-            if best_key is None or key < best_key:
-                best_key, best_frame = key, frame
-        if best_frame is not None:
-            out[k] = best_frame
+    out: dict[str, tuple[int, float]] = {}
+    for j, frame in enumerate(table.frame_names):
+        if not available[k, j]:
+            continue
+        others = np.flatnonzero(available[:, j] & (segment_arrangement != segment_arrangement[k]))
+        if others.size == 0:
+            continue
+        d = pairwise_pose_distances(table.endpoints[np.r_[k, others], j], orientation_weight)[0, 1:]
+        near = d < distance_threshold
+        if near.any():
+            out[frame] = (int(np.unique(segment_arrangement[others[near]]).size), float(d[near].mean()))
     return out
 
 
