@@ -42,10 +42,16 @@ Choices (documented for the README):
   neighbours, then the earlier frame): a reach that ends at the cup like the other reaches gets the cup's
   frame. A vote of neighbours rather than single-linkage clusters over all labels: those chain across the
   workspace in the robot's frame (a grasp at the puck then joined a chain of 5 arrangements in the torso
-  frame and lost the puck's). It never changes a frame that its own label's clusters gave. Chosen on
+  frame and lost the puck's). The same vote breaks ties between a label's clusters that span as many
+  arrangements and are as large (before their tightness): two demonstrations whose objects stood 2-3 cm
+  apart agree in every frame, and the tighter cluster, often the robot's, would otherwise win by chance
+  (pick-place: the descent to the puck of two demonstrations went to the robot's frame). Otherwise it
+  never changes a frame that its own label's clusters gave. Chosen on
   MetaWorld validation configurations (4 tasks x 3 segmenter seeds x 20 configurations, seeds
-  5000-5019, with ``preprocess.examples_rate_hz=40``): 222 of 240 replays succeeded with the vote, 217 with
-  pooled single-linkage clusters, 186 without (``tools/results/metaworld_examples_rate_pooled_frames.md``).
+  5000-5019, with ``preprocess.examples_rate_hz=40`` and ``preprocess.gripper_boundaries=true``): 236 of 240
+  replays succeeded with the vote for both, 228 with the vote for unassigned segments only; without gripper
+  boundaries, 222 with the vote for unassigned segments, 217 with pooled single-linkage clusters, 186
+  without pooling (``tools/results/metaworld_examples_rate_pooled_frames.md``).
 * **Ties** between equally large clusters in different frames go to the tighter cluster (smaller
   RMS distance of its members to their centroid), then to the earlier frame (torso first, then
   objects by name). Ties are the norm when the objects hardly moved between demonstrations:
@@ -109,9 +115,9 @@ class EndpointClusterFrames:
         arrangement_tolerance: object-position distance (m) below which two demonstrations count
             as given in the same arrangement of the objects; a cluster must span at least two
             arrangements to count. 0 treats every demonstration as its own arrangement.
-        pool_unclustered: give a segment that no cluster of its own label contains the frame of
-            :func:`pooled_frames`, a vote of all segments' endpoints whatever their labels (module docstring);
-            ``False``: it stays unassigned (the paper's rule).
+        pool_unclustered: let the endpoints of all labels vote (:func:`neighbour_votes`, module docstring): a
+            segment that no cluster of its own label contains takes the frame of the most votes, and the votes
+            break ties between its label's clusters before their tightness; ``False``: the paper's rule.
 
     Diagnostics of the result: ``"frame_names"`` (candidate frames), ``"clusters"`` (every
     :class:`EndpointCluster` kept, ordered by label, frame, first member), ``"num_singletons"``
