@@ -12,6 +12,8 @@ Units: positions in metres, quaternions scalar-last, gripper opening in ``[0, 1]
 
 from __future__ import annotations
 
+import copy
+
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -304,7 +306,7 @@ class Preprocessor:
             segmentation's steps. Segmentation needs few steps (its cost grows with them), a motion
             primitive needs enough to keep a sub-second approach and grasp: on MetaWorld's 2-5 s
             demonstrations, 10 Hz examples lost the grasp in 6 of 10 replays of assembly's demonstrations
-            in their own configurations, 40 Hz in none (true-phase segments, ``tools/results/metaworld_benchmark.md``).
+            in their own configurations, 40 Hz in none (true-phase segments, ``tools/results/metaworld_examples_rate_pooled_frames.md``).
             ``conf/preprocess/default.yaml`` sets 40 Hz (the PR2 whiteboard survey: 100 of 100 either way);
             the class default ``None`` is the paper's (examples at the segmentation's 10 Hz).
         gripper_boundaries: make every grasp and release a segment boundary after segmentation
@@ -469,11 +471,11 @@ class Preprocessor:
         Its steps are the segmentation's when :attr:`examples_rate_hz` is ``None`` or not above
         :attr:`rate_hz` (or :attr:`rate_hz` is ``None``: the demonstrations' own samples).
         """
-        rate = self.rate_hz
-        if self.examples_rate_hz is not None and rate is not None and self.examples_rate_hz > rate:
-            rate = self.examples_rate_hz
-        return Preprocessor(rate, smoothing_radius, self.normalize, self.junction_differences, self.include_gripper,
-                            self.use_recorded_ee_pose, self.align_quaternion_signs, self.segment_orientation, None, self.gripper_boundaries)
+        finer = copy.copy(self)
+        if self.examples_rate_hz is not None and self.rate_hz is not None and self.examples_rate_hz > self.rate_hz:
+            finer.rate_hz = self.examples_rate_hz
+        finer.smoothing_radius, finer.examples_rate_hz = smoothing_radius, None
+        return finer
 
     def check_params(self) -> None:
         if self.rate_hz is not None and not self.rate_hz > 0:

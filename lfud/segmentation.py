@@ -179,8 +179,8 @@ def split_at_gripper_events(segmentation: Segmentation, gripper: Sequence[np.nda
     opening crosses the middle of its own range (demonstrations whose gripper moves less than
     ``min_range`` have none); a segment that runs through an event is cut there, and its part after
     the event takes a new label, shared by every part after an event of the same label, so the parts
-    still cluster across demonstrations. Labels are then renumbered ``0 ..`` in order of first use by
-    label value (the old labels keep their order).
+    still cluster across demonstrations. Labels are then renumbered ``0 ..`` by value (the old labels
+    keep their order, the new ones follow).
 
     Args:
         segmentation: the segmenter's result.

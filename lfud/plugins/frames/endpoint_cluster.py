@@ -74,7 +74,7 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components
 
 from lfud.errors import ConfigError
-from lfud.frames import TORSO_FRAME, FrameAssignment, endpoints_in_frames, pairwise_pose_distances
+from lfud.frames import FrameAssignment, endpoints_in_frames, pairwise_pose_distances
 from lfud.segmentation import Segmentation
 
 
@@ -182,15 +182,16 @@ class EndpointClusterFrames:
         frame_order = {name: j for j, name in enumerate(table.frame_names)}
         votes: dict[int, dict[str, tuple[int, float]]] = {}  # per segment, per frame: the pooled vote (pool_unclustered)
 
-        def vote(m: int, frame: str) -> tuple[int, float]:
+        def votes_of(m: int) -> dict[str, tuple[int, float]]:
             if m not in votes:
                 votes[m] = neighbour_votes(table, available, segment_arrangement, m, self.distance_threshold, self.orientation_weight)
-            return votes[m].get(frame, (0, np.inf))
+            return votes[m]
 
         # Per segment, the best cluster containing it: most arrangements, largest, (most pooled votes), tightest, earliest frame.
         def rank(cl: EndpointCluster, m: int) -> tuple:
             spread = np.unique(segment_arrangement[list(cl.members)]).size
-            return (-spread, -cl.size, -vote(m, cl.frame)[0] if self.pool_unclustered else 0, cl.radius, frame_order[cl.frame])
+            pooled_votes = votes_of(m).get(cl.frame, (0, 0.0))[0] if self.pool_unclustered else 0
+            return (-spread, -cl.size, -pooled_votes, cl.radius, frame_order[cl.frame])
 
         best: dict[int, EndpointCluster] = {}
         for cl in clusters:
@@ -202,8 +203,7 @@ class EndpointClusterFrames:
         if self.pool_unclustered:  # what no cluster of its label explains: the frame of the most votes (ties: nearer, earlier)
             for k in range(len(table.segments)):
                 if k not in best:
-                    vote(k, TORSO_FRAME)
-                    candidates = [(-n, mean, frame_order[f], f) for f, (n, mean) in votes[k].items()]
+                    candidates = [(-n, mean, frame_order[f], f) for f, (n, mean) in votes_of(k).items()]
                     if candidates:
                         pooled[k] = min(candidates)[3]
         frames = [best[k].frame if k in best else pooled.get(k) for k in range(len(table.segments))]
