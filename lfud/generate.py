@@ -438,6 +438,20 @@ def _generate_shard(shard_root: str, attempts: Sequence[int]) -> dict[str, Any]:
         return _replay_into_shard(shard_root, attempts, replayer, backend, perception, schema)
 
 
+def short_videos(episode: Mapping[str, Any], num_frames: int, fps: float) -> str | None:
+    """Which videos of a just-saved episode (lerobot's episode metadata: ``videos/<key>/from_timestamp`` and
+    ``to_timestamp``, seconds, one-element lists) hold fewer or more than its ``num_frames`` frames at ``fps``;
+    None if every one matches."""
+    wrong = []
+    for name in episode:
+        if name.startswith("videos/") and name.endswith("/from_timestamp"):
+            key = name[len("videos/"):-len("/from_timestamp")]
+            seconds = float(episode[f"videos/{key}/to_timestamp"][0]) - float(episode[name][0])
+            if round(seconds * fps) != num_frames:
+                wrong.append(f"{key} has {round(seconds * fps)} of its {num_frames} frames")
+    return "the video " + "; ".join(wrong) if wrong else None
+
+
 def _replay_into_shard(shard_root: str, attempts: Sequence[int], replayer: Any, backend: Any, perception: Any, schema: EpisodeSchema) -> dict[str, Any]:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -460,14 +474,20 @@ def _replay_into_shard(shard_root: str, attempts: Sequence[int], replayer: Any, 
                 try:
                     frames = episode_frames(result, schema, int(attempt), seed)
                     if ds is None:
+                        # The episode is whole in memory before it is written, so the encoder's queue is unbounded
+                        # (maxsize 0): lerobot's default of 30 frames drops every frame it cannot take within 0.1 s,
+                        # which on busy cores left videos shorter than their episodes.
                         ds = LeRobotDataset.create(schema.repo_id, fps=schema.fps, features=schema.features(), root=shard_root,
                                                    robot_type=schema.robot, use_videos=schema.camera is not None, video_backend="pyav",
-                                                   streaming_encoding=schema.camera is not None)
+                                                   streaming_encoding=schema.camera is not None, encoder_queue_maxsize=0)
                     for frame in frames:
                         ds.add_frame(frame)
                     ds.save_episode()
                     record["episode"] = episodes
                     episodes += 1
+                    short = short_videos(ds.meta.latest_episode, len(frames), schema.fps)
+                    if short:  # saved, so the assembly drops it as it drops every episode of a failed attempt
+                        record["success"], record["reason"] = False, f"the episode could not be written: {short}"
                 except Exception as err:  # noqa: BLE001 - an episode that cannot be written is a failed attempt
                     if ds is not None:
                         ds.clear_episode_buffer()

@@ -59,12 +59,23 @@ def library(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def generated(library, tmp_path_factory):
-    """Two episodes generated in this process: ``(result, output, report folder)``."""
+    """Two episodes generated in this process: ``(result, output, report folder)``. The video encoder starts late, as
+    on busy cores, where lerobot's default encoder queue (30 frames, 0.1 s) dropped frames."""
+    from lerobot.datasets.video_utils import _CameraEncoderThread
+
     from lfud.generate import generate
+
+    run = _CameraEncoderThread.run
+
+    def late_run(self):
+        time.sleep(0.5)
+        run(self)
 
     base = tmp_path_factory.mktemp("generated")
     cfg = compose([*QUICK, "num_episodes=2", "max_attempts=6", "shard_attempts=1"])
-    result = generate(cfg, base / "dataset", library_path=library, progress=False, report_dir=base)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(_CameraEncoderThread, "run", late_run)
+        result = generate(cfg, base / "dataset", library_path=library, progress=False, report_dir=base)
     return result, base / "dataset", base
 
 
@@ -200,6 +211,28 @@ def test_the_dataset_opens_with_lerobot_and_holds_every_documented_feature(gener
     assert set(np.asarray(table["episode.source_episode"]).reshape(-1)) <= set(range(7))
     # the first frame's state is the reset state: the gripper open
     assert np.asarray(table["observation.state"])[0, -1] > 0.9
+
+
+def test_every_video_holds_every_frame_of_its_episode(generated):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lfud.generate import short_videos
+
+    _, output, _ = generated
+    ds = LeRobotDataset("lfud/generated", root=output, video_backend="pyav")
+    for e in range(ds.num_episodes):
+        episode = ds.meta.episodes[e]
+        assert short_videos({k: [v] for k, v in episode.items()}, episode["length"], ds.fps) is None
+        assert tuple(ds[episode["dataset_to_index"] - 1]["observation.images.head"].shape) == (3, 32, 48)  # its last frame decodes
+
+
+def test_short_videos_names_the_video_and_its_frame_count():
+    from lfud.generate import short_videos
+
+    episode = {"episode_index": [0], "videos/observation.images.head/from_timestamp": [2.0],
+               "videos/observation.images.head/to_timestamp": [3.5]}
+    assert short_videos(episode, 30, 20) is None
+    assert short_videos(episode, 33, 20) == "the video observation.images.head has 30 of its 33 frames"
 
 
 def test_the_report_has_yield_reasons_rate_and_coverage(generated):
