@@ -26,7 +26,12 @@ summary gives each set's median over seeds, and per rule the worst ratio over se
 (the default) to the best of the others and Fox's MATLAB toolbox where it is known (Mocap6: 0.382, README).
 
     .venv/bin/python tools/bench_segmentation_panel.py [--sets ...] [--models bparhmm arhmm bparhmm_niekum2013]
-        [--seeds 3] [--chains 10] [--iterations 1000] [--set key=value ...] [--tag NAME]
+        [--seeds 3] [--chains 10] [--iterations 1000] [--set key=value ...] [--tag NAME] [--reuse PANEL.json]
+
+``--reuse`` takes the rows of every config but the first from an earlier panel's json, where that panel ran the
+same protocol (seeds, chains, iterations) on the same set (same name and number of steps); the samplers are
+seeded, so the rows are the ones a rerun would give (on the same code). Screening a candidate default
+against the others then costs one config's time.
 
 Writes ``tools/results/segmentation_panel<tag>.md`` and ``.json`` (every number, per seed).
 """
@@ -187,29 +192,70 @@ def run_model(panel: PanelSet, name: str, seed: int, args: argparse.Namespace, o
             "num_labels": {r: int(np.unique(np.concatenate(lab)).size) for r, lab in picks.items()}, "wall_seconds": wall}
 
 
+def reusable_rows(path: Path, protocol: dict) -> dict:
+    """(set name, steps, config) -> the per-seed rows of an earlier panel json run under ``protocol``."""
+    earlier = json.loads(path.read_text())
+    if earlier.get("protocol") != protocol:
+        raise SystemExit(f"{path}: protocol {earlier.get('protocol')} differs from this run's {protocol}; nothing can be reused")
+    return {(name, e["steps"], model): rows for name, e in earlier["sets"].items() for model, rows in e["models"].items()}
+
+
+def set_scores(entry: dict, set_name: str, models: list[str]) -> dict:
+    """One set's medians over seeds per config and rule, the best of the other configs (and Fox's toolbox
+    where known) per rule, and the first config's ratio to it."""
+    default, others = models[0], models[1:]
+    med = {m: {r: float(np.median([s["hamming"][r] for s in entry["models"][m]])) for r in RULES} for m in models}
+    nmi_ll = {m: float(np.median([s["nmi"]["log_likelihood"] for s in entry["models"][m]])) for m in models}
+    known = KNOWN.get(set_name)
+    best_other = {r: min([med[m][r] for m in others] + ([known[1]] if known else [])) for r in RULES}
+    ratio = {r: med[default][r] / best_other[r] if best_other[r] > 0 else float("inf") for r in RULES}
+    labels = max(s["num_labels"]["log_likelihood"] for s in entry["models"][default])
+    return {"median": med, "nmi": nmi_ll, "best_other": best_other, "ratio": ratio, "known": known is not None, "max_labels": labels}
+
+
 def summarize(record: dict, models: list[str]) -> list[str]:
     """The markdown table: per set and config the median over seeds by rule; then the default's worst ratio."""
-    default, others = models[0], models[1:]
+    default = models[0]
     lines = ["| set | " + " | ".join(f"{m}: Hamming LL / minEH (NMI LL)" for m in models) + " | best other (LL / minEH) | default / best other (LL / minEH) |",
              "|---|" + "---|" * (len(models) + 2)]
     ratios = {r: [] for r in RULES}
     for set_name, entry in record["sets"].items():
-        med = {m: {r: float(np.median([s["hamming"][r] for s in entry["models"][m]])) for r in RULES} for m in models}
-        nmi_ll = {m: float(np.median([s["nmi"]["log_likelihood"] for s in entry["models"][m]])) for m in models}
-        known = KNOWN.get(set_name)
-        best_other = {r: min([med[m][r] for m in others] + ([known[1]] if known else [])) for r in RULES}
-        ratio = {r: med[default][r] / best_other[r] if best_other[r] > 0 else float("inf") for r in RULES}
+        sc = set_scores(entry, set_name, models)
+        med, best_other, ratio = sc["median"], sc["best_other"], sc["ratio"]
         for r in RULES:
             ratios[r].append((ratio[r], set_name))
-        cells = [f"{med[m]['log_likelihood']:.3f} / {med[m]['min_expected_hamming']:.3f} ({nmi_ll[m]:.2f})" for m in models]
+        cells = [f"{med[m]['log_likelihood']:.3f} / {med[m]['min_expected_hamming']:.3f} ({sc['nmi'][m]:.2f})" for m in models]
         lines.append(f"| {set_name} | " + " | ".join(cells) + f" | {best_other['log_likelihood']:.3f} / {best_other['min_expected_hamming']:.3f}"
-                     f"{' (incl. Fox)' if known else ''} | {ratio['log_likelihood']:.2f} / {ratio['min_expected_hamming']:.2f} |")
+                     f"{' (incl. Fox)' if sc['known'] else ''} | {ratio['log_likelihood']:.2f} / {ratio['min_expected_hamming']:.2f} |")
     lines.append("")
     for r in RULES:
         worst = max(ratios[r])
         at_or_below = sum(v <= 1.0 for v, _ in ratios[r])
         lines.append(f"- {r} rule: `{default}` at or below the best other on {at_or_below} of {len(ratios[r])} sets; "
                      f"worst set {worst[1]} (ratio {worst[0]:.2f}); median ratio {np.median([v for v, _ in ratios[r]]):.2f}")
+    return lines
+
+
+def screening(paths: list[Path]) -> list[str]:
+    """Several panel runs of candidate defaults (their first config, with its ``--set``) side by side: per
+    set the median Hamming by each rule and the most labels over seeds, then the worst and median ratio
+    to the best of the others, per rule. The candidates must share their sets."""
+    records = [json.loads(p.read_text()) for p in paths]
+    names = [" ".join(f"{k}={v}" for k, v in r["overrides_of_first_model"].items()) or "(defaults)" for r in records]
+    sets = list(records[0]["sets"])
+    scores = [{name: set_scores(r["sets"][name], name, r["models"]) for name in sets if name in r["sets"]} for r in records]
+    lines = ["| set | best other (LL / minEH) | " + " | ".join(f"candidate {i + 1}" for i in range(len(records))) + " |",
+             "|---|---|" + "---|" * len(records)]
+    for name in sets:
+        best = scores[0][name]["best_other"]
+        cells = [f"{sc[name]['median'][r['models'][0]]['log_likelihood']:.3f} / {sc[name]['median'][r['models'][0]]['min_expected_hamming']:.3f} ({sc[name]['max_labels']})"
+                 if name in sc else "-" for sc, r in zip(scores, records)]
+        lines.append(f"| {name} | {best['log_likelihood']:.3f} / {best['min_expected_hamming']:.3f} | " + " | ".join(cells) + " |")
+    for label, reduce in (("worst ratio", max), ("median ratio", np.median)):
+        cells = [" / ".join(f"{reduce([sc[n]['ratio'][rule] for n in sc]):.2f}" for rule in RULES) for sc in scores]
+        lines.append(f"| **{label}** (LL / minEH) | | " + " | ".join(cells) + " |")
+    lines += ["", "Cells: median Hamming over seeds, likelihood rule / min-expected-Hamming rule (most labels over seeds).", ""]
+    lines += [f"- candidate {i + 1}: `{name}` ({p})" for i, (name, p) in enumerate(zip(names, paths))]
     return lines
 
 
@@ -230,16 +276,28 @@ def main() -> None:
     parser.add_argument("--metaworld-demos", type=int, default=5)
     parser.add_argument("--cache", type=Path, default=Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lfud" / "segmentation_panel")
     parser.add_argument("--tag", default="")
+    parser.add_argument("--screening", nargs="+", type=Path, help="only summarise these panel jsons side by side (candidate defaults), run nothing")
+    parser.add_argument("--reuse", type=Path, help="an earlier panel's json: its rows of the other configs, where the protocol and the set match")
     args = parser.parse_args()
+    if args.screening:
+        print("\n".join(screening(args.screening)))
+        return
     command = " ".join(shlex.quote(a) for a in sys.argv)
     overrides = parse_overrides(args.set)
     sets = build_sets(args)
+    protocol = {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}
+    reused = reusable_rows(args.reuse, protocol) if args.reuse else {}
     record = {"command": command, "overrides_of_first_model": overrides, "models": args.models,
-              "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}, "sets": {}}
+              "protocol": protocol, "reused_from": str(args.reuse) if args.reuse else None, "sets": {}}
     for panel in sets:
         entry = record["sets"][panel.name] = {"about": panel.about, "steps": int(sum(len(y) for y in panel.sequences)),
                                               "dims": int(panel.sequences[0].shape[1]), "models": {}}
         for k, name in enumerate(args.models):
+            earlier = reused.get((panel.name, entry["steps"], name)) if k > 0 else None
+            if earlier is not None:
+                entry["models"][name] = earlier
+                print(f"{panel.name} {name}: {len(earlier)} seeds reused from {args.reuse}", flush=True)
+                continue
             rows = entry["models"][name] = []
             for seed in range(args.seeds):
                 row = run_model(panel, name, seed, args, overrides if k == 0 else {})
