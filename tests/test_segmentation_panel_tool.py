@@ -1,0 +1,59 @@
+"""tools/bench_segmentation_panel.py: reusing an earlier panel's rows and the screening summary."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+TOOL = Path(__file__).resolve().parents[1] / "tools" / "bench_segmentation_panel.py"
+
+
+@pytest.fixture(scope="module")
+def panel():
+    spec = importlib.util.spec_from_file_location("bench_segmentation_panel", TOOL)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def _row(seed: int, ll: float, meh: float, labels: int = 4) -> dict:
+    return {"seed": seed, "hamming": {"log_likelihood": ll, "min_expected_hamming": meh},
+            "nmi": {"log_likelihood": 0.5, "min_expected_hamming": 0.5},
+            "num_labels": {"log_likelihood": labels, "min_expected_hamming": labels}, "wall_seconds": 1.0}
+
+
+def _record(default_rows: list[dict], overrides: dict, protocol: dict | None = None) -> dict:
+    """Two sets; the others' rows are the same in every record, as ``--reuse`` leaves them."""
+    others = {"arhmm": [_row(0, 0.4, 0.5), _row(1, 0.6, 0.5)], "bparhmm_niekum2013": [_row(0, 0.2, 0.8), _row(1, 0.2, 0.8)]}
+    return {"models": ["bparhmm", "arhmm", "bparhmm_niekum2013"], "overrides_of_first_model": overrides,
+            "protocol": protocol or {"seeds": 2, "chains": 4, "iterations": 500},
+            "sets": {"a": {"steps": 100, "models": {"bparhmm": default_rows, **others}},
+                     "b": {"steps": 50, "models": {"bparhmm": [_row(0, 0.1, 0.1), _row(1, 0.1, 0.1)], **others}}}}
+
+
+def test_reuse_keys_rows_by_set_steps_and_config_and_refuses_another_protocol(panel, tmp_path):
+    path = tmp_path / "panel.json"
+    path.write_text(json.dumps(_record([_row(0, 0.3, 0.3), _row(1, 0.5, 0.3)], {})))
+    rows = panel.reusable_rows(path, {"seeds": 2, "chains": 4, "iterations": 500})
+    assert rows[("a", 100, "arhmm")][1]["hamming"]["log_likelihood"] == 0.6
+    assert ("a", 99, "arhmm") not in rows  # a set of another size is not the same set
+    with pytest.raises(SystemExit, match="protocol"):
+        panel.reusable_rows(path, {"seeds": 3, "chains": 4, "iterations": 500})
+
+
+def test_screening_gives_each_candidates_worst_ratio_to_the_best_other(panel, tmp_path):
+    first, second = tmp_path / "first.json", tmp_path / "second.json"
+    first.write_text(json.dumps(_record([_row(0, 0.3, 0.3), _row(1, 0.5, 0.3)], {})))
+    second.write_text(json.dumps(_record([_row(0, 0.2, 0.6, labels=7), _row(1, 0.2, 0.6, labels=9)], {"sigma_scale": 8.0})))
+    lines = panel.screening([first, second])
+    # set a: best other by LL = min(median 0.5, 0.2) = 0.2, by minEH = min(0.5, 0.8) = 0.5;
+    # first: medians 0.4 / 0.3 -> ratios 2.0 / 0.6; second: 0.2 / 0.6 -> 1.0 / 1.2 (set b: 0.5 / 0.2 for both)
+    assert "| a | 0.200 / 0.500 | 0.400 / 0.300 (4) | 0.200 / 0.600 (9) |" in lines
+    worst = next(line for line in lines if "worst ratio" in line)
+    assert worst.endswith("| 2.00 / 0.60 | 1.00 / 1.20 |")
+    assert any("`sigma_scale=8.0`" in line for line in lines)
