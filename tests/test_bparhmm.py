@@ -253,9 +253,11 @@ def test_hydra_instantiates_the_yaml(name):
     assert type(segmenter) is BPARHMM
     segmenter.settings()  # the options validate
     if name == "bparhmm_mocap6":  # bparhmm.yaml except the inverse-Wishart dof (tuned on Mocap6 itself)
-        default = OmegaConf.to_container(load_plugin_yaml(CONF / "bparhmm.yaml"))
-        preset = OmegaConf.to_container(load_plugin_yaml(CONF / f"{name}.yaml"))
-        assert {k for k in default if default[k] != preset.get(k)} == {"dof_offset"}
+        default = OmegaConf.to_container(load_plugin_yaml(CONF / "bparhmm.yaml"))  # and the noise prior
+        preset = OmegaConf.to_container(load_plugin_yaml(CONF / f"{name}.yaml"))  # it was tuned with
+        prior_before_the_panel = {"sigma_scale": 1.0, "diagonal_sigma_scale": False, "include_junction_differences": False}
+        assert {k for k in default if default[k] != preset.get(k)} == {"dof_offset", *prior_before_the_panel}
+        assert {k: preset[k] for k in prior_before_the_panel} == prior_before_the_panel
     if name == "bparhmm_niekum2013":
         assert segmenter.include_junction_differences and segmenter.diagonal_sigma_scale
         assert (segmenter.ar_order, segmenter.num_chains, segmenter.sigma_scale) == (1, 10, 2.0)
@@ -511,7 +513,7 @@ def test_affine_option_adds_an_intercept_column_and_recovers_drifting_states():
     truth = [np.r_[np.zeros(60, int), np.ones(60, int)] for _ in walks]
     scores = {}
     for affine in (True, False):
-        seg = BPARHMM(seed=0, num_chains=2, num_iterations=30, affine=affine, init_shared_features=4).segment(walks)
+        seg = BPARHMM(seed=0, num_chains=2, num_iterations=100, affine=affine, init_shared_features=4).segment(walks)
         scores[affine] = 1.0 - hamming_distance([t[1:] for t in truth], [z[1:] for z in seg.labels])
     assert scores[True] > 0.95 and scores[False] < 0.9  # the purely linear VAR cannot see the drift direction
 

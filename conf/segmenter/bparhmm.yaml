@@ -1,7 +1,8 @@
 # Beta-process AR-HMM (Fox et al. 2009/2014) with Hughes et al.'s data-driven births and split-merge.
 # Every option of the constructor (lfud.plugins.segmenters.bparhmm.BPARHMM: its docstring says how
-# its defaults were chosen, on the whiteboard demonstrations) at its default, then only what this
-# config changes. Options screened without gain (split_merge_selection, anneal*, unique_z_moves)
+# its defaults were chosen: the moves on the whiteboard demonstrations, then the noise prior on the
+# segmentation panel, README "The segmentation panel") at its default, then only what this config
+# changes. Options screened without gain (split_merge_selection, anneal*, unique_z_moves)
 # stay at their defaults (off); tools/bench_mocap6.py --set turns them on.
 defaults:
   - /constructor/segmenter/bparhmm@_here_

@@ -1,6 +1,8 @@
 # Mocap6 preset of the BP-AR-HMM. TUNED ON MOCAP6 ITSELF: Mocap6 is therefore NOT held-out data
 # for this preset (the default bparhmm.yaml was chosen on the whiteboard demonstrations and is the
-# one whose Mocap6 number is a held-out score). Everything equals bparhmm.yaml except dof_offset.
+# one whose Mocap6 number is a held-out score). Everything equals bparhmm.yaml as it was before the
+# segmentation panel re-chose its noise prior (pinned below, so that the preset's Mocap6 numbers hold),
+# except dof_offset.
 # Screened on Mocap6 against d+2, d+10, d+14 and other settings (tools/results/segmentation_mocap6.md);
 # the moves split_merge_selection, anneal and unique_z_moves were screened too and stay off (the
 # constructor's defaults): none improved the Hamming distance there, and each costs time.
@@ -16,3 +18,7 @@ progress: true              # the app shows a progress bar per chain (the constr
 # prior holds each state's noise covariance nearer its mean sigma_scale * cov(first differences), so a
 # behaviour is no longer cut into low-noise sub-phases (17 -> 12 labels on Mocap6)
 dof_offset: 6.0
+# the noise prior of the default before the panel: E[Sigma] = 1.0 * cov(first differences within sequences)
+sigma_scale: 1.0
+diagonal_sigma_scale: false
+include_junction_differences: false

@@ -25,7 +25,7 @@ alpha_proposal_variance: 1.0
 kappa_proposal_variance: 100.0
 hyperparameter_mh_iterations: 50
 # his MNIW prior: K = I, E[Sigma] = 2.0 * diag(cov(first differences)) with the differences across
-# sequence junctions included and MATLAB's ddof = 1 (his code; a known flaw, kept only here)
+# sequence junctions included (as the default now does too) and MATLAB's ddof = 1 (his code)
 sigma_scale: 2.0
 diagonal_sigma_scale: true
 precision_scale: 1.0

@@ -566,14 +566,20 @@ class BPARHMM(SegmenterBase):
     Hughes et al.'s data-driven births and split-merge.
 
     The defaults are ``conf/segmenter/bparhmm.yaml``'s (which adds only the app's ``n_jobs: 2``,
-    ``progress: true``), chosen on the whiteboard demonstrations, the pipeline's own data, never on
-    Mocap6, which is reported as held-out data (``tools/results/segmentation_whiteboard.md``):
-    ``sigma_scale = 1`` (between Hughes' 0.5 and Fox/Niekum's 2, best of {0.5, 1, 2, 4} there);
-    15 shared initial features (the 2-blocks-per-sequence start leaves unmerged per-sequence states:
-    14 labels for 8 phases); split-merge on with 2 trials per sweep (Hughes: 5; on the whiteboard 2
-    and 5 scored the same, 0.395 vs 0.406 median Hamming over 3 seeds, at half the cost); everything
-    else Hughes' defaults. ``split_merge_selection``, ``anneal*`` and ``unique_z_moves`` are kept for
-    the benchmarks (``tools/bench_mocap6.py --set``) and stay off: none gained there.
+    ``progress: true``). The sampler's moves were chosen on the whiteboard demonstrations, the
+    pipeline's own data (``tools/results/segmentation_whiteboard_selection.md``): 15 shared initial
+    features (the 2-blocks-per-sequence start leaves unmerged per-sequence states: 14 labels for 8
+    phases); split-merge on with 2 trials per sweep (Hughes: 5; on the whiteboard 2 and 5 scored the
+    same, 0.395 vs 0.406 median Hamming over 3 seeds, at half the cost); Hughes' data-driven births and
+    hyperpriors. The noise prior was then chosen on the segmentation panel
+    (``tools/bench_segmentation_panel.py``: Mocap6, Hughes' sets, the whiteboard and two re-recordings,
+    six MetaWorld tasks through the pipeline and raw; ``tools/results/segmentation_panel_screening.md``)
+    as the screened setting whose worst set is best, with replay success on validation configurations
+    as the constraint: Fox's and Niekum's ``E[Sigma] = 2 * diag(cov(first differences))`` with the
+    differences across sequence junctions (``sigma_scale = 2``, ``diagonal_sigma_scale``,
+    ``include_junction_differences``; on the whiteboard alone ``sigma_scale = 1`` had been best of
+    {0.5, 1, 2, 4}). ``split_merge_selection``, ``anneal*`` and ``unique_z_moves`` are kept for the
+    benchmarks (``tools/bench_mocap6.py --set``) and stay off: none gained there.
 
     Args:
         seed: root seed; chain ``c`` uses child ``c`` of ``numpy.random.SeedSequence(seed)``.
@@ -603,7 +609,15 @@ class BPARHMM(SegmenterBase):
             ``A_k``, in standardised units (in the data's when ``standardize`` is off).
         dof_offset: inverse-Wishart degrees of freedom ``d + dof_offset``.
         include_junction_differences: count the jumps between concatenated sequences as first
-            differences (Niekum's code; off by default, see ``reference/bparhmm.md`` §3).
+            differences, in the standardisation's scale and the noise prior's (Fox's and Niekum's code).
+            The jumps from one demonstration's end to the next one's start broaden the noise prior in
+            proportion to how much the demonstrations' start and end points differ, which keeps the
+            fine, configuration-specific dynamics of each demonstration from taking states of their
+            own: on the segmentation panel it alone lowered the worst set's ratio to the best of
+            ``arhmm`` and Niekum's preset from 2.32 to 1.76 (raw MetaWorld at 80 Hz: 13-20 labels for
+            4-6 phases without it), and 1.41 with ``sigma_scale = 2`` diagonal. The scale then depends
+            on the order of the sequences (which pairs are adjacent). False: differences within
+            sequences only (the default before the panel).
         difference_ddof: 0 or 1, the ddof of that covariance.
         affine: add an intercept to every state's VAR, ``y_t = A_k [x_t; 1] + e_t`` (the last
             column of ``A_k`` is the state's drift; Fox and Niekum use the purely linear model).
@@ -689,12 +703,12 @@ class BPARHMM(SegmenterBase):
         sample_transition_hyperparameters: bool = True,
         sample_ibp_mass: bool = True,
         sample_ibp_concentration: bool = False,
-        sigma_scale: float = 1.0,
+        sigma_scale: float = 2.0,
         standardize: bool = True,
-        diagonal_sigma_scale: bool = False,
+        diagonal_sigma_scale: bool = True,
         precision_scale: float = 0.5,
         dof_offset: float = 2.0,
-        include_junction_differences: bool = False,
+        include_junction_differences: bool = True,
         difference_ddof: int = 0,
         init_blocks: int = 2,
         init_shared_features: int = 15,
