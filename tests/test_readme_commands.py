@@ -110,6 +110,9 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     ".venv/bin/python tools/bench_generate.py --episodes 1000 --n-jobs 2 --output /tmp/gen1000/dataset --name generate_benchmark_1000": ("test_readme_commands.py::test_readme_tool_help[bench_generate.py]",),
     "tools/bench_segmentation_panel.py": ("test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",),
     ".venv/bin/python tools/bench_segmentation_panel.py --seeds 2 --chains 4 --iterations 500": ("test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",),
+    ".venv/bin/python tools/bench_segmentation_panel.py --seeds 2 --chains 4 --iterations 500 --reuse tools/results/segmentation_panel_previous_default.json": (
+        "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
+        "test_segmentation_panel_tool.py::test_reuse_keys_rows_by_set_steps_and_config_and_refuses_another_protocol"),
     "preprocess.examples_rate_hz=null": ("test_readme_lfud_learn[preprocess.examples_rate_hz=null]", "test_examples_rate.py::test_examples_at_the_segmentation_rate_are_the_segmentation_steps"),
     "frames.pool_unclustered=false": ("test_readme_lfud_learn[frames.pool_unclustered=false]", "test_frames.py::test_pooled_clusters_give_a_frame_to_a_label_seen_once"),
     "preprocess.gripper_boundaries=false": ("test_readme_lfud_learn[preprocess.gripper_boundaries=false]", "test_segmentation.py::test_split_at_gripper_events_cuts_a_segment_through_a_grasp_and_shares_the_new_label"),
