@@ -65,7 +65,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "segmenter.kappa=50": ("test_readme_lfud_run[segmenter.kappa=50]",),
     "lfud-replay library=...": ("test_readme_lfud_replay[perception=ground_truth]", APPS_RUN),
     ".venv/bin/python tools/bench_metaworld.py --out /tmp/bench_mw": ("test_readme_tool_runs[bench_metaworld.py]",),
-    "tools/bench_metaworld.py --out /tmp/bench_mw_s9b --tasks basketball-v3 disassemble-v3": ("test_readme_tool_runs[bench_metaworld.py]",),
+    "tools/bench_metaworld.py --out /tmp/bench_mw --tasks pick-place-v3 assembly-v3 bin-picking-v3 hammer-v3 basketball-v3 disassemble-v3": ("test_readme_tool_runs[bench_metaworld.py]",),
     "HYDRA_FULL_ERROR=1": ("test_apps.py::test_a_user_error_is_one_line_naming_the_setting",),
     ".venv/bin/lfud-record robot=metaworld task=metaworld task.name=pick-place-v3 num_demonstrations=10 output=data/pick-place":
         ("test_readme_metaworld_record_then_run",),
