@@ -118,6 +118,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "preprocess.gripper_boundaries=false": ("test_readme_lfud_learn[preprocess.gripper_boundaries=false]", "test_segmentation.py::test_split_at_gripper_events_cuts_a_segment_through_a_grasp_and_shares_the_new_label"),
     "preprocess.segment_orientation=null": ("test_preprocess.py::test_the_segmenter_sees_no_orientation_the_robot_holds",),
     ".venv/bin/python tools/bench_mocap6.py ../shared/benchmarks/mocap6 --seeds 5 --chains 10 --iterations 1000 --models bparhmm arhmm bparhmm_mocap6 bparhmm_niekum2013 --tag _standardized": ("test_readme_commands.py::test_readme_tool_help[bench_mocap6.py]",),
+    "segmenter.include_junction_differences=false": ("test_readme_lfud_learn[segmenter.include_junction_differences=false]",),
     "segmenter.standardize=false": ("test_segmenter_units.py::test_the_readme_override_turns_standardisation_off",),
     "segmenter.anneal=linear": ("test_plugins.py::test_a_constructor_option_a_yaml_leaves_out_is_overridden_without_a_plus",),
     "lfud-learn": ("test_readme_lfud_learn[segmenter=bparhmm_mocap6]", "test_readme_conversion_tools_chain"),
@@ -334,6 +335,8 @@ LEARN_CASES = {
     "preprocess.examples_rate_hz=null": (["preprocess.examples_rate_hz=null"], lambda learn: learn["preprocess"]["examples_rate_hz"] is None),
     "frames.pool_unclustered=false": (["frames.pool_unclustered=false"], lambda learn: learn["frames"]["pool_unclustered"] is False),
     "preprocess.gripper_boundaries=false": (["preprocess.gripper_boundaries=false"], lambda learn: learn["preprocess"]["gripper_boundaries"] is False),
+    "segmenter.include_junction_differences=false": (["segmenter.include_junction_differences=false"],
+                                                     lambda learn: learn["segmenter"]["include_junction_differences"] is False),
 }
 
 

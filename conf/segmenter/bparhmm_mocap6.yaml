@@ -1,6 +1,6 @@
 # Mocap6 preset of the BP-AR-HMM. TUNED ON MOCAP6 ITSELF: Mocap6 is therefore NOT held-out data
-# for this preset (the default bparhmm.yaml was chosen on the whiteboard demonstrations and is the
-# one whose Mocap6 number is a held-out score). Everything equals bparhmm.yaml as it was before the
+# for this preset (the default bparhmm.yaml's moves were chosen on the whiteboard demonstrations, its
+# noise prior on the segmentation panel, of which Mocap6 is one set). Everything equals bparhmm.yaml as it was before the
 # segmentation panel re-chose its noise prior (pinned below, so that the preset's Mocap6 numbers hold),
 # except dof_offset.
 # Screened on Mocap6 against d+2, d+10, d+14 and other settings (tools/results/segmentation_mocap6.md);
