@@ -246,10 +246,13 @@ def screening(paths: list[Path]) -> list[str]:
     scores = [{name: set_scores(r["sets"][name], name, r["models"]) for name in sets if name in r["sets"]} for r in records]
     lines = ["| set | best other (LL / minEH) | " + " | ".join(f"candidate {i + 1}" for i in range(len(records))) + " |",
              "|---|---|" + "---|" * len(records)]
+    def cell(sc: dict, candidate: str) -> str:
+        median = sc["median"][candidate]
+        return f"{median['log_likelihood']:.3f} / {median['min_expected_hamming']:.3f} ({sc['max_labels']})"
+
     for name in sets:
         best = scores[0][name]["best_other"]
-        cells = [f"{sc[name]['median'][r['models'][0]]['log_likelihood']:.3f} / {sc[name]['median'][r['models'][0]]['min_expected_hamming']:.3f} ({sc[name]['max_labels']})"
-                 if name in sc else "-" for sc, r in zip(scores, records)]
+        cells = [cell(sc[name], r["models"][0]) if name in sc else "-" for sc, r in zip(scores, records)]
         lines.append(f"| {name} | {best['log_likelihood']:.3f} / {best['min_expected_hamming']:.3f} | " + " | ".join(cells) + " |")
     for label, reduce in (("worst ratio", max), ("median ratio", np.median)):
         cells = [" / ".join(f"{reduce([sc[n]['ratio'][rule] for n in sc]):.2f}" for rule in RULES) for sc in scores]
