@@ -13,13 +13,14 @@ from scipy.stats import binom, poisson
 
 from lfud.metrics import hamming_distance, optimal_label_mapping
 from lfud.plugins import load_plugin_yaml
-from lfud.plugins.segmenters.ar_emissions import MNIW
+from lfud.plugins.segmenters.ar_emissions import MNIW, log_inverse_wishart_density
 from lfud.plugins.segmenters.bparhmm import BPARHMM, BPARHMMChain
 from lfud.plugins.segmenters.chains import ARSequences
 from lfud.plugins.segmenters.hyperparameters import (
     TransitionRowStats,
     log_ibp_prior,
     log_transition_target,
+    sample_noise_scale,
     sample_transition_hyperparameters,
 )
 from lfud.synthetic import generate_synthetic_ar
@@ -184,6 +185,60 @@ def test_feature_moves_leave_the_ibp_prior_invariant(birth_proposal, concentrati
     assert np.mean(log_sigma) == pytest.approx(log(0.25) - digamma(1.5), abs=0.12)
 
 
+# ------------------------------------------------------------------------ the noise prior's scale
+
+
+def test_noise_scale_draws_match_the_posterior_computed_on_a_grid():
+    """p(s | Sigma_1..K) ∝ Gamma(s; a, b) prod_k IW(Sigma_k; n, s S), evaluated with the IW density itself."""
+    rng = np.random.default_rng(4)
+    d, dof, prior = 2, 4.5, (1.5, 0.75)
+    unit = np.array([[1.0, 0.3], [0.3, 0.5]])
+    sigmas = np.stack([MNIW(np.zeros((d, d)), np.eye(d), 1.7 * unit, dof).sample(rng)[1] for _ in range(3)])
+    grid = np.linspace(1e-3, 12.0, 6000)
+    log_post = np.array([(prior[0] - 1.0) * log(s) - prior[1] * s + sum(log_inverse_wishart_density(sig, dof, s * unit) for sig in sigmas) for s in grid])
+    w = np.exp(log_post - log_post.max())
+    w /= w.sum()
+    mean = (w * grid).sum()
+    sd = np.sqrt((w * grid**2).sum() - mean**2)
+    draws = np.array([sample_noise_scale(rng, sigmas, unit, dof, prior) for _ in range(40000)])
+    assert draws.mean() == pytest.approx(mean, rel=0.01)
+    assert draws.std() == pytest.approx(sd, rel=0.03)
+    # no states: the prior itself
+    empty = np.array([sample_noise_scale(rng, np.zeros((0, d, d)), unit, dof, prior) for _ in range(40000)])
+    assert empty.mean() == pytest.approx(2.0, rel=0.02)
+
+
+def test_sampled_sigma_scale_keeps_its_prior_with_the_likelihood_switched_off():
+    """Flat likelihood: the joint chain over (F, theta, sigma_scale) must leave sigma_scale's Gamma prior
+    (mean 0.5, shape 3) invariant, theta's IW prior given it, and F's IBP; every move reads the current prior."""
+    rng = np.random.default_rng(5)
+    sequences = [rng.standard_normal((40, 1)) for _ in range(3)]
+    prior = MNIW(np.zeros((1, 1)), np.eye(1), 0.5 * np.eye(1), 3.0)  # scale = sigma_scale 0.5 * unit scale 1
+    data = ARSequences.from_sequences(sequences, 1)
+    settings = BPARHMM.Settings(gamma=2.0, sample_ibp_mass=False, sample_transition_hyperparameters=False, sigma_scale=0.5,
+                                sample_sigma_scale=True, sigma_scale_prior_shape=3.0, birth_window_min=15, birth_window_max=30, **FOX_START_AND_MOVES)
+    chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
+    scales, k_plus, sigma_over_scale = [], [], []
+    for sweep in range(6000):
+        chain.sample_features()
+        chain.sample_emission_parameters()
+        chain.sample_hyperparameters()
+        assert chain.emissions.prior is chain.prior and chain.prior.scale[0, 0] == pytest.approx(chain.sigma_scale)
+        if sweep >= 200:
+            scales.append(chain.sigma_scale)
+            k_plus.append(chain.num_features)
+            sigma_over_scale.extend(np.log(chain.emissions.sigma[:, 0, 0] / chain.sigma_scale))
+    assert chain.trace["sigma_scale"][-1] == chain.sigma_scale
+    scales = np.array(scales)
+    assert scales.mean() == pytest.approx(0.5, rel=0.06)
+    assert scales.std() == pytest.approx(np.sqrt(3.0) / 6.0, rel=0.1)
+    assert np.mean(np.log(scales)) == pytest.approx(digamma(3.0) - log(6.0), abs=0.06)
+    ref_k, _ = _ibp_reference(np.random.default_rng(2), 3, 2.0, 40000)
+    assert np.mean(k_plus) == pytest.approx(ref_k.mean(), rel=0.05)
+    # Sigma / s ~ IW(3, 1) in 1-D, inverse-gamma(1.5, 0.5): E[log] = log 0.5 - digamma(1.5)
+    assert np.mean(sigma_over_scale) == pytest.approx(log(0.5) - digamma(1.5), abs=0.1)
+
+
 # ---------------------------------------------------------------------- recovery and contract
 
 
@@ -221,8 +276,9 @@ def test_same_seed_same_result_and_contract():
     assert a.log_likelihood == a.diagnostics["final_log_likelihoods"].max()
     assert [lab.shape for lab in a.labels] == [s.shape[:1] for s in data.sequences]
     assert set(a.label_set) == set(range(a.num_labels))
-    for name in ("alpha", "kappa", "gamma", "num_features"):
+    for name in ("alpha", "kappa", "gamma", "sigma_scale", "num_features"):
         assert a.diagnostics["hyperparameter_traces"][name].shape == (2, 8)
+    np.testing.assert_array_equal(a.diagnostics["hyperparameter_traces"]["sigma_scale"], 2.0)  # not sampled by default
     c = BPARHMM(seed=6, num_chains=2, num_iterations=8).segment(data.sequences)
     assert not np.array_equal(a.diagnostics["log_likelihood_traces"], c.diagnostics["log_likelihood_traces"])
 
@@ -245,6 +301,8 @@ def test_bad_input_is_rejected_with_a_clear_message():
         BPARHMM(num_chains=1, num_iterations=1, birth_proposal="magic").segment([good])
     with pytest.raises(ValueError, match="kappa must be a number > 0, got 'foo'"):  # as a Hydra override types it
         BPARHMM(num_chains=1, num_iterations=1, kappa="foo").segment([good])
+    with pytest.raises(ValueError, match="sigma_scale_prior_shape must be a number > 0, got 0"):
+        BPARHMM(num_chains=1, num_iterations=1, sample_sigma_scale=True, sigma_scale_prior_shape=0).segment([good])
 
 
 @pytest.mark.parametrize("name", ["bparhmm", "bparhmm_niekum2013", "bparhmm_mocap6"])

@@ -22,6 +22,7 @@ optionally the IBP concentration by MH) -> (alpha, kappa) by MH.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from math import log
@@ -56,6 +57,7 @@ from lfud.plugins.segmenters.hyperparameters import (
     TransitionRowStats,
     sample_ibp_concentration,
     sample_ibp_mass,
+    sample_noise_scale,
     sample_transition_hyperparameters,
 )
 from lfud.plugins.segmenters.split_merge import (
@@ -81,7 +83,8 @@ class BPARHMMChain:
     State: ``features`` ``(N, K)`` bool; ``emissions`` (``K`` VAR parameter pairs); ``eta``
     ``(N, K, K)`` unnormalised transition weights (entries outside ``f_i`` are prior draws, the
     Gamma representation of Fox's sampler); ``z`` per sequence ``(T_i - r,)`` feature ids;
-    hyperparameters ``alpha``, ``kappa``, ``gamma``, ``c``. ``log_lik`` ``(T_total, K)`` caches
+    hyperparameters ``alpha``, ``kappa``, ``gamma``, ``c`` and the noise prior's ``sigma_scale``
+    (``prior.scale = sigma_scale * unit scale``). ``log_lik`` ``(T_total, K)`` caches
     the emission log-likelihoods under the current parameters.
 
     ``emissions`` may be replaced (tests use a flat likelihood to check that the feature moves leave
@@ -98,7 +101,9 @@ class BPARHMMChain:
         self.kappa = float(settings.kappa)
         self.gamma = float(settings.gamma)
         self.c = float(settings.ibp_concentration)
-        self.trace: dict[str, list[float]] = {"alpha": [], "kappa": [], "gamma": [], "ibp_concentration": [], "num_features": []}
+        self.sigma_scale = float(settings.sigma_scale)
+        self._unit_noise_scale = prior.scale / self.sigma_scale  # the IW scale at sigma_scale = 1
+        self.trace: dict[str, list[float]] = {"alpha": [], "kappa": [], "gamma": [], "ibp_concentration": [], "sigma_scale": [], "num_features": []}
         self.moves = {"flips_proposed": 0, "flips_accepted": 0, "births_proposed": 0, "births_accepted": 0, "deaths_proposed": 0, "deaths_accepted": 0,
                       "z_births_proposed": 0, "z_births_accepted": 0, "z_deaths_proposed": 0, "z_deaths_accepted": 0}
         self.split_merge = SplitMerge(self, settings.split_merge_selection) if settings.split_merge else None
@@ -512,7 +517,8 @@ class BPARHMMChain:
     # -------------------------------------------------------------------- 5-6. hyperparameters
 
     def sample_hyperparameters(self) -> None:
-        """IBP mass (Gibbs), optionally IBP concentration (MH), then (alpha, kappa) by MH given pi."""
+        """IBP mass (Gibbs), optionally IBP concentration (MH), then (alpha, kappa) by MH given pi, then
+        optionally the noise prior's ``sigma_scale`` (Gibbs given every feature's ``Sigma_k``)."""
         s = self.settings
         n_seq = self.data.num_sequences
         if s.sample_ibp_concentration:
@@ -528,8 +534,19 @@ class BPARHMMChain:
                 s.alpha_proposal_variance, s.kappa_proposal_variance, s.hyperparameter_mh_iterations,
             )
             self._rescale_eta(owned, pis)
-        for name, value in (("alpha", self.alpha), ("kappa", self.kappa), ("gamma", self.gamma), ("ibp_concentration", self.c), ("num_features", self.num_features)):
+        if s.sample_sigma_scale:
+            prior = (s.sigma_scale_prior_shape, s.sigma_scale_prior_shape / s.sigma_scale)  # mean: the configured sigma_scale
+            self.set_sigma_scale(sample_noise_scale(self.rng, self.emissions.sigma, self._unit_noise_scale, self.prior.dof, prior))
+        for name, value in (("alpha", self.alpha), ("kappa", self.kappa), ("gamma", self.gamma), ("ibp_concentration", self.c),
+                            ("sigma_scale", self.sigma_scale), ("num_features", self.num_features)):
             self.trace[name].append(float(value))
+
+    def set_sigma_scale(self, value: float) -> None:
+        """Make the noise prior ``E[Sigma_k] = value * cov(first differences)``, for every move that uses it
+        (births, split-merge, the emission draws); the cached log-likelihoods depend on theta only."""
+        self.sigma_scale = float(value)
+        self.prior = dataclasses.replace(self.prior, scale=self.sigma_scale * self._unit_noise_scale)
+        self.emissions.prior = self.prior
 
     def _rescale_eta(self, owned: list[np.ndarray], pis: list[np.ndarray]) -> None:
         """Redraw ``eta`` given ``pi`` under the new (alpha, kappa): row sums ``~ Gamma(K_i alpha + kappa)``, other slots from the prior.
@@ -598,6 +615,11 @@ class BPARHMM(SegmenterBase):
         sample_transition_hyperparameters, sample_ibp_mass, sample_ibp_concentration: which
             hyperparameters are resampled (the rest stay at their initial values).
         sigma_scale: ``E[Sigma_k] = sigma_scale * cov(first differences)`` under the prior.
+        sample_sigma_scale: treat ``sigma_scale`` as unknown, with a Gamma prior of mean ``sigma_scale``
+            and shape ``sigma_scale_prior_shape``, and Gibbs-sample it every sweep given the features'
+            noise covariances (:func:`~lfud.plugins.segmenters.hyperparameters.sample_noise_scale`), so
+            that the data set the noise prior's scale. Its trace is in ``hyperparameter_traces``.
+        sigma_scale_prior_shape: that Gamma prior's shape (1: exponential).
         standardize: model each dimension centred and divided by the standard deviation of its
             first differences (the scale the noise prior uses, Fox's and Niekum's preprocessing), so
             that the labels do not depend on the data's units (:func:`~lfud.plugins.segmenters.chains.standardize_sequences`).
@@ -670,7 +692,7 @@ class BPARHMM(SegmenterBase):
     * ``num_features``: features in the chosen chain's F (may exceed ``num_labels``: owned but unused;
       None for a sample before the last sweep);
     * ``hyperparameter_traces``: dict name -> ``(num_chains, num_iterations)`` for ``alpha``,
-      ``kappa``, ``gamma``, ``ibp_concentration``, ``num_features``;
+      ``kappa``, ``gamma``, ``ibp_concentration``, ``sigma_scale``, ``num_features``;
     * ``move_counts``: per chain, proposed/accepted flips, births, deaths, zDD births/deaths (and splits, merges);
     * ``iterations_per_second``: ``(num_chains,)`` sweeps per second per chain; ``wall_seconds``: total;
     * ``standardization``: the :class:`~lfud.plugins.segmenters.chains.Standardization` applied (kept
@@ -704,6 +726,8 @@ class BPARHMM(SegmenterBase):
         sample_ibp_mass: bool = True,
         sample_ibp_concentration: bool = False,
         sigma_scale: float = 2.0,
+        sample_sigma_scale: bool = False,
+        sigma_scale_prior_shape: float = 1.0,
         standardize: bool = True,
         diagonal_sigma_scale: bool = True,
         precision_scale: float = 0.5,
@@ -739,7 +763,7 @@ class BPARHMM(SegmenterBase):
         "split_merge_selection": (lambda v: v in SELECTIONS, f"must be one of {SELECTIONS}"),
         "anneal": (lambda v: v in ("none", "linear"), "must be 'none' or 'linear'"),
         "birth_prior_weight": (lambda v: 0.0 <= v < 1.0, "must be in [0, 1)"),
-        **{name: (lambda v: is_number(v) and v > 0, "must be a number > 0") for name in ("alpha", "kappa", "gamma", "ibp_concentration")},
+        **{name: (lambda v: is_number(v) and v > 0, "must be a number > 0") for name in ("alpha", "kappa", "gamma", "ibp_concentration", "sigma_scale_prior_shape")},
     }
 
     def _check_together(self) -> None:

@@ -8,6 +8,8 @@
   Indian buffet process (Ghahramani, Griffiths, Sollich 2006, eq. 21), equivalence classes included.
 * :func:`sample_ibp_mass`: Gibbs draw of the IBP mass ``gamma``; :func:`sample_ibp_concentration`:
   MH on the IBP concentration ``c`` (Hughes ``sampleIBPhypers.m``).
+* :func:`sample_noise_scale`: Gibbs draw of the multiplier ``s`` of the inverse-Wishart scale shared
+  by every state's noise covariance (the BP-AR-HMM's optional ``sample_sigma_scale``).
 
 Every Gamma prior is given as ``(shape, rate)``.
 """
@@ -120,6 +122,28 @@ def sample_transition_hyperparameters(
         if np.log(rng.random()) < proposed - current + log_h:
             alpha, current = alpha_new, proposed
     return alpha, kappa
+
+
+# ------------------------------------------------------------------------------ noise prior
+
+
+def sample_noise_scale(rng: np.random.Generator, sigmas: np.ndarray, unit_scale: np.ndarray, dof: float, prior: tuple[float, float]) -> float:
+    """Gibbs draw of ``s`` in ``Sigma_k ~ IW(dof, s * unit_scale)`` (i.i.d. over the ``K`` states),
+    ``s ~ Gamma(shape, rate)``.
+
+    ``IW(Sigma | n, s S) ∝ s^{n d / 2} exp(-s tr(S Sigma^{-1}) / 2)`` in ``s``, so the conditional is
+    ``Gamma(shape + K n d / 2, rate + sum_k tr(S Sigma_k^{-1}) / 2)``. The matrix-normal prior of
+    ``A_k`` given ``Sigma_k`` does not involve ``s``.
+
+    Args:
+        sigmas: ``(K, d, d)`` the states' noise covariances (K >= 0).
+        unit_scale: ``(d, d)`` the inverse-Wishart scale at ``s = 1``.
+        dof: the inverse-Wishart degrees of freedom ``n``.
+        prior: ``(shape, rate)`` of the Gamma prior on ``s``.
+    """
+    k, d = sigmas.shape[0], unit_scale.shape[0]
+    traces = np.trace(np.linalg.solve(sigmas, np.broadcast_to(unit_scale, sigmas.shape)), axis1=1, axis2=2) if k else np.zeros(0)
+    return float(rng.gamma(prior[0] + 0.5 * k * dof * d, 1.0 / (prior[1] + 0.5 * float(np.sum(traces)))))
 
 
 # --------------------------------------------------------------------------------------- IBP
