@@ -23,6 +23,7 @@ from lfud.plugins.segmenters.hyperparameters import (
     sample_noise_scale,
     sample_transition_hyperparameters,
 )
+from lfud.plugins.segmenters.split_merge import normalized_log_weights
 from lfud.synthetic import generate_synthetic_ar
 
 CONF = Path(__file__).resolve().parents[1] / "conf" / "segmenter"
@@ -505,6 +506,18 @@ def test_two_state_runs_scores_paths_exactly():
         marginal = log_marginal
     assert total == pytest.approx(1.0, abs=1e-10)
     assert np.isfinite(marginal)
+
+
+def test_allocation_probabilities_keep_their_differences_at_log_weights_of_1e11_nats():
+    """Long runs under tiny noise covariances give log-weights of 1e9 nats and more; subtracting a
+    logsumexp of that size left probabilities whose sum numpy's choice rejects (a panel run crashed)."""
+    log_w = np.array([-3e11, 1e11, 1e11 + 0.5])
+    log_p = normalized_log_weights(log_w)
+    exact = np.array([-np.inf, 0.0, 0.5]) - np.logaddexp(0.0, 0.5)
+    np.testing.assert_allclose(log_p[1:], exact[1:], rtol=0, atol=1e-12)
+    assert log_p[0] < -1e11
+    draws = np.random.default_rng(0).choice(3, size=20000, p=np.exp(log_p))
+    assert np.mean(draws == 2) == pytest.approx(np.exp(exact[2]), abs=0.01)
 
 
 def test_log_transition_marginal_matches_the_dirichlet_multinomial_by_integration():

@@ -106,6 +106,14 @@ def two_state_runs(log_lik_a: np.ndarray, log_lik_b: np.ndarray, run_id: np.ndar
     return path, log_q, log_marginal
 
 
+def normalized_log_weights(log_weights: np.ndarray) -> np.ndarray:
+    """``(n,)`` log-probabilities ``log w - log sum w`` of ``(n,)`` log-weights, computed from the largest so
+    that weights of 1e9 nats (the log-likelihoods of long runs under tiny noise covariances) keep their
+    differences; ``exp`` of the result sums to 1 to rounding of the differences, not of the weights."""
+    shifted = log_weights - np.max(log_weights)
+    return shifted - np.log(np.sum(np.exp(shifted)))
+
+
 def log_transition_marginal(z: np.ndarray, owned: np.ndarray, alpha: float, kappa: float) -> float:
     """``log p(z_i | f_i)`` with the sticky Dirichlet rows integrated out and a uniform first state.
 
@@ -322,8 +330,7 @@ class SplitMerge:
             else:
                 path, log_q_path = np.zeros(0, dtype=np.int8), 0.0
                 weights = {p: 0.0 for p in _PAIRS}
-            logw = np.array([weights[p] for p in allowed])
-            logp = logw - np.logaddexp.reduce(logw)
+            logp = normalized_log_weights(np.array([weights[p] for p in allowed]))
             if forced is None:
                 choice = allowed[int(rng.choice(len(allowed), p=np.exp(logp)))]
             else:
