@@ -36,14 +36,17 @@ def _record(default_rows: list[dict], overrides: dict, protocol: dict | None = N
                      "b": {"steps": 50, "models": {"bparhmm": [_row(0, 0.1, 0.1), _row(1, 0.1, 0.1)], **others}}}}
 
 
-def test_reuse_keys_rows_by_set_steps_and_config_and_refuses_another_protocol(panel, tmp_path):
+def test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains(panel, tmp_path):
     path = tmp_path / "panel.json"
-    path.write_text(json.dumps(_record([_row(0, 0.3, 0.3), _row(1, 0.5, 0.3)], {})))
-    rows = panel.reusable_rows(path, {"seeds": 2, "chains": 4, "iterations": 500})
-    assert rows[("a", 100, "arhmm")][1]["hamming"]["log_likelihood"] == 0.6
-    assert ("a", 99, "arhmm") not in rows  # a set of another size is not the same set
-    with pytest.raises(SystemExit, match="protocol"):
-        panel.reusable_rows(path, {"seeds": 3, "chains": 4, "iterations": 500})
+    path.write_text(json.dumps(_record([_row(0, 0.3, 0.3), _row(1, 0.5, 0.3)], {"sigma_scale": 1.5})))
+    rows = panel.reusable_rows(path, {"seeds": 4, "chains": 4, "iterations": 500})  # more seeds: the 2 there are reused
+    assert rows[("a", 100, "arhmm", "{}")][1]["hamming"]["log_likelihood"] == 0.6
+    assert ("a", 99, "arhmm", "{}") not in rows  # a set of another size is not the same set
+    # the first config is reused only with the overrides it ran with
+    assert rows[("a", 100, "bparhmm", panel.overrides_key({"sigma_scale": 1.5}))][1]["hamming"]["log_likelihood"] == 0.5
+    assert ("a", 100, "bparhmm", "{}") not in rows
+    with pytest.raises(SystemExit, match="chains or iterations"):
+        panel.reusable_rows(path, {"seeds": 2, "chains": 4, "iterations": 300})
 
 
 def test_screening_gives_each_candidates_worst_ratio_to_the_best_other(panel, tmp_path):

@@ -26,12 +26,13 @@ summary gives each set's median over seeds, and per rule the worst ratio over se
 (the default) to the best of the others and Fox's MATLAB toolbox where it is known (Mocap6: 0.382, README).
 
     .venv/bin/python tools/bench_segmentation_panel.py [--sets ...] [--models bparhmm arhmm bparhmm_niekum2013]
-        [--seeds 3] [--chains 10] [--iterations 1000] [--set key=value ...] [--tag NAME] [--reuse PANEL.json]
+        [--seeds 3] [--chains 10] [--iterations 1000] [--set key=value ...] [--tag NAME] [--reuse PANEL.json ...]
 
-``--reuse`` takes the rows of every config but the first from an earlier panel's json, where that panel ran the
-same protocol (seeds, chains, iterations) on the same set (same name and number of steps); the samplers are
-seeded, so the rows are the ones a rerun would give (on the same code). Screening a candidate default
-against the others then costs one config's time.
+``--reuse`` takes rows from earlier panels' jsons, seed by seed, where that panel ran the same chains and
+iterations on the same set (same name and number of steps) with the same config and overrides (the first
+config's ``--set``; the others have none); the samplers are seeded, so a seed's row is the one a rerun would
+give (on the same code). Only the seeds that are missing run: screening a candidate default against the
+others costs one config's time, and ``--seeds 4`` after a 2-seed panel runs seeds 2 and 3.
 
 Writes ``tools/results/segmentation_panel<tag>.md`` and ``.json`` (every number, per seed).
 """
@@ -192,12 +193,22 @@ def run_model(panel: PanelSet, name: str, seed: int, args: argparse.Namespace, o
             "num_labels": {r: int(np.unique(np.concatenate(lab)).size) for r, lab in picks.items()}, "wall_seconds": wall}
 
 
+def overrides_key(overrides: dict) -> str:
+    """The overrides a config ran with, as a key that does not depend on their order."""
+    return json.dumps(overrides, sort_keys=True)
+
+
 def reusable_rows(path: Path, protocol: dict) -> dict:
-    """(set name, steps, config) -> the per-seed rows of an earlier panel json run under ``protocol``."""
+    """(set name, steps, config, overrides key) -> {seed: row} of an earlier panel json run with the same
+    chains and iterations as ``protocol`` (any number of seeds: each seed's row stands alone)."""
     earlier = json.loads(path.read_text())
-    if earlier.get("protocol") != protocol:
-        raise SystemExit(f"{path}: protocol {earlier.get('protocol')} differs from this run's {protocol}; nothing can be reused")
-    return {(name, e["steps"], model): rows for name, e in earlier["sets"].items() for model, rows in e["models"].items()}
+    theirs = earlier.get("protocol") or {}
+    if any(theirs.get(k) != protocol[k] for k in ("chains", "iterations")):
+        raise SystemExit(f"{path}: protocol {theirs} differs from this run's {protocol} in chains or iterations; nothing can be reused")
+    first = earlier["models"][0]
+    return {(name, e["steps"], model, overrides_key(earlier.get("overrides_of_first_model") or {} if model == first else {})):
+            {row["seed"]: row for row in rows}
+            for name, e in earlier["sets"].items() for model, rows in e["models"].items()}
 
 
 def set_scores(entry: dict, set_name: str, models: list[str]) -> dict:
@@ -280,7 +291,8 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lfud" / "segmentation_panel")
     parser.add_argument("--tag", default="")
     parser.add_argument("--screening", nargs="+", type=Path, help="only summarise these panel jsons side by side (candidate defaults), run nothing")
-    parser.add_argument("--reuse", type=Path, help="an earlier panel's json: its rows of the other configs, where the protocol and the set match")
+    parser.add_argument("--reuse", nargs="+", type=Path, default=[],
+                        help="earlier panels' jsons: their rows, seed by seed, where the chains, iterations, set, config and overrides match (later files win)")
     args = parser.parse_args()
     if args.screening:
         print("\n".join(screening(args.screening)))
@@ -289,21 +301,27 @@ def main() -> None:
     overrides = parse_overrides(args.set)
     sets = build_sets(args)
     protocol = {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}
-    reused = reusable_rows(args.reuse, protocol) if args.reuse else {}
+    reused: dict = {}
+    for path in args.reuse:
+        for key, rows in reusable_rows(path, protocol).items():
+            reused.setdefault(key, {}).update(rows)
     record = {"command": command, "overrides_of_first_model": overrides, "models": args.models,
-              "protocol": protocol, "reused_from": str(args.reuse) if args.reuse else None, "sets": {}}
+              "protocol": protocol, "reused_from": [str(p) for p in args.reuse] or None, "sets": {}}
     for panel in sets:
         entry = record["sets"][panel.name] = {"about": panel.about, "steps": int(sum(len(y) for y in panel.sequences)),
                                               "dims": int(panel.sequences[0].shape[1]), "models": {}}
         for k, name in enumerate(args.models):
-            earlier = reused.get((panel.name, entry["steps"], name)) if k > 0 else None
-            if earlier is not None:
-                entry["models"][name] = earlier
-                print(f"{panel.name} {name}: {len(earlier)} seeds reused from {args.reuse}", flush=True)
-                continue
+            own = overrides if k == 0 else {}
+            earlier = reused.get((panel.name, entry["steps"], name, overrides_key(own)), {})
+            taken = [seed for seed in range(args.seeds) if seed in earlier]
+            if taken:
+                print(f"{panel.name} {name}: seeds {taken} reused from {' '.join(map(str, args.reuse))}", flush=True)
             rows = entry["models"][name] = []
             for seed in range(args.seeds):
-                row = run_model(panel, name, seed, args, overrides if k == 0 else {})
+                if seed in earlier:
+                    rows.append(earlier[seed])
+                    continue
+                row = run_model(panel, name, seed, args, own)
                 rows.append(row)
                 print(f"{panel.name} {name} seed {seed}: Hamming {row['hamming']['log_likelihood']:.3f} (LL) {row['hamming']['min_expected_hamming']:.3f} (minEH), "
                       f"NMI {row['nmi']['log_likelihood']:.2f}, {row['num_labels']['log_likelihood']} labels ({row['wall_seconds']:.0f} s)", flush=True)
