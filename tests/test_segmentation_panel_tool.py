@@ -60,3 +60,12 @@ def test_screening_gives_each_candidates_worst_ratio_to_the_best_other(panel, tm
     worst = next(line for line in lines if "worst ratio" in line)
     assert worst.endswith("| 2.00 / 0.60 | 1.00 / 1.20 |")
     assert any("`sigma_scale=8.0`" in line for line in lines)
+
+
+def test_summary_gives_the_defaults_median_ratio_and_range_over_seeds(panel):
+    record = _record([_row(0, 0.3, 0.3), _row(1, 0.5, 0.3)], {})
+    lines = panel.summarize(record, record["models"])
+    # set a: default medians 0.4 / 0.3, best other 0.2 / 0.5 -> ratios 2.00 / 0.60; seeds span 0.3-0.5 / 0.3-0.3
+    row = next(line for line in lines if line.startswith("| a |"))
+    assert row.endswith("| 0.200 / 0.500 | 2.00 / 0.60 | 0.300-0.500 / 0.300-0.300 |")
+    assert any("worst set a (ratio 2.00)" in line for line in lines)

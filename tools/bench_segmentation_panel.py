@@ -221,14 +221,15 @@ def set_scores(entry: dict, set_name: str, models: list[str]) -> dict:
     best_other = {r: min([med[m][r] for m in others] + ([known[1]] if known else [])) for r in RULES}
     ratio = {r: med[default][r] / best_other[r] if best_other[r] > 0 else float("inf") for r in RULES}
     labels = max(s["num_labels"]["log_likelihood"] for s in entry["models"][default])
-    return {"median": med, "nmi": nmi_ll, "best_other": best_other, "ratio": ratio, "known": known is not None, "max_labels": labels}
+    spread = {r: (min(s["hamming"][r] for s in entry["models"][default]), max(s["hamming"][r] for s in entry["models"][default])) for r in RULES}
+    return {"median": med, "nmi": nmi_ll, "best_other": best_other, "ratio": ratio, "known": known is not None, "max_labels": labels, "spread": spread}
 
 
 def summarize(record: dict, models: list[str]) -> list[str]:
     """The markdown table: per set and config the median over seeds by rule; then the default's worst ratio."""
     default = models[0]
-    lines = ["| set | " + " | ".join(f"{m}: Hamming LL / minEH (NMI LL)" for m in models) + " | best other (LL / minEH) | default / best other (LL / minEH) |",
-             "|---|" + "---|" * (len(models) + 2)]
+    lines = ["| set | " + " | ".join(f"{m}: Hamming LL / minEH (NMI LL)" for m in models) + " | best other (LL / minEH) | default / best other (LL / minEH) | default's range over seeds (LL / minEH) |",
+             "|---|" + "---|" * (len(models) + 3)]
     ratios = {r: [] for r in RULES}
     for set_name, entry in record["sets"].items():
         sc = set_scores(entry, set_name, models)
@@ -237,7 +238,8 @@ def summarize(record: dict, models: list[str]) -> list[str]:
             ratios[r].append((ratio[r], set_name))
         cells = [f"{med[m]['log_likelihood']:.3f} / {med[m]['min_expected_hamming']:.3f} ({sc['nmi'][m]:.2f})" for m in models]
         lines.append(f"| {set_name} | " + " | ".join(cells) + f" | {best_other['log_likelihood']:.3f} / {best_other['min_expected_hamming']:.3f}"
-                     f"{' (incl. Fox)' if sc['known'] else ''} | {ratio['log_likelihood']:.2f} / {ratio['min_expected_hamming']:.2f} |")
+                     f"{' (incl. Fox)' if sc['known'] else ''} | {ratio['log_likelihood']:.2f} / {ratio['min_expected_hamming']:.2f} | "
+                     + " / ".join(f"{lo:.3f}-{hi:.3f}" for lo, hi in (sc["spread"][r] for r in RULES)) + " |")
     lines.append("")
     for r in RULES:
         worst = max(ratios[r])
