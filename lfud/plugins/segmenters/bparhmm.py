@@ -619,6 +619,9 @@ class BPARHMM(SegmenterBase):
             and shape ``sigma_scale_prior_shape``, and Gibbs-sample it every sweep given the features'
             noise covariances (:func:`~lfud.plugins.segmenters.hyperparameters.sample_noise_scale`), so
             that the data set the noise prior's scale. Its trace is in ``hyperparameter_traces``.
+            Off by default: the data choose a far smaller scale (whiteboard: about 1e-5), and the
+            segmentations are finer (better on the whiteboard sets, far worse on the short
+            MetaWorld demonstrations; ``tools/results/segmentation_panel_screening.md``).
         sigma_scale_prior_shape: that Gamma prior's shape (1: exponential).
         standardize: model each dimension centred and divided by the standard deviation of its
             first differences (the scale the noise prior uses, Fox's and Niekum's preprocessing), so
