@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from lfud.metrics import hamming_distance
+from lfud.plugins.segmenters.ar_emissions import first_difference_covariance
 from lfud.plugins.segmenters.arhmm import ARHMM
 from lfud.plugins.segmenters.bparhmm import BPARHMM
-from lfud.plugins.segmenters.chains import standardize_sequences
+from lfud.plugins.segmenters.chains import model_inputs, standardize_sequences
 from lfud.synthetic import generate_synthetic_ar
 
 SEGMENTERS = {
@@ -134,3 +135,53 @@ def test_the_readme_override_turns_standardisation_off(data):
     tiny = segmenter.segment([y * np.array([1e-6, 1.0]) for y in data.sequences])
     assert tiny.diagnostics["standardization"].scale.tolist() == [1.0, 1.0]
     assert hamming_distance(data.labels, tiny.labels) > 0.3
+
+
+# ------------------------------------------------- the junction differences and the sequences' order
+
+
+def _curves(seed=0, count=4):
+    rng = np.random.default_rng(seed)
+    return [rng.standard_normal((int(rng.integers(4, 9)), 3)).cumsum(axis=0) + 3.0 * rng.standard_normal(3) for _ in range(count)]
+
+
+@pytest.mark.parametrize("ddof", [0, 1])
+def test_all_junction_pairs_are_the_average_of_the_concatenation_over_every_order(ddof):
+    """The first and second moments of the differences, averaged over all N! orders of the concatenation,
+    are those of junction_pairs="all" (each end-to-start jump weighted 1 / N); its covariance follows."""
+    import itertools
+
+    seqs = _curves()
+    s1, s2, count = 0.0, 0.0, None
+    orders = list(itertools.permutations(range(len(seqs))))
+    for order in orders:
+        diffs = np.diff(np.concatenate([seqs[i] for i in order]), axis=0)
+        s1, s2, count = s1 + diffs.sum(axis=0), s2 + diffs.T @ diffs, diffs.shape[0]
+    s1, s2 = s1 / len(orders), s2 / len(orders)
+    expected = (s2 - np.outer(s1, s1) / count) / (count - ddof)
+    np.testing.assert_allclose(first_difference_covariance(seqs, True, ddof, "all"), expected, rtol=1e-12)
+    # "adjacent" is the concatenation in the given order, and so depends on it; "all" does not
+    concatenated = np.cov(np.diff(np.concatenate(seqs), axis=0), rowvar=False, ddof=ddof)
+    np.testing.assert_allclose(first_difference_covariance(seqs, True, ddof, "adjacent"), concatenated, rtol=1e-12)
+    assert not np.allclose(first_difference_covariance(seqs[::-1], True, ddof, "adjacent"), concatenated)
+    np.testing.assert_allclose(first_difference_covariance(seqs[::-1], True, ddof, "all"), expected, rtol=1e-12)
+    # without the junctions both are the differences within the sequences
+    within = np.cov(np.concatenate([np.diff(y, axis=0) for y in seqs]), rowvar=False, ddof=ddof)
+    for pairs in ("adjacent", "all"):
+        np.testing.assert_allclose(first_difference_covariance(seqs, False, ddof, pairs), within, rtol=1e-12)
+
+
+def test_with_all_junction_pairs_the_order_of_the_sequences_does_not_change_what_is_modelled(data):
+    """The junctions set the standardisation's scale (the prior is then the same in standardised units)."""
+    order = (3, 0, 5, 1, 4, 2)
+    seqs = list(data.sequences[:6])
+    for pairs, same in (("all", True), ("adjacent", False)):
+        settings = BPARHMM(include_junction_differences=True, junction_pairs=pairs).settings()
+        (std_a, data_a, prior_a), (std_b, data_b, prior_b) = model_inputs(seqs, settings), model_inputs([seqs[i] for i in order], settings)
+        assert np.allclose(std_a.scale, std_b.scale, rtol=1e-12) is same, pairs
+        np.testing.assert_allclose(prior_a.scale, prior_b.scale, rtol=1e-12)
+        if same:
+            for k, i in enumerate(order):
+                np.testing.assert_allclose(data_b.targets[data_b.rows(k)], data_a.targets[data_a.rows(i)], rtol=1e-12)
+    with pytest.raises(ValueError, match="junction_pairs must be one of"):
+        BPARHMM(num_chains=1, num_iterations=1, junction_pairs="some").segment(seqs)

@@ -67,24 +67,44 @@ def lagged_regressors(sequence: np.ndarray, order: int) -> tuple[np.ndarray, np.
     return np.ascontiguousarray(targets), np.ascontiguousarray(regressors)
 
 
-def first_difference_covariance(sequences: Sequence[np.ndarray], include_junctions: bool = False, ddof: int = 0) -> np.ndarray:
+#: the choices of :func:`first_difference_covariance`'s ``junction_pairs``
+JUNCTION_PAIRS = ("adjacent", "all")
+
+
+def first_difference_covariance(sequences: Sequence[np.ndarray], include_junctions: bool = False, ddof: int = 0, junction_pairs: str = "adjacent") -> np.ndarray:
     """Covariance ``(d, d)`` of first differences ``y_t - y_{t-1}``.
 
     Args:
         sequences: ``(T_i, d)`` arrays.
-        include_junctions: if True the sequences are concatenated first, so the jump from the last
-            step of one sequence to the first of the next is counted as a difference (what Niekum's
-            MATLAB code did; it inflates the scale when sequence ends differ). Default: differences
-            within each sequence only.
+        include_junctions: also count jumps from the last step of one sequence to the first of another
+            as differences (what Niekum's MATLAB code did, by concatenating the sequences; it inflates
+            the scale when sequence ends and starts differ). Default: differences within each sequence only.
         ddof: 0 (Hughes, ``cov(x, 1)``) or 1 (MATLAB ``cov``/``var`` default).
+        junction_pairs: which jumps: ``"adjacent"``, the ``N - 1`` jumps of the concatenation in the
+            given order (Niekum's code; the result depends on the order), or ``"all"``, every one of the
+            ``N (N - 1)`` jumps from one sequence's end to another's start, each with weight ``1 / N``:
+            the average over all orders of the concatenation's sums (the same total weight, ``N - 1``
+            jumps' worth), so that the order of the sequences does not matter.
     """
-    if include_junctions:
-        diffs = np.diff(np.concatenate([np.asarray(s, dtype=np.float64) for s in sequences], axis=0), axis=0)
+    if junction_pairs not in JUNCTION_PAIRS:
+        raise ValueError(f"junction_pairs must be one of {JUNCTION_PAIRS}, got {junction_pairs!r}")
+    arrays = [np.asarray(s, dtype=np.float64) for s in sequences]
+    if include_junctions and junction_pairs == "adjacent":
+        diffs = np.diff(np.concatenate(arrays, axis=0), axis=0)
+        weights = np.ones(diffs.shape[0])
     else:
-        diffs = np.concatenate([np.diff(np.asarray(s, dtype=np.float64), axis=0) for s in sequences], axis=0)
-    if diffs.shape[0] <= ddof:
+        diffs = np.concatenate([np.diff(y, axis=0) for y in arrays], axis=0)
+        weights = np.ones(diffs.shape[0])
+        if include_junctions and len(arrays) > 1:
+            starts, ends = np.stack([y[0] for y in arrays]), np.stack([y[-1] for y in arrays])
+            jumps = (starts[None, :, :] - ends[:, None, :])[~np.eye(len(arrays), dtype=bool)]  # end of i -> start of j, i != j
+            diffs = np.concatenate([diffs, jumps], axis=0)
+            weights = np.concatenate([weights, np.full(jumps.shape[0], 1.0 / len(arrays))])
+    total = weights.sum()
+    if total <= ddof:
         raise ValueError("not enough time steps to compute the covariance of first differences")
-    return np.atleast_2d(np.cov(diffs, rowvar=False, ddof=ddof))
+    centred = diffs - (weights @ diffs) / total
+    return np.atleast_2d((centred.T * weights) @ centred / (total - ddof))
 
 
 # --------------------------------------------------------------------------------- linear algebra

@@ -139,7 +139,7 @@ class ARHMM(SegmenterBase):
         alpha_prior_shape, alpha_prior_rate, kappa_prior_shape, kappa_prior_rate, alpha_proposal_variance,
             kappa_proposal_variance, hyperparameter_mh_iterations: that MH's settings.
         sigma_scale, standardize, diagonal_sigma_scale, precision_scale, dof_offset, include_junction_differences,
-            difference_ddof: the standardisation and the MNIW prior scaling, exactly as for the BP-AR-HMM
+            junction_pairs, difference_ddof: the standardisation and the MNIW prior scaling, exactly as for the BP-AR-HMM
             (and its defaults: ``sigma_scale = 1``, standardised).
         affine: add an intercept to every state's VAR, ``y_t = A_k [x_t; 1] + e_t`` (the last
             column of ``A_k`` is the state's drift; Fox and Niekum use the purely linear model).
@@ -180,6 +180,7 @@ class ARHMM(SegmenterBase):
         precision_scale: float = 0.5,
         dof_offset: float = 2.0,
         include_junction_differences: bool = False,
+        junction_pairs: str = "adjacent",
         difference_ddof: int = 0,
         init_window: int = 30,
         affine: bool = False,

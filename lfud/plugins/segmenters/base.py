@@ -23,6 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from lfud.errors import Rule, check_rules
+from lfud.plugins.segmenters.ar_emissions import JUNCTION_PAIRS
 
 #: the rules of :func:`lfud.plugins.segmenters.chains.select_chain` (``chain_selection``)
 CHAIN_SELECTIONS = ("log_likelihood", "min_expected_hamming")
@@ -47,6 +48,7 @@ class SegmenterBase:
         "sigma_scale": (lambda v: v > 0, "must be > 0"),
         "precision_scale": (lambda v: v > 0, "must be > 0"),
         "chain_selection": (lambda v: v in CHAIN_SELECTIONS, f"must be one of {CHAIN_SELECTIONS}"),
+        "junction_pairs": (lambda v: v in JUNCTION_PAIRS, f"must be one of {JUNCTION_PAIRS}"),
         "selection_burn_in": (lambda v: 0.0 <= v < 1.0, "must be in [0, 1)"),
         "selection_samples_per_chain": (lambda v: v >= 1, "must be >= 1"),
     }

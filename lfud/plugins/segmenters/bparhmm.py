@@ -643,6 +643,10 @@ class BPARHMM(SegmenterBase):
             4-6 phases without it), and 1.41 with ``sigma_scale = 2`` diagonal. The scale then depends
             on the order of the sequences (which pairs are adjacent). False: differences within
             sequences only (the default before the panel).
+        junction_pairs: which jumps count: ``"adjacent"``, the ``N - 1`` of the sequences concatenated
+            in the given order (Niekum's code), or ``"all"``, every end-to-start jump between two
+            sequences weighted ``1 / N`` (the average over all orders, so the order does not matter;
+            :func:`~lfud.plugins.segmenters.ar_emissions.first_difference_covariance`).
         difference_ddof: 0 or 1, the ddof of that covariance.
         affine: add an intercept to every state's VAR, ``y_t = A_k [x_t; 1] + e_t`` (the last
             column of ``A_k`` is the state's drift; Fox and Niekum use the purely linear model).
@@ -736,6 +740,7 @@ class BPARHMM(SegmenterBase):
         precision_scale: float = 0.5,
         dof_offset: float = 2.0,
         include_junction_differences: bool = True,
+        junction_pairs: str = "adjacent",
         difference_ddof: int = 0,
         init_blocks: int = 2,
         init_shared_features: int = 15,

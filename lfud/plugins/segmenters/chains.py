@@ -145,11 +145,12 @@ class Standardization:
 
 def standardize_sequences(
     sequences: Sequence[np.ndarray], order: int, *, standardize: bool = True,
-    include_junction_differences: bool = False,
+    include_junction_differences: bool = False, junction_pairs: str = "adjacent",
 ) -> tuple[list[np.ndarray], Standardization]:
     """Validate ``(T_i, D)`` sequences, drop the dimensions that never move, and (``standardize``)
     centre each kept dimension by its mean and divide it by the standard deviation of its first
-    differences (ddof 1; differences across sequence junctions as the prior counts them). Labels then
+    differences (ddof 1; differences across sequence junctions as the prior counts them, ``junction_pairs``
+    of :func:`~lfud.plugins.segmenters.ar_emissions.first_difference_covariance`). Labels then
     do not depend on the data's units: scaling or shifting a dimension changes nothing but rounding.
     Data already standardised (up to :data:`STANDARDIZED_TOLERANCE`) is returned as given.
 
@@ -176,7 +177,7 @@ def standardize_sequences(
     mean = np.concatenate(arrays).mean(axis=0)
     # ddof 1, as lfud's preprocessing (lfud.preprocess.first_difference_scale): its output is then
     # recognised as standardised below and modelled bit for bit as given
-    cov = first_difference_covariance(arrays, include_junctions=include_junction_differences, ddof=1)
+    cov = first_difference_covariance(arrays, include_junctions=include_junction_differences, ddof=1, junction_pairs=junction_pairs)
     scale = np.sqrt(np.diag(cov))
     # a kept dimension can still have no spread of differences (it moves only across junctions
     # that are not counted): leave it unscaled rather than divide by zero
@@ -192,12 +193,13 @@ def model_inputs(sequences: Sequence[np.ndarray], options: Any) -> tuple[Standar
     the standardised data and the MNIW prior scaled from it."""
     arrays, standardization = standardize_sequences(
         sequences, options.ar_order, standardize=options.standardize,
-        include_junction_differences=options.include_junction_differences,
+        include_junction_differences=options.include_junction_differences, junction_pairs=options.junction_pairs,
     )
     data = ARSequences.from_sequences(arrays, options.ar_order, options.affine)
     prior = build_mniw_prior(
         arrays, options.ar_order, options.sigma_scale, options.precision_scale, options.dof_offset,
         options.diagonal_sigma_scale, options.include_junction_differences, options.difference_ddof, options.affine,
+        options.junction_pairs,
     )
     return standardization, data, prior
 
@@ -217,17 +219,19 @@ def build_mniw_prior(
     include_junction_differences: bool,
     difference_ddof: int,
     affine: bool = False,
+    junction_pairs: str = "adjacent",
 ) -> MNIW:
     """MNIW prior with ``M = 0``, ``K = precision_scale * I``, ``dof = d + dof_offset`` and
     ``E[Sigma] = sigma_scale * cov(first differences)`` (off-diagonals zeroed if ``diagonal_sigma``).
     ``affine``: ``A`` has one more column, the intercept, with the same prior precision.
+    ``junction_pairs``: which jumps between sequences count (:func:`~lfud.plugins.segmenters.ar_emissions.first_difference_covariance`).
 
     The IW scale is ``(dof - d - 1) * E[Sigma]`` (Fox's ``nu_delta``; equal to Hughes' direct
     ``Scoef * cov`` at ``dof_offset = 2``). Needs ``dof_offset > 1`` so the mean exists.
     """
     d = np.asarray(sequences[0]).shape[1]
     check_prior_scaling(sigma_scale, precision_scale, dof_offset)
-    cov = first_difference_covariance(sequences, include_junctions=include_junction_differences, ddof=difference_ddof)
+    cov = first_difference_covariance(sequences, include_junctions=include_junction_differences, ddof=difference_ddof, junction_pairs=junction_pairs)
     if diagonal_sigma:
         cov = np.diag(np.diag(cov))
     # A dimension that never moves would give a singular scale: floor its variance (relative to the others).
