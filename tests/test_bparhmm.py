@@ -315,7 +315,8 @@ def test_hydra_instantiates_the_yaml(name):
         default = OmegaConf.to_container(load_plugin_yaml(CONF / "bparhmm.yaml"))  # and the noise prior
         preset = OmegaConf.to_container(load_plugin_yaml(CONF / f"{name}.yaml"))  # it was tuned with
         prior_before_the_panel = {"sigma_scale": 1.0, "diagonal_sigma_scale": False, "include_junction_differences": False}
-        assert {k for k in default if default[k] != preset.get(k)} == {"dof_offset", *prior_before_the_panel}
+        differing = {k for k in default if default[k] != preset.get(k)}
+        assert "dof_offset" in differing and differing <= {"dof_offset", *prior_before_the_panel}
         assert {k: preset[k] for k in prior_before_the_panel} == prior_before_the_panel
     if name == "bparhmm_niekum2013":
         assert segmenter.include_junction_differences and segmenter.diagonal_sigma_scale

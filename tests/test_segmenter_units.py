@@ -172,14 +172,14 @@ def test_all_junction_pairs_are_the_average_of_the_concatenation_over_every_orde
 
 
 def test_with_all_junction_pairs_the_order_of_the_sequences_does_not_change_what_is_modelled(data):
-    """The junctions set the standardisation's scale (the prior is then the same in standardised units)."""
+    """The junctions set the standardisation's scale and the noise prior's (off-diagonal) covariance."""
     order = (3, 0, 5, 1, 4, 2)
     seqs = list(data.sequences[:6])
     for pairs, same in (("all", True), ("adjacent", False)):
         settings = BPARHMM(include_junction_differences=True, junction_pairs=pairs).settings()
         (std_a, data_a, prior_a), (std_b, data_b, prior_b) = model_inputs(seqs, settings), model_inputs([seqs[i] for i in order], settings)
         assert np.allclose(std_a.scale, std_b.scale, rtol=1e-12) is same, pairs
-        np.testing.assert_allclose(prior_a.scale, prior_b.scale, rtol=1e-12)
+        assert np.allclose(prior_a.scale, prior_b.scale, rtol=1e-12) is same, pairs
         if same:
             for k, i in enumerate(order):
                 np.testing.assert_allclose(data_b.targets[data_b.rows(k)], data_a.targets[data_a.rows(i)], rtol=1e-12)

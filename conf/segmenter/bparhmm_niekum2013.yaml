@@ -25,9 +25,11 @@ alpha_proposal_variance: 1.0
 kappa_proposal_variance: 100.0
 hyperparameter_mh_iterations: 50
 # his MNIW prior: K = I, E[Sigma] = 2.0 * diag(cov(first differences)) with the differences across
-# sequence junctions included (the default's noise prior since the segmentation panel: sigma_scale 2,
-# diagonal_sigma_scale, include_junction_differences) and MATLAB's ddof = 1 (his code)
+# sequence junctions included, the adjacent ones of the recorded order (the default's sigma_scale 2,
+# include_junction_differences and junction_pairs), the covariance's diagonal only, and MATLAB's
+# ddof = 1 (his code)
 precision_scale: 1.0
+diagonal_sigma_scale: true
 difference_ddof: 1
 # Fox's moves only: prior birth proposals, the block start, no split-merge
 birth_proposal: prior

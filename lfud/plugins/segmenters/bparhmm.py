@@ -592,10 +592,12 @@ class BPARHMM(SegmenterBase):
     (``tools/bench_segmentation_panel.py``: Mocap6, Hughes' sets, the whiteboard and two re-recordings,
     six MetaWorld tasks through the pipeline and raw; ``tools/results/segmentation_panel_screening.md``)
     as the screened setting whose worst set is best, with replay success on validation configurations
-    as the constraint: Fox's and Niekum's ``E[Sigma] = 2 * diag(cov(first differences))`` with the
-    differences across sequence junctions (``sigma_scale = 2``, ``diagonal_sigma_scale``,
-    ``include_junction_differences``; on the whiteboard alone ``sigma_scale = 1`` had been best of
-    {0.5, 1, 2, 4}). ``split_merge_selection``, ``anneal*`` and ``unique_z_moves`` are kept for the
+    as the constraint: ``E[Sigma] = 2 * cov(first differences)`` with the differences across sequence
+    junctions (``sigma_scale = 2``, ``include_junction_differences``: Fox's and Niekum's scaling) and the
+    full covariance (Niekum keeps its diagonal only, ``diagonal_sigma_scale``: at 4 seeds per set
+    the diagonal's worst set was 1.50 times the best of ``arhmm`` and Niekum's preset, the full
+    covariance's 1.30, the whiteboard sets 4 against 7-8 labels for 8 phases; on the whiteboard alone
+    ``sigma_scale = 1`` had been best of {0.5, 1, 2, 4}). ``split_merge_selection``, ``anneal*`` and ``unique_z_moves`` are kept for the
     benchmarks (``tools/bench_mocap6.py --set``) and stay off: none gained there.
 
     Args:
@@ -736,7 +738,7 @@ class BPARHMM(SegmenterBase):
         sample_sigma_scale: bool = False,
         sigma_scale_prior_shape: float = 1.0,
         standardize: bool = True,
-        diagonal_sigma_scale: bool = True,
+        diagonal_sigma_scale: bool = False,
         precision_scale: float = 0.5,
         dof_offset: float = 2.0,
         include_junction_differences: bool = True,
