@@ -110,9 +110,6 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     ".venv/bin/python tools/bench_generate.py --episodes 1000 --n-jobs 2 --output /tmp/gen1000/dataset --name generate_benchmark_1000": ("test_readme_commands.py::test_readme_tool_help[bench_generate.py]",),
     "tools/bench_segmentation_panel.py": ("test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",),
     ".venv/bin/python tools/bench_segmentation_panel.py --seeds 2 --chains 4 --iterations 500": ("test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",),
-    ".venv/bin/python tools/bench_segmentation_panel.py --seeds 2 --chains 4 --iterations 500 --reuse tools/results/segmentation_panel_previous_default.json": (
-        "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
-        "test_segmentation_panel_tool.py::test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains"),
     "preprocess.examples_rate_hz=null": ("test_readme_lfud_learn[preprocess.examples_rate_hz=null]", "test_examples_rate.py::test_examples_at_the_segmentation_rate_are_the_segmentation_steps"),
     "frames.pool_unclustered=false": ("test_readme_lfud_learn[frames.pool_unclustered=false]", "test_frames.py::test_pooled_clusters_give_a_frame_to_a_label_seen_once"),
     "preprocess.gripper_boundaries=false": ("test_readme_lfud_learn[preprocess.gripper_boundaries=false]", "test_segmentation.py::test_split_at_gripper_events_cuts_a_segment_through_a_grasp_and_shares_the_new_label"),
@@ -120,6 +117,10 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     ".venv/bin/python tools/bench_mocap6.py ../shared/benchmarks/mocap6 --seeds 5 --chains 10 --iterations 1000 --models bparhmm arhmm bparhmm_mocap6 bparhmm_niekum2013 --tag _standardized": ("test_readme_commands.py::test_readme_tool_help[bench_mocap6.py]",),
     "segmenter.include_junction_differences=false": ("test_readme_lfud_learn[segmenter.include_junction_differences=false]",),
     "segmenter.sample_sigma_scale=true": ("test_readme_lfud_learn[segmenter.sample_sigma_scale=true]",),
+    "segmenter.junction_pairs=all": ("test_readme_lfud_learn[segmenter.junction_pairs=all]",),
+    ".venv/bin/python tools/bench_segmentation_panel.py --seeds 4 --chains 4 --iterations 500 --reuse tools/results/segmentation_panel_4seeds.json tools/results/segmentation_panel_screen_fullcov.json --set diagonal_sigma_scale=False": (
+        "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
+        "test_segmentation_panel_tool.py::test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains"),
     "segmenter.standardize=false": ("test_segmenter_units.py::test_the_readme_override_turns_standardisation_off",),
     "segmenter.anneal=linear": ("test_plugins.py::test_a_constructor_option_a_yaml_leaves_out_is_overridden_without_a_plus",),
     "lfud-learn": ("test_readme_lfud_learn[segmenter=bparhmm_mocap6]", "test_readme_conversion_tools_chain"),
@@ -339,6 +340,7 @@ LEARN_CASES = {
     "segmenter.include_junction_differences=false": (["segmenter.include_junction_differences=false"],
                                                      lambda learn: learn["segmenter"]["include_junction_differences"] is False),
     "segmenter.sample_sigma_scale=true": (["segmenter.sample_sigma_scale=true"], lambda learn: learn["segmenter"]["sample_sigma_scale"] is True),
+    "segmenter.junction_pairs=all": (["segmenter.junction_pairs=all"], lambda learn: learn["segmenter"]["junction_pairs"] == "all"),
 }
 
 
