@@ -19,6 +19,6 @@ progress: true              # the app shows a progress bar per chain (the constr
 # behaviour is no longer cut into low-noise sub-phases (17 -> 12 labels on Mocap6)
 dof_offset: 6.0
 # the noise prior of the default before the panel: E[Sigma] = 1.0 * cov(first differences within sequences)
+# (the full covariance, as the constructor's default)
 sigma_scale: 1.0
-diagonal_sigma_scale: false
 include_junction_differences: false
