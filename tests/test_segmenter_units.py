@@ -4,6 +4,7 @@ log-likelihood in the data's own units; robust to a noisy channel and to very un
 
 from __future__ import annotations
 
+import itertools
 import warnings
 
 import numpy as np
@@ -149,8 +150,6 @@ def _curves(seed=0, count=4):
 def test_all_junction_pairs_are_the_average_of_the_concatenation_over_every_order(ddof):
     """The first and second moments of the differences, averaged over all N! orders of the concatenation,
     are those of junction_pairs="all" (each end-to-start jump weighted 1 / N); its covariance follows."""
-    import itertools
-
     seqs = _curves()
     s1, s2, count = 0.0, 0.0, None
     orders = list(itertools.permutations(range(len(seqs))))

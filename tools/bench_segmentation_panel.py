@@ -206,7 +206,7 @@ def reusable_rows(path: Path, protocol: dict) -> dict:
     if any(theirs.get(k) != protocol[k] for k in ("chains", "iterations")):
         raise SystemExit(f"{path}: protocol {theirs} differs from this run's {protocol} in chains or iterations; nothing can be reused")
     first = earlier["models"][0]
-    return {(name, e["steps"], model, overrides_key(earlier.get("overrides_of_first_model") or {} if model == first else {})):
+    return {(name, e["steps"], model, overrides_key((earlier.get("overrides_of_first_model") or {}) if model == first else {})):
             {row["seed"]: row for row in rows}
             for name, e in earlier["sets"].items() for model, rows in e["models"].items()}
 
@@ -221,7 +221,8 @@ def set_scores(entry: dict, set_name: str, models: list[str]) -> dict:
     best_other = {r: min([med[m][r] for m in others] + ([known[1]] if known else [])) for r in RULES}
     ratio = {r: med[default][r] / best_other[r] if best_other[r] > 0 else float("inf") for r in RULES}
     labels = max(s["num_labels"]["log_likelihood"] for s in entry["models"][default])
-    spread = {r: (min(s["hamming"][r] for s in entry["models"][default]), max(s["hamming"][r] for s in entry["models"][default])) for r in RULES}
+    hamming = {r: [s["hamming"][r] for s in entry["models"][default]] for r in RULES}
+    spread = {r: (min(hamming[r]), max(hamming[r])) for r in RULES}
     return {"median": med, "nmi": nmi_ll, "best_other": best_other, "ratio": ratio, "known": known is not None, "max_labels": labels, "spread": spread}
 
 

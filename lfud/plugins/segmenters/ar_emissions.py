@@ -91,15 +91,14 @@ def first_difference_covariance(sequences: Sequence[np.ndarray], include_junctio
     arrays = [np.asarray(s, dtype=np.float64) for s in sequences]
     if include_junctions and junction_pairs == "adjacent":
         diffs = np.diff(np.concatenate(arrays, axis=0), axis=0)
-        weights = np.ones(diffs.shape[0])
     else:
         diffs = np.concatenate([np.diff(y, axis=0) for y in arrays], axis=0)
-        weights = np.ones(diffs.shape[0])
-        if include_junctions and len(arrays) > 1:
-            starts, ends = np.stack([y[0] for y in arrays]), np.stack([y[-1] for y in arrays])
-            jumps = (starts[None, :, :] - ends[:, None, :])[~np.eye(len(arrays), dtype=bool)]  # end of i -> start of j, i != j
-            diffs = np.concatenate([diffs, jumps], axis=0)
-            weights = np.concatenate([weights, np.full(jumps.shape[0], 1.0 / len(arrays))])
+    weights = np.ones(diffs.shape[0])
+    if include_junctions and junction_pairs == "all" and len(arrays) > 1:
+        starts, ends = np.stack([y[0] for y in arrays]), np.stack([y[-1] for y in arrays])
+        jumps = (starts[None, :, :] - ends[:, None, :])[~np.eye(len(arrays), dtype=bool)]  # end of i -> start of j, i != j
+        diffs = np.concatenate([diffs, jumps], axis=0)
+        weights = np.concatenate([weights, np.full(jumps.shape[0], 1.0 / len(arrays))])
     total = weights.sum()
     if total <= ddof:
         raise ValueError("not enough time steps to compute the covariance of first differences")
