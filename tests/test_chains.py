@@ -176,3 +176,111 @@ def test_settings_type_is_the_constructor_signature_and_is_picklable(segmenter_c
     assert pickle.loads(pickle.dumps(settings)) == settings
     with pytest.raises(ValueError, match="num_iterations must be >= 1, got 'x'"):  # not a TypeError from comparing
         segmenter_class(num_iterations="x").settings()
+
+
+# ----------------------------------------------------------- the collapsed joint (the "log_joint" rule)
+
+
+def _tiny_1d_problem():
+    """Two 1-D sequences of 4 steps (3 modelled steps each, AR(1)) and a unit MNIW prior (dof 3)."""
+    from lfud.plugins.segmenters.ar_emissions import MNIW
+    from lfud.plugins.segmenters.chains import ARSequences
+
+    rng = np.random.default_rng(3)
+    seqs = [np.cumsum(rng.normal(0, 1, 4))[:, None], rng.normal(0, 1.5, 4)[:, None]]
+    return ARSequences.from_sequences(seqs, 1), MNIW(np.zeros((1, 1)), np.eye(1), np.eye(1), 3.0)
+
+
+def _monte_carlo_log_marginal(data, owned: list[np.ndarray], num_features: int, alpha: float, kappa: float, draws: int = 400_000) -> float:
+    """``log p(y | owned features, alpha, kappa)`` by Monte Carlo over the generative model, written without
+    the library: per feature ``sigma^2 ~ IW(3, 1)`` (an inverse gamma), ``a ~ N(0, sigma^2)``; per
+    sequence the rows over its owned features ``~ Dir(alpha + kappa e_j)``, a uniform first state; ``y`` summed
+    over every state path by a forward pass."""
+    from scipy.special import logsumexp
+
+    rng = np.random.default_rng(11)
+    sigma2 = 1.0 / rng.gamma(1.5, 2.0, size=(draws, num_features))  # IW(dof 3, scale 1) in 1-D: InvGamma(3/2, 1/2)
+    a = rng.normal(0.0, np.sqrt(sigma2))
+    total = np.zeros(draws)
+    for i, states in enumerate(owned):
+        rows = data.rows(i)
+        y, x = data.targets[rows, 0], data.regressors[rows, 0]
+        s2, ak = sigma2[:, states], a[:, states]  # (S, K_i)
+        log_lik = -0.5 * (np.log(2 * np.pi * s2)[:, None, :] + (y[None, :, None] - ak[:, None, :] * x[None, :, None]) ** 2 / s2[:, None, :])
+        k = states.size
+        trans = np.stack([rng.dirichlet(alpha + kappa * np.eye(k)[j], size=draws) for j in range(k)], axis=1)  # (S, K_i, K_i)
+        log_alpha = log_lik[:, 0, :] - np.log(k)
+        for t in range(1, y.size):
+            log_alpha = logsumexp(log_alpha[:, :, None] + np.log(trans), axis=1) + log_lik[:, t, :]
+        total += logsumexp(log_alpha, axis=1)
+    return float(logsumexp(total) - np.log(draws))
+
+
+def _log_sum_over_paths(chain, owned: list[np.ndarray]) -> float:
+    """``log sum_z exp(chain.log_joint())`` over every state path of every sequence through its owned features."""
+    import itertools
+
+    from scipy.special import logsumexp
+
+    values = []
+    lengths = [chain.data.num_steps(i) for i in range(chain.data.num_sequences)]
+    for paths in itertools.product(*[itertools.product(states, repeat=n) for states, n in zip(owned, lengths)]):
+        chain.z = [np.array(p, dtype=np.int64) for p in paths]
+        values.append(chain.log_joint())
+    return float(logsumexp(values))
+
+
+def test_bparhmm_log_joint_sums_over_the_state_paths_to_the_generative_models_marginal():
+    """``BPARHMMChain.log_joint`` = log p(y, z, F): summed over every z consistent with F it is
+    log p(y | F) + log P([F]), with log p(y | F) by Monte Carlo over the model's own prior."""
+    from lfud.plugins.segmenters.bparhmm import BPARHMMChain
+    from lfud.plugins.segmenters.hyperparameters import log_ibp_prior
+
+    data, prior = _tiny_1d_problem()
+    chain = BPARHMMChain(np.random.default_rng(0), data, prior, BPARHMM.Settings(init_shared_features=0))
+    chain.features = np.array([[True, True, False], [True, False, True]])  # feature 0 shared, one unique each
+    chain.alpha, chain.kappa, chain.gamma, chain.c = 0.8, 2.0, 1.5, 1.0
+    owned = [np.flatnonzero(f) for f in chain.features]
+    summed = _log_sum_over_paths(chain, owned)
+    assert summed - log_ibp_prior(chain.features, 1.5, 1.0) == pytest.approx(_monte_carlo_log_marginal(data, owned, 3, 0.8, 2.0), abs=0.02)
+
+
+def test_arhmm_log_joint_sums_over_the_state_paths_to_the_generative_models_marginal():
+    """``ARHMMChain.log_joint`` = log p(y, z): summed over every z it is log p(y), here by Monte Carlo
+    with one transition matrix shared by both sequences."""
+    from scipy.special import logsumexp
+
+    from lfud.plugins.segmenters.arhmm import ARHMMChain
+
+    data, prior = _tiny_1d_problem()
+    chain = ARHMMChain(np.random.default_rng(0), data, prior, ARHMM.Settings(num_states=2))
+    chain.alpha, chain.kappa = 0.8, 2.0
+    summed = _log_sum_over_paths(chain, [np.arange(2), np.arange(2)])
+    # the shared transition matrix couples the sequences: Monte Carlo over one draw of it for both
+    rng = np.random.default_rng(5)
+    draws = 400_000
+    sigma2 = 1.0 / rng.gamma(1.5, 2.0, size=(draws, 2))
+    a = rng.normal(0.0, np.sqrt(sigma2))
+    trans = np.stack([rng.dirichlet(0.8 + 2.0 * np.eye(2)[j], size=draws) for j in range(2)], axis=1)
+    total = np.zeros(draws)
+    for i in range(2):
+        rows = data.rows(i)
+        y, x = data.targets[rows, 0], data.regressors[rows, 0]
+        log_lik = -0.5 * (np.log(2 * np.pi * sigma2)[:, None, :] + (y[None, :, None] - a[:, None, :] * x[None, :, None]) ** 2 / sigma2[:, None, :])
+        log_alpha = log_lik[:, 0, :] - np.log(2)
+        for t in range(1, y.size):
+            log_alpha = logsumexp(log_alpha[:, :, None] + np.log(trans), axis=1) + log_lik[:, t, :]
+        total += logsumexp(log_alpha, axis=1)
+    assert summed == pytest.approx(float(logsumexp(total) - np.log(draws)), abs=0.02)
+
+
+def test_log_joint_rule_takes_the_final_state_of_the_chain_with_the_highest_joint():
+    a, b = [np.array([0, 0, 1, 1])], [np.array([2, 2, 2, 3])]
+    results = [ChainResult(labels=a, log_likelihood_trace=np.array([-9.0, -1.0]), log_joint_trace=np.array([-50.0, -20.0])),
+               ChainResult(labels=b, log_likelihood_trace=np.array([-9.0, -3.0]), log_joint_trace=np.array([-60.0, -10.0]))]
+    choice = select_chain(results, "log_joint")
+    assert (choice.chain, choice.sweep, choice.log_likelihood) == (1, 1, -3.0) and choice.labels is b
+    assert select_chain(results, "log_likelihood").chain == 0  # the likelihood prefers the other chain
+    assert kept_sweeps("log_joint", 100, 0.5, 10).size == 0
+    with pytest.raises(ValueError, match="no log-joint trace"):
+        select_chain([ChainResult(labels=a, log_likelihood_trace=np.zeros(2))], "log_joint")

@@ -21,24 +21,26 @@ def panel():
     return module
 
 
-def _row(seed: int, ll: float, meh: float, labels: int = 4) -> dict:
-    return {"seed": seed, "hamming": {"log_likelihood": ll, "min_expected_hamming": meh},
-            "nmi": {"log_likelihood": 0.5, "min_expected_hamming": 0.5},
-            "num_labels": {"log_likelihood": labels, "min_expected_hamming": labels}, "wall_seconds": 1.0}
+def _row(seed: int, ll: float, meh: float, labels: int = 4, joint: float | None = None) -> dict:
+    """A panel row; without ``joint``, as the panels before the ``log_joint`` rule wrote them."""
+    rules = {"log_likelihood": ll, "min_expected_hamming": meh, **({"log_joint": joint} if joint is not None else {})}
+    return {"seed": seed, "hamming": rules, "nmi": {r: 0.5 for r in rules}, "num_labels": {r: labels for r in rules}, "wall_seconds": 1.0}
 
 
 def _record(default_rows: list[dict], overrides: dict, protocol: dict | None = None) -> dict:
     """Two sets; the others' rows are the same in every record, as ``--reuse`` leaves them."""
-    others = {"arhmm": [_row(0, 0.4, 0.5), _row(1, 0.6, 0.5)], "bparhmm_niekum2013": [_row(0, 0.2, 0.8), _row(1, 0.2, 0.8)]}
+    j = default_rows[0]["hamming"].get("log_joint")  # the others are scored by the same rules as the default
+    others = {"arhmm": [_row(0, 0.4, 0.5, joint=j and 0.4), _row(1, 0.6, 0.5, joint=j and 0.4)],
+              "bparhmm_niekum2013": [_row(0, 0.2, 0.8, joint=j and 0.3), _row(1, 0.2, 0.8, joint=j and 0.3)]}
     return {"models": ["bparhmm", "arhmm", "bparhmm_niekum2013"], "overrides_of_first_model": overrides,
             "protocol": protocol or {"seeds": 2, "chains": 4, "iterations": 500},
             "sets": {"a": {"steps": 100, "models": {"bparhmm": default_rows, **others}},
-                     "b": {"steps": 50, "models": {"bparhmm": [_row(0, 0.1, 0.1), _row(1, 0.1, 0.1)], **others}}}}
+                     "b": {"steps": 50, "models": {"bparhmm": [_row(0, 0.1, 0.1, joint=j), _row(1, 0.1, 0.1, joint=j)], **others}}}}
 
 
 def test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains(panel, tmp_path):
     path = tmp_path / "panel.json"
-    path.write_text(json.dumps(_record([_row(0, 0.3, 0.3), _row(1, 0.5, 0.3)], {"sigma_scale": 1.5})))
+    path.write_text(json.dumps(_record([_row(0, 0.3, 0.3, joint=0.3), _row(1, 0.5, 0.3, joint=0.3)], {"sigma_scale": 1.5})))
     rows = panel.reusable_rows(path, {"seeds": 4, "chains": 4, "iterations": 500})  # more seeds: the 2 there are reused
     assert rows[("a", 100, "arhmm", "{}")][1]["hamming"]["log_likelihood"] == 0.6
     assert ("a", 99, "arhmm", "{}") not in rows  # a set of another size is not the same set
@@ -47,6 +49,9 @@ def test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refu
     assert ("a", 100, "bparhmm", "{}") not in rows
     with pytest.raises(SystemExit, match="chains or iterations"):
         panel.reusable_rows(path, {"seeds": 2, "chains": 4, "iterations": 300})
+    # a panel from before the log_joint rule lacks that rule's picks: its rows run again
+    path.write_text(json.dumps(_record([_row(0, 0.3, 0.3), _row(1, 0.5, 0.3)], {})))
+    assert all(not seeds for seeds in panel.reusable_rows(path, {"seeds": 2, "chains": 4, "iterations": 500}).values())
 
 
 def test_screening_gives_each_candidates_worst_ratio_to_the_best_other(panel, tmp_path):
@@ -69,3 +74,13 @@ def test_summary_gives_the_defaults_median_ratio_and_range_over_seeds(panel):
     row = next(line for line in lines if line.startswith("| a |"))
     assert row.endswith("| 0.200 / 0.500 | 2.00 / 0.60 | 0.300-0.500 / 0.300-0.300 |")
     assert any("worst set a (ratio 2.00)" in line for line in lines)
+
+
+def test_summary_scores_every_rule_the_rows_have(panel):
+    record = _record([_row(0, 0.3, 0.3, joint=0.2), _row(1, 0.5, 0.3, joint=0.2)], {})
+    lines = panel.summarize(record, record["models"])
+    # set a by the joint rule: default median 0.2, best other min(0.4, 0.3) = 0.3 -> ratio 0.67
+    assert lines[0].startswith("| set | bparhmm: Hamming LL / joint / minEH (NMI LL) |")
+    row = next(line for line in lines if line.startswith("| a |"))
+    assert row.endswith("| 0.200 / 0.300 / 0.500 | 2.00 / 0.67 / 0.60 | 0.300-0.500 / 0.200-0.200 / 0.300-0.300 |")
+    assert any(line.startswith("- log_joint rule: `bparhmm` at or below the best other on 2 of 2 sets") for line in lines)

@@ -70,7 +70,9 @@ from lfud.synthetic import generate_synthetic_ar  # noqa: E402
 KNOWN = {"mocap6": ("Fox's MATLAB toolbox, Niekum's settings (README)", 0.382)}
 #: MetaWorld tasks of the panel: multi-phase experts (4-6 phases each), grasping and non-grasping.
 METAWORLD_TASKS = ("pick-place-v3", "assembly-v3", "bin-picking-v3", "hammer-v3", "box-close-v3", "stick-push-v3")
-RULES = ("log_likelihood", "min_expected_hamming")
+RULES = ("log_likelihood", "log_joint", "min_expected_hamming")
+#: how the tables name the rules
+SHORT = {"log_likelihood": "LL", "log_joint": "joint", "min_expected_hamming": "minEH"}
 #: sequences of each synthetic set (Hughes' feat_creation has 100 of 200 steps: 20000 steps, 4 x Mocap6's run time)
 SYNTHETIC_SEQUENCES = {"synthar": 50, "feat_creation": 25}
 
@@ -179,15 +181,16 @@ def build_sets(args: argparse.Namespace) -> list[PanelSet]:
 
 
 def run_model(panel: PanelSet, name: str, seed: int, args: argparse.Namespace, overrides: dict) -> dict:
-    """One seed of one config on one set: both rules' Hamming and NMI from the same chains."""
+    """One seed of one config on one set: every rule's Hamming and NMI from the same chains."""
     cfg = load_plugin_yaml(REPO / "conf" / "segmenter" / f"{name}.yaml")
     params = {"seed": seed, "num_chains": args.chains, "num_iterations": args.iterations, "n_jobs": args.n_jobs, "progress": False, **overrides}
     start = time.perf_counter()
     segmentation = instantiate(cfg, **{**params, "chain_selection": "min_expected_hamming"}).segment(panel.sequences)
     wall = time.perf_counter() - start
     d = segmentation.diagnostics
-    best = int(np.argmax(d["final_log_likelihoods"]))
-    picks = {"log_likelihood": d["chain_final_labels"][best], "min_expected_hamming": segmentation.labels}
+    picks = {"log_likelihood": d["chain_final_labels"][int(np.argmax(d["final_log_likelihoods"]))],
+             "log_joint": d["chain_final_labels"][int(np.argmax(d["final_log_joints"]))],
+             "min_expected_hamming": segmentation.labels}
     scores = {rule: panel.score(labels) for rule, labels in picks.items()}
     return {"seed": seed, "hamming": {r: s[0] for r, s in scores.items()}, "nmi": {r: s[1] for r, s in scores.items()},
             "num_labels": {r: int(np.unique(np.concatenate(lab)).size) for r, lab in picks.items()}, "wall_seconds": wall}
@@ -207,42 +210,55 @@ def reusable_rows(path: Path, protocol: dict) -> dict:
         raise SystemExit(f"{path}: protocol {theirs} differs from this run's {protocol} in chains or iterations; nothing can be reused")
     first = earlier["models"][0]
     return {(name, e["steps"], model, overrides_key((earlier.get("overrides_of_first_model") or {}) if model == first else {})):
-            {row["seed"]: row for row in rows}
+            {row["seed"]: row for row in rows if all(r in row["hamming"] for r in RULES)}
             for name, e in earlier["sets"].items() for model, rows in e["models"].items()}
+
+
+def scored_rules(entries: list[dict]) -> list[str]:
+    """The rules every row of these set entries was scored by (a panel json from before the
+    ``log_joint`` rule has the other two only)."""
+    return [r for r in RULES if all(r in row["hamming"] for e in entries for rows in e["models"].values() for row in rows)]
+
+
+def pair(values: dict, rules: list[str], fmt: str = ".3f") -> str:
+    """``values[rule]`` for each rule, joined with `` / `` (the tables' cells)."""
+    return " / ".join(format(values[r], fmt) for r in rules)
 
 
 def set_scores(entry: dict, set_name: str, models: list[str]) -> dict:
     """One set's medians over seeds per config and rule, the best of the other configs (and Fox's toolbox
     where known) per rule, and the first config's ratio to it."""
     default, others = models[0], models[1:]
-    med = {m: {r: float(np.median([s["hamming"][r] for s in entry["models"][m]])) for r in RULES} for m in models}
+    rules = scored_rules([entry])
+    med = {m: {r: float(np.median([s["hamming"][r] for s in entry["models"][m]])) for r in rules} for m in models}
     nmi_ll = {m: float(np.median([s["nmi"]["log_likelihood"] for s in entry["models"][m]])) for m in models}
     known = KNOWN.get(set_name)
-    best_other = {r: min([med[m][r] for m in others] + ([known[1]] if known else [])) for r in RULES}
-    ratio = {r: med[default][r] / best_other[r] if best_other[r] > 0 else float("inf") for r in RULES}
+    best_other = {r: min([med[m][r] for m in others] + ([known[1]] if known else [])) for r in rules}
+    ratio = {r: med[default][r] / best_other[r] if best_other[r] > 0 else float("inf") for r in rules}
     labels = max(s["num_labels"]["log_likelihood"] for s in entry["models"][default])
-    hamming = {r: [s["hamming"][r] for s in entry["models"][default]] for r in RULES}
-    spread = {r: (min(hamming[r]), max(hamming[r])) for r in RULES}
+    hamming = {r: [s["hamming"][r] for s in entry["models"][default]] for r in rules}
+    spread = {r: f"{min(hamming[r]):.3f}-{max(hamming[r]):.3f}" for r in rules}
     return {"median": med, "nmi": nmi_ll, "best_other": best_other, "ratio": ratio, "known": known is not None, "max_labels": labels, "spread": spread}
 
 
 def summarize(record: dict, models: list[str]) -> list[str]:
     """The markdown table: per set and config the median over seeds by rule; then the default's worst ratio."""
     default = models[0]
-    lines = ["| set | " + " | ".join(f"{m}: Hamming LL / minEH (NMI LL)" for m in models) + " | best other (LL / minEH) | default / best other (LL / minEH) | default's range over seeds (LL / minEH) |",
+    rules = scored_rules(list(record["sets"].values()))
+    names = pair(SHORT, rules, "")
+    lines = ["| set | " + " | ".join(f"{m}: Hamming {names} (NMI LL)" for m in models) + f" | best other ({names}) | default / best other ({names}) | default's range over seeds ({names}) |",
              "|---|" + "---|" * (len(models) + 3)]
-    ratios = {r: [] for r in RULES}
+    ratios = {r: [] for r in rules}
     for set_name, entry in record["sets"].items():
         sc = set_scores(entry, set_name, models)
         med, best_other, ratio = sc["median"], sc["best_other"], sc["ratio"]
-        for r in RULES:
+        for r in rules:
             ratios[r].append((ratio[r], set_name))
-        cells = [f"{med[m]['log_likelihood']:.3f} / {med[m]['min_expected_hamming']:.3f} ({sc['nmi'][m]:.2f})" for m in models]
-        lines.append(f"| {set_name} | " + " | ".join(cells) + f" | {best_other['log_likelihood']:.3f} / {best_other['min_expected_hamming']:.3f}"
-                     f"{' (incl. Fox)' if sc['known'] else ''} | {ratio['log_likelihood']:.2f} / {ratio['min_expected_hamming']:.2f} | "
-                     + " / ".join(f"{lo:.3f}-{hi:.3f}" for lo, hi in (sc["spread"][r] for r in RULES)) + " |")
+        cells = [f"{pair(med[m], rules)} ({sc['nmi'][m]:.2f})" for m in models]
+        lines.append(f"| {set_name} | " + " | ".join(cells) + f" | {pair(best_other, rules)}"
+                     f"{' (incl. Fox)' if sc['known'] else ''} | {pair(ratio, rules, '.2f')} | {pair(sc['spread'], rules, '')} |")
     lines.append("")
-    for r in RULES:
+    for r in rules:
         worst = max(ratios[r])
         at_or_below = sum(v <= 1.0 for v, _ in ratios[r])
         lines.append(f"- {r} rule: `{default}` at or below the best other on {at_or_below} of {len(ratios[r])} sets; "
@@ -258,20 +274,22 @@ def screening(paths: list[Path]) -> list[str]:
     names = [" ".join(f"{k}={v}" for k, v in r["overrides_of_first_model"].items()) or "(defaults)" for r in records]
     sets = list(records[0]["sets"])
     scores = [{name: set_scores(r["sets"][name], name, r["models"]) for name in sets if name in r["sets"]} for r in records]
-    lines = ["| set | best other (LL / minEH) | " + " | ".join(f"candidate {i + 1}" for i in range(len(records))) + " |",
+    rules = scored_rules([r["sets"][name] for r in records for name in sets if name in r["sets"]])
+    rule_names = pair(SHORT, rules, "")
+    lines = [f"| set | best other ({rule_names}) | " + " | ".join(f"candidate {i + 1}" for i in range(len(records))) + " |",
              "|---|---|" + "---|" * len(records)]
+
     def cell(sc: dict, candidate: str) -> str:
-        median = sc["median"][candidate]
-        return f"{median['log_likelihood']:.3f} / {median['min_expected_hamming']:.3f} ({sc['max_labels']})"
+        return f"{pair(sc['median'][candidate], rules)} ({sc['max_labels']})"
 
     for name in sets:
         best = scores[0][name]["best_other"]
         cells = [cell(sc[name], r["models"][0]) if name in sc else "-" for sc, r in zip(scores, records)]
-        lines.append(f"| {name} | {best['log_likelihood']:.3f} / {best['min_expected_hamming']:.3f} | " + " | ".join(cells) + " |")
+        lines.append(f"| {name} | {pair(best, rules)} | " + " | ".join(cells) + " |")
     for label, reduce in (("worst ratio", max), ("median ratio", np.median)):
-        cells = [" / ".join(f"{reduce([sc[n]['ratio'][rule] for n in sc]):.2f}" for rule in RULES) for sc in scores]
-        lines.append(f"| **{label}** (LL / minEH) | | " + " | ".join(cells) + " |")
-    lines += ["", "Cells: median Hamming over seeds, likelihood rule / min-expected-Hamming rule (most labels over seeds).", ""]
+        cells = [pair({rule: reduce([sc[n]["ratio"][rule] for n in sc]) for rule in rules}, rules, ".2f") for sc in scores]
+        lines.append(f"| **{label}** ({rule_names}) | | " + " | ".join(cells) + " |")
+    lines += ["", f"Cells: median Hamming over seeds, by rule ({rule_names}: {', '.join(rules)}; most labels over seeds).", ""]
     lines += [f"- candidate {i + 1}: `{name}` ({p})" for i, (name, p) in enumerate(zip(names, paths))]
     return lines
 
@@ -326,12 +344,13 @@ def main() -> None:
                     continue
                 row = run_model(panel, name, seed, args, own)
                 rows.append(row)
-                print(f"{panel.name} {name} seed {seed}: Hamming {row['hamming']['log_likelihood']:.3f} (LL) {row['hamming']['min_expected_hamming']:.3f} (minEH), "
+                print(f"{panel.name} {name} seed {seed}: Hamming " + " ".join(f"{row['hamming'][r]:.3f} ({SHORT[r]})" for r in RULES) + ", "
                       f"NMI {row['nmi']['log_likelihood']:.2f}, {row['num_labels']['log_likelihood']} labels ({row['wall_seconds']:.0f} s)", flush=True)
     lines = [
         f"Segmentation panel: {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations per set and config; "
-        "median Hamming over seeds (after the optimal label matching) by the log-likelihood rule (LL) and the minimum expected "
-        f"Hamming rule (minEH), from the same chains; NMI by the LL rule. Default compared: `{args.models[0]}`"
+        "median Hamming over seeds (after the optimal label matching) by the log-likelihood rule (LL), the collapsed joint "
+        "log-probability rule (joint) and the minimum expected Hamming rule (minEH), from the same chains; NMI by the LL rule. "
+        f"Default compared: `{args.models[0]}`"
         + (f" with {overrides}" if overrides else ""),
         "",
         *summarize(record, args.models),

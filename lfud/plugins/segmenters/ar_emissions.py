@@ -733,6 +733,26 @@ def transition_counts(labels: np.ndarray, num_states: int) -> np.ndarray:
     return counts
 
 
+@numba.njit(cache=True)
+def log_sticky_rows_marginal(counts: np.ndarray, alpha: float, kappa: float) -> float:
+    """``log p(z | alpha, kappa)`` of the transitions counted in ``(K, K)`` ``counts`` with each row
+    ``pi_j ~ Dir(alpha + kappa e_j)`` integrated out (the Dirichlet-multinomial of every row; the first
+    state of each sequence is not counted here)."""
+    k = counts.shape[0]
+    row_total = k * alpha + kappa
+    total = 0.0
+    lg_alpha, lg_sticky = math.lgamma(alpha), math.lgamma(alpha + kappa)
+    for r in range(k):
+        n_row = 0.0
+        for c in range(k):
+            n = counts[r, c]
+            n_row += n
+            if n > 0.0:
+                total += math.lgamma(alpha + kappa + n) - lg_sticky if r == c else math.lgamma(alpha + n) - lg_alpha
+        total += math.lgamma(row_total) - math.lgamma(row_total + n_row)
+    return total
+
+
 # --------------------------------------------------------------------- the emission model object
 
 

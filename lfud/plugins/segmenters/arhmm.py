@@ -23,7 +23,9 @@ from lfud.plugins.segmenters.ar_emissions import (
     ARGaussianEmissions,
     ARStats,
     forward_log_marginal,
+    log_sticky_rows_marginal,
     sample_state_sequence,
+    stats_by_label,
     transition_counts,
 )
 from lfud.plugins.segmenters.chains import (
@@ -121,6 +123,16 @@ class ARHMMChain:
         init = np.full(self.num_states, 1.0 / self.num_states)
         return float(sum(forward_log_marginal(self.log_lik[self.data.rows(i)], states, self.pi, init) for i in range(self.data.num_sequences)))
 
+    def log_joint(self) -> float:
+        """``log p(y, z | alpha, kappa)`` of the current state (nats) with every state's ``(A, Sigma)`` and the
+        transition matrix integrated out: the MNIW marginal of each state's steps, the sticky
+        Dirichlet-multinomial of the transitions pooled over sequences, a uniform first state per sequence."""
+        k = self.num_states
+        stats = stats_by_label(self.data.targets, self.data.regressors, np.concatenate(self.z), k)
+        data = sum(self.prior.log_marginal_likelihood(st) for st in stats if st.count > 0)
+        counts = sum(transition_counts(z, k) for z in self.z)
+        return float(data + log_sticky_rows_marginal(counts, self.alpha, self.kappa) - len(self.z) * np.log(k))
+
     def labels(self) -> list[np.ndarray]:
         return [z.copy() for z in self.z]
 
@@ -148,7 +160,7 @@ class ARHMM(SegmenterBase):
             picked from the chains, as for the BP-AR-HMM (:func:`~lfud.plugins.segmenters.chains.select_chain`).
 
     ``diagnostics``: ``log_likelihood_traces`` ``(num_chains, num_iterations)``, ``final_log_likelihoods``,
-    ``chosen_chain``, ``chosen_sweep``, ``expected_hamming``, ``chain_final_labels`` (as for the BP-AR-HMM), ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
+    ``log_joint_traces`` and ``final_log_joints`` (:meth:`ARHMMChain.log_joint`), ``chosen_chain``, ``chosen_sweep``, ``expected_hamming``, ``chain_final_labels`` (as for the BP-AR-HMM), ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
     sequence uses), ``transition_matrix`` ``(K, K)`` of the chosen chain (sampler's state order),
     ``hyperparameter_traces`` (``alpha``, ``kappa``, ``num_states_used``, each ``(num_chains, num_iterations)``),
     ``iterations_per_second`` ``(num_chains,)``, ``wall_seconds``, ``standardization`` (as for the BP-AR-HMM).
@@ -214,6 +226,8 @@ class ARHMM(SegmenterBase):
         segmentation.diagnostics = {
             "log_likelihood_traces": np.stack([r.log_likelihood_trace for r in results]) + to_data_units,
             "final_log_likelihoods": np.array([r.final_log_likelihood for r in results]) + to_data_units,
+            "log_joint_traces": np.stack([r.log_joint_trace for r in results]) + to_data_units,
+            "final_log_joints": np.array([r.final_log_joint for r in results]) + to_data_units,
             "standardization": standardization,
             "chain_final_labels": [labels_for_all_steps(data, r.labels) for r in results],
             "chosen_chain": choice.chain,

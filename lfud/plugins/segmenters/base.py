@@ -26,7 +26,7 @@ from lfud.errors import Rule, check_rules
 from lfud.plugins.segmenters.ar_emissions import JUNCTION_PAIRS
 
 #: the rules of :func:`lfud.plugins.segmenters.chains.select_chain` (``chain_selection``)
-CHAIN_SELECTIONS = ("log_likelihood", "min_expected_hamming")
+CHAIN_SELECTIONS = ("log_likelihood", "log_joint", "min_expected_hamming")
 
 
 def is_number(value: Any) -> bool:

@@ -55,6 +55,7 @@ from lfud.plugins.segmenters.base import SegmenterBase, is_number
 from lfud.plugins.segmenters.feature_flips import scaled_emissions, shared_feature_flips
 from lfud.plugins.segmenters.hyperparameters import (
     TransitionRowStats,
+    log_ibp_prior,
     sample_ibp_concentration,
     sample_ibp_mass,
     sample_noise_scale,
@@ -192,6 +193,17 @@ class BPARHMMChain:
     def log_likelihood(self) -> float:
         """``sum_i log p(y_i | f_i, eta_i, theta)`` under the current state (nats)."""
         return float(sum(self._sequence_log_marginal(i, np.flatnonzero(self.features[i])) for i in range(self.data.num_sequences)))
+
+    def log_joint(self) -> float:
+        """``log p(y, z, F | alpha, kappa, gamma, c)`` of the current state (nats), every feature's ``(A, Sigma)``
+        and every sequence's transition rows integrated out (Hughes' ``calcJointLogPr_BPHMMState``): the MNIW
+        marginal of each feature's steps, ``log p(z_i | f_i)`` (sticky Dirichlet-multinomial, uniform first
+        state) of each sequence and the IBP's ``log P([F])``. Unlike :meth:`log_likelihood`, whose sampled
+        parameters fit better the more features there are, it pays for every feature and every switch."""
+        stats = stats_by_label(self.data.targets, self.data.regressors, np.concatenate(self.z), self.features.shape[1])
+        data = sum(self.prior.log_marginal_likelihood(st) for st in stats if st.count > 0)
+        states = sum(log_transition_marginal(z, np.flatnonzero(self.features[i]), self.alpha, self.kappa) for i, z in enumerate(self.z))
+        return float(data + states + log_ibp_prior(self.features, self.gamma, self.c))
 
     # ---------------------------------------------------------------------------------- sweep
 
@@ -681,7 +693,9 @@ class BPARHMM(SegmenterBase):
 
         chain_selection: how one state sequence is picked from the chains (:func:`~lfud.plugins.segmenters.chains.select_chain`):
             ``"log_likelihood"`` (the final state of the chain with the highest final log-likelihood;
-            Fox, Niekum) or ``"min_expected_hamming"`` (Hughes: of the samples kept after
+            Fox, Niekum), ``"log_joint"`` (the final state of the chain with the highest collapsed joint
+            log-probability ``log p(y, z, F)``, :meth:`BPARHMMChain.log_joint`; Hughes' ``logPr.all``) or
+            ``"min_expected_hamming"`` (Hughes: of the samples kept after
             ``selection_burn_in`` (a fraction of ``num_iterations``), ``selection_samples_per_chain``
             per chain, the one with the smallest mean Hamming distance to all the others).
 
@@ -691,6 +705,9 @@ class BPARHMM(SegmenterBase):
 
     * ``log_likelihood_traces``: ``(num_chains, num_iterations)`` per-sweep log-likelihoods;
     * ``final_log_likelihoods``: ``(num_chains,)``; ``chosen_chain``, ``chosen_sweep`` (0-based): int;
+    * ``log_joint_traces``: ``(num_chains, num_iterations)`` per-sweep collapsed joint log-probabilities
+      (:meth:`BPARHMMChain.log_joint`, in the data's units like the log-likelihoods); ``final_log_joints``:
+      ``(num_chains,)``;
     * ``chain_final_labels``: per chain, per sequence ``(T_i,)`` labels of its final state (the
       sampler's own feature ids, not the output labels);
     * ``expected_hamming``: ``(num_chains * kept,)`` mean Hamming distance of each kept sample to the
@@ -807,6 +824,8 @@ class BPARHMM(SegmenterBase):
             diagnostics={
                 "log_likelihood_traces": np.stack([r.log_likelihood_trace for r in results]) + to_data_units,
                 "final_log_likelihoods": np.array([r.final_log_likelihood for r in results]) + to_data_units,
+                "log_joint_traces": np.stack([r.log_joint_trace for r in results]) + to_data_units,
+                "final_log_joints": np.array([r.final_log_joint for r in results]) + to_data_units,
                 "standardization": standardization,
                 "chain_final_labels": [labels_for_all_steps(data, r.labels) for r in results],
                 "chosen_chain": choice.chain,

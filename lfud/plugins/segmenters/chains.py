@@ -275,6 +275,8 @@ class ChainResult:
     Attributes:
         labels: per sequence ``(T_i - r,)`` final state labels (the sampler's own feature ids).
         log_likelihood_trace: ``(num_iterations,)`` ``log p(y | F, pi, theta)`` after each sweep.
+        log_joint_trace: ``(num_iterations,)`` the chain's collapsed ``log p(y, z, ...)`` after each sweep
+            (its ``log_joint()``), or None where the chain was not run by :func:`run_one_chain`.
         extras: sampler-specific final state and traces (feature matrix, hyperparameter traces ...).
         seconds: wall time of the sweeps.
         samples: ``(sweep, per-sequence labels)`` after each kept sweep (for :func:`select_chain`'s expected-Hamming rule).
@@ -285,10 +287,17 @@ class ChainResult:
     extras: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
     samples: list[tuple[int, list[np.ndarray]]] = field(default_factory=list)
+    log_joint_trace: np.ndarray | None = None
 
     @property
     def final_log_likelihood(self) -> float:
         return float(self.log_likelihood_trace[-1])
+
+    @property
+    def final_log_joint(self) -> float:
+        if self.log_joint_trace is None:
+            raise ValueError("this chain result has no log-joint trace")
+        return float(self.log_joint_trace[-1])
 
 
 def run_one_chain(
@@ -300,6 +309,7 @@ def run_one_chain(
     keep = set(int(k) for k in keep_sweeps)
     samples: list[tuple[int, list[np.ndarray]]] = []
     trace = np.empty(num_iterations)
+    joint = np.empty(num_iterations)
     sweeps: Any = range(num_iterations)
     if progress:
         from tqdm.auto import tqdm
@@ -310,10 +320,11 @@ def run_one_chain(
     for it in sweeps:
         chain.sweep()
         trace[it] = chain.log_likelihood()
+        joint[it] = chain.log_joint()
         if it in keep:
             samples.append((it, chain.labels()))
     seconds = time.perf_counter() - start
-    return ChainResult(labels=chain.labels(), log_likelihood_trace=trace, extras=chain.summary(), seconds=seconds, samples=samples)
+    return ChainResult(labels=chain.labels(), log_likelihood_trace=trace, extras=chain.summary(), seconds=seconds, samples=samples, log_joint_trace=joint)
 
 
 def check_chain_counts(num_chains: int, num_iterations: int, n_jobs: int) -> None:
@@ -334,7 +345,7 @@ def run_chains(
     """Run ``num_chains`` independent chains of ``num_iterations`` sweeps each (``keep_sweeps``: see :func:`run_one_chain`).
 
     ``chain_factory(rng=Generator, **factory_kwargs)`` builds a chain with ``sweep()``,
-    ``log_likelihood()``, ``labels()`` and ``summary()``. Chain ``c`` is seeded with child ``c``
+    ``log_likelihood()``, ``log_joint()``, ``labels()`` and ``summary()``. Chain ``c`` is seeded with child ``c``
     of ``SeedSequence(seed)``, so results do not depend on ``n_jobs``. ``n_jobs > 1`` runs chains in
     that many worker processes (:func:`lfud.workers.run_in_workers`; ``chain_factory`` and
     ``factory_kwargs`` must then be picklable, the factory importable at module level).
@@ -349,10 +360,10 @@ def run_chains(
 
 def kept_sweeps(rule: str, num_iterations: int, burn_in: float, samples_per_chain: int) -> np.ndarray:
     """0-based sweeps at which each chain's labels are kept for :func:`select_chain`'s ``rule``: none for
-    ``"log_likelihood"``; for ``"min_expected_hamming"`` ``samples_per_chain`` evenly spaced sweeps
+    ``"log_likelihood"`` and ``"log_joint"``; for ``"min_expected_hamming"`` ``samples_per_chain`` evenly spaced sweeps
     after the first ``burn_in`` fraction, the last sweep always among them."""
     check_rules(SegmenterBase.constraints, chain_selection=rule)
-    if rule == "log_likelihood":
+    if rule in ("log_likelihood", "log_joint"):
         return np.zeros(0, dtype=np.int64)
     check_rules(SegmenterBase.constraints, selection_burn_in=burn_in, selection_samples_per_chain=samples_per_chain)
     first = int(burn_in * num_iterations)
@@ -382,6 +393,10 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
 
     * ``"log_likelihood"``: the final state of the chain with the highest final log-likelihood
       (Fox's toolbox as Niekum used it).
+    * ``"log_joint"``: the final state of the chain with the highest final collapsed joint
+      log-probability (``ChainResult.log_joint_trace``: the data, the state sequences and the features with
+      the parameters integrated out; Hughes' ``logPr.all``): the most probable of the chains' final
+      segmentations under the model, which pays for every extra state.
     * ``"min_expected_hamming"``: among all kept samples of all chains (``ChainResult.samples``), the
       one whose mean Hamming distance (after optimal one-to-one matching of labels, over all
       sequences jointly) to all the other kept samples is smallest: the minimum-Bayes-risk estimate
@@ -395,6 +410,9 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
         finals = np.array([r.final_log_likelihood for r in results])
         c = int(np.argmax(finals))
         return ChainChoice(c, results[c].log_likelihood_trace.size - 1, results[c].labels, float(finals[c]))
+    if rule == "log_joint":
+        c = int(np.argmax([r.final_log_joint for r in results]))
+        return ChainChoice(c, results[c].log_likelihood_trace.size - 1, results[c].labels, results[c].final_log_likelihood)
     pool = [(c, sweep, labels) for c, r in enumerate(results) for sweep, labels in r.samples]
     if not pool:
         raise ValueError("min_expected_hamming needs kept samples: run the chains with keep_sweeps")

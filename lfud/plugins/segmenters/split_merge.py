@@ -40,7 +40,6 @@ posterior invariant, so a schedule must reach 1 well before the samples that are
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from math import lgamma, log
 
@@ -52,6 +51,7 @@ from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     ARStats,
     log_likelihood_matrix,
+    log_sticky_rows_marginal,
     stats_by_label,
     transition_counts,
 )
@@ -121,24 +121,7 @@ def log_transition_marginal(z: np.ndarray, owned: np.ndarray, alpha: float, kapp
         z: ``(T,)`` feature ids, each in ``owned``; owned: ``(K_i,)`` sorted feature ids of the sequence.
     """
     local = np.searchsorted(owned, z).astype(np.int64)
-    return _log_transition_marginal_kernel(local, owned.size, float(alpha), float(kappa))
-
-
-@numba.njit(cache=True)
-def _log_transition_marginal_kernel(local: np.ndarray, k_i: int, alpha: float, kappa: float) -> float:
-    counts = transition_counts(local, k_i)
-    row_total = k_i * alpha + kappa
-    total = -np.log(k_i)
-    lg_alpha, lg_sticky = math.lgamma(alpha), math.lgamma(alpha + kappa)
-    for r in range(k_i):
-        n_row = 0.0
-        for c in range(k_i):
-            n = counts[r, c]
-            n_row += n
-            if n > 0.0:
-                total += math.lgamma(alpha + kappa + n) - lg_sticky if r == c else math.lgamma(alpha + n) - lg_alpha
-        total += math.lgamma(row_total) - math.lgamma(row_total + n_row)
-    return total
+    return -log(owned.size) + log_sticky_rows_marginal(transition_counts(local, owned.size), float(alpha), float(kappa))
 
 
 def log_feature_weight(count: int, num_sequences: int, mass: float, concentration: float) -> float:
