@@ -276,11 +276,11 @@ def test_arhmm_log_joint_sums_over_the_state_paths_to_the_generative_models_marg
 
 def test_log_joint_rule_takes_the_final_state_of_the_chain_with_the_highest_joint():
     a, b = [np.array([0, 0, 1, 1])], [np.array([2, 2, 2, 3])]
-    results = [ChainResult(labels=a, log_likelihood_trace=np.array([-9.0, -1.0]), log_joint_trace=np.array([-50.0, -20.0])),
-               ChainResult(labels=b, log_likelihood_trace=np.array([-9.0, -3.0]), log_joint_trace=np.array([-60.0, -10.0]))]
+    results = [ChainResult(labels=a, log_likelihood_trace=np.array([-9.0, -1.0]), final_log_joint=-20.0),
+               ChainResult(labels=b, log_likelihood_trace=np.array([-9.0, -3.0]), final_log_joint=-10.0)]
     choice = select_chain(results, "log_joint")
     assert (choice.chain, choice.sweep, choice.log_likelihood) == (1, 1, -3.0) and choice.labels is b
     assert select_chain(results, "log_likelihood").chain == 0  # the likelihood prefers the other chain
     assert kept_sweeps("log_joint", 100, 0.5, 10).size == 0
-    with pytest.raises(ValueError, match="no log-joint trace"):
+    with pytest.raises(ValueError, match="needs each chain's final log-joint"):
         select_chain([ChainResult(labels=a, log_likelihood_trace=np.zeros(2))], "log_joint")

@@ -160,7 +160,7 @@ class ARHMM(SegmenterBase):
             picked from the chains, as for the BP-AR-HMM (:func:`~lfud.plugins.segmenters.chains.select_chain`).
 
     ``diagnostics``: ``log_likelihood_traces`` ``(num_chains, num_iterations)``, ``final_log_likelihoods``,
-    ``log_joint_traces`` and ``final_log_joints`` (:meth:`ARHMMChain.log_joint`), ``chosen_chain``, ``chosen_sweep``, ``expected_hamming``, ``chain_final_labels`` (as for the BP-AR-HMM), ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
+    ``final_log_joints`` (:meth:`ARHMMChain.log_joint`), ``chosen_chain``, ``chosen_sweep``, ``expected_hamming``, ``chain_final_labels`` (as for the BP-AR-HMM), ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
     sequence uses), ``transition_matrix`` ``(K, K)`` of the chosen chain (sampler's state order),
     ``hyperparameter_traces`` (``alpha``, ``kappa``, ``num_states_used``, each ``(num_chains, num_iterations)``),
     ``iterations_per_second`` ``(num_chains,)``, ``wall_seconds``, ``standardization`` (as for the BP-AR-HMM).
@@ -226,7 +226,6 @@ class ARHMM(SegmenterBase):
         segmentation.diagnostics = {
             "log_likelihood_traces": np.stack([r.log_likelihood_trace for r in results]) + to_data_units,
             "final_log_likelihoods": np.array([r.final_log_likelihood for r in results]) + to_data_units,
-            "log_joint_traces": np.stack([r.log_joint_trace for r in results]) + to_data_units,
             "final_log_joints": np.array([r.final_log_joint for r in results]) + to_data_units,
             "standardization": standardization,
             "chain_final_labels": [labels_for_all_steps(data, r.labels) for r in results],

@@ -705,9 +705,8 @@ class BPARHMM(SegmenterBase):
 
     * ``log_likelihood_traces``: ``(num_chains, num_iterations)`` per-sweep log-likelihoods;
     * ``final_log_likelihoods``: ``(num_chains,)``; ``chosen_chain``, ``chosen_sweep`` (0-based): int;
-    * ``log_joint_traces``: ``(num_chains, num_iterations)`` per-sweep collapsed joint log-probabilities
-      (:meth:`BPARHMMChain.log_joint`, in the data's units like the log-likelihoods); ``final_log_joints``:
-      ``(num_chains,)``;
+    * ``final_log_joints``: ``(num_chains,)`` each chain's collapsed joint log-probability after its last
+      sweep (:meth:`BPARHMMChain.log_joint`, in the data's units like the log-likelihoods);
     * ``chain_final_labels``: per chain, per sequence ``(T_i,)`` labels of its final state (the
       sampler's own feature ids, not the output labels);
     * ``expected_hamming``: ``(num_chains * kept,)`` mean Hamming distance of each kept sample to the
@@ -824,7 +823,6 @@ class BPARHMM(SegmenterBase):
             diagnostics={
                 "log_likelihood_traces": np.stack([r.log_likelihood_trace for r in results]) + to_data_units,
                 "final_log_likelihoods": np.array([r.final_log_likelihood for r in results]) + to_data_units,
-                "log_joint_traces": np.stack([r.log_joint_trace for r in results]) + to_data_units,
                 "final_log_joints": np.array([r.final_log_joint for r in results]) + to_data_units,
                 "standardization": standardization,
                 "chain_final_labels": [labels_for_all_steps(data, r.labels) for r in results],

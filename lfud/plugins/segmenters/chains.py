@@ -275,8 +275,9 @@ class ChainResult:
     Attributes:
         labels: per sequence ``(T_i - r,)`` final state labels (the sampler's own feature ids).
         log_likelihood_trace: ``(num_iterations,)`` ``log p(y | F, pi, theta)`` after each sweep.
-        log_joint_trace: ``(num_iterations,)`` the chain's collapsed ``log p(y, z, ...)`` after each sweep
-            (its ``log_joint()``), or None where the chain was not run by :func:`run_one_chain`.
+        final_log_joint: the chain's collapsed ``log p(y, z, ...)`` after its last sweep (its
+            ``log_joint()``; computed once, not per sweep: on Mocap6 it costs 7 % of a sweep), or None
+            where the chain was not run by :func:`run_one_chain`.
         extras: sampler-specific final state and traces (feature matrix, hyperparameter traces ...).
         seconds: wall time of the sweeps.
         samples: ``(sweep, per-sequence labels)`` after each kept sweep (for :func:`select_chain`'s expected-Hamming rule).
@@ -287,17 +288,11 @@ class ChainResult:
     extras: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
     samples: list[tuple[int, list[np.ndarray]]] = field(default_factory=list)
-    log_joint_trace: np.ndarray | None = None
+    final_log_joint: float | None = None
 
     @property
     def final_log_likelihood(self) -> float:
         return float(self.log_likelihood_trace[-1])
-
-    @property
-    def final_log_joint(self) -> float:
-        if self.log_joint_trace is None:
-            raise ValueError("this chain result has no log-joint trace")
-        return float(self.log_joint_trace[-1])
 
 
 def run_one_chain(
@@ -309,7 +304,6 @@ def run_one_chain(
     keep = set(int(k) for k in keep_sweeps)
     samples: list[tuple[int, list[np.ndarray]]] = []
     trace = np.empty(num_iterations)
-    joint = np.empty(num_iterations)
     sweeps: Any = range(num_iterations)
     if progress:
         from tqdm.auto import tqdm
@@ -320,11 +314,10 @@ def run_one_chain(
     for it in sweeps:
         chain.sweep()
         trace[it] = chain.log_likelihood()
-        joint[it] = chain.log_joint()
         if it in keep:
             samples.append((it, chain.labels()))
     seconds = time.perf_counter() - start
-    return ChainResult(labels=chain.labels(), log_likelihood_trace=trace, extras=chain.summary(), seconds=seconds, samples=samples, log_joint_trace=joint)
+    return ChainResult(labels=chain.labels(), log_likelihood_trace=trace, extras=chain.summary(), seconds=seconds, samples=samples, final_log_joint=chain.log_joint())
 
 
 def check_chain_counts(num_chains: int, num_iterations: int, n_jobs: int) -> None:
@@ -394,7 +387,7 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
     * ``"log_likelihood"``: the final state of the chain with the highest final log-likelihood
       (Fox's toolbox as Niekum used it).
     * ``"log_joint"``: the final state of the chain with the highest final collapsed joint
-      log-probability (``ChainResult.log_joint_trace``: the data, the state sequences and the features with
+      log-probability (``ChainResult.final_log_joint``: the data, the state sequences and the features with
       the parameters integrated out; Hughes' ``logPr.all``): the most probable of the chains' final
       segmentations under the model, which pays for every extra state.
     * ``"min_expected_hamming"``: among all kept samples of all chains (``ChainResult.samples``), the
@@ -411,6 +404,8 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
         c = int(np.argmax(finals))
         return ChainChoice(c, results[c].log_likelihood_trace.size - 1, results[c].labels, float(finals[c]))
     if rule == "log_joint":
+        if any(r.final_log_joint is None for r in results):
+            raise ValueError("log_joint needs each chain's final log-joint: run the chains with run_chains")
         c = int(np.argmax([r.final_log_joint for r in results]))
         return ChainChoice(c, results[c].log_likelihood_trace.size - 1, results[c].labels, results[c].final_log_likelihood)
     pool = [(c, sweep, labels) for c, r in enumerate(results) for sweep, labels in r.samples]
