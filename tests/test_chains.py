@@ -101,17 +101,21 @@ def test_segmenters_return_the_chosen_sample(segmenter_class):
     assert all(np.array_equal(a, b) for a, b in zip(seg.labels, again.labels))
 
 
-def test_chain_final_labels_hold_the_log_likelihood_rules_pick():
-    """bench_mocap6 scores both rules from one run: the log-likelihood rule's segmentation is the best chain's final labels."""
+@pytest.mark.parametrize("segmenter_class", [BPARHMM, ARHMM])
+def test_chain_final_labels_hold_the_likelihood_and_joint_rules_picks(segmenter_class):
+    """bench_mocap6 and the panel score every rule from one run: the log-likelihood and log-joint rules'
+    segmentations are the final labels of the chain with the highest final log-likelihood / log-joint."""
     data = generate_synthetic_ar(seed=3, num_sequences=6, length=80, num_states=3, dim=2)
-    kwargs = dict(seed=0, num_chains=3, num_iterations=8)
-    by_likelihood = BPARHMM(**kwargs).segment(data.sequences)
-    by_hamming = BPARHMM(**kwargs, chain_selection="min_expected_hamming", selection_samples_per_chain=2).segment(data.sequences)
+    kwargs = dict(seed=0, num_chains=3, num_iterations=8, **({"num_states": 4} if segmenter_class is ARHMM else {}))
+    by_hamming = segmenter_class(**kwargs, chain_selection="min_expected_hamming", selection_samples_per_chain=2).segment(data.sequences)
     d = by_hamming.diagnostics
-    best = int(np.argmax(d["final_log_likelihoods"]))
-    assert best == by_likelihood.diagnostics["chosen_chain"]
-    np.testing.assert_array_equal(d["log_likelihood_traces"], by_likelihood.diagnostics["log_likelihood_traces"])  # keeping samples changes no chain
-    assert hamming_distance(by_likelihood.labels, d["chain_final_labels"][best]) == 0.0
+    for rule, finals in (("log_likelihood", d["final_log_likelihoods"]), ("log_joint", d["final_log_joints"])):
+        by_rule = segmenter_class(**kwargs, chain_selection=rule).segment(data.sequences)
+        best = int(np.argmax(finals))
+        assert best == by_rule.diagnostics["chosen_chain"]
+        np.testing.assert_array_equal(d["log_likelihood_traces"], by_rule.diagnostics["log_likelihood_traces"])  # keeping samples changes no chain
+        np.testing.assert_array_equal(d["final_log_joints"], by_rule.diagnostics["final_log_joints"])
+        assert hamming_distance(by_rule.labels, d["chain_final_labels"][best]) == 0.0
 
 
 def _child_pids(parent: int) -> list[int]:

@@ -101,7 +101,9 @@ def main() -> None:
             ref = [z[order:] for z in truth] if order != 1 else scored_truth
             d = seg.diagnostics
             best_final = int(np.argmax(d["final_log_likelihoods"]))
-            picks = {"min_expected_hamming": seg.labels, "log_likelihood": d["chain_final_labels"][best_final]}
+            best_joint = int(np.argmax(d["final_log_joints"]))
+            picks = {"min_expected_hamming": seg.labels, "log_likelihood": d["chain_final_labels"][best_final],
+                     "log_joint": d["chain_final_labels"][best_joint]}
             est = [z[order:] for z in picks[rule]]
             result = {
                 "seed": seed,
@@ -111,16 +113,18 @@ def main() -> None:
                 "nmi": nmi(ref, est),
                 "ari": ari(ref, est),
                 "num_labels": int(np.unique(np.concatenate(est)).size),
-                "chosen_chain_by_rule": {"min_expected_hamming": d["chosen_chain"], "log_likelihood": best_final},
+                "chosen_chain_by_rule": {"min_expected_hamming": d["chosen_chain"], "log_likelihood": best_final, "log_joint": best_joint},
                 "chosen_sweep_min_expected_hamming": d["chosen_sweep"],
                 "chain_final_log_likelihoods": d["final_log_likelihoods"].tolist(),
+                "chain_final_log_joints": d["final_log_joints"].tolist(),
                 "chain_final_hamming": [hamming_distance(ref, [z[order:] for z in lab]) for lab in d["chain_final_labels"]],
                 "wall_seconds": wall,
                 "iterations_per_second_per_chain": float(np.mean(d["iterations_per_second"])),
             }
             per_seed.append(result)
             by_rule = result["hamming_by_rule"]
-            print(f"{name} seed {seed}: hamming {by_rule['log_likelihood']:.3f} (log-likelihood rule) {by_rule['min_expected_hamming']:.3f} (min expected Hamming); "
+            print(f"{name} seed {seed}: hamming {by_rule['log_likelihood']:.3f} (log-likelihood rule) {by_rule['log_joint']:.3f} (log-joint rule) "
+                  f"{by_rule['min_expected_hamming']:.3f} (min expected Hamming); "
                   f"{rule}: nmi {result['nmi']:.3f} ari {result['ari']:.3f} labels {result['num_labels']} ({wall:.0f} s)", flush=True)
         record["models"][name] = {"overrides": overrides, "per_seed": per_seed, "command": command,
                                   "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}}
@@ -131,27 +135,29 @@ def main() -> None:
     for name, entry in record["models"].items():
         per_seed = entry["per_seed"]
         by_rule = {r: [s["hamming_by_rule"][r] for s in per_seed] if all("hamming_by_rule" in s for s in per_seed) else None
-                   for r in ("log_likelihood", "min_expected_hamming")}
+                   for r in ("log_likelihood", "log_joint", "min_expected_hamming")}
         rows.append((name, per_seed[0].get("chain_selection", "log_likelihood"),
                      spread(by_rule["log_likelihood"] or [s["hamming"] for s in per_seed]),
+                     spread(by_rule["log_joint"]) if by_rule["log_joint"] else "",  # not in rows from before the rule
                      spread(by_rule["min_expected_hamming"]) if by_rule["min_expected_hamming"] else "",
                      np.median([r["nmi"] for r in per_seed]), np.median([r["ari"] for r in per_seed]),
                      np.median([r["num_labels"] for r in per_seed]), np.median([r["wall_seconds"] for r in per_seed])))
 
     table = [
         f"Mocap6, {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations; Hamming min / **median** / max over seeds, "
-        "of the final state of the chain with the highest final log-likelihood and of the kept sample with the smallest expected Hamming "
+        "of the final state of the chain with the highest final log-likelihood, of the final state of the chain with the highest "
+        "collapsed joint log-probability and of the kept sample with the smallest expected Hamming "
         "distance to the others (10 per chain from the second half of the sweeps), from the same chains",
         "",
-        "| model | its chain_selection | Hamming, log-likelihood rule | Hamming, min expected Hamming rule | NMI median | ARI median | labels median | wall s per seed |",
-        "|---|---|---|---|---|---|---|---|",
+        "| model | its chain_selection | Hamming, log-likelihood rule | Hamming, log-joint rule | Hamming, min expected Hamming rule | NMI median | ARI median | labels median | wall s per seed |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    table += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3f} | {r[5]:.3f} | {r[6]:.0f} | {r[7]:.0f} |" for r in rows]
+    table += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]:.3f} | {r[6]:.3f} | {r[7]:.0f} | {r[8]:.0f} |" for r in rows]
     table += [
-        "| hmmlearn GaussianHMM K=12 (README baseline) | | 0.445 / **0.454** / 0.536 | | | | | |",
-        "| ssm AR-HMM EM K=12 (README baseline) | | 0.576 / **0.586** / 0.622 | | | | | |",
-        "| pyhsmm sticky HDP-AR-HMM 2000 it (README baseline) | | 0.486 / **0.596** / 0.600 | | | | | |",
-        "| Fox MATLAB BP-AR-HMM, Niekum settings, 2 chains x 1600 it (README) | | **0.382** | | 0.617 | 0.481 | | |",
+        "| hmmlearn GaussianHMM K=12 (README baseline) | | 0.445 / **0.454** / 0.536 | | | | | | |",
+        "| ssm AR-HMM EM K=12 (README baseline) | | 0.576 / **0.586** / 0.622 | | | | | | |",
+        "| pyhsmm sticky HDP-AR-HMM 2000 it (README baseline) | | 0.486 / **0.596** / 0.600 | | | | | | |",
+        "| Fox MATLAB BP-AR-HMM, Niekum settings, 2 chains x 1600 it (README) | | **0.382** | | | 0.617 | 0.481 | | |",
         "",
     ]
     table += [f"Command ({name}): `{entry['command']}`" for name, entry in record["models"].items()]
