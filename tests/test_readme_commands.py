@@ -118,7 +118,8 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "segmenter.include_junction_differences=false": ("test_readme_lfud_learn[segmenter.include_junction_differences=false]",),
     "segmenter.sample_sigma_scale=true": ("test_readme_lfud_learn[segmenter.sample_sigma_scale=true]",),
     "segmenter.junction_pairs=all": ("test_readme_lfud_learn[segmenter.junction_pairs=all]",),
-    ".venv/bin/python tools/bench_segmentation_panel.py --seeds 4 --chains 4 --iterations 500 --reuse tools/results/segmentation_panel_4seeds.json tools/results/segmentation_panel_screen_fullcov.json --set diagonal_sigma_scale=False": (
+    "segmenter.chain_selection=log_joint": ("test_readme_lfud_learn[segmenter.chain_selection=log_joint]",),
+    ".venv/bin/python tools/bench_segmentation_panel.py --seeds 4 --chains 4 --iterations 500 --tag _joint_4seeds": (
         "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
         "test_segmentation_panel_tool.py::test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains"),
     "segmenter.standardize=false": ("test_segmenter_units.py::test_the_readme_override_turns_standardisation_off",),
@@ -341,6 +342,7 @@ LEARN_CASES = {
                                                      lambda learn: learn["segmenter"]["include_junction_differences"] is False),
     "segmenter.sample_sigma_scale=true": (["segmenter.sample_sigma_scale=true"], lambda learn: learn["segmenter"]["sample_sigma_scale"] is True),
     "segmenter.junction_pairs=all": (["segmenter.junction_pairs=all"], lambda learn: learn["segmenter"]["junction_pairs"] == "all"),
+    "segmenter.chain_selection=log_joint": (["segmenter.chain_selection=log_joint"], lambda learn: learn["segmenter"]["chain_selection"] == "log_joint"),
 }
 
 
