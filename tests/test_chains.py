@@ -195,16 +195,22 @@ def _tiny_1d_problem():
     return ARSequences.from_sequences(seqs, 1), MNIW(np.zeros((1, 1)), np.eye(1), np.eye(1), 3.0)
 
 
-def _monte_carlo_log_marginal(data, owned: list[np.ndarray], num_features: int, alpha: float, kappa: float, draws: int = 400_000) -> float:
+def _monte_carlo_log_marginal(data, owned: list[np.ndarray], num_features: int, alpha: float, kappa: float,
+                              shared_transitions: bool = False, draws: int = 400_000) -> float:
     """``log p(y | owned features, alpha, kappa)`` by Monte Carlo over the generative model, written without
     the library: per feature ``sigma^2 ~ IW(3, 1)`` (an inverse gamma), ``a ~ N(0, sigma^2)``; per
-    sequence the rows over its owned features ``~ Dir(alpha + kappa e_j)``, a uniform first state; ``y`` summed
-    over every state path by a forward pass."""
+    sequence (or, ``shared_transitions``, one for all: the AR-HMM's) the rows over its owned features
+    ``~ Dir(alpha + kappa e_j)``, a uniform first state; ``y`` summed over every state path by a forward pass."""
     from scipy.special import logsumexp
 
     rng = np.random.default_rng(11)
     sigma2 = 1.0 / rng.gamma(1.5, 2.0, size=(draws, num_features))  # IW(dof 3, scale 1) in 1-D: InvGamma(3/2, 1/2)
     a = rng.normal(0.0, np.sqrt(sigma2))
+
+    def draw_rows(k: int) -> np.ndarray:
+        return np.stack([rng.dirichlet(alpha + kappa * np.eye(k)[j], size=draws) for j in range(k)], axis=1)  # (S, k, k)
+
+    shared = draw_rows(owned[0].size) if shared_transitions else None
     total = np.zeros(draws)
     for i, states in enumerate(owned):
         rows = data.rows(i)
@@ -212,7 +218,7 @@ def _monte_carlo_log_marginal(data, owned: list[np.ndarray], num_features: int, 
         s2, ak = sigma2[:, states], a[:, states]  # (S, K_i)
         log_lik = -0.5 * (np.log(2 * np.pi * s2)[:, None, :] + (y[None, :, None] - ak[:, None, :] * x[None, :, None]) ** 2 / s2[:, None, :])
         k = states.size
-        trans = np.stack([rng.dirichlet(alpha + kappa * np.eye(k)[j], size=draws) for j in range(k)], axis=1)  # (S, K_i, K_i)
+        trans = shared if shared_transitions else draw_rows(k)
         log_alpha = log_lik[:, 0, :] - np.log(k)
         for t in range(1, y.size):
             log_alpha = logsumexp(log_alpha[:, :, None] + np.log(trans), axis=1) + log_lik[:, t, :]
@@ -251,31 +257,15 @@ def test_bparhmm_log_joint_sums_over_the_state_paths_to_the_generative_models_ma
 
 def test_arhmm_log_joint_sums_over_the_state_paths_to_the_generative_models_marginal():
     """``ARHMMChain.log_joint`` = log p(y, z): summed over every z it is log p(y), here by Monte Carlo
-    with one transition matrix shared by both sequences."""
-    from scipy.special import logsumexp
-
+    with one transition matrix shared by both sequences (which couples them)."""
     from lfud.plugins.segmenters.arhmm import ARHMMChain
 
     data, prior = _tiny_1d_problem()
     chain = ARHMMChain(np.random.default_rng(0), data, prior, ARHMM.Settings(num_states=2))
     chain.alpha, chain.kappa = 0.8, 2.0
-    summed = _log_sum_over_paths(chain, [np.arange(2), np.arange(2)])
-    # the shared transition matrix couples the sequences: Monte Carlo over one draw of it for both
-    rng = np.random.default_rng(5)
-    draws = 400_000
-    sigma2 = 1.0 / rng.gamma(1.5, 2.0, size=(draws, 2))
-    a = rng.normal(0.0, np.sqrt(sigma2))
-    trans = np.stack([rng.dirichlet(0.8 + 2.0 * np.eye(2)[j], size=draws) for j in range(2)], axis=1)
-    total = np.zeros(draws)
-    for i in range(2):
-        rows = data.rows(i)
-        y, x = data.targets[rows, 0], data.regressors[rows, 0]
-        log_lik = -0.5 * (np.log(2 * np.pi * sigma2)[:, None, :] + (y[None, :, None] - a[:, None, :] * x[None, :, None]) ** 2 / sigma2[:, None, :])
-        log_alpha = log_lik[:, 0, :] - np.log(2)
-        for t in range(1, y.size):
-            log_alpha = logsumexp(log_alpha[:, :, None] + np.log(trans), axis=1) + log_lik[:, t, :]
-        total += logsumexp(log_alpha, axis=1)
-    assert summed == pytest.approx(float(logsumexp(total) - np.log(draws)), abs=0.02)
+    owned = [np.arange(2), np.arange(2)]
+    summed = _log_sum_over_paths(chain, owned)
+    assert summed == pytest.approx(_monte_carlo_log_marginal(data, owned, 2, 0.8, 2.0, shared_transitions=True), abs=0.02)
 
 
 def test_log_joint_rule_takes_the_final_state_of_the_chain_with_the_highest_joint():
