@@ -115,6 +115,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "preprocess.gripper_boundaries=false": ("test_readme_lfud_learn[preprocess.gripper_boundaries=false]", "test_segmentation.py::test_split_at_gripper_events_cuts_a_segment_through_a_grasp_and_shares_the_new_label"),
     "preprocess.segment_orientation=null": ("test_preprocess.py::test_the_segmenter_sees_no_orientation_the_robot_holds",),
     ".venv/bin/python tools/bench_mocap6.py ../shared/benchmarks/mocap6 --seeds 5 --chains 10 --iterations 1000 --models bparhmm arhmm bparhmm_mocap6 bparhmm_niekum2013 --tag _standardized": ("test_readme_commands.py::test_readme_tool_help[bench_mocap6.py]",),
+    ".venv/bin/python tools/bench_mocap6.py ../shared/benchmarks/mocap6 --seeds 5 --chains 10 --iterations 1000 --models bparhmm --tag _fullcov": ("test_readme_commands.py::test_readme_tool_help[bench_mocap6.py]",),
     "segmenter.include_junction_differences=false": ("test_readme_lfud_learn[segmenter.include_junction_differences=false]",),
     "segmenter.sample_sigma_scale=true": ("test_readme_lfud_learn[segmenter.sample_sigma_scale=true]",),
     "segmenter.junction_pairs=all": ("test_readme_lfud_learn[segmenter.junction_pairs=all]",),
