@@ -2,8 +2,9 @@
 # Every option of the constructor (lfud.plugins.segmenters.bparhmm.BPARHMM: its docstring says how
 # its defaults were chosen: the moves on the whiteboard demonstrations, then the noise prior on the
 # segmentation panel, README "The segmentation panel") at its default, then only what this config
-# changes. Options screened without gain (split_merge_selection, anneal*, unique_z_moves)
-# stay at their defaults (off); tools/bench_mocap6.py --set turns them on.
+# changes. Options screened without gain (split_merge_selection, anneal*, unique_z_moves; on the
+# panel also affine and chain_selection: log_joint) stay at their defaults; the benchmarks' --set
+# turns them on.
 defaults:
   - /constructor/segmenter/bparhmm@_here_
   - _self_

@@ -694,7 +694,8 @@ class BPARHMM(SegmenterBase):
         chain_selection: how one state sequence is picked from the chains (:func:`~lfud.plugins.segmenters.chains.select_chain`):
             ``"log_likelihood"`` (the final state of the chain with the highest final log-likelihood;
             Fox, Niekum), ``"log_joint"`` (the final state of the chain with the highest collapsed joint
-            log-probability ``log p(y, z, F)``, :meth:`BPARHMMChain.log_joint`; Hughes' ``logPr.all``) or
+            log-probability ``log p(y, z, F)``, :meth:`BPARHMMChain.log_joint`; Hughes' ``logPr.all``; on the
+            segmentation panel its worst set was worse than the likelihood rule's, so it is not the default) or
             ``"min_expected_hamming"`` (Hughes: of the samples kept after
             ``selection_burn_in`` (a fraction of ``num_iterations``), ``selection_samples_per_chain``
             per chain, the one with the smallest mean Hamming distance to all the others).
