@@ -315,8 +315,9 @@ def test_hydra_instantiates_the_yaml(name):
         default = OmegaConf.to_container(load_plugin_yaml(CONF / "bparhmm.yaml"))  # and the noise prior
         preset = OmegaConf.to_container(load_plugin_yaml(CONF / f"{name}.yaml"))  # it was tuned with
         prior_before_the_panel = {"sigma_scale": 1.0, "diagonal_sigma_scale": False, "include_junction_differences": False}
-        differing = {k for k in default if default[k] != preset.get(k)}
-        assert "dof_offset" in differing and differing <= {"dof_offset", *prior_before_the_panel}
+        # exactly dof_offset and the options of that prior the default has changed since
+        changed_since = {k for k, v in prior_before_the_panel.items() if default[k] != v}
+        assert {k for k in default if default[k] != preset.get(k)} == {"dof_offset", *changed_since}
         assert {k: preset[k] for k in prior_before_the_panel} == prior_before_the_panel
     if name == "bparhmm_niekum2013":
         assert segmenter.include_junction_differences and segmenter.diagonal_sigma_scale

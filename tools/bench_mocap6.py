@@ -53,6 +53,18 @@ def load_mocap6(root: Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
     return sequences, truth
 
 
+def picks_by_rule(segmentation) -> tuple[dict[str, list[np.ndarray]], dict[str, int]]:
+    """Every ``chain_selection`` rule's pick from one run made with ``min_expected_hamming`` (the rule that
+    keeps samples; the chains do not depend on the rule): per rule the per-sequence labels and the chain
+    they come from. The final-state rules take ``chain_final_labels`` of the chain with the highest
+    ``final_log_likelihoods`` / ``final_log_joints``, as :func:`~lfud.plugins.segmenters.chains.select_chain` does."""
+    d = segmentation.diagnostics
+    chains = {"log_likelihood": int(np.argmax(d["final_log_likelihoods"])), "log_joint": int(np.argmax(d["final_log_joints"])),
+              "min_expected_hamming": int(d["chosen_chain"])}
+    labels = {rule: d["chain_final_labels"][c] for rule, c in chains.items() if rule != "min_expected_hamming"}
+    return {**labels, "min_expected_hamming": segmentation.labels}, chains
+
+
 def parse_overrides(items: list[str]) -> dict:
     out = {}
     for item in items:
@@ -100,10 +112,7 @@ def main() -> None:
             order = getattr(segmenter, "ar_order", 1)
             ref = [z[order:] for z in truth] if order != 1 else scored_truth
             d = seg.diagnostics
-            best_final = int(np.argmax(d["final_log_likelihoods"]))
-            best_joint = int(np.argmax(d["final_log_joints"]))
-            picks = {"min_expected_hamming": seg.labels, "log_likelihood": d["chain_final_labels"][best_final],
-                     "log_joint": d["chain_final_labels"][best_joint]}
+            picks, chosen_chains = picks_by_rule(seg)
             est = [z[order:] for z in picks[rule]]
             result = {
                 "seed": seed,
@@ -113,7 +122,7 @@ def main() -> None:
                 "nmi": nmi(ref, est),
                 "ari": ari(ref, est),
                 "num_labels": int(np.unique(np.concatenate(est)).size),
-                "chosen_chain_by_rule": {"min_expected_hamming": d["chosen_chain"], "log_likelihood": best_final, "log_joint": best_joint},
+                "chosen_chain_by_rule": chosen_chains,
                 "chosen_sweep_min_expected_hamming": d["chosen_sweep"],
                 "chain_final_log_likelihoods": d["final_log_likelihoods"].tolist(),
                 "chain_final_log_joints": d["final_log_joints"].tolist(),

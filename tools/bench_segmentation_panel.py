@@ -58,19 +58,20 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tools"))
 
-from bench_mocap6 import load_mocap6, parse_overrides  # noqa: E402
+from bench_mocap6 import load_mocap6, parse_overrides, picks_by_rule  # noqa: E402
 from bench_synthetic import VARIANTS  # noqa: E402
 from hydra.utils import instantiate  # noqa: E402
 
 from lfud.metrics import hamming_distance, nmi  # noqa: E402
 from lfud.plugins import load_plugin_yaml  # noqa: E402
+from lfud.plugins.segmenters.base import CHAIN_SELECTIONS  # noqa: E402
 from lfud.synthetic import generate_synthetic_ar  # noqa: E402
 
 #: Known medians of other implementations (set -> (what, Hamming)): compared with, never run here.
 KNOWN = {"mocap6": ("Fox's MATLAB toolbox, Niekum's settings (README)", 0.382)}
 #: MetaWorld tasks of the panel: multi-phase experts (4-6 phases each), grasping and non-grasping.
 METAWORLD_TASKS = ("pick-place-v3", "assembly-v3", "bin-picking-v3", "hammer-v3", "box-close-v3", "stick-push-v3")
-RULES = ("log_likelihood", "log_joint", "min_expected_hamming")
+RULES = CHAIN_SELECTIONS  # every chain_selection rule, each scored from the same chains
 #: how the tables name the rules
 SHORT = {"log_likelihood": "LL", "log_joint": "joint", "min_expected_hamming": "minEH"}
 #: sequences of each synthetic set (Hughes' feat_creation has 100 of 200 steps: 20000 steps, 4 x Mocap6's run time)
@@ -187,10 +188,7 @@ def run_model(panel: PanelSet, name: str, seed: int, args: argparse.Namespace, o
     start = time.perf_counter()
     segmentation = instantiate(cfg, **{**params, "chain_selection": "min_expected_hamming"}).segment(panel.sequences)
     wall = time.perf_counter() - start
-    d = segmentation.diagnostics
-    picks = {"log_likelihood": d["chain_final_labels"][int(np.argmax(d["final_log_likelihoods"]))],
-             "log_joint": d["chain_final_labels"][int(np.argmax(d["final_log_joints"]))],
-             "min_expected_hamming": segmentation.labels}
+    picks, _ = picks_by_rule(segmentation)
     scores = {rule: panel.score(labels) for rule, labels in picks.items()}
     return {"seed": seed, "hamming": {r: s[0] for r, s in scores.items()}, "nmi": {r: s[1] for r, s in scores.items()},
             "num_labels": {r: int(np.unique(np.concatenate(lab)).size) for r, lab in picks.items()}, "wall_seconds": wall}
