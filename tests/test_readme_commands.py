@@ -161,6 +161,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     ".venv/bin/python tools/bench_mocap6.py ../shared/benchmarks/mocap6 --models bparhmm --set ar_order=2 --tag _ar_order2":
         ("test_readme_tool_help[bench_mocap6.py]",),
     ".venv/bin/python tools/bench_whiteboard_segmentation.py --seeds 50 --tag _50seeds": ("test_readme_tool_help[bench_whiteboard_segmentation.py]",),
+    ".venv/bin/python tools/bench_whiteboard_segmentation.py --seeds 50 --tag _50seeds_fullcov": ("test_readme_tool_help[bench_whiteboard_segmentation.py]",),
     ".venv/bin/python tools/bench_synthetic.py --seeds 2 --chains 2 --iterations 300": ("test_readme_tool_help[bench_synthetic.py]",),
     ".venv/bin/python tools/bench_segmenter_speed.py": ("test_readme_tool_help[bench_segmenter_speed.py]",),
     # Skills, frames and replay
