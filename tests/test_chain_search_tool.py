@@ -1,0 +1,58 @@
+"""tools/bench_chain_search.py: every chain's joint and score kept, each rule's pick, the paired summary."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+TOOL = REPO / "tools" / "bench_chain_search.py"
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("bench_chain_search", TOOL)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_variant_parsing_and_its_error():
+    tool = _load()
+    assert tool.parse_variant("sm:split_merge=False,split_merge_trials=3") == ("sm", {"split_merge": False, "split_merge_trials": 3})
+    with pytest.raises(SystemExit, match="NAME:key=value"):
+        tool.parse_variant("split_merge=False")
+
+
+def test_a_tiny_run_keeps_every_chain_and_picks_by_each_rule(tmp_path):
+    """End to end on Hughes' synthetic set: 2 chains x 3 sweeps, the default and one sampler variant."""
+    tag = f"_pytest_{tmp_path.name}"
+    out = REPO / "tools" / "results" / f"chain_search{tag}"
+    try:
+        done = subprocess.run([sys.executable, str(TOOL), "--sets", "synthar", "--seeds", "1", "--chains", "2", "--iterations", "3",
+                               "--n-jobs", "1", "--variant", "nosm:split_merge=False", "--tag", tag],
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        record = json.loads(out.with_suffix(".json").read_text())
+        text = out.with_suffix(".md").read_text()
+    finally:
+        for suffix in (".json", ".md"):
+            out.with_suffix(suffix).unlink(missing_ok=True)
+    assert list(record["variants"]) == ["default", "nosm"] and record["variants"]["nosm"] == {"split_merge": False}
+    for name in ("default", "nosm"):
+        (row,) = record["sets"]["synthar"][name]
+        assert len(row["log_joints"]) == len(row["log_likelihoods"]) == len(row["hamming"]) == len(row["num_labels"]) == 2
+        assert all(0.0 <= h <= 1.0 for h in row["hamming"])
+        assert row["picked_hamming"]["log_joint"] == row["hamming"][int(np.argmax(row["log_joints"]))]
+        assert row["picked_hamming"]["log_likelihood"] == row["hamming"][int(np.argmax(row["log_likelihoods"]))]
+    # the default is paired with itself: differences of exactly 0; the variant's against the default's
+    (default,) = record["sets"]["synthar"]["default"]
+    (variant,) = record["sets"]["synthar"]["nosm"]
+    assert "| default | (none) | +0.0 | +0.0 |" in text
+    assert f"| nosm | split_merge=False | {max(variant['log_joints']) - max(default['log_joints']):+.1f} |" in text
