@@ -3,7 +3,10 @@
 For each seed: preprocess the demonstrations of the dataset (``conf/preprocess/<name>.yaml``, plus
 ``--preprocess`` overrides: FK pose + gripper, 10 Hz, smoothing, normalisation), segment them with
 ``conf/segmenter/<config>.yaml`` (plus ``--set`` overrides), map the labels back to the recorded
-rate (``PreprocessedDemos.labels_to_original``) and score them against ``Demonstration.true_phase``:
+rate (``PreprocessedDemos.labels_to_original``) and score them against ``Demonstration.true_phase``.
+These are the segmenter's own labels: ``lfud-run``'s learn stage then also cuts every segment at the
+gripper's grasps and releases (``preprocess.gripper_boundaries``, :func:`lfud.segmentation.split_at_gripper_events`),
+which can add labels, so its label count for the same seed may be higher than this tool's.
 
 * Hamming distance after the optimal one-to-one label matching, NMI, ARI (all demos jointly);
 * **overhead lift unique**: the label covering most of demonstration 6's ``lift_overhead`` phase
