@@ -36,7 +36,7 @@ def test_a_tiny_run_keeps_every_chain_and_picks_by_each_rule(tmp_path):
     out = REPO / "tools" / "results" / f"chain_search{tag}"
     try:
         done = subprocess.run([sys.executable, str(TOOL), "--sets", "synthar", "--seeds", "1", "--chains", "2", "--iterations", "3",
-                               "--n-jobs", "1", "--variant", "nosm:split_merge=False", "--tag", tag],
+                               "--n-jobs", "1", "--variant", "nosm:split_merge=False", "--score-picks-of", "arhmm", "--tag", tag],
                               capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, done.stderr
         record = json.loads(out.with_suffix(".json").read_text())
@@ -55,4 +55,9 @@ def test_a_tiny_run_keeps_every_chain_and_picks_by_each_rule(tmp_path):
     (default,) = record["sets"]["synthar"]["default"]
     (variant,) = record["sets"]["synthar"]["nosm"]
     assert "| default | (none) | +0.0 | +0.0 |" in text
+    # arhmm's pick scored under the default's model, beside the default's chains (the variant's runs are not)
+    assert len(default["chains_under_default"]) == 2 and "picks_of" not in variant
+    pick = default["picks_of"]["arhmm"]
+    assert np.isfinite(pick["log_joint_under_default"]) and 0.0 <= pick["hamming"] <= 1.0
+    assert f"| arhmm | {pick['log_joint_under_default'] - max(default['chains_under_default']):+.1f} |" in text
     assert f"| nosm | split_merge=False | {max(variant['log_joints']) - max(default['log_joints']):+.1f} |" in text

@@ -14,12 +14,18 @@ Per set of the panel (``--sets``, ``--metaworld-tasks``, as the panel builds the
 chain's final joint, final log-likelihood, Hamming distance and number of labels are kept, with the
 Hamming distance of the chain each final-state rule (``log_likelihood``, ``log_joint``) keeps.
 
+``--score-picks-of CONFIG ...`` (e.g. ``bparhmm_niekum2013 arhmm``) also runs those configs (same seed, chains and
+iterations, their own chain rule) and scores the segmentation each keeps under the default's model
+(:func:`~lfud.plugins.segmenters.bparhmm.collapsed_log_joint`), beside the default's own chains' final states,
+all at the hyperparameters of the default's most probable chain, each sequence owning the labels it uses:
+where another config's pick is more probable than every chain of the default, the default lost it by search.
+
 Summary per variant, over the (set, seed) runs: the median of its best chain's joint minus the
 default's best chain's (nats; > 0: the variant's best state is more probable), the same for the
 median chain, the mean Hamming distance of the two rules' picks and of all chains, and the median wall time.
 
     .venv/bin/python tools/bench_chain_search.py [--sets ...] [--seeds 2] [--chains 4] [--iterations 500]
-        [--variant blockinit:init_shared_features=0 ...] [--tag NAME]
+        [--variant blockinit:init_shared_features=0 ...] [--score-picks-of bparhmm_niekum2013 arhmm] [--tag NAME]
 
 Writes ``tools/results/chain_search<tag>.md`` and ``.json``.
 """
@@ -47,6 +53,8 @@ from bench_segmentation_panel import METAWORLD_TASKS, PanelSet, build_sets  # no
 from hydra.utils import instantiate  # noqa: E402
 
 from lfud.plugins import load_plugin_yaml  # noqa: E402
+from lfud.plugins.segmenters.bparhmm import collapsed_log_joint  # noqa: E402
+from lfud.plugins.segmenters.chains import model_inputs  # noqa: E402
 
 #: the final-state rules, by the per-chain quantity each maximises
 PICKS = {"log_likelihood": "final_log_likelihoods", "log_joint": "final_log_joints"}
@@ -60,16 +68,44 @@ def parse_variant(text: str) -> tuple[str, dict]:
     return name, parse_overrides(spec.split(","))
 
 
-def run_chains_of(panel: PanelSet, seed: int, args: argparse.Namespace, overrides: dict) -> dict:
-    """One seed of the default config with ``overrides``: every chain's final joint, log-likelihood, Hamming, labels."""
-    cfg = load_plugin_yaml(REPO / "conf" / "segmenter" / "bparhmm.yaml")
+def segmenter(name: str, seed: int, args: argparse.Namespace, overrides: dict):
     params = {"seed": seed, "num_chains": args.chains, "num_iterations": args.iterations, "n_jobs": args.n_jobs, "progress": False}
-    d = instantiate(cfg, **{**params, **overrides}).segment(panel.sequences).diagnostics
+    return instantiate(load_plugin_yaml(REPO / "conf" / "segmenter" / f"{name}.yaml"), **{**params, **overrides})
+
+
+def joint_under(model, diagnostics: dict, sequences: list[np.ndarray], labels: list[np.ndarray]) -> float:
+    """``log p(y, z, F)`` of per-sequence ``(T_i,)`` ``labels`` under the BP-AR-HMM ``model`` (the segmenter that
+    produced ``diagnostics``), at the hyperparameters of its chain with the highest final joint; each
+    sequence owns the labels it uses. In the modelled (standardised) data's units."""
+    _, data, prior = model_inputs(sequences, model.settings())
+    chain = int(np.argmax(diagnostics["final_log_joints"]))
+    alpha, kappa, gamma, c = (float(diagnostics["hyperparameter_traces"][name][chain, -1]) for name in ("alpha", "kappa", "gamma", "ibp_concentration"))
+    modelled = [np.asarray(lab)[data.order:] for lab in labels]
+    values, flat = np.unique(np.concatenate(modelled), return_inverse=True)
+    z = np.split(flat, np.cumsum([len(m) for m in modelled])[:-1])
+    features = np.zeros((len(z), values.size), dtype=bool)
+    for i, zi in enumerate(z):
+        features[i, np.unique(zi)] = True
+    return collapsed_log_joint(data, prior, z, features, alpha, kappa, gamma, c)
+
+
+def run_chains_of(panel: PanelSet, seed: int, args: argparse.Namespace, overrides: dict, score_picks_of: list[str] = ()) -> dict:
+    """One seed of the default config with ``overrides``: every chain's final joint, log-likelihood, Hamming, labels
+    (and, for each config in ``score_picks_of``, its pick scored under this model beside this model's chains)."""
+    model = segmenter("bparhmm", seed, args, overrides)
+    d = model.segment(panel.sequences).diagnostics
     hamming = [panel.score(labels)[0] for labels in d["chain_final_labels"]]
     row = {"seed": seed, "log_joints": d["final_log_joints"].tolist(), "log_likelihoods": d["final_log_likelihoods"].tolist(),
            "hamming": hamming, "num_labels": [int(np.unique(np.concatenate(lab)).size) for lab in d["chain_final_labels"]],
            "wall_seconds": float(d["wall_seconds"])}
     row["picked_hamming"] = {rule: hamming[int(np.argmax(d[key]))] for rule, key in PICKS.items()}
+    if score_picks_of:
+        row["chains_under_default"] = [joint_under(model, d, panel.sequences, lab) for lab in d["chain_final_labels"]]
+        row["picks_of"] = {}
+        for name in score_picks_of:
+            labels = segmenter(name, seed, args, {}).segment(panel.sequences).labels
+            row["picks_of"][name] = {"log_joint_under_default": joint_under(model, d, panel.sequences, labels),
+                                     "hamming": panel.score(labels)[0], "num_labels": int(np.unique(np.concatenate(labels)).size)}
     return row
 
 
@@ -87,6 +123,18 @@ def summarize(record: dict) -> list[str]:
         spread = np.mean([np.mean(r["hamming"]) for r in rows.values()])
         lines.append(f"| {name} | {' '.join(f'{k}={v}' for k, v in overrides.items()) or '(none)'} | {np.median(best):+.1f} | "
                      f"{np.median(middle):+.1f} | {picks} / {spread:.3f} | {np.median([r['wall_seconds'] for r in rows.values()]):.1f} |")
+    scored = [r for r in runs["default"].values() if "picks_of" in r]
+    if scored:
+        lines += ["", "Other configs' picks under the default's model (the default's runs above): joint of the pick minus that of the "
+                  "default's most probable chain, same hyperparameters (median, nats); runs where the pick is more probable than "
+                  "every chain of the default (lost by search); Hamming of the pick and of the default's most probable chain (mean):", "",
+                  "| config | joint - default's best chain (median) | more probable than all the default's chains | Hamming, its pick / the default's best chain |",
+                  "|---|---|---|---|"]
+        for name in scored[0]["picks_of"]:
+            diff = [r["picks_of"][name]["log_joint_under_default"] - max(r["chains_under_default"]) for r in scored]
+            best_h = np.mean([r["hamming"][int(np.argmax(r["chains_under_default"]))] for r in scored])
+            lines.append(f"| {name} | {np.median(diff):+.1f} | {sum(x > 0 for x in diff)} of {len(diff)} | "
+                         f"{np.mean([r['picks_of'][name]['hamming'] for r in scored]):.3f} / {best_h:.3f} |")
     lines += ["", "Per set (Hamming of the LL pick / joint pick, per seed):", ""]
     for set_name, entry in record["sets"].items():
         cells = "; ".join(f"{v} " + ", ".join(f"{r['picked_hamming']['log_likelihood']:.2f}/{r['picked_hamming']['log_joint']:.2f}" for r in entry[v])
@@ -109,6 +157,7 @@ def main() -> None:
     parser.add_argument("--whiteboard-seeds", nargs="+", type=int, default=[1, 2])
     parser.add_argument("--metaworld-demos", type=int, default=5)
     parser.add_argument("--cache", type=Path, default=Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lfud" / "segmentation_panel")
+    parser.add_argument("--score-picks-of", nargs="*", default=[], help="conf/segmenter/<name>.yaml: score their picks under the default's model")
     parser.add_argument("--tag", default="")
     args = parser.parse_args()
     variants = {"default": {}, **dict(parse_variant(v) for v in args.variant)}
@@ -120,7 +169,7 @@ def main() -> None:
         for name, overrides in variants.items():
             entry[name] = []
             for seed in range(args.seeds):
-                row = run_chains_of(panel, seed, args, overrides)
+                row = run_chains_of(panel, seed, args, overrides, args.score_picks_of if name == "default" else ())
                 entry[name].append(row)
                 print(f"{panel.name} {name} seed {seed}: best joint {max(row['log_joints']):.1f}, picks "
                       + " / ".join(f"{h:.3f}" for h in row["picked_hamming"].values()) + f" ({row['wall_seconds']:.0f} s)", flush=True)

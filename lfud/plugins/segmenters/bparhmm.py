@@ -78,6 +78,18 @@ def p_birth(num_unique: int, num_owned: int) -> float:
     return 0.5 if (num_unique >= 1 and num_owned >= 2) else 1.0
 
 
+def collapsed_log_joint(data: ARSequences, prior: MNIW, z: Sequence[np.ndarray], features: np.ndarray,
+                        alpha: float, kappa: float, gamma: float, ibp_concentration: float) -> float:
+    """``log p(y, z, F | alpha, kappa, gamma, c)`` (nats, the modelled data's units) of any state sequences
+    ``z`` (per sequence ``(T_i - r,)`` feature ids) with ``(N, K)`` bool ``features`` (each sequence's ``z``
+    within its row), every feature's ``(A, Sigma)`` and every sequence's transition rows integrated out:
+    see :meth:`BPARHMMChain.log_joint`. Lets a segmentation from elsewhere be scored under this model."""
+    stats = stats_by_label(data.targets, data.regressors, np.concatenate(z), features.shape[1])
+    fit = sum(prior.log_marginal_likelihood(st) for st in stats if st.count > 0)
+    states = sum(log_transition_marginal(zi, np.flatnonzero(features[i]), alpha, kappa) for i, zi in enumerate(z))
+    return float(fit + states + log_ibp_prior(features, gamma, ibp_concentration))
+
+
 class BPARHMMChain:
     """State and moves of one BP-AR-HMM Markov chain.
 
@@ -200,10 +212,7 @@ class BPARHMMChain:
         marginal of each feature's steps, ``log p(z_i | f_i)`` (sticky Dirichlet-multinomial, uniform first
         state) of each sequence and the IBP's ``log P([F])``. Unlike :meth:`log_likelihood`, whose sampled
         parameters fit better the more features there are, it pays for every feature and every switch."""
-        stats = stats_by_label(self.data.targets, self.data.regressors, np.concatenate(self.z), self.features.shape[1])
-        data = sum(self.prior.log_marginal_likelihood(st) for st in stats if st.count > 0)
-        states = sum(log_transition_marginal(z, np.flatnonzero(self.features[i]), self.alpha, self.kappa) for i, z in enumerate(self.z))
-        return float(data + states + log_ibp_prior(self.features, self.gamma, self.c))
+        return collapsed_log_joint(self.data, self.prior, self.z, self.features, self.alpha, self.kappa, self.gamma, self.c)
 
     # ---------------------------------------------------------------------------------- sweep
 
