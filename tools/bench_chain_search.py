@@ -69,6 +69,7 @@ def parse_variant(text: str) -> tuple[str, dict]:
 
 
 def segmenter(name: str, seed: int, args: argparse.Namespace, overrides: dict):
+    """``conf/segmenter/<name>.yaml`` at this run's seed, chains and iterations, with ``overrides``."""
     params = {"seed": seed, "num_chains": args.chains, "num_iterations": args.iterations, "n_jobs": args.n_jobs, "progress": False}
     return instantiate(load_plugin_yaml(REPO / "conf" / "segmenter" / f"{name}.yaml"), **{**params, **overrides})
 
@@ -161,6 +162,8 @@ def main() -> None:
     parser.add_argument("--tag", default="")
     args = parser.parse_args()
     variants = {"default": {}, **dict(parse_variant(v) for v in args.variant)}
+    if len(variants) != len(args.variant) + 1:
+        raise SystemExit("--variant: every variant needs its own name, and 'default' is taken (the default config runs anyway)")
     command = " ".join(shlex.quote(a) for a in sys.argv)
     record = {"command": command, "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations},
               "variants": variants, "sets": {}}
