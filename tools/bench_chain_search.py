@@ -37,6 +37,7 @@ import json
 import os
 import shlex
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -54,7 +55,8 @@ from hydra.utils import instantiate  # noqa: E402
 
 from lfud.plugins import load_plugin_yaml  # noqa: E402
 from lfud.plugins.segmenters.bparhmm import collapsed_log_joint  # noqa: E402
-from lfud.plugins.segmenters.chains import model_inputs  # noqa: E402
+from lfud.plugins.segmenters.chains import compact_labels, model_inputs  # noqa: E402
+from lfud.segmentation import Segmentation  # noqa: E402
 
 #: the final-state rules, by the per-chain quantity each maximises
 PICKS = {"log_likelihood": "final_log_likelihoods", "log_joint": "final_log_joints"}
@@ -74,20 +76,20 @@ def segmenter(name: str, seed: int, args: argparse.Namespace, overrides: dict):
     return instantiate(load_plugin_yaml(REPO / "conf" / "segmenter" / f"{name}.yaml"), **{**params, **overrides})
 
 
-def joint_under(model, diagnostics: dict, sequences: list[np.ndarray], labels: list[np.ndarray]) -> float:
-    """``log p(y, z, F)`` of per-sequence ``(T_i,)`` ``labels`` under the BP-AR-HMM ``model`` (the segmenter that
-    produced ``diagnostics``), at the hyperparameters of its chain with the highest final joint; each
-    sequence owns the labels it uses. In the modelled (standardised) data's units."""
+def joint_scorer(model, diagnostics: dict, sequences: list[np.ndarray]) -> Callable[[list[np.ndarray]], float]:
+    """``labels -> log p(y, z, F)``: per-sequence ``(T_i,)`` labels scored under the BP-AR-HMM ``model`` (the
+    segmenter that produced ``diagnostics``), at the hyperparameters of its chain with the highest final joint;
+    each sequence owns the labels it uses. In the modelled (standardised) data's units. The model's inputs and
+    those hyperparameters are prepared once, for every segmentation scored."""
     _, data, prior = model_inputs(sequences, model.settings())
     chain = int(np.argmax(diagnostics["final_log_joints"]))
-    alpha, kappa, gamma, c = (float(diagnostics["hyperparameter_traces"][name][chain, -1]) for name in ("alpha", "kappa", "gamma", "ibp_concentration"))
-    modelled = [np.asarray(lab)[data.order:] for lab in labels]
-    values, flat = np.unique(np.concatenate(modelled), return_inverse=True)
-    z = np.split(flat, np.cumsum([len(m) for m in modelled])[:-1])
-    features = np.zeros((len(z), values.size), dtype=bool)
-    for i, zi in enumerate(z):
-        features[i, np.unique(zi)] = True
-    return collapsed_log_joint(data, prior, z, features, alpha, kappa, gamma, c)
+    hyper = [float(diagnostics["hyperparameter_traces"][name][chain, -1]) for name in ("alpha", "kappa", "gamma", "ibp_concentration")]
+
+    def score(labels: list[np.ndarray]) -> float:
+        z, _ = compact_labels([np.asarray(lab)[data.order:] for lab in labels])
+        return collapsed_log_joint(data, prior, z, Segmentation(z).usage_matrix(), *hyper)
+
+    return score
 
 
 def run_chains_of(panel: PanelSet, seed: int, args: argparse.Namespace, overrides: dict, score_picks_of: list[str] = ()) -> dict:
@@ -101,11 +103,12 @@ def run_chains_of(panel: PanelSet, seed: int, args: argparse.Namespace, override
            "wall_seconds": float(d["wall_seconds"])}
     row["picked_hamming"] = {rule: hamming[int(np.argmax(d[key]))] for rule, key in PICKS.items()}
     if score_picks_of:
-        row["chains_under_default"] = [joint_under(model, d, panel.sequences, lab) for lab in d["chain_final_labels"]]
+        joint_under_default = joint_scorer(model, d, panel.sequences)
+        row["chains_under_default"] = [joint_under_default(lab) for lab in d["chain_final_labels"]]
         row["picks_of"] = {}
         for name in score_picks_of:
             labels = segmenter(name, seed, args, {}).segment(panel.sequences).labels
-            row["picks_of"][name] = {"log_joint_under_default": joint_under(model, d, panel.sequences, labels),
+            row["picks_of"][name] = {"log_joint_under_default": joint_under_default(labels),
                                      "hamming": panel.score(labels)[0], "num_labels": int(np.unique(np.concatenate(labels)).size)}
     return row
 
