@@ -510,6 +510,25 @@ def write_json_atomic(path: Path, payload: dict) -> None:
         tmp.write_text(json.dumps(json_ready(payload), indent=2, sort_keys=True) + "\n")
 
 
+def write_report(stem: Path, markdown: str, record: Any) -> None:
+    """A benchmark's report: ``<stem>.md`` (``markdown``) and ``<stem>.json`` (``record``; numpy values allowed).
+
+    Both texts are made before either file is written, and each file is written atomically, so a record that
+    cannot be written as JSON, or an interrupted run, leaves the earlier report whole. The folder is made if missing."""
+    stem = Path(stem)
+    texts = {".md": markdown.rstrip("\n") + "\n", ".json": json.dumps(record, indent=1, default=_numpy_to_json) + "\n"}
+    for suffix, text in texts.items():
+        with atomic_output(stem.parent / (stem.name + suffix)) as tmp:
+            tmp.write_text(text)
+
+
+def _numpy_to_json(obj: Any) -> Any:
+    """numpy scalars and arrays as Python values (NaN stays NaN, as ``json.dumps`` writes floats); anything else is an error."""
+    if isinstance(obj, (np.ndarray, np.generic)):
+        return obj.tolist()
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
 class StageTimer:
     """Wall time per pipeline stage, in seconds: ``with timer("segment"): ...``."""
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import io
+import json
+import math
 import os
 import tracemalloc
 import zipfile
@@ -11,7 +13,7 @@ import numpy as np
 import pytest
 
 from lfud.errors import InputError
-from lfud.files import MAX_JSON_BYTES, MAX_NPZ_BYTES, NpzArchive, contained_path, read_json, read_npz_arrays
+from lfud.files import MAX_JSON_BYTES, MAX_NPZ_BYTES, NpzArchive, contained_path, read_json, read_npz_arrays, write_report
 
 
 def add_declared_only(path, name: str, shape: tuple[int, ...], dtype: str = "<f8") -> None:
@@ -143,3 +145,15 @@ def test_a_path_read_from_a_file_must_stay_inside_its_folder(tmp_path):
                        ("sub/link.npz", "leads outside .* symbolic link"), ("up/secret.npz", "leads outside"), ("", "non-empty string"), (3, "non-empty string")]:
         with pytest.raises(InputError, match=rf"^meta\.json field 'f'.*{why}"):
             contained_path(base, value, "meta.json field 'f'")
+
+
+def test_a_report_is_written_whole_or_not_at_all(tmp_path):
+    stem = tmp_path / "results" / "bench_v1.5"  # a dot in the name is kept, not taken for a suffix
+    write_report(stem, "| a |\n", {"hamming": np.float64(0.25), "labels": np.arange(3), "count": np.int64(2), "nan": float("nan")})
+    assert (tmp_path / "results" / "bench_v1.5.md").read_text() == "| a |\n"
+    written = json.loads((tmp_path / "results" / "bench_v1.5.json").read_text())
+    assert written["hamming"] == 0.25 and written["labels"] == [0, 1, 2] and written["count"] == 2 and math.isnan(written["nan"])
+    with pytest.raises(TypeError, match="object is not JSON serialisable"):
+        write_report(stem, "new", {"bad": object()})
+    assert (tmp_path / "results" / "bench_v1.5.md").read_text() == "| a |\n"  # the earlier report is untouched
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["bench_v1.5.json", "bench_v1.5.md"]

@@ -33,7 +33,6 @@ Writes ``tools/results/chain_search<tag>.md`` and ``.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shlex
 import sys
@@ -53,6 +52,7 @@ from bench_mocap6 import parse_overrides  # noqa: E402
 from bench_segmentation_panel import METAWORLD_TASKS, PanelSet, build_sets  # noqa: E402
 from hydra.utils import instantiate  # noqa: E402
 
+from lfud.files import write_report  # noqa: E402
 from lfud.plugins import load_plugin_yaml  # noqa: E402
 from lfud.plugins.segmenters.bparhmm import collapsed_log_joint  # noqa: E402
 from lfud.plugins.segmenters.chains import compact_labels, model_inputs  # noqa: E402
@@ -184,9 +184,7 @@ def main() -> None:
         "(the model fixed; only the sampler varies). Joint: each chain's final collapsed log p(y, z, F), in the data's units.", "",
         *summarize(record), "", f"Command: `{command}`"])
     print(text)
-    out = REPO / "tools" / "results" / f"chain_search{args.tag}"
-    out.with_suffix(".md").write_text(text + "\n")
-    out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    write_report(REPO / "tools" / "results" / f"chain_search{args.tag}", text, record)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,10 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from lfud.files import write_report  # noqa: E402
+
 RESULTS = REPO / "tools" / "results"
 
 
@@ -50,8 +54,6 @@ def main(argv: list[str] | None = None) -> int:
     shown = ["lfud-generate", *command[3:]]
     result = {"command": " ".join(shown), "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores (shared)",
               "wall_seconds": wall, "report": report}
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"{args.name}.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     cov = report["coverage"]
     lines = [
         f"# lfud-generate benchmark: whiteboard survey, {report['episodes']} episodes from the 7 embedded demonstrations", "",
@@ -83,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             s = cov["sampler"][obj][axis]
             lines.append(f"| {obj} | {axis} | {s['min']:.3f} .. {s['max']:.3f} | {100 * cov['generated'][obj][axis]['span']:.0f} % | "
                          f"{100 * cov['source'][obj][axis]['span']:.0f} % |")
-    (RESULTS / f"{args.name}.md").write_text("\n".join(lines) + "\n")
+    write_report(RESULTS / args.name, "\n".join(lines), result)
     print("\n".join(lines))
     return 0
 

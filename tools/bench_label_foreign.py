@@ -25,7 +25,6 @@ Writes ``tools/results/label_foreign_benchmark<tag>.md`` and ``.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shlex
 import sys
@@ -46,6 +45,7 @@ sys.path.insert(0, str(REPO / "tests"))  # the dataset writers the tests use
 
 from lerobot_fixtures import compose_learn as compose, metaworld_phase_names, write_metaworld_rollouts, write_whiteboard_joints_only  # noqa: E402
 
+from lfud.files import write_report  # noqa: E402
 from lfud.metrics import ari, hamming_distance, nmi  # noqa: E402
 
 DATASETS = {
@@ -149,8 +149,7 @@ def main() -> None:
     text = "\n".join(lines)
     print(text)
     out = REPO / "tools" / "results" / f"label_foreign_benchmark{args.tag}"
-    out.with_suffix(".md").write_text(text + "\n")
-    out.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
+    write_report(out, text, results)
 
 
 if __name__ == "__main__":

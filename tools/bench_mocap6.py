@@ -38,6 +38,7 @@ sys.path.insert(0, str(REPO))
 
 from hydra.utils import instantiate
 
+from lfud.files import write_report
 from lfud.metrics import ari, hamming_distance, nmi
 from lfud.plugins import load_plugin_yaml
 
@@ -172,8 +173,7 @@ def main() -> None:
     table += [f"Command ({name}): `{entry['command']}`" for name, entry in record["models"].items()]
     text = "\n".join(table)
     print(text)
-    out.with_suffix(".md").write_text(text + "\n")
-    out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    write_report(out, text, record)
 
 
 if __name__ == "__main__":

@@ -44,6 +44,7 @@ import numpy as np  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
+from lfud.files import write_report  # noqa: E402
 from lfud.geometry import quaternion_angle  # noqa: E402
 from lfud.plugins.tasks.whiteboard_survey.sensing import SensorNoise  # noqa: E402
 
@@ -193,10 +194,8 @@ def main(argv: list[str] | None = None) -> dict:
                                   "max_of_medians": 1000 * float(np.max(times[label])),
                                   "frames": len(times[label]), "repeats": args.timing_repeats},
         }
-    args.output_dir.mkdir(parents=True, exist_ok=True)
-    (args.output_dir / f"{args.name}.json").write_text(json.dumps(result, indent=2) + "\n")
     markdown = to_markdown(result)
-    (args.output_dir / f"{args.name}.md").write_text(markdown)
+    write_report(args.output_dir / args.name, markdown, result)
     print(markdown)
     return result
 

@@ -62,6 +62,7 @@ from bench_mocap6 import load_mocap6, parse_overrides, picks_by_rule  # noqa: E4
 from bench_synthetic import VARIANTS  # noqa: E402
 from hydra.utils import instantiate  # noqa: E402
 
+from lfud.files import write_report  # noqa: E402
 from lfud.metrics import hamming_distance, nmi  # noqa: E402
 from lfud.plugins import load_plugin_yaml  # noqa: E402
 from lfud.plugins.segmenters.base import CHAIN_SELECTIONS  # noqa: E402
@@ -359,9 +360,7 @@ def main() -> None:
     ]
     text = "\n".join(lines)
     print(text)
-    out = REPO / "tools" / "results" / f"segmentation_panel{args.tag}"
-    out.with_suffix(".md").write_text(text + "\n")
-    out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    write_report(REPO / "tools" / "results" / f"segmentation_panel{args.tag}", text, record)
 
 
 if __name__ == "__main__":

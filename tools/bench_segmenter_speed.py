@@ -17,7 +17,6 @@ Writes tools/results/segmentation_speed.md/.json.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import resource
@@ -36,6 +35,7 @@ sys.path.insert(0, str(REPO))
 
 from hydra.utils import instantiate
 
+from lfud.files import write_report
 from lfud.plugins import load_plugin_yaml
 
 
@@ -105,8 +105,7 @@ def main() -> None:
         f"Command: `{command}`",
     ])
     print(text)
-    (REPO / "tools" / "results" / "segmentation_speed.md").write_text(text + "\n")
-    (REPO / "tools" / "results" / "segmentation_speed.json").write_text(json.dumps(record, indent=1))
+    write_report(REPO / "tools" / "results" / "segmentation_speed", text, record)
 
 
 if __name__ == "__main__":

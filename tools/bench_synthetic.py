@@ -16,7 +16,6 @@ which bounds what any segmenter can reach on this data. Writes tools/results/seg
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shlex
 import sys
@@ -32,6 +31,7 @@ sys.path.insert(0, str(REPO))
 
 from hydra.utils import instantiate
 
+from lfud.files import write_report
 from lfud.metrics import hamming_distance, optimal_label_mapping
 from lfud.plugins import load_plugin_yaml
 from lfud.plugins.segmenters import ARHMM
@@ -179,8 +179,7 @@ def main() -> None:
     ]
     text = "\n".join(lines)
     print(text)
-    (REPO / "tools" / "results" / "segmentation_synthetic.md").write_text(text + "\n")
-    (REPO / "tools" / "results" / "segmentation_synthetic.json").write_text(json.dumps({"command": command, "per_seed": results}, indent=1))
+    write_report(REPO / "tools" / "results" / "segmentation_synthetic", text, {"command": command, "per_seed": results})
 
 
 if __name__ == "__main__":

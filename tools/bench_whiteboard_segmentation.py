@@ -24,7 +24,6 @@ Prints a markdown table and writes it with a JSON of every number to
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shlex
 import sys
@@ -41,6 +40,7 @@ sys.path.insert(0, str(REPO))
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
+from lfud.files import write_report
 from lfud.metrics import ari, hamming_distance, nmi
 from lfud.plugins import load_plugin_yaml
 
@@ -152,9 +152,8 @@ def main() -> None:
     ]
     text = "\n".join(lines)
     print(text)
-    out = REPO / "tools" / "results" / f"segmentation_whiteboard{args.tag}"
-    out.with_suffix(".md").write_text(text + "\n")
-    out.with_suffix(".json").write_text(json.dumps({"command": command, "overrides": overrides, "per_seed": per_seed}, indent=1))
+    write_report(REPO / "tools" / "results" / f"segmentation_whiteboard{args.tag}", text,
+                 {"command": command, "overrides": overrides, "per_seed": per_seed})
 
 
 if __name__ == "__main__":
