@@ -274,7 +274,10 @@ def test_same_seed_same_result_and_contract():
         np.testing.assert_array_equal(x, y)
     np.testing.assert_array_equal(a.diagnostics["log_likelihood_traces"], b.diagnostics["log_likelihood_traces"])
     assert a.diagnostics["log_likelihood_traces"].shape == (2, 8)
-    assert a.log_likelihood == a.diagnostics["final_log_likelihoods"].max()
+    d = a.diagnostics  # the default rule (min expected Hamming) reports the picked sample's own log-likelihood
+    assert a.log_likelihood == d["log_likelihood_traces"][d["chosen_chain"], d["chosen_sweep"]]
+    by_likelihood = BPARHMM(**kwargs, chain_selection="log_likelihood").segment(data.sequences)
+    assert by_likelihood.log_likelihood == by_likelihood.diagnostics["final_log_likelihoods"].max()
     assert [lab.shape for lab in a.labels] == [s.shape[:1] for s in data.sequences]
     assert set(a.label_set) == set(range(a.num_labels))
     for name in ("alpha", "kappa", "gamma", "sigma_scale", "num_features"):
@@ -314,7 +317,8 @@ def test_hydra_instantiates_the_yaml(name):
     if name == "bparhmm_mocap6":  # bparhmm.yaml except the inverse-Wishart dof (tuned on Mocap6 itself)
         default = OmegaConf.to_container(load_plugin_yaml(CONF / "bparhmm.yaml"))  # and the noise prior
         preset = OmegaConf.to_container(load_plugin_yaml(CONF / f"{name}.yaml"))  # it was tuned with
-        prior_before_the_panel = {"sigma_scale": 1.0, "diagonal_sigma_scale": False, "include_junction_differences": False}
+        prior_before_the_panel = {"sigma_scale": 1.0, "diagonal_sigma_scale": False, "include_junction_differences": False,
+                                  "chain_selection": "log_likelihood"}  # and the chain rule
         # exactly dof_offset and the options of that prior the default has changed since
         changed_since = {k for k, v in prior_before_the_panel.items() if default[k] != v}
         assert {k for k in default if default[k] != preset.get(k)} == {"dof_offset", *changed_since}
@@ -322,6 +326,7 @@ def test_hydra_instantiates_the_yaml(name):
     if name == "bparhmm_niekum2013":
         assert segmenter.include_junction_differences and segmenter.diagonal_sigma_scale
         assert (segmenter.ar_order, segmenter.num_chains, segmenter.sigma_scale) == (1, 10, 2.0)
+        assert segmenter.chain_selection == "log_likelihood"  # Fox's toolbox, as Niekum used it
 
 
 @pytest.mark.slow

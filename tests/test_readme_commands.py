@@ -120,7 +120,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "segmenter.sample_sigma_scale=true": ("test_readme_lfud_learn[segmenter.sample_sigma_scale=true]",),
     "segmenter.junction_pairs=all": ("test_readme_lfud_learn[segmenter.junction_pairs=all]",),
     "segmenter.chain_selection=log_joint": ("test_readme_lfud_learn[segmenter.chain_selection=log_joint]",),
-    "segmenter.chain_selection=min_expected_hamming": ("test_readme_lfud_learn[segmenter.chain_selection=min_expected_hamming]",),
+    "segmenter.chain_selection=log_likelihood": ("test_readme_lfud_learn[segmenter.chain_selection=log_likelihood]",),
     ".venv/bin/python tools/bench_segmentation_panel.py --seeds 4 --chains 4 --iterations 500 --tag _joint_4seeds": (
         "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
         "test_segmentation_panel_tool.py::test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains"),
@@ -165,7 +165,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     ".venv/bin/python tools/bench_whiteboard_segmentation.py --seeds 50 --tag _50seeds_fullcov": ("test_readme_tool_help[bench_whiteboard_segmentation.py]",),
     ".venv/bin/python tools/bench_chain_search.py --seeds 2 --chains 4 --iterations 500 --metaworld-tasks hammer-v3 box-close-v3 stick-push-v3 --score-picks-of bparhmm_niekum2013 arhmm --variant uniquez:unique_z_moves=true": (
         "test_readme_tool_help[bench_chain_search.py]", "test_chain_search_tool.py::test_a_tiny_run_keeps_every_chain_and_picks_by_each_rule"),
-    ".venv/bin/python tools/bench_segmentation_panel.py --seeds 2 --chains 10 --iterations 500 --reuse tools/results/segmentation_panel_deciding_10chains.json tools/results/segmentation_panel_rest_10chains_2seeds.json --tag _10chains_2seeds": (
+    ".venv/bin/python tools/bench_segmentation_panel.py --seeds 4 --chains 10 --iterations 500 --reuse tools/results/segmentation_panel_deciding_10chains.json tools/results/segmentation_panel_rest_10chains_4seeds.json --tag _10chains_4seeds": (
         "test_readme_tool_help[bench_segmentation_panel.py]",),
     ".venv/bin/python tools/bench_synthetic.py --seeds 2 --chains 2 --iterations 300": ("test_readme_tool_help[bench_synthetic.py]",),
     ".venv/bin/python tools/bench_segmenter_speed.py": ("test_readme_tool_help[bench_segmenter_speed.py]",),
@@ -350,8 +350,8 @@ LEARN_CASES = {
     "segmenter.sample_sigma_scale=true": (["segmenter.sample_sigma_scale=true"], lambda learn: learn["segmenter"]["sample_sigma_scale"] is True),
     "segmenter.junction_pairs=all": (["segmenter.junction_pairs=all"], lambda learn: learn["segmenter"]["junction_pairs"] == "all"),
     "segmenter.chain_selection=log_joint": (["segmenter.chain_selection=log_joint"], lambda learn: learn["segmenter"]["chain_selection"] == "log_joint"),
-    "segmenter.chain_selection=min_expected_hamming": (["segmenter.chain_selection=min_expected_hamming"],
-                                                       lambda learn: learn["segmenter"]["chain_selection"] == "min_expected_hamming"),
+    "segmenter.chain_selection=log_likelihood": (["segmenter.chain_selection=log_likelihood"],
+                                                 lambda learn: learn["segmenter"]["chain_selection"] == "log_likelihood"),
 }
 
 

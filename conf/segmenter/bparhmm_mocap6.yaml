@@ -22,3 +22,5 @@ dof_offset: 6.0
 # (the full covariance, as the constructor's default)
 sigma_scale: 1.0
 include_junction_differences: false
+# the chain rule of the default before the panel chose min_expected_hamming
+chain_selection: log_likelihood

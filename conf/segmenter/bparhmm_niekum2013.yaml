@@ -1,8 +1,7 @@
 # Niekum (2013) settings for Fox's BP-AR-HMM (reference/bparhmm.md §3). Every option of the
 # constructor (lfud.plugins.segmenters.bparhmm.BPARHMM) at its default, then what Niekum does
 # differently. Kept at the constructor's defaults because his are the same: AR(1), dof = d + 2,
-# alpha = 1, c = 1, 2 initial blocks per sequence, 10 chains, the chain with the highest final
-# log-likelihood kept (chain_selection: log_likelihood).
+# alpha = 1, c = 1, 2 initial blocks per sequence, 10 chains.
 defaults:
   - /constructor/segmenter/bparhmm_niekum2013@_here_
   - _self_
@@ -12,6 +11,7 @@ seed: ${seed}               # the run's seed (seed=N); segmenter.seed=N seeds th
 n_jobs: 2                   # the app runs two chains at a time (the constructor: 1, in-process)
 progress: true              # the app shows a progress bar per chain (the constructor: none)
 num_iterations: 500         # his 500 sweeps per chain
+chain_selection: log_likelihood  # the chain with the highest final log-likelihood kept, as Fox's toolbox does
 # his hyperpriors ("Don't ever change these") and initial values
 kappa: 100.0
 gamma: 0.1

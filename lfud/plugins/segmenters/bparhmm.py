@@ -618,12 +618,16 @@ class BPARHMM(SegmenterBase):
     full covariance (Niekum keeps its diagonal only, ``diagonal_sigma_scale``: at 4 seeds per set
     the diagonal's worst set was 1.50 times the best of ``arhmm`` and Niekum's preset, the full
     covariance's 1.30, the whiteboard sets 4 against 7-8 labels for 8 phases; on the whiteboard alone
-    ``sigma_scale = 1`` had been best of {0.5, 1, 2, 4}). ``split_merge_selection``, ``anneal*`` and ``unique_z_moves`` are kept for the
+    ``sigma_scale = 1`` had been best of {0.5, 1, 2, 4}). Last the chain rule, on the panel at the apps' 10
+    chains and 4 seeds per set: ``chain_selection = "min_expected_hamming"`` (worst set 1.09 times the best
+    other, at or below it on 14 of 18 sets; the likelihood rule 1.58, 9 of 18; validation replay 120 / 120 on
+    the whiteboard and 314 / 320 on four MetaWorld tasks against the likelihood rule's 120 / 120 and
+    312 / 320). ``split_merge_selection``, ``anneal*`` and ``unique_z_moves`` are kept for the
     benchmarks (``tools/bench_mocap6.py --set``) and stay off: none gained there.
 
     Args:
         seed: root seed; chain ``c`` uses child ``c`` of ``numpy.random.SeedSequence(seed)``.
-        num_chains: independent chains; the one with the highest final log-likelihood is returned.
+        num_chains: independent chains; one state sequence of theirs is returned (``chain_selection``).
         num_iterations: sweeps per chain.
         ar_order: VAR order ``r``; the first ``r`` steps of each sequence get the label of step ``r``.
         n_jobs: chains run in this many worker processes (:func:`lfud.workers.run_in_workers`; 1: in-process).
@@ -703,11 +707,11 @@ class BPARHMM(SegmenterBase):
         chain_selection: how one state sequence is picked from the chains (:func:`~lfud.plugins.segmenters.chains.select_chain`):
             ``"log_likelihood"`` (the final state of the chain with the highest final log-likelihood;
             Fox, Niekum), ``"log_joint"`` (the final state of the chain with the highest collapsed joint
-            log-probability ``log p(y, z, F)``, :meth:`BPARHMMChain.log_joint`; Hughes' ``logPr.all``; on the
-            segmentation panel its worst set was worse than the likelihood rule's, so it is not the default) or
-            ``"min_expected_hamming"`` (Hughes: of the samples kept after
+            log-probability ``log p(y, z, F)``, :meth:`BPARHMMChain.log_joint`; Hughes' ``logPr.all``) or
+            ``"min_expected_hamming"`` (the default; Hughes: of the samples kept after
             ``selection_burn_in`` (a fraction of ``num_iterations``), ``selection_samples_per_chain``
-            per chain, the one with the smallest mean Hamming distance to all the others).
+            per chain, the one with the smallest mean Hamming distance to all the others: the
+            minimum-risk estimate under Hamming loss, which uses no label, only the chains' agreement).
 
     ``segment`` returns a :class:`Segmentation` whose ``log_likelihood`` is the chosen sample's
     ``sum_i log p(y_i | f_i, pi_i, theta)``, a density of the data in its own units (of the kept
@@ -785,7 +789,7 @@ class BPARHMM(SegmenterBase):
         anneal_start: int = 50,
         anneal_end: int = 500,
         unique_z_moves: bool = False,
-        chain_selection: str = "log_likelihood",
+        chain_selection: str = "min_expected_hamming",
         selection_burn_in: float = 0.5,
         selection_samples_per_chain: int = 10,
     ) -> None:
