@@ -94,8 +94,9 @@ def main() -> None:
     overrides = parse_overrides(args.set)
     command = " ".join(shlex.quote(a) for a in sys.argv)
     rows, record = [], {"command": command, "models": {}}
-    if args.keep and out.with_suffix(".json").exists():
-        old = json.loads(out.with_suffix(".json").read_text())
+    earlier = out.parent / f"{out.name}.json"  # the name write_report gives it (a dot in --tag stays)
+    if args.keep and earlier.exists():
+        old = json.loads(earlier.read_text())
         for name, entry in old["models"].items():
             if name not in args.models:
                 entry.setdefault("command", old.get("command", ""))
