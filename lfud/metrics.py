@@ -7,6 +7,7 @@ compared over **all sequences jointly** (a label must keep one meaning across se
 * :func:`hamming_distance` / :func:`optimal_label_mapping`: fraction of steps wrong after the optimal
   one-to-one matching of estimated to true labels (Hungarian algorithm on the joint count table;
   estimated labels left unmatched count as errors). Fox/Hughes' ``calcHammingDistance``.
+  :func:`pairwise_hamming_distances`: the same distance between every pair of many labellings.
 * :func:`nmi` (arithmetic-mean normalisation, sklearn's default) and :func:`ari`: permutation-free.
 * :func:`changepoint_scores`: precision / recall / F1 of label-change positions within a tolerance.
 """
@@ -71,6 +72,33 @@ def hamming_distance(true_labels: Sequence[np.ndarray], est_labels: Sequence[np.
     counts, _, _ = contingency_table(true_labels, est_labels)
     rows, cols = linear_sum_assignment(-counts)
     return float(1.0 - counts[rows, cols].sum() / counts.sum())
+
+
+def pairwise_hamming_distances(labellings: Sequence[np.ndarray]) -> np.ndarray:
+    """:func:`hamming_distance` between every pair of ``n`` labellings of the same steps.
+
+    Args:
+        labellings: ``n`` integer arrays ``(T,)`` (each one labelling of all sequences, concatenated).
+
+    Returns:
+        ``(n, n)`` symmetric, zero diagonal. Each labelling's values are compacted once and each pair's count
+        table is one ``bincount``, so ``n`` samples of many steps cost ``n^2 / 2`` passes over ``T`` and
+        small assignment problems, not ``np.unique`` per pair.
+    """
+    flat = [np.asarray(z) for z in labellings]
+    if any(z.ndim != 1 or z.shape != flat[0].shape for z in flat):
+        raise ValueError(f"labellings must be 1-D and equally long, got shapes {sorted({z.shape for z in flat})}")
+    compacted = [np.unique(z, return_inverse=True) for z in flat]
+    codes = [inverse.astype(np.int64) for _, inverse in compacted]
+    sizes = [values.size for values, _ in compacted]
+    n = len(flat)
+    distance = np.zeros((n, n))
+    for a in range(n):
+        for b in range(a + 1, n):
+            counts = np.bincount(codes[a] * sizes[b] + codes[b], minlength=sizes[a] * sizes[b]).reshape(sizes[a], sizes[b])
+            rows, cols = linear_sum_assignment(-counts)
+            distance[a, b] = distance[b, a] = 1.0 - counts[rows, cols].sum() / flat[a].size
+    return distance
 
 
 def relabel_to_truth(true_labels: Sequence[np.ndarray], est_labels: Sequence[np.ndarray], unmatched: int = -1) -> list[np.ndarray]:

@@ -10,6 +10,7 @@ from lfud.metrics import (
     hamming_distance,
     nmi,
     optimal_label_mapping,
+    pairwise_hamming_distances,
     relabel_to_truth,
 )
 
@@ -30,6 +31,21 @@ def test_hamming_matches_labels_jointly_across_sequences():
     swapped = [np.array([7, 7, 3, 3]), np.array([3, 3, 7, 7])]  # perfect per sequence, not jointly
     assert hamming_distance(truth, consistent) == 0.0
     assert hamming_distance(truth, swapped) == pytest.approx(0.5)
+
+
+def test_pairwise_hamming_equals_hamming_distance_on_every_pair():
+    rng = np.random.default_rng(0)
+    # label values far apart and negative, different label counts, one labelling a relabelled copy of another
+    labellings = [rng.integers(0, k, 300) * 1000 - 7 for k in (1, 2, 5, 9)] + [rng.integers(0, 4, 300)]
+    labellings.append(3 - labellings[-1] * 11)
+    distance = pairwise_hamming_distances(labellings)
+    assert distance.shape == (6, 6) and np.array_equal(distance, distance.T) and np.all(np.diag(distance) == 0)
+    for a in range(6):
+        for b in range(6):
+            assert distance[a, b] == pytest.approx(hamming_distance([labellings[a]], [labellings[b]]), abs=1e-12)
+    assert distance[4, 5] == 0.0
+    with pytest.raises(ValueError, match="equally long"):
+        pairwise_hamming_distances([np.zeros(3, int), np.zeros(4, int)])
 
 
 def test_nmi_and_ari_match_sklearn():

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from lfud.errors import check_rules
-from lfud.metrics import hamming_distance
+from lfud.metrics import pairwise_hamming_distances
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
     first_difference_covariance,
@@ -411,11 +411,7 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
     pool = [(c, sweep, labels) for c, r in enumerate(results) for sweep, labels in r.samples]
     if not pool:
         raise ValueError("min_expected_hamming needs kept samples: run the chains with keep_sweeps")
-    flat = [np.concatenate(labels) for _, _, labels in pool]
-    distance = np.zeros((len(pool), len(pool)))
-    for a in range(len(pool)):
-        for b in range(a + 1, len(pool)):
-            distance[a, b] = distance[b, a] = hamming_distance([flat[a]], [flat[b]])
+    distance = pairwise_hamming_distances([np.concatenate(labels) for _, _, labels in pool])
     expected = distance.sum(axis=1) / max(len(pool) - 1, 1)
     best = int(np.argmin(expected))
     c, sweep, labels = pool[best]
