@@ -1,0 +1,223 @@
+"""How the min-expected-Hamming pick depends on its pool, and an aligned-majority estimate, on panel sets.
+
+The segmenters return one labelling from their chains' kept samples (``chain_selection: min_expected_hamming``:
+the medoid, the kept sample with the smallest mean Hamming distance to the others). This screen asks whether
+the choice of samples (``selection_burn_in``, ``selection_samples_per_chain``) or the estimator matters:
+
+* ``medoid B/S``: the medoid of ``S`` samples per chain after the first ``B`` fraction of the sweeps, as the
+  segmenters pick (``medoid 0.5/10`` is the default and reproduces the panel's min-expected-Hamming rows);
+* ``majority B/S``: the per-step majority label over the same pool, every sample's labels first matched
+  one-to-one to the medoid's (the Hungarian matching of the Hamming distance; steps of a sample's unmatched
+  labels do not vote), then matched again to the majority until it stops changing (Stephens-style
+  relabelling). It is not one of the samples and can have a lower mean Hamming distance to the pool than
+  any of them: a closer approach to the minimum-risk estimate under Hamming loss. No label is used.
+
+Per panel set (:mod:`bench_segmentation_panel`'s sets and scoring), config and seed, the chains run once with
+every sweep's labels kept from ``--first-kept`` on (cached as ``.npz`` under ``--cache``), and every variant
+picks from them. The summary has each variant's median Hamming over seeds against the truth, its median
+posterior risk (mean Hamming distance to its pool) and, per variant, the first config's worst and median
+ratio to the best other config under the same variant.
+
+    .venv/bin/python tools/bench_pick_rules.py [--sets ...] [--models bparhmm arhmm bparhmm_niekum2013]
+        [--seeds 4] [--chains 10] [--iterations 500] [--tag NAME]
+
+Writes ``tools/results/pick_rules<tag>.md`` and ``.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "tools"))
+
+import bench_segmentation_panel as panel_tool  # noqa: E402
+from hydra.utils import instantiate  # noqa: E402
+
+from lfud.files import write_report  # noqa: E402
+from lfud.metrics import hamming_distance, pairwise_hamming_distances  # noqa: E402
+from lfud.plugins import load_plugin_yaml  # noqa: E402
+from lfud.plugins.segmenters import arhmm, bparhmm  # noqa: E402
+from lfud.plugins.segmenters.chains import kept_sweeps, select_chain  # noqa: E402
+
+#: variant -> (estimator, burn-in fraction, samples per chain)
+VARIANTS = {
+    "medoid 0.5/10": ("medoid", 0.5, 10),
+    "medoid 0.5/25": ("medoid", 0.5, 25),
+    "medoid 0.25/10": ("medoid", 0.25, 10),
+    "medoid 0.75/10": ("medoid", 0.75, 10),
+    "majority 0.5/10": ("majority", 0.5, 10),
+    "majority 0.5/25": ("majority", 0.5, 25),
+}
+
+
+def compact(labels: np.ndarray) -> np.ndarray:
+    """``(T,)`` labels -> ``0..K-1``."""
+    return np.unique(labels, return_inverse=True)[1].astype(np.int64)
+
+
+def match_to(reference: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """``labels`` renamed to ``reference``'s labels (both compacted ``(T,)``) by the one-to-one matching with the most
+    agreeing steps; steps of labels left unmatched get -1."""
+    k_ref, k = reference.max() + 1, labels.max() + 1
+    counts = np.bincount(labels * k_ref + reference, minlength=k * k_ref).reshape(k, k_ref)
+    rows, cols = linear_sum_assignment(-counts)
+    rename = np.full(k, -1)
+    rename[rows] = cols
+    return rename[labels]
+
+
+def aligned_majority(pool: list[np.ndarray], reference: np.ndarray, max_rounds: int = 20) -> np.ndarray:
+    """Per-step majority over ``pool`` (compacted ``(T,)`` labellings), each matched to the current estimate
+    (:func:`match_to`), starting from ``reference``; repeated until the estimate stops changing."""
+    estimate = reference
+    for _ in range(max_rounds):
+        k = estimate.max() + 1
+        votes = np.zeros((k, estimate.size), dtype=np.int64)
+        for labels in pool:
+            matched = match_to(estimate, labels)
+            steps = np.nonzero(matched >= 0)[0]
+            votes[matched[steps], steps] += 1
+        new = compact(votes.argmax(axis=0))
+        if np.array_equal(new, estimate):
+            break
+        estimate = new
+    return estimate
+
+
+@contextlib.contextmanager
+def capturing_chains(store: dict):
+    """The segmenters hand their chains' results (with the kept samples) to ``select_chain``; keep them in
+    ``store["results"]`` and pick by the cheap log-likelihood rule (this tool picks itself)."""
+
+    def capture(results, rule):
+        store["results"] = results
+        return select_chain(results, "log_likelihood")
+
+    saved = bparhmm.select_chain, arhmm.select_chain
+    bparhmm.select_chain = arhmm.select_chain = capture
+    try:
+        yield
+    finally:
+        bparhmm.select_chain, arhmm.select_chain = saved
+
+
+def chain_samples(panel, name: str, seed: int, args: argparse.Namespace) -> dict:
+    """Every sweep's labels from ``args.first_kept`` on, of every chain of config ``name`` with ``seed``: ``labels``
+    ``(chains, sweeps, sum_i (T_i - r))`` int16, ``sweeps``, ``order`` (cached)."""
+    path = args.cache / f"{name}_c{args.chains}_i{args.iterations}_f{args.first_kept}" / f"{panel.name.replace('/', '__')}_n{sum(map(len, panel.sequences))}_s{seed}.npz"
+    if path.exists():
+        with np.load(path) as saved:
+            return {k: saved[k] for k in saved.files}
+    cfg = load_plugin_yaml(REPO / "conf" / "segmenter" / f"{name}.yaml")
+    store: dict = {}
+    segmenter = instantiate(cfg, seed=seed, num_chains=args.chains, num_iterations=args.iterations, n_jobs=args.n_jobs, progress=False,
+                            chain_selection="min_expected_hamming", selection_burn_in=args.first_kept / args.iterations,
+                            selection_samples_per_chain=args.iterations - args.first_kept)
+    with capturing_chains(store):
+        segmenter.segment(panel.sequences)
+    order = int(segmenter.ar_order)
+    results = store["results"]
+    out = {"labels": np.stack([np.stack([np.concatenate(z) for _, z in r.samples]) for r in results]).astype(np.int16),
+           "sweeps": np.array([s for s, _ in results[0].samples]), "order": np.array(order)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_suffix(".partial.npz")
+    np.savez_compressed(temporary, **out)
+    temporary.replace(path)
+    return out
+
+
+def scored(panel, modelled: np.ndarray, order: int) -> list[np.ndarray]:
+    """Concatenated modelled-step labels -> the set's per-sequence labels at its scoring rate (as the panel scores)."""
+    steps = np.cumsum([0] + [len(y) - order for y in panel.sequences])
+    full = [np.concatenate([np.full(order, modelled[a]), modelled[a:b]]) for a, b in zip(steps[:-1], steps[1:])]
+    return [panel.to_scored(z, i)[panel.drop_first:] for i, z in enumerate(full)]
+
+
+def pick_scores(panel, samples: dict, iterations: int) -> dict:
+    """Every variant's (Hamming to the truth, mean Hamming to its pool, number of labels) from one seed's chains."""
+    sweeps, order = list(samples["sweeps"]), int(samples["order"])
+    truth = [z[panel.drop_first:] for z in panel.truth]
+    out = {}
+    for variant, (estimator, burn_in, per_chain) in VARIANTS.items():
+        rows = [sweeps.index(s) for s in kept_sweeps("min_expected_hamming", iterations, burn_in, per_chain)]
+        pool = [compact(chain[r].astype(np.int64)) for chain in samples["labels"] for r in rows]
+        distance = pairwise_hamming_distances(pool)
+        medoid = pool[int(np.argmin(distance.sum(axis=1)))]
+        estimate = medoid if estimator == "medoid" else aligned_majority(pool, medoid)
+        risk = float(np.mean([hamming_distance([estimate], [z]) for z in pool]))
+        out[variant] = {"hamming": hamming_distance(truth, scored(panel, estimate, order)), "risk": risk, "num_labels": int(estimate.max() + 1)}
+    return out
+
+
+def summarize(record: dict, models: list[str]) -> list[str]:
+    median = {(s, m, v, key): float(np.median([row[v][key] for row in rows]))
+              for s, entry in record["sets"].items() for m, rows in entry.items() for v in VARIANTS for key in ("hamming", "risk")}
+    lines = ["| set | " + " | ".join(f"{m}: Hamming (risk)" for m in models) + " |", "|---|" + "---|" * len(models)]
+    for s in record["sets"]:
+        cells = [" / ".join(f"{median[s, m, v, 'hamming']:.3f} ({median[s, m, v, 'risk']:.3f})" for v in VARIANTS) for m in models]
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    lines += ["", "Cells: " + " / ".join(VARIANTS) + "; median over seeds of the Hamming distance to the truth (of the mean distance to the pool).", ""]
+    if len(models) > 1:
+        lines += [f"| variant | {models[0]}: worst ratio to the best other (set) | median ratio | sets at or below |", "|---|---|---|---|"]
+        for v in VARIANTS:
+            ratios = {s: median[s, models[0], v, "hamming"] / min(median[s, m, v, "hamming"] for m in models[1:]) for s in record["sets"]}
+            worst = max(ratios, key=ratios.get)
+            lines.append(f"| {v} | {ratios[worst]:.2f} ({worst}) | {np.median(list(ratios.values())):.2f} | "
+                         f"{sum(r <= 1.0 for r in ratios.values())} of {len(ratios)} |")
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sets", nargs="+", default=["mocap6", "synthar", "feat_creation", "whiteboard", "whiteboard_reseeded", "metaworld", "metaworld_raw"])
+    parser.add_argument("--models", nargs="+", default=["bparhmm", "arhmm", "bparhmm_niekum2013"])
+    parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--chains", type=int, default=10)
+    parser.add_argument("--iterations", type=int, default=500)
+    parser.add_argument("--first-kept", type=int, default=None, help="first sweep whose labels are kept (default: a quarter of --iterations)")
+    parser.add_argument("--n-jobs", type=int, default=2)
+    parser.add_argument("--mocap6", type=Path, default=REPO / ".." / "shared" / "benchmarks" / "mocap6")
+    parser.add_argument("--whiteboard-seeds", nargs="+", type=int, default=[1, 2])
+    parser.add_argument("--metaworld-tasks", nargs="+", default=list(panel_tool.METAWORLD_TASKS))
+    parser.add_argument("--metaworld-demos", type=int, default=5)
+    parser.add_argument("--cache", type=Path, default=Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lfud" / "segmentation_panel")
+    parser.add_argument("--tag", default="")
+    args = parser.parse_args()
+    args.first_kept = args.iterations // 4 if args.first_kept is None else args.first_kept
+    if not 0 <= args.first_kept <= args.iterations // 4:
+        parser.error(f"--first-kept must be in [0, {args.iterations // 4}] (the variants keep from a quarter of the sweeps on)")
+    command = " ".join(shlex.quote(a) for a in sys.argv)
+    record = {"command": command, "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}, "sets": {}}
+    args.cache = args.cache / "pick_rules"
+    for panel in panel_tool.build_sets(args):
+        entry = record["sets"][panel.name] = {}
+        for name in args.models:
+            entry[name] = []
+            for seed in range(args.seeds):
+                start = time.perf_counter()
+                row = pick_scores(panel, chain_samples(panel, name, seed, args), args.iterations)
+                entry[name].append(row)
+                print(f"{panel.name} {name} seed {seed}: " + ", ".join(f"{v} {r['hamming']:.3f}" for v, r in row.items())
+                      + f" ({time.perf_counter() - start:.0f} s)", flush=True)
+    text = "\n".join([f"Pick rules from the same chains: {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations per set and config.",
+                      "", *summarize(record, args.models), "", f"Command: `{command}`"])
+    print(text)
+    write_report(REPO / "tools" / "results" / f"pick_rules{args.tag}", text, record)
+
+
+if __name__ == "__main__":
+    main()
