@@ -3,8 +3,11 @@
 These must be set before mujoco / lerobot / numpy are first imported, hence at the top.
 """
 
+import importlib.util
 import os
+import sys
 import tempfile
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ["HF_HUB_OFFLINE"] = "1"
@@ -12,3 +15,22 @@ os.environ.setdefault("HF_LEROBOT_HOME", tempfile.mkdtemp(prefix="lfud-hf-home-"
 os.environ.setdefault("RERUN", "off")
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def load_tool():
+    """``load_tool("bench_x")``: ``tools/bench_x.py`` imported as a module, registered in ``sys.modules`` (its
+    dataclasses look their module up there)."""
+
+    def load(name: str):
+        if name not in sys.modules:
+            spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "tools" / f"{name}.py")
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
+            spec.loader.exec_module(module)
+        return sys.modules[name]
+
+    return load

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -15,16 +14,8 @@ REPO = Path(__file__).resolve().parents[1]
 TOOL = REPO / "tools" / "bench_chain_search.py"
 
 
-def _load():
-    spec = importlib.util.spec_from_file_location("bench_chain_search", TOOL)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_variant_parsing_and_its_error():
-    tool = _load()
+def test_variant_parsing_and_its_error(load_tool):
+    tool = load_tool("bench_chain_search")
     assert tool.parse_variant("sm:split_merge=False,split_merge_trials=3") == ("sm", {"split_merge": False, "split_merge_trials": 3})
     with pytest.raises(SystemExit, match="NAME:key=value"):
         tool.parse_variant("split_merge=False")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -17,16 +16,8 @@ REPO = Path(__file__).resolve().parents[1]
 TOOL = REPO / "tools" / "bench_pick_rules.py"
 
 
-def _load():
-    spec = importlib.util.spec_from_file_location("bench_pick_rules", TOOL)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_aligned_majority_is_no_sample_and_is_closer_to_the_pool_than_each():
-    tool = _load()
+def test_the_aligned_majority_is_no_sample_and_is_closer_to_the_pool_than_each(load_tool):
+    tool = load_tool("bench_pick_rules")
     consensus = np.array([0, 0, 0, 1, 1, 1])
     # each sample differs from it at one step, and two of them use other label names
     pool = [np.array([1, 0, 0, 1, 1, 1]), np.array([7, 7, 3, 3, 3, 3]), np.array([4, 4, 4, 2, 4, 2])]
@@ -39,7 +30,7 @@ def test_the_aligned_majority_is_no_sample_and_is_closer_to_the_pool_than_each()
     assert np.array_equal(tool.match_to(np.array([0, 0, 1, 1, 1]), np.array([0, 0, 1, 1, 2])), np.array([0, 0, 1, 1, -1]))
 
 
-def test_a_tiny_run_reproduces_the_segmenters_own_pick(tmp_path):
+def test_a_tiny_run_reproduces_the_segmenters_own_pick(tmp_path, load_tool):
     """Hughes' synthetic set, 2 chains x 8 sweeps, the default alone: its 'medoid 0.5/10' is BPARHMM.segment's pick."""
     tag = f"_pytest_{tmp_path.name}"
     out = REPO / "tools" / "results" / f"pick_rules{tag}"
@@ -58,9 +49,8 @@ def test_a_tiny_run_reproduces_the_segmenters_own_pick(tmp_path):
         for suffix in (".json", ".md"):
             out.with_suffix(suffix).unlink(missing_ok=True)
     (row,) = record["sets"]["synthar"]["bparhmm"]
-    assert set(row) == set(_load().VARIANTS)
-    sys.path.insert(0, str(REPO / "tools"))
-    import bench_segmentation_panel as panel_tool
+    assert set(row) == set(load_tool("bench_pick_rules").VARIANTS)
+    panel_tool = load_tool("bench_segmentation_panel")
     from hydra.utils import instantiate
 
     from lfud.plugins import load_plugin_yaml

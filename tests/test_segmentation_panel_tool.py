@@ -2,23 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import pytest
 
-TOOL = Path(__file__).resolve().parents[1] / "tools" / "bench_segmentation_panel.py"
 
 
 @pytest.fixture(scope="module")
-def panel():
-    spec = importlib.util.spec_from_file_location("bench_segmentation_panel", TOOL)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
+def panel(load_tool):
+    return load_tool("bench_segmentation_panel")
 
 
 def _row(seed: int, ll: float, meh: float, labels: int = 4, joint: float | None = None) -> dict:
