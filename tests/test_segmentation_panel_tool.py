@@ -7,7 +7,6 @@ import json
 import pytest
 
 
-
 @pytest.fixture(scope="module")
 def panel(load_tool):
     return load_tool("bench_segmentation_panel")
