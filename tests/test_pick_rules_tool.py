@@ -30,6 +30,20 @@ def test_the_aligned_majority_is_no_sample_and_is_closer_to_the_pool_than_each(l
     assert np.array_equal(tool.match_to(np.array([0, 0, 1, 1, 1]), np.array([0, 0, 1, 1, 2])), np.array([0, 0, 1, 1, -1]))
 
 
+def test_the_aligned_majority_never_raises_the_risk_of_the_medoid_it_starts_from(load_tool):
+    """Matched to the medoid, each sample disagrees with it at exactly their Hamming distance; the majority
+    disagrees with the matched samples at no more steps, and matching again only lowers it."""
+    tool = load_tool("bench_pick_rules")
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        base = np.repeat(rng.integers(0, 5, 12), 5)
+        pool = [tool.compact(np.where(rng.random(base.size) < 0.3, rng.integers(0, 7, base.size), base) * rng.integers(1, 4)) for _ in range(9)]
+        risk = lambda z: np.mean([hamming_distance([z], [other]) for other in pool])  # noqa: E731
+        medoid = pool[int(np.argmin([risk(z) for z in pool]))]
+        majority = tool.aligned_majority(pool, medoid)
+        assert risk(majority) <= risk(medoid) + 1e-12 and majority.max() <= medoid.max()
+
+
 def test_a_tiny_run_reproduces_the_segmenters_own_pick(tmp_path, load_tool):
     """Hughes' synthetic set, 2 chains x 8 sweeps, the default alone: its 'medoid 0.5/10' is BPARHMM.segment's pick."""
     tag = f"_pytest_{tmp_path.name}"

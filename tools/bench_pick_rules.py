@@ -9,8 +9,10 @@ the choice of samples (``selection_burn_in``, ``selection_samples_per_chain``) o
 * ``majority B/S``: the per-step majority label over the same pool, every sample's labels first matched
   one-to-one to the medoid's (the Hungarian matching of the Hamming distance; steps of a sample's unmatched
   labels do not vote), then matched again to the majority until it stops changing (Stephens-style
-  relabelling). It is not one of the samples and can have a lower mean Hamming distance to the pool than
-  any of them: a closer approach to the minimum-risk estimate under Hamming loss. No label is used.
+  relabelling). It need not be one of the samples, and its mean Hamming distance to the pool is never above
+  the medoid's (matched to the medoid, each sample disagrees with it at exactly their Hamming distance; the
+  vote and each new matching can only lower the count): a closer approach to the minimum-risk estimate under
+  Hamming loss. No label is used.
 
 Per panel set (:mod:`bench_segmentation_panel`'s sets and scoring), config and seed, the chains run once with
 every sweep's labels kept from ``--first-kept`` on (cached as ``.npz`` under ``--cache``), and every variant
