@@ -124,6 +124,8 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     ".venv/bin/python tools/bench_segmentation_panel.py --seeds 4 --chains 4 --iterations 500 --tag _joint_4seeds": (
         "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
         "test_segmentation_panel_tool.py::test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains"),
+    ".venv/bin/python tools/bench_pick_rules.py --sets mocap6 metaworld metaworld_raw --metaworld-tasks hammer-v3 box-close-v3 stick-push-v3 --tag _deciding": (
+        "test_readme_commands.py::test_readme_tool_help[bench_pick_rules.py]", "test_pick_rules_tool.py::test_a_tiny_run_reproduces_the_segmenters_own_pick"),
     "segmenter.standardize=false": ("test_segmenter_units.py::test_the_readme_override_turns_standardisation_off",),
     "segmenter.anneal=linear": ("test_plugins.py::test_a_constructor_option_a_yaml_leaves_out_is_overridden_without_a_plus",),
     "lfud-learn": ("test_readme_lfud_learn[segmenter=bparhmm_mocap6]", "test_readme_conversion_tools_chain"),
@@ -574,7 +576,7 @@ def test_readme_python_segmenter_without_hydra():
     assert [len(labels) for labels in segmentation.labels] == [40, 40]
 
 
-HELP_TOOLS = ["bench_generate.py", "bench_segmentation_panel.py", "bench_chain_search.py", "bench_label_foreign.py", "bench_mocap6.py", "bench_whiteboard_segmentation.py", "bench_synthetic.py", "bench_segmenter_speed.py", "bench_simulation.py"]
+HELP_TOOLS = ["bench_generate.py", "bench_pick_rules.py", "bench_segmentation_panel.py", "bench_chain_search.py", "bench_label_foreign.py", "bench_mocap6.py", "bench_whiteboard_segmentation.py", "bench_synthetic.py", "bench_segmenter_speed.py", "bench_simulation.py"]
 
 
 @pytest.mark.parametrize("script", HELP_TOOLS)
