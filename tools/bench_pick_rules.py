@@ -185,7 +185,8 @@ def summarize(record: dict, models: list[str]) -> list[str]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--sets", nargs="+", default=["mocap6", "synthar", "feat_creation", "whiteboard", "whiteboard_reseeded", "metaworld", "metaworld_raw"])
+    all_sets = ["mocap6", "synthar", "feat_creation", "whiteboard", "whiteboard_reseeded", "metaworld", "metaworld_raw"]
+    parser.add_argument("--sets", nargs="+", choices=all_sets, default=all_sets)
     parser.add_argument("--models", nargs="+", default=["bparhmm", "arhmm", "bparhmm_niekum2013"])
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--chains", type=int, default=10)
@@ -202,6 +203,9 @@ def main() -> None:
     args.first_kept = args.iterations // 4 if args.first_kept is None else args.first_kept
     if not 0 <= args.first_kept <= args.iterations // 4:
         parser.error(f"--first-kept must be in [0, {args.iterations // 4}] (the variants keep from a quarter of the sweeps on)")
+    configs = sorted(p.stem for p in (REPO / "conf" / "segmenter").glob("*.yaml"))
+    if unknown := [m for m in args.models if m not in configs]:
+        parser.error(f"--models {' '.join(unknown)}: no such conf/segmenter/<name>.yaml (there are {', '.join(configs)})")
     command = " ".join(shlex.quote(a) for a in sys.argv)
     record = {"command": command, "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}, "sets": {}}
     args.cache = args.cache / "pick_rules"
