@@ -153,14 +153,21 @@ def pick_scores(panel, samples: dict, iterations: int) -> dict:
     """Every variant's (Hamming to the truth, mean Hamming to its pool, number of labels) from one seed's chains."""
     sweeps, order = list(samples["sweeps"]), int(samples["order"])
     truth = [z[panel.drop_first:] for z in panel.truth]
+    medoids: dict = {}  # (burn-in, samples per chain) -> (pool, medoid, its risk): the pairwise distances once per pool
     out = {}
     for variant, (estimator, burn_in, per_chain) in VARIANTS.items():
-        rows = [sweeps.index(s) for s in kept_sweeps("min_expected_hamming", iterations, burn_in, per_chain)]
-        pool = [compact(chain[r].astype(np.int64)) for chain in samples["labels"] for r in rows]
-        distance = pairwise_hamming_distances(pool)
-        medoid = pool[int(np.argmin(distance.sum(axis=1)))]
-        estimate = medoid if estimator == "medoid" else aligned_majority(pool, medoid)
-        risk = float(np.mean([hamming_distance([estimate], [z]) for z in pool]))
+        if (burn_in, per_chain) not in medoids:
+            rows = [sweeps.index(s) for s in kept_sweeps("min_expected_hamming", iterations, burn_in, per_chain)]
+            pool = [compact(chain[r].astype(np.int64)) for chain in samples["labels"] for r in rows]
+            distance = pairwise_hamming_distances(pool)
+            best = int(np.argmin(distance.sum(axis=1)))
+            medoids[burn_in, per_chain] = pool, pool[best], float(distance[best].mean())
+        pool, medoid, risk = medoids[burn_in, per_chain]
+        if estimator == "medoid":
+            estimate = medoid
+        else:
+            estimate = aligned_majority(pool, medoid)
+            risk = float(np.mean([hamming_distance([estimate], [z]) for z in pool]))
         out[variant] = {"hamming": hamming_distance(truth, scored(panel, estimate, order)), "risk": risk, "num_labels": int(estimate.max() + 1)}
     return out
 
