@@ -13,7 +13,7 @@ import pytest
 from lfud.metrics import hamming_distance
 from lfud.plugins.segmenters import ARHMM
 from lfud.plugins.segmenters.bparhmm import BPARHMM
-from lfud.plugins.segmenters.chains import ChainResult, kept_sweeps, select_chain
+from lfud.plugins.segmenters.chains import ChainResult, aligned_majority, kept_sweeps, match_labels, select_chain
 from lfud.synthetic import generate_synthetic_ar
 
 
@@ -63,11 +63,57 @@ def test_min_expected_hamming_picks_the_consensus_sample_and_scores_every_sample
     assert brute[6:].min() > brute[:6].max()  # the merged samples are the farthest from the rest
 
 
+def test_aligned_majority_by_hand_is_no_sample_and_takes_the_medoids_values():
+    # the truth 0 0 0 1 1 1 (two sequences of 3 steps), each sample wrong at one step of its own and
+    # named in labels of its own: every pair is 2/6 apart, so the medoid is the first (ties: the lowest);
+    # the per-step majority is the truth, which no sample is, 1/6 from each
+    a = np.array([9, 4, 4, 9, 9, 9])  # step 0 wrong
+    b = np.array([7, 7, 3, 3, 3, 3])  # step 2 wrong
+    c = np.array([1, 1, 1, 2, 1, 2])  # step 4 wrong
+    results = [_result(-3.0, [[z[:3], z[3:]]], [7]) for z in (a, b, c)]
+    medoid = select_chain(results, "min_expected_hamming")
+    choice = select_chain(results, "aligned_majority")
+    np.testing.assert_allclose(choice.expected_hamming, [2 / 6] * 3)
+    assert (choice.chain, choice.sweep, choice.log_likelihood, choice.consensus) == (0, 7, -3.0, True)
+    assert [z.tolist() for z in choice.labels] == [[4, 4, 4], [9, 9, 9]]  # in the medoid's feature ids
+    assert [z.tolist() for z in choice.medoid_labels] == [[9, 4, 4], [9, 9, 9]]
+    assert [z.tolist() for z in medoid.labels] == [z.tolist() for z in choice.medoid_labels] and not medoid.consensus
+    assert [hamming_distance([np.concatenate(choice.labels)], [z]) for z in (a, b, c)] == pytest.approx([1 / 6] * 3)
+
+
+def test_match_labels_renames_by_the_best_one_to_one_matching():
+    reference = np.array([0, 0, 1, 1, 2, 2])
+    np.testing.assert_array_equal(match_labels(reference, np.array([1, 1, 0, 0, 0, 2])), [0, 0, 1, 1, 1, 2])
+    # more labels than the reference: the label matched to nothing (the smallest overlap) gets -1
+    np.testing.assert_array_equal(match_labels(np.array([0, 0, 0, 1, 1, 1]), np.array([0, 0, 1, 2, 2, 2])), [0, 0, -1, 1, 1, 1])
+
+
+def test_aligned_majority_is_never_farther_from_the_pool_than_its_start():
+    """The vote and each re-matching can only lower the summed Hamming distance to the pool, so the
+    majority started from the medoid is at least as close to the pool as the medoid, with no more labels."""
+    rng = np.random.default_rng(0)
+    truth = np.repeat(rng.permutation(4), rng.integers(5, 30, size=4))
+    for trial in range(30):
+        pool = []
+        for _ in range(int(rng.integers(3, 12))):
+            z = rng.permutation(6)[truth]  # renamed
+            noisy = rng.random(truth.size) < 0.3
+            z[noisy] = rng.integers(0, 6, size=noisy.sum())
+            pool.append(np.unique(z, return_inverse=True)[1])
+        risk = [np.mean([hamming_distance([x], [z]) for z in pool]) for x in pool]
+        medoid = pool[int(np.argmin(risk))]
+        majority = aligned_majority(pool, medoid)
+        assert np.mean([hamming_distance([majority], [z]) for z in pool]) <= min(risk) + 1e-12, trial
+        assert majority.max() <= medoid.max() and np.array_equal(np.unique(majority), np.arange(majority.max() + 1))
+
+
 def test_selection_rejects_bad_settings():
     with pytest.raises(ValueError, match="chain_selection must be one of"):
         select_chain([_result(0.0, [[np.zeros(3, dtype=int)]], [0])], "best_score")
     with pytest.raises(ValueError, match="needs kept samples"):
         select_chain([ChainResult(labels=[np.zeros(3, dtype=int)], log_likelihood_trace=np.zeros(2))], "min_expected_hamming")
+    with pytest.raises(ValueError, match="aligned_majority needs kept samples"):
+        select_chain([ChainResult(labels=[np.zeros(3, dtype=int)], log_likelihood_trace=np.zeros(2))], "aligned_majority")
     with pytest.raises(ValueError, match="selection_burn_in"):
         kept_sweeps("min_expected_hamming", 100, 1.0, 10)
     with pytest.raises(ValueError, match="selection_samples_per_chain"):
@@ -82,6 +128,7 @@ def test_kept_sweeps_are_evenly_spaced_after_burn_in_and_end_at_the_last_sweep()
     assert kept_sweeps(rule, 1000, 0.5, 1).tolist() == [999]
     assert kept_sweeps(rule, 4, 0.0, 10).tolist() == [0, 1, 2, 3]  # fewer sweeps than samples: every sweep once
     assert kept_sweeps("log_likelihood", 1000, 0.5, 10).size == 0  # the likelihood rule keeps nothing
+    np.testing.assert_array_equal(kept_sweeps("aligned_majority", 1000, 0.5, 10), kept_sweeps(rule, 1000, 0.5, 10))  # the same pool
     with pytest.raises(ValueError, match="chain_selection must be one of"):
         kept_sweeps("best_score", 1000, 0.5, 10)
 
@@ -99,6 +146,25 @@ def test_segmenters_return_the_chosen_sample(segmenter_class):
     assert [z.shape for z in seg.labels] == [y.shape[:1] for y in data.sequences]
     again = segmenter_class(seed=0, num_chains=2, num_iterations=12, chain_selection="min_expected_hamming", selection_burn_in=0.5, selection_samples_per_chain=3, **kwargs).segment(data.sequences)
     assert all(np.array_equal(a, b) for a, b in zip(seg.labels, again.labels))
+
+
+@pytest.mark.parametrize("segmenter_class", [BPARHMM, ARHMM])
+def test_segmenters_return_the_aligned_majority_of_the_min_expected_hamming_pool(segmenter_class):
+    data = generate_synthetic_ar(seed=3, num_sequences=6, length=80, num_states=3, dim=2)
+    kwargs = dict(seed=0, num_chains=2, num_iterations=12, selection_burn_in=0.5, selection_samples_per_chain=3,
+                  **({"num_states": 3} if segmenter_class is ARHMM else {}))
+    by_medoid = segmenter_class(**kwargs, chain_selection="min_expected_hamming").segment(data.sequences)
+    seg = segmenter_class(**kwargs, chain_selection="aligned_majority").segment(data.sequences)
+    d, m = seg.diagnostics, by_medoid.diagnostics
+    np.testing.assert_array_equal(d["log_likelihood_traces"], m["log_likelihood_traces"])  # the same chains
+    np.testing.assert_array_equal(d["expected_hamming"], m["expected_hamming"])
+    assert (d["chosen_chain"], d["chosen_sweep"], d["chain_selection"]) == (m["chosen_chain"], m["chosen_sweep"], "aligned_majority")
+    assert hamming_distance(d["medoid_labels"], by_medoid.labels) == 0.0  # the medoid, in the sampler's ids
+    assert hamming_distance(m["medoid_labels"], by_medoid.labels) == 0.0
+    assert seg.log_likelihood == by_medoid.log_likelihood  # the medoid's (the majority is no chain's state)
+    np.testing.assert_array_equal(d["feature_matrix"], seg.usage_matrix())
+    assert [z.shape for z in seg.labels] == [y.shape[:1] for y in data.sequences]
+    assert seg.num_labels <= by_medoid.num_labels
 
 
 @pytest.mark.parametrize("segmenter_class", [BPARHMM, ARHMM])

@@ -12,26 +12,28 @@ def panel(load_tool):
     return load_tool("bench_segmentation_panel")
 
 
-def _row(seed: int, ll: float, meh: float, labels: int = 4, joint: float | None = None) -> dict:
-    """A panel row; without ``joint``, as the panels before the ``log_joint`` rule wrote them."""
-    rules = {"log_likelihood": ll, "min_expected_hamming": meh, **({"log_joint": joint} if joint is not None else {})}
+def _row(seed: int, ll: float, meh: float, labels: int = 4, joint: float | None = None, majority: float | None = None) -> dict:
+    """A panel row; without ``joint`` (``majority``), as the panels before the ``log_joint`` (``aligned_majority``) rule wrote them."""
+    rules = {"log_likelihood": ll, "min_expected_hamming": meh, **({"log_joint": joint} if joint is not None else {}),
+             **({"aligned_majority": majority} if majority is not None else {})}
     return {"seed": seed, "hamming": rules, "nmi": {r: 0.5 for r in rules}, "num_labels": {r: labels for r in rules}, "wall_seconds": 1.0}
 
 
 def _record(default_rows: list[dict], overrides: dict, protocol: dict | None = None) -> dict:
     """Two sets; the others' rows are the same in every record, as ``--reuse`` leaves them."""
-    j = default_rows[0]["hamming"].get("log_joint")  # the others are scored by the same rules as the default
-    others = {"arhmm": [_row(0, 0.4, 0.5, joint=j and 0.4), _row(1, 0.6, 0.5, joint=j and 0.4)],
-              "bparhmm_niekum2013": [_row(0, 0.2, 0.8, joint=j and 0.3), _row(1, 0.2, 0.8, joint=j and 0.3)]}
+    # the others are scored by the same rules as the default
+    j, m = (default_rows[0]["hamming"].get(rule) for rule in ("log_joint", "aligned_majority"))
+    others = {"arhmm": [_row(0, 0.4, 0.5, joint=j and 0.4, majority=m and 0.45), _row(1, 0.6, 0.5, joint=j and 0.4, majority=m and 0.45)],
+              "bparhmm_niekum2013": [_row(0, 0.2, 0.8, joint=j and 0.3, majority=m and 0.7), _row(1, 0.2, 0.8, joint=j and 0.3, majority=m and 0.7)]}
     return {"models": ["bparhmm", "arhmm", "bparhmm_niekum2013"], "overrides_of_first_model": overrides,
             "protocol": protocol or {"seeds": 2, "chains": 4, "iterations": 500},
             "sets": {"a": {"steps": 100, "models": {"bparhmm": default_rows, **others}},
-                     "b": {"steps": 50, "models": {"bparhmm": [_row(0, 0.1, 0.1, joint=j), _row(1, 0.1, 0.1, joint=j)], **others}}}}
+                     "b": {"steps": 50, "models": {"bparhmm": [_row(0, 0.1, 0.1, joint=j, majority=m), _row(1, 0.1, 0.1, joint=j, majority=m)], **others}}}}
 
 
 def test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains(panel, tmp_path):
     path = tmp_path / "panel.json"
-    path.write_text(json.dumps(_record([_row(0, 0.3, 0.3, joint=0.3), _row(1, 0.5, 0.3, joint=0.3)], {"sigma_scale": 1.5})))
+    path.write_text(json.dumps(_record([_row(0, 0.3, 0.3, joint=0.3, majority=0.3), _row(1, 0.5, 0.3, joint=0.3, majority=0.3)], {"sigma_scale": 1.5})))
     rows = panel.reusable_rows(path, {"seeds": 4, "chains": 4, "iterations": 500})  # more seeds: the 2 there are reused
     assert rows[("a", 100, "arhmm", "{}")][1]["hamming"]["log_likelihood"] == 0.6
     assert ("a", 99, "arhmm", "{}") not in rows  # a set of another size is not the same set
@@ -40,8 +42,10 @@ def test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refu
     assert ("a", 100, "bparhmm", "{}") not in rows
     with pytest.raises(SystemExit, match="chains or iterations"):
         panel.reusable_rows(path, {"seeds": 2, "chains": 4, "iterations": 300})
-    # a panel from before the log_joint rule lacks that rule's picks: its rows run again
+    # a panel from before the log_joint (aligned_majority) rule lacks that rule's picks: its rows run again
     path.write_text(json.dumps(_record([_row(0, 0.3, 0.3), _row(1, 0.5, 0.3)], {})))
+    assert all(not seeds for seeds in panel.reusable_rows(path, {"seeds": 2, "chains": 4, "iterations": 500}).values())
+    path.write_text(json.dumps(_record([_row(0, 0.3, 0.3, joint=0.3), _row(1, 0.5, 0.3, joint=0.3)], {})))
     assert all(not seeds for seeds in panel.reusable_rows(path, {"seeds": 2, "chains": 4, "iterations": 500}).values())
 
 

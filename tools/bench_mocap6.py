@@ -41,6 +41,7 @@ from hydra.utils import instantiate
 from lfud.files import write_report
 from lfud.metrics import ari, hamming_distance, nmi
 from lfud.plugins import load_plugin_yaml
+from lfud.plugins.segmenters.base import CHAIN_SELECTIONS
 
 
 def load_mocap6(root: Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -55,15 +56,18 @@ def load_mocap6(root: Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
 
 
 def picks_by_rule(segmentation) -> tuple[dict[str, list[np.ndarray]], dict[str, int]]:
-    """Every ``chain_selection`` rule's pick from one run made with ``min_expected_hamming`` (the rule that
-    keeps samples; the chains do not depend on the rule): per rule the per-sequence labels and the chain
-    they come from. The final-state rules take ``chain_final_labels`` of the chain with the highest
-    ``final_log_likelihoods`` / ``final_log_joints``, as :func:`~lfud.plugins.segmenters.chains.select_chain` does."""
+    """Every ``chain_selection`` rule's pick from one run made with ``aligned_majority`` (it keeps samples and
+    reports the medoid it starts from; the chains do not depend on the rule): per rule the per-sequence labels
+    and the chain they come from (for the majority: its medoid's). The final-state rules take ``chain_final_labels``
+    of the chain with the highest ``final_log_likelihoods`` / ``final_log_joints``, the min-expected-Hamming rule
+    ``medoid_labels``, as :func:`~lfud.plugins.segmenters.chains.select_chain` does."""
     d = segmentation.diagnostics
+    if d.get("chain_selection") != "aligned_majority":
+        raise ValueError(f"picks_by_rule needs a segmentation made with chain_selection='aligned_majority', got {d.get('chain_selection')!r}")
     chains = {"log_likelihood": int(np.argmax(d["final_log_likelihoods"])), "log_joint": int(np.argmax(d["final_log_joints"])),
-              "min_expected_hamming": int(d["chosen_chain"])}
-    labels = {rule: d["chain_final_labels"][c] for rule, c in chains.items() if rule != "min_expected_hamming"}
-    return {**labels, "min_expected_hamming": segmentation.labels}, chains
+              "min_expected_hamming": int(d["chosen_chain"]), "aligned_majority": int(d["chosen_chain"])}
+    labels = {rule: d["chain_final_labels"][chains[rule]] for rule in ("log_likelihood", "log_joint")}
+    return {**labels, "min_expected_hamming": d["medoid_labels"], "aligned_majority": segmentation.labels}, chains
 
 
 def parse_overrides(items: list[str]) -> dict:
@@ -107,7 +111,7 @@ def main() -> None:
         for seed in range(args.seeds):
             params = {"seed": seed, "num_chains": args.chains, "num_iterations": args.iterations, "n_jobs": args.n_jobs, "progress": False, **overrides}
             rule = params.get("chain_selection", cfg.get("chain_selection", "log_likelihood"))
-            segmenter = instantiate(cfg, **{**params, "chain_selection": "min_expected_hamming"})
+            segmenter = instantiate(cfg, **{**params, "chain_selection": "aligned_majority"})
             start = time.perf_counter()
             seg = segmenter.segment(sequences)
             wall = time.perf_counter() - start
@@ -135,7 +139,7 @@ def main() -> None:
             per_seed.append(result)
             by_rule = result["hamming_by_rule"]
             print(f"{name} seed {seed}: hamming {by_rule['log_likelihood']:.3f} (log-likelihood rule) {by_rule['log_joint']:.3f} (log-joint rule) "
-                  f"{by_rule['min_expected_hamming']:.3f} (min expected Hamming); "
+                  f"{by_rule['min_expected_hamming']:.3f} (min expected Hamming) {by_rule['aligned_majority']:.3f} (aligned majority); "
                   f"{rule}: nmi {result['nmi']:.3f} ari {result['ari']:.3f} labels {result['num_labels']} ({wall:.0f} s)", flush=True)
         record["models"][name] = {"overrides": overrides, "per_seed": per_seed, "command": command,
                                   "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}}
@@ -146,29 +150,30 @@ def main() -> None:
     for name, entry in record["models"].items():
         per_seed = entry["per_seed"]
         by_rule = {r: [s["hamming_by_rule"][r] for s in per_seed] if all("hamming_by_rule" in s for s in per_seed) else None
-                   for r in ("log_likelihood", "log_joint", "min_expected_hamming")}
+                   for r in CHAIN_SELECTIONS}
         rows.append((name, per_seed[0].get("chain_selection", "log_likelihood"),
                      spread(by_rule["log_likelihood"] or [s["hamming"] for s in per_seed]),
                      spread(by_rule["log_joint"]) if by_rule["log_joint"] else "",  # not in rows from before the rule
                      spread(by_rule["min_expected_hamming"]) if by_rule["min_expected_hamming"] else "",
+                     spread(by_rule["aligned_majority"]) if by_rule["aligned_majority"] else "",  # not before the rule
                      np.median([r["nmi"] for r in per_seed]), np.median([r["ari"] for r in per_seed]),
                      np.median([r["num_labels"] for r in per_seed]), np.median([r["wall_seconds"] for r in per_seed])))
 
     table = [
         f"Mocap6, {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations; Hamming min / **median** / max over seeds, "
         "of the final state of the chain with the highest final log-likelihood, of the final state of the chain with the highest "
-        "collapsed joint log-probability and of the kept sample with the smallest expected Hamming "
-        "distance to the others (10 per chain from the second half of the sweeps), from the same chains",
+        "collapsed joint log-probability, of the kept sample with the smallest expected Hamming "
+        "distance to the others (10 per chain from the second half of the sweeps) and of the aligned majority of those samples, from the same chains",
         "",
-        "| model | its chain_selection | Hamming, log-likelihood rule | Hamming, log-joint rule | Hamming, min expected Hamming rule | NMI median | ARI median | labels median | wall s per seed |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| model | its chain_selection | Hamming, log-likelihood rule | Hamming, log-joint rule | Hamming, min expected Hamming rule | Hamming, aligned majority rule | NMI median | ARI median | labels median | wall s per seed |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    table += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]:.3f} | {r[6]:.3f} | {r[7]:.0f} | {r[8]:.0f} |" for r in rows]
+    table += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]:.3f} | {r[7]:.3f} | {r[8]:.0f} | {r[9]:.0f} |" for r in rows]
     table += [
-        "| hmmlearn GaussianHMM K=12 (README baseline) | | 0.445 / **0.454** / 0.536 | | | | | | |",
-        "| ssm AR-HMM EM K=12 (README baseline) | | 0.576 / **0.586** / 0.622 | | | | | | |",
-        "| pyhsmm sticky HDP-AR-HMM 2000 it (README baseline) | | 0.486 / **0.596** / 0.600 | | | | | | |",
-        "| Fox MATLAB BP-AR-HMM, Niekum settings, 2 chains x 1600 it (README) | | **0.382** | | | 0.617 | 0.481 | | |",
+        "| hmmlearn GaussianHMM K=12 (README baseline) | | 0.445 / **0.454** / 0.536 | | | | | | | |",
+        "| ssm AR-HMM EM K=12 (README baseline) | | 0.576 / **0.586** / 0.622 | | | | | | | |",
+        "| pyhsmm sticky HDP-AR-HMM 2000 it (README baseline) | | 0.486 / **0.596** / 0.600 | | | | | | | |",
+        "| Fox MATLAB BP-AR-HMM, Niekum settings, 2 chains x 1600 it (README) | | **0.382** | | | | 0.617 | 0.481 | | |",
         "",
     ]
     table += [f"Command ({name}): `{entry['command']}`" for name, entry in record["models"].items()]

@@ -9,7 +9,8 @@ the choice of samples (``selection_burn_in``, ``selection_samples_per_chain``) o
 * ``majority B/S``: the per-step majority label over the same pool, every sample's labels first matched
   one-to-one to the medoid's (the Hungarian matching of the Hamming distance; steps of a sample's unmatched
   labels do not vote), then matched again to the majority until it stops changing (Stephens-style
-  relabelling). It need not be one of the samples, and its mean Hamming distance to the pool is never above
+  relabelling; :func:`lfud.plugins.segmenters.chains.aligned_majority`, ``chain_selection: aligned_majority``
+  at ``majority 0.5/10``). It need not be one of the samples, and its mean Hamming distance to the pool is never above
   the medoid's (matched to the medoid, each sample disagrees with it at exactly their Hamming distance; the
   vote and each new matching can only lower the count): a closer approach to the minimum-risk estimate under
   Hamming loss. No label is used.
@@ -40,7 +41,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -53,7 +53,7 @@ from lfud.files import write_report  # noqa: E402
 from lfud.metrics import hamming_distance, pairwise_hamming_distances  # noqa: E402
 from lfud.plugins import load_plugin_yaml  # noqa: E402
 from lfud.plugins.segmenters import arhmm, bparhmm  # noqa: E402
-from lfud.plugins.segmenters.chains import kept_sweeps, select_chain  # noqa: E402
+from lfud.plugins.segmenters.chains import aligned_majority, kept_sweeps, select_chain  # noqa: E402
 
 #: variant -> (estimator, burn-in fraction, samples per chain)
 VARIANTS = {
@@ -69,35 +69,6 @@ VARIANTS = {
 def compact(labels: np.ndarray) -> np.ndarray:
     """``(T,)`` labels -> ``0..K-1``."""
     return np.unique(labels, return_inverse=True)[1].astype(np.int64)
-
-
-def match_to(reference: np.ndarray, labels: np.ndarray) -> np.ndarray:
-    """``labels`` renamed to ``reference``'s labels (both compacted ``(T,)``) by the one-to-one matching with the most
-    agreeing steps; steps of labels left unmatched get -1."""
-    k_ref, k = reference.max() + 1, labels.max() + 1
-    counts = np.bincount(labels * k_ref + reference, minlength=k * k_ref).reshape(k, k_ref)
-    rows, cols = linear_sum_assignment(-counts)
-    rename = np.full(k, -1)
-    rename[rows] = cols
-    return rename[labels]
-
-
-def aligned_majority(pool: list[np.ndarray], reference: np.ndarray, max_rounds: int = 20) -> np.ndarray:
-    """Per-step majority over ``pool`` (compacted ``(T,)`` labellings), each matched to the current estimate
-    (:func:`match_to`), starting from ``reference``; repeated until the estimate stops changing."""
-    estimate = reference
-    for _ in range(max_rounds):
-        k = estimate.max() + 1
-        votes = np.zeros((k, estimate.size), dtype=np.int64)
-        for labels in pool:
-            matched = match_to(estimate, labels)
-            steps = np.nonzero(matched >= 0)[0]
-            votes[matched[steps], steps] += 1
-        new = compact(votes.argmax(axis=0))
-        if np.array_equal(new, estimate):
-            break
-        estimate = new
-    return estimate
 
 
 @contextlib.contextmanager

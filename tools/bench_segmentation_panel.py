@@ -1,4 +1,4 @@
-"""Segmentation panel: every segmenter config on every labelled data set the project has, both chain rules.
+"""Segmentation panel: every segmenter config on every labelled data set the project has, every chain rule.
 
 The sets (``--sets``; each scored against its own true labels, which no segmenter ever sees):
 
@@ -18,9 +18,9 @@ The sets (``--sets``; each scored against its own true labels, which no segmente
 Recorded sets are cached as lfud datasets under ``--cache`` (recorded once, then read back).
 
 Per set and segmenter config (``conf/segmenter/<name>.yaml`` with ``--chains``/``--iterations``), for each
-seed: the chains run once, with samples kept, and both ``chain_selection`` rules pick from the same chains
-(the final state of the chain with the highest final log-likelihood; the kept sample with the smallest
-expected Hamming distance to the others). Scored: Hamming distance after the optimal one-to-one label
+seed: the chains run once, with samples kept, and every ``chain_selection`` rule picks from the same chains
+(the final state of the chain with the highest final log-likelihood, or log-joint; the kept sample with the
+smallest expected Hamming distance to the others; the aligned majority of the kept samples). Scored: Hamming distance after the optimal one-to-one label
 matching (the first ``ar_order`` steps of every sequence dropped for the unprocessed sets), NMI. The
 summary gives each set's median over seeds, and per rule the worst ratio over sets of the first config
 (the default) to the best of the others and Fox's MATLAB toolbox where it is known (Mocap6: 0.382, README).
@@ -74,7 +74,7 @@ KNOWN = {"mocap6": ("Fox's MATLAB toolbox, Niekum's settings (README)", 0.382)}
 METAWORLD_TASKS = ("pick-place-v3", "assembly-v3", "bin-picking-v3", "hammer-v3", "box-close-v3", "stick-push-v3")
 RULES = CHAIN_SELECTIONS  # every chain_selection rule, each scored from the same chains
 #: how the tables name the rules
-SHORT = {"log_likelihood": "LL", "log_joint": "joint", "min_expected_hamming": "minEH"}
+SHORT = {"log_likelihood": "LL", "log_joint": "joint", "min_expected_hamming": "minEH", "aligned_majority": "majority"}
 #: sequences of each synthetic set (Hughes' feat_creation has 100 of 200 steps: 20000 steps, 4 x Mocap6's run time)
 SYNTHETIC_SEQUENCES = {"synthar": 50, "feat_creation": 25}
 
@@ -187,7 +187,7 @@ def run_model(panel: PanelSet, name: str, seed: int, args: argparse.Namespace, o
     cfg = load_plugin_yaml(REPO / "conf" / "segmenter" / f"{name}.yaml")
     params = {"seed": seed, "num_chains": args.chains, "num_iterations": args.iterations, "n_jobs": args.n_jobs, "progress": False, **overrides}
     start = time.perf_counter()
-    segmentation = instantiate(cfg, **{**params, "chain_selection": "min_expected_hamming"}).segment(panel.sequences)
+    segmentation = instantiate(cfg, **{**params, "chain_selection": "aligned_majority"}).segment(panel.sequences)
     wall = time.perf_counter() - start
     picks, _ = picks_by_rule(segmentation)
     scores = {rule: panel.score(labels) for rule, labels in picks.items()}
@@ -215,7 +215,7 @@ def reusable_rows(path: Path, protocol: dict) -> dict:
 
 def scored_rules(entries: list[dict]) -> list[str]:
     """The rules every row of these set entries was scored by (a panel json from before the
-    ``log_joint`` rule has the other two only)."""
+    ``log_joint`` or ``aligned_majority`` rule lacks it)."""
     return [r for r in RULES if all(r in row["hamming"] for e in entries for rows in e["models"].values() for row in rows)]
 
 

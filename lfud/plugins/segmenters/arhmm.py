@@ -160,7 +160,7 @@ class ARHMM(SegmenterBase):
             picked from the chains, as for the BP-AR-HMM (:func:`~lfud.plugins.segmenters.chains.select_chain`).
 
     ``diagnostics``: ``log_likelihood_traces`` ``(num_chains, num_iterations)``, ``final_log_likelihoods``,
-    ``final_log_joints`` (:meth:`ARHMMChain.log_joint`), ``chosen_chain``, ``chosen_sweep``, ``expected_hamming``, ``chain_final_labels`` (as for the BP-AR-HMM), ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
+    ``final_log_joints`` (:meth:`ARHMMChain.log_joint`), ``chain_selection``, ``chosen_chain``, ``chosen_sweep``, ``expected_hamming``, ``medoid_labels``, ``chain_final_labels`` (as for the BP-AR-HMM), ``feature_matrix`` (``(num_sequences, num_labels)`` bool: which labels each
     sequence uses), ``transition_matrix`` ``(K, K)`` of the chosen chain (sampler's state order),
     ``hyperparameter_traces`` (``alpha``, ``kappa``, ``num_states_used``, each ``(num_chains, num_iterations)``),
     ``iterations_per_second`` ``(num_chains,)``, ``wall_seconds``, ``standardization`` (as for the BP-AR-HMM).
@@ -229,9 +229,11 @@ class ARHMM(SegmenterBase):
             "final_log_joints": np.array([r.final_log_joint for r in results]) + to_data_units,
             "standardization": standardization,
             "chain_final_labels": [labels_for_all_steps(data, r.labels) for r in results],
+            "chain_selection": self.chain_selection,
             "chosen_chain": choice.chain,
             "chosen_sweep": choice.sweep,
             "expected_hamming": choice.expected_hamming,
+            "medoid_labels": None if choice.medoid_labels is None else labels_for_all_steps(data, choice.medoid_labels),
             "feature_matrix": segmentation.usage_matrix(),
             "transition_matrix": results[choice.chain].extras["transition_matrix"],  # its final state
             "hyperparameter_traces": {n: np.stack([r.extras["trace"][n] for r in results]) for n in results[0].extras["trace"]},

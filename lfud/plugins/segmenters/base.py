@@ -26,7 +26,8 @@ from lfud.errors import Rule, check_rules
 from lfud.plugins.segmenters.ar_emissions import JUNCTION_PAIRS
 
 #: the rules of :func:`lfud.plugins.segmenters.chains.select_chain` (``chain_selection``)
-CHAIN_SELECTIONS = ("log_likelihood", "log_joint", "min_expected_hamming")
+#: (the last two pick from kept samples, :func:`~lfud.plugins.segmenters.chains.kept_sweeps`)
+CHAIN_SELECTIONS = ("log_likelihood", "log_joint", "min_expected_hamming", "aligned_majority")
 
 
 def is_number(value: Any) -> bool:

@@ -711,23 +711,30 @@ class BPARHMM(SegmenterBase):
             ``"min_expected_hamming"`` (the default; Hughes: of the samples kept after
             ``selection_burn_in`` (a fraction of ``num_iterations``), ``selection_samples_per_chain``
             per chain, the one with the smallest mean Hamming distance to all the others: the
-            minimum-risk estimate under Hamming loss, which uses no label, only the chains' agreement).
+            minimum-risk estimate under Hamming loss, which uses no label, only the chains' agreement)
+            or ``"aligned_majority"`` (the per-step majority of the same samples, each matched to that
+            medoid's labels: :func:`~lfud.plugins.segmenters.chains.aligned_majority`; not one chain's
+            state, so ``log_likelihood`` is the medoid's and ``feature_matrix`` the labels' use).
 
     ``segment`` returns a :class:`Segmentation` whose ``log_likelihood`` is the chosen sample's
     ``sum_i log p(y_i | f_i, pi_i, theta)``, a density of the data in its own units (of the kept
     dimensions: the standardised data's plus the log-Jacobian), and whose ``diagnostics`` hold:
 
     * ``log_likelihood_traces``: ``(num_chains, num_iterations)`` per-sweep log-likelihoods;
-    * ``final_log_likelihoods``: ``(num_chains,)``; ``chosen_chain``, ``chosen_sweep`` (0-based): int;
+    * ``final_log_likelihoods``: ``(num_chains,)``; ``chain_selection``: the rule that picked;
+      ``chosen_chain``, ``chosen_sweep`` (0-based): int;
     * ``final_log_joints``: ``(num_chains,)`` each chain's collapsed joint log-probability after its last
       sweep (:meth:`BPARHMMChain.log_joint`, in the data's units like the log-likelihoods);
     * ``chain_final_labels``: per chain, per sequence ``(T_i,)`` labels of its final state (the
       sampler's own feature ids, not the output labels);
     * ``expected_hamming``: ``(num_chains * kept,)`` mean Hamming distance of each kept sample to the
-      others (chain-major), or None under ``"log_likelihood"``;
+      others (chain-major), or None under ``"log_likelihood"`` and ``"log_joint"``;
+    * ``medoid_labels``: per sequence ``(T_i,)`` the kept sample with the smallest expected Hamming distance
+      (the sampler's own feature ids; the labels under ``"min_expected_hamming"``, the majority's start
+      under ``"aligned_majority"``), or None under the final-state rules;
     * ``feature_matrix``: ``(num_sequences, num_labels)`` bool, the chosen chain's F restricted to the
       features that label some step, column ``k`` = output label ``k`` (for a sample before the last
-      sweep, whose F is not kept: which labels each sequence uses);
+      sweep, whose F is not kept, and for a majority: which labels each sequence uses);
     * ``num_features``: features in the chosen chain's F (may exceed ``num_labels``: owned but unused;
       None for a sample before the last sweep);
     * ``hyperparameter_traces``: dict name -> ``(num_chains, num_iterations)`` for ``alpha``,
@@ -829,7 +836,8 @@ class BPARHMM(SegmenterBase):
         wall = time.perf_counter() - start
         labels, originals = compact_labels(labels_for_all_steps(data, choice.labels))
         best = results[choice.chain]
-        final = choice.sweep == self.num_iterations - 1
+        # the chosen chain's final F describes the labels only when they are its final state
+        final = choice.sweep == self.num_iterations - 1 and not choice.consensus
         trace_names = best.extras["trace"].keys()
         segmentation = Segmentation(
             labels=labels,
@@ -840,9 +848,11 @@ class BPARHMM(SegmenterBase):
                 "final_log_joints": np.array([r.final_log_joint for r in results]) + to_data_units,
                 "standardization": standardization,
                 "chain_final_labels": [labels_for_all_steps(data, r.labels) for r in results],
+                "chain_selection": self.chain_selection,
                 "chosen_chain": choice.chain,
                 "chosen_sweep": choice.sweep,
                 "expected_hamming": choice.expected_hamming,
+                "medoid_labels": None if choice.medoid_labels is None else labels_for_all_steps(data, choice.medoid_labels),
                 "num_features": int(best.extras["features"].shape[1]) if final else None,
                 "hyperparameter_traces": {n: np.stack([r.extras["trace"][n] for r in results]) for n in trace_names},
                 "move_counts": [r.extras["moves"] for r in results],

@@ -8,8 +8,9 @@
 * :func:`model_inputs`: both, and the VAR(r) view, from a segmenter's options: what ``segment`` starts with.
 * :func:`run_chains`: independent seeded chains, in-process or in parallel processes.
 * :func:`select_chain`: the model's own choice of one state sequence from the chains: the chain with
-  the highest final log-likelihood (Fox, Niekum), or the kept sample with the smallest expected
-  Hamming distance to all other kept samples (Hughes).
+  the highest final log-likelihood (Fox, Niekum) or log-joint, the kept sample with the smallest expected
+  Hamming distance to all other kept samples (Hughes), or the per-step majority of the kept samples
+  aligned to that sample (:func:`aligned_majority`).
 * :func:`labels_for_all_steps`: give the first ``r`` steps of each sequence the label of step ``r``.
 """
 
@@ -23,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from lfud.errors import check_rules
 from lfud.metrics import pairwise_hamming_distances
@@ -353,8 +355,8 @@ def run_chains(
 
 def kept_sweeps(rule: str, num_iterations: int, burn_in: float, samples_per_chain: int) -> np.ndarray:
     """0-based sweeps at which each chain's labels are kept for :func:`select_chain`'s ``rule``: none for
-    ``"log_likelihood"`` and ``"log_joint"``; for ``"min_expected_hamming"`` ``samples_per_chain`` evenly spaced sweeps
-    after the first ``burn_in`` fraction, the last sweep always among them."""
+    ``"log_likelihood"`` and ``"log_joint"``; for ``"min_expected_hamming"`` and ``"aligned_majority"``
+    ``samples_per_chain`` evenly spaced sweeps after the first ``burn_in`` fraction, the last sweep always among them."""
     check_rules(SegmenterBase.constraints, chain_selection=rule)
     if rule in ("log_likelihood", "log_joint"):
         return np.zeros(0, dtype=np.int64)
@@ -363,15 +365,71 @@ def kept_sweeps(rule: str, num_iterations: int, burn_in: float, samples_per_chai
     return np.unique(np.linspace(num_iterations - 1, first, samples_per_chain).round().astype(np.int64))
 
 
+def match_labels(reference: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """``labels`` renamed to ``reference``'s labels by the one-to-one matching with the most agreeing steps
+    (the matching of :func:`~lfud.metrics.hamming_distance`).
+
+    Args:
+        reference, labels: ``(T,)`` int labels ``0..K_ref-1`` and ``0..K-1`` of the same steps.
+    Returns:
+        ``(T,)`` int: each step's label renamed to the reference label it is matched to; the steps of labels
+        left unmatched (``K > K_ref``) get -1.
+    """
+    k_ref, k = int(reference.max()) + 1, int(labels.max()) + 1
+    counts = np.bincount(labels * k_ref + reference, minlength=k * k_ref).reshape(k, k_ref)
+    rows, cols = linear_sum_assignment(-counts)
+    rename = np.full(k, -1, dtype=np.int64)
+    rename[rows] = cols
+    return rename[labels]
+
+
+def aligned_majority(pool: Sequence[np.ndarray], reference: np.ndarray, max_rounds: int = 20) -> np.ndarray:
+    """The per-step majority label of ``pool``, every labelling matched to the estimate first.
+
+    Starting from ``reference``, each round renames every labelling of the pool to the current estimate's
+    labels (:func:`match_labels`; steps of its unmatched labels do not vote), takes each step's most voted
+    label (ties: the smallest) and relabels the result ``0..K-1``; it stops when the estimate no longer
+    changes, or after ``max_rounds`` rounds (Stephens-style relabelling). Neither step can raise the
+    estimate's summed Hamming distance to the pool (the vote minimises it for fixed matchings, the
+    matching for a fixed estimate), so the result is never farther from the pool than ``reference``
+    when that is one of its members, and never has more labels.
+
+    Args:
+        pool: ``n`` labellings ``(T,)``, each int ``0..K_j-1`` (every labelling of all sequences, concatenated).
+        reference: ``(T,)`` int ``0..K-1``, the starting estimate (the pool's medoid, for :func:`select_chain`).
+    Returns:
+        ``(T,)`` int ``0..K'-1``, ``K' <= K``.
+    """
+    estimate = np.asarray(reference, dtype=np.int64)
+    steps = np.arange(estimate.size)
+    for _ in range(max_rounds):
+        votes = np.zeros((int(estimate.max()) + 1, estimate.size), dtype=np.int64)
+        for labels in pool:
+            matched = match_labels(estimate, labels)
+            voting = matched >= 0
+            votes[matched[voting], steps[voting]] += 1
+        new = np.unique(votes.argmax(axis=0), return_inverse=True)[1].astype(np.int64)
+        if np.array_equal(new, estimate):
+            break
+        estimate = new
+    return estimate
+
+
 @dataclass
 class ChainChoice:
     """The state sequence :func:`select_chain` picked.
 
     Attributes:
-        chain: index of the chain it comes from; sweep: its 0-based sweep; labels: per sequence ``(T_i - r,)``.
-        log_likelihood: the chain's ``log p(y | ...)`` after that sweep.
+        chain: index of the chain it comes from; sweep: its 0-based sweep (for ``"aligned_majority"``: those
+            of the medoid the majority started from); labels: per sequence ``(T_i - r,)``.
+        log_likelihood: the chain's ``log p(y | ...)`` after that sweep (the medoid's, for a majority).
         expected_hamming: ``(num_kept,)`` mean Hamming distance of every kept sample to the others
-            (chain-major, sweeps ascending), or None under the log-likelihood rule.
+            (chain-major, sweeps ascending), or None under the final-state rules.
+        consensus: the labels are a majority of the kept samples, not one chain's state (so no chain's
+            features or parameters belong to them); their values are the medoid's feature ids they were
+            matched to.
+        medoid_labels: per sequence ``(T_i - r,)``, the kept sample with the smallest expected Hamming
+            distance (the ``"min_expected_hamming"`` pick), or None under the final-state rules.
     """
 
     chain: int
@@ -379,6 +437,8 @@ class ChainChoice:
     labels: list[np.ndarray]
     log_likelihood: float
     expected_hamming: np.ndarray | None = None
+    consensus: bool = False
+    medoid_labels: list[np.ndarray] | None = None
 
 
 def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -> ChainChoice:
@@ -393,10 +453,14 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
     * ``"min_expected_hamming"``: among all kept samples of all chains (``ChainResult.samples``), the
       one whose mean Hamming distance (after optimal one-to-one matching of labels, over all
       sequences jointly) to all the other kept samples is smallest: the minimum-Bayes-risk estimate
-      under Hamming loss, with the pooled samples standing in for the posterior (Hughes'
-      ``selectStateSeqMinExpectedHamDist.m``; he splits the samples into a 9/10 reference set and
-      a test set at random, here every sample is scored against all others, so the choice is
+      under Hamming loss among the samples, with the pooled samples standing in for the posterior
+      (Hughes' ``selectStateSeqMinExpectedHamDist.m``; he splits the samples into a 9/10 reference set
+      and a test set at random, here every sample is scored against all others, so the choice is
       deterministic).
+    * ``"aligned_majority"``: the per-step majority label of the same kept samples, each aligned to that
+      medoid and then to the majority until it stops changing (:func:`aligned_majority`): a labelling
+      that need not be any sample's, at least as close to the pool as the medoid in mean Hamming distance
+      (the risk the previous rule minimises over the samples only). Its labels take the medoid's values.
     """
     check_rules(SegmenterBase.constraints, chain_selection=rule)
     if rule == "log_likelihood":
@@ -410,11 +474,19 @@ def select_chain(results: Sequence[ChainResult], rule: str = "log_likelihood") -
         return ChainChoice(c, results[c].log_likelihood_trace.size - 1, results[c].labels, results[c].final_log_likelihood)
     pool = [(c, sweep, labels) for c, r in enumerate(results) for sweep, labels in r.samples]
     if not pool:
-        raise ValueError("min_expected_hamming needs kept samples: run the chains with keep_sweeps")
-    distance = pairwise_hamming_distances([np.concatenate(labels) for _, _, labels in pool])
+        raise ValueError(f"{rule} needs kept samples: run the chains with keep_sweeps")
+    flat = [np.concatenate(labels) for _, _, labels in pool]
+    distance = pairwise_hamming_distances(flat)
     expected = distance.sum(axis=1) / max(len(pool) - 1, 1)
     best = int(np.argmin(expected))
     c, sweep, labels = pool[best]
-    return ChainChoice(c, sweep, labels, float(results[c].log_likelihood_trace[sweep]), expected)
-
-
+    log_likelihood = float(results[c].log_likelihood_trace[sweep])
+    if rule == "min_expected_hamming":
+        return ChainChoice(c, sweep, labels, log_likelihood, expected, medoid_labels=labels)
+    compacted = [np.unique(z, return_inverse=True) for z in flat]
+    codes = [inverse.astype(np.int64).ravel() for _, inverse in compacted]
+    majority = aligned_majority(codes, codes[best])
+    # the majority's labels are a subset of the medoid's in number: each is matched to one of the medoid's values
+    values = compacted[best][0][match_labels(codes[best], majority)]
+    ends = np.cumsum([z.size for z in labels])[:-1]
+    return ChainChoice(c, sweep, np.split(values, ends), log_likelihood, expected, consensus=True, medoid_labels=labels)
