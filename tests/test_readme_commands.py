@@ -120,6 +120,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "segmenter.sample_sigma_scale=true": ("test_readme_lfud_learn[segmenter.sample_sigma_scale=true]",),
     "segmenter.junction_pairs=all": ("test_readme_lfud_learn[segmenter.junction_pairs=all]",),
     "segmenter.chain_selection=log_joint": ("test_readme_lfud_learn[segmenter.chain_selection=log_joint]",),
+    "segmenter.chain_selection=aligned_majority": ("test_readme_lfud_learn[segmenter.chain_selection=aligned_majority]",),
     "segmenter.chain_selection=log_likelihood": ("test_readme_lfud_learn[segmenter.chain_selection=log_likelihood]",),
     ".venv/bin/python tools/bench_segmentation_panel.py --seeds 4 --chains 4 --iterations 500 --tag _joint_4seeds": (
         "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
@@ -352,6 +353,8 @@ LEARN_CASES = {
     "segmenter.sample_sigma_scale=true": (["segmenter.sample_sigma_scale=true"], lambda learn: learn["segmenter"]["sample_sigma_scale"] is True),
     "segmenter.junction_pairs=all": (["segmenter.junction_pairs=all"], lambda learn: learn["segmenter"]["junction_pairs"] == "all"),
     "segmenter.chain_selection=log_joint": (["segmenter.chain_selection=log_joint"], lambda learn: learn["segmenter"]["chain_selection"] == "log_joint"),
+    "segmenter.chain_selection=aligned_majority": (["segmenter.chain_selection=aligned_majority"],
+                                                   lambda learn: learn["segmenter"]["chain_selection"] == "aligned_majority"),
     "segmenter.chain_selection=log_likelihood": (["segmenter.chain_selection=log_likelihood"],
                                                  lambda learn: learn["segmenter"]["chain_selection"] == "log_likelihood"),
 }
