@@ -696,7 +696,8 @@ class RerunVisualizer:
 
         The chosen chain (``diagnostics["chosen_chain"]``, else the best final value) is drawn
         wide and coloured, the others thin and grey; the sample returned (``diagnostics["chosen_sweep"]``,
-        which the min-expected-Hamming rule may take before the last sweep) is a point on it,
+        which the min-expected-Hamming rule may take before the last sweep; under the aligned-majority rule
+        the medoid the majority started from) is a point on it,
         ``sampler/chosen_sample``. A segmentation without traces logs nothing.
         """
         traces = segmentation.diagnostics.get("log_likelihood_traces")
