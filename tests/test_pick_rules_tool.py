@@ -52,3 +52,20 @@ def _panel_args():
     import argparse
 
     return argparse.Namespace(sets=["synthar"], mocap6=None, whiteboard_seeds=[], metaworld_tasks=[], metaworld_demos=5, cache=None)
+
+
+def test_combine_takes_the_sets_every_model_was_scored_on_and_refuses_other_protocols(tmp_path, load_tool):
+    tool = load_tool("bench_pick_rules")
+    row = {v: {"hamming": 0.2, "risk": 0.1, "num_labels": 3} for v in tool.VARIANTS}
+    protocol = {"seeds": 1, "chains": 10, "iterations": 500}
+    first, second, other = tmp_path / "first.json", tmp_path / "second.json", tmp_path / "other.json"
+    first.write_text(json.dumps({"command": "a", "protocol": protocol, "sets": {"x": {"bparhmm": [row], "arhmm": [row]}, "y": {"bparhmm": [row]}}}))
+    second.write_text(json.dumps({"command": "b", "protocol": protocol, "sets": {"z": {"bparhmm": [row], "arhmm": [row], "bparhmm_mocap6": [row]}}}))
+    other.write_text(json.dumps({"command": "c", "protocol": {**protocol, "iterations": 1000}, "sets": {}}))
+    record = tool.combined([first, second], ["bparhmm", "arhmm"], "cmd")
+    assert list(record["sets"]) == ["x", "z"] and set(record["sets"]["z"]) == {"bparhmm", "arhmm"}  # y lacks arhmm
+    assert "| majority 0.5/10 | 1.00 (x) | 1.00 | 2 of 2 |" in tool.summarize(record, ["bparhmm", "arhmm"])
+    with pytest.raises(SystemExit, match="protocol"):
+        tool.combined([first, other], ["bparhmm", "arhmm"], "cmd")
+    with pytest.raises(SystemExit, match="no set"):
+        tool.combined([first], ["bparhmm", "bparhmm_mocap6"], "cmd")

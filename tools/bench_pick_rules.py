@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import shlex
 import sys
@@ -161,6 +162,26 @@ def summarize(record: dict, models: list[str]) -> list[str]:
     return lines
 
 
+def combined(paths: list[Path], models: list[str], command: str) -> dict:
+    """One record of the sets in earlier runs' jsons that every one of ``models`` was scored on (their rows
+    for those models); the runs must share their protocol (seeds, chains, iterations)."""
+    record: dict = {"command": command, "protocol": None, "sets": {}, "runs": []}
+    for path in paths:
+        try:
+            earlier = json.loads(Path(path).read_text())
+            protocol, sets = earlier["protocol"], earlier["sets"]
+        except (OSError, ValueError, KeyError) as error:
+            raise SystemExit(f"--combine {path}: not a bench_pick_rules json ({error})") from None
+        if record["protocol"] not in (None, protocol):
+            raise SystemExit(f"--combine {path}: protocol {protocol} differs from {record['protocol']} of the runs before it")
+        record["protocol"] = protocol
+        record["runs"].append({"path": str(path), "command": earlier.get("command", "")})
+        record["sets"].update({name: {m: entry[m] for m in models} for name, entry in sets.items() if all(m in entry for m in models)})
+    if not record["sets"]:
+        raise SystemExit(f"--combine: no set of {', '.join(map(str, paths))} was scored by every one of {', '.join(models)}")
+    return record
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     all_sets = ["mocap6", "synthar", "feat_creation", "whiteboard", "whiteboard_reseeded", "metaworld", "metaworld_raw"]
@@ -177,6 +198,9 @@ def main() -> None:
     parser.add_argument("--metaworld-demos", type=int, default=5)
     parser.add_argument("--cache", type=Path, default=Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lfud" / "segmentation_panel")
     parser.add_argument("--tag", default="")
+    parser.add_argument("--combine", nargs="+", type=Path, default=None, metavar="PICK_RULES.json",
+                        help="run nothing: summarise earlier runs' jsons together (their sets scored by every one of --models, "
+                             "the same chains and iterations; a set in several: the last one's)")
     args = parser.parse_args()
     args.first_kept = args.iterations // 4 if args.first_kept is None else args.first_kept
     if not 0 <= args.first_kept <= args.iterations // 4:
@@ -185,6 +209,15 @@ def main() -> None:
     if unknown := [m for m in args.models if m not in configs]:
         parser.error(f"--models {' '.join(unknown)}: no such conf/segmenter/<name>.yaml (there are {', '.join(configs)})")
     command = " ".join(shlex.quote(a) for a in sys.argv)
+    if args.combine:
+        record = combined(args.combine, args.models, command)
+        protocol = record["protocol"]
+        text = "\n".join([f"Pick rules from the same chains: {protocol['seeds']} seeds x {protocol['chains']} chains x {protocol['iterations']} iterations "
+                          f"per set and config, {len(record['sets'])} sets from {len(args.combine)} runs.", "", *summarize(record, args.models), "",
+                          f"Command: `{command}`", "", *[f"- `{r['command']}` ({r['path']})" for r in record["runs"]]])
+        print(text)
+        write_report(REPO / "tools" / "results" / f"pick_rules{args.tag}", text, record)
+        return
     record = {"command": command, "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}, "sets": {}}
     args.cache = args.cache / "pick_rules"
     for panel in panel_tool.build_sets(args):
