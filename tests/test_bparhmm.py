@@ -274,7 +274,7 @@ def test_same_seed_same_result_and_contract():
         np.testing.assert_array_equal(x, y)
     np.testing.assert_array_equal(a.diagnostics["log_likelihood_traces"], b.diagnostics["log_likelihood_traces"])
     assert a.diagnostics["log_likelihood_traces"].shape == (2, 8)
-    d = a.diagnostics  # the default rule (min expected Hamming) reports the picked sample's own log-likelihood
+    d = a.diagnostics  # the default rule (aligned majority) reports its medoid's own log-likelihood
     assert a.log_likelihood == d["log_likelihood_traces"][d["chosen_chain"], d["chosen_sweep"]]
     by_likelihood = BPARHMM(**kwargs, chain_selection="log_likelihood").segment(data.sequences)
     assert by_likelihood.log_likelihood == by_likelihood.diagnostics["final_log_likelihoods"].max()

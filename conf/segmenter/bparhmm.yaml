@@ -1,10 +1,10 @@
 # Beta-process AR-HMM (Fox et al. 2009/2014) with Hughes et al.'s data-driven births and split-merge.
 # Every option of the constructor (lfud.plugins.segmenters.bparhmm.BPARHMM: its docstring says how
 # its defaults were chosen: the moves on the whiteboard demonstrations, then the noise prior and the
-# chain rule (chain_selection: min_expected_hamming) on the segmentation panel, README "The
+# chain rule (chain_selection: aligned_majority) on the segmentation panel, README "The
 # segmentation panel") at its default, then only what this config changes. Options screened without
 # gain (split_merge_selection, anneal*, unique_z_moves; on the panel also affine and the chain rules
-# log_joint and log_likelihood) stay off; the benchmarks' --set and overrides such as
+# log_joint, log_likelihood and min_expected_hamming) stay off; the benchmarks' --set and overrides such as
 # segmenter.chain_selection=log_likelihood turn them on.
 defaults:
   - /constructor/segmenter/bparhmm@_here_

@@ -622,7 +622,9 @@ class BPARHMM(SegmenterBase):
     chains and 4 seeds per set: ``chain_selection = "min_expected_hamming"`` (worst set 1.09 times the best
     other, at or below it on 14 of 18 sets; the likelihood rule 1.58, 9 of 18; validation replay 120 / 120 on
     the whiteboard and 314 / 320 on four MetaWorld tasks against the likelihood rule's 120 / 120 and
-    312 / 320). ``split_merge_selection``, ``anneal*`` and ``unique_z_moves`` are kept for the
+    312 / 320); then, from the same pool, ``chain_selection = "aligned_majority"`` (worst set 1.02, at or
+    below the best other on 14 of 18 sets, the medoid 1.09 and 14 of 18; ``tools/results/pick_rules_panel.md``;
+    validation replay 120 / 120 and 312 / 320, the medoid's 120 / 120 and 314 / 320). ``split_merge_selection``, ``anneal*`` and ``unique_z_moves`` are kept for the
     benchmarks (``tools/bench_mocap6.py --set``) and stay off: none gained there.
 
     Args:
@@ -708,11 +710,11 @@ class BPARHMM(SegmenterBase):
             ``"log_likelihood"`` (the final state of the chain with the highest final log-likelihood;
             Fox, Niekum), ``"log_joint"`` (the final state of the chain with the highest collapsed joint
             log-probability ``log p(y, z, F)``, :meth:`BPARHMMChain.log_joint`; Hughes' ``logPr.all``) or
-            ``"min_expected_hamming"`` (the default; Hughes: of the samples kept after
+            ``"min_expected_hamming"`` (Hughes: of the samples kept after
             ``selection_burn_in`` (a fraction of ``num_iterations``), ``selection_samples_per_chain``
             per chain, the one with the smallest mean Hamming distance to all the others: the
             minimum-risk estimate under Hamming loss, which uses no label, only the chains' agreement)
-            or ``"aligned_majority"`` (the per-step majority of the same samples, each matched to that
+            or ``"aligned_majority"`` (the default: the per-step majority of the same samples, each matched to that
             medoid's labels: :func:`~lfud.plugins.segmenters.chains.aligned_majority`; not one chain's
             state, so ``log_likelihood`` is the medoid's and ``feature_matrix`` the labels' use).
 
@@ -796,7 +798,7 @@ class BPARHMM(SegmenterBase):
         anneal_start: int = 50,
         anneal_end: int = 500,
         unique_z_moves: bool = False,
-        chain_selection: str = "min_expected_hamming",
+        chain_selection: str = "aligned_majority",
         selection_burn_in: float = 0.5,
         selection_samples_per_chain: int = 10,
     ) -> None:
