@@ -121,6 +121,11 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "segmenter.junction_pairs=all": ("test_readme_lfud_learn[segmenter.junction_pairs=all]",),
     "segmenter.chain_selection=log_joint": ("test_readme_lfud_learn[segmenter.chain_selection=log_joint]",),
     "segmenter.chain_selection=aligned_majority": ("test_readme_lfud_learn[segmenter.chain_selection=aligned_majority]",),
+    "segmenter.chain_selection=min_expected_hamming": ("test_readme_lfud_learn[segmenter.chain_selection=min_expected_hamming]",),
+    ".venv/bin/python tools/bench_pick_rules.py --combine tools/results/pick_rules_deciding.json tools/results/pick_rules_rest_nosynthetic.json "
+    "tools/results/pick_rules_synthar.json tools/results/pick_rules_feat_creation.json --tag _panel": (
+        "test_readme_commands.py::test_readme_tool_help[bench_pick_rules.py]",
+        "test_pick_rules_tool.py::test_combine_takes_the_sets_every_model_was_scored_on_and_refuses_other_protocols"),
     "segmenter.chain_selection=log_likelihood": ("test_readme_lfud_learn[segmenter.chain_selection=log_likelihood]",),
     ".venv/bin/python tools/bench_segmentation_panel.py --seeds 4 --chains 4 --iterations 500 --tag _joint_4seeds": (
         "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
@@ -355,6 +360,8 @@ LEARN_CASES = {
     "segmenter.chain_selection=log_joint": (["segmenter.chain_selection=log_joint"], lambda learn: learn["segmenter"]["chain_selection"] == "log_joint"),
     "segmenter.chain_selection=aligned_majority": (["segmenter.chain_selection=aligned_majority"],
                                                    lambda learn: learn["segmenter"]["chain_selection"] == "aligned_majority"),
+    "segmenter.chain_selection=min_expected_hamming": (["segmenter.chain_selection=min_expected_hamming"],
+                                                       lambda learn: learn["segmenter"]["chain_selection"] == "min_expected_hamming"),
     "segmenter.chain_selection=log_likelihood": (["segmenter.chain_selection=log_likelihood"],
                                                  lambda learn: learn["segmenter"]["chain_selection"] == "log_likelihood"),
 }
