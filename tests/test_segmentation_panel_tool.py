@@ -79,3 +79,8 @@ def test_summary_scores_every_rule_the_rows_have(panel):
     row = next(line for line in lines if line.startswith("| a |"))
     assert row.endswith("| 0.200 / 0.300 / 0.500 | 2.00 / 0.67 / 0.60 | 0.300-0.500 / 0.200-0.200 / 0.300-0.300 |")
     assert any(line.startswith("- log_joint rule: `bparhmm` at or below the best other on 2 of 2 sets") for line in lines)
+
+
+def test_a_missing_mocap6_folder_is_one_clear_line(load_tool, tmp_path):
+    with pytest.raises(SystemExit, match=r"Mocap6 not found: .* has no SeqNames.txt"):
+        load_tool("bench_mocap6").load_mocap6(tmp_path / "mocap6")

@@ -46,6 +46,9 @@ from lfud.plugins.segmenters.base import CHAIN_SELECTIONS
 
 def load_mocap6(root: Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """The six ``(T_i, 12)`` sequences and their ``(T_i,)`` true labels, in ``SeqNames.txt`` order."""
+    if not (root / "SeqNames.txt").is_file():
+        raise SystemExit(f"Mocap6 not found: {root} has no SeqNames.txt (the benchmark folder holds SeqNames.txt, zTrue.dat and "
+                         "one <name>.dat per sequence; give its path: bench_mocap6.py PATH, or --mocap6 PATH for the panel tools)")
     names = (root / "SeqNames.txt").read_text().split()
     sequences = [np.loadtxt(root / f"{n}.dat") for n in names]
     truth = [np.array(line.split(), dtype=np.int64) for line in (root / "zTrue.dat").read_text().strip().splitlines()]
