@@ -391,8 +391,8 @@ def aligned_majority(pool: Sequence[np.ndarray], reference: np.ndarray, max_roun
     label (ties: the smallest) and relabels the result ``0..K-1``; it stops when the estimate no longer
     changes, or after ``max_rounds`` rounds (Stephens-style relabelling). Neither step can raise the
     estimate's summed Hamming distance to the pool (the vote minimises it for fixed matchings, the
-    matching for a fixed estimate), so the result is never farther from the pool than ``reference``
-    when that is one of its members, and never has more labels.
+    matching for a fixed estimate; the steps of a labelling's unmatched labels disagree with any estimate),
+    so the result is never farther from the pool than ``reference``, and never has more labels.
 
     Args:
         pool: ``n`` labellings ``(T,)``, each int ``0..K_j-1`` (every labelling of all sequences, concatenated).
