@@ -162,6 +162,7 @@ def test_segmenters_return_the_aligned_majority_of_the_min_expected_hamming_pool
     assert hamming_distance(d["medoid_labels"], by_medoid.labels) == 0.0  # the medoid, in the sampler's ids
     assert hamming_distance(m["medoid_labels"], by_medoid.labels) == 0.0
     assert seg.log_likelihood == by_medoid.log_likelihood  # the medoid's (the majority is no chain's state)
+    assert d.get("num_features") == m.get("num_features")  # the medoid's chain's F (BP-AR-HMM only)
     np.testing.assert_array_equal(d["feature_matrix"], seg.usage_matrix())
     assert [z.shape for z in seg.labels] == [y.shape[:1] for y in data.sequences]
     assert seg.num_labels <= by_medoid.num_labels

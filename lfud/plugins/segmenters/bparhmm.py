@@ -738,7 +738,7 @@ class BPARHMM(SegmenterBase):
       features that label some step, column ``k`` = output label ``k`` (for a sample before the last
       sweep, whose F is not kept, and for a majority: which labels each sequence uses);
     * ``num_features``: features in the chosen chain's F (may exceed ``num_labels``: owned but unused;
-      None for a sample before the last sweep);
+      None for a sample before the last sweep; for a majority, its medoid's chain and sweep);
     * ``hyperparameter_traces``: dict name -> ``(num_chains, num_iterations)`` for ``alpha``,
       ``kappa``, ``gamma``, ``ibp_concentration``, ``sigma_scale``, ``num_features``;
     * ``move_counts``: per chain, proposed/accepted flips, births, deaths, zDD births/deaths (and splits, merges);
@@ -838,8 +838,9 @@ class BPARHMM(SegmenterBase):
         wall = time.perf_counter() - start
         labels, originals = compact_labels(labels_for_all_steps(data, choice.labels))
         best = results[choice.chain]
-        # the chosen chain's final F describes the labels only when they are its final state
-        final = choice.sweep == self.num_iterations - 1 and not choice.consensus
+        # the chosen chain's F is kept only after its last sweep, and describes the labels only when they are that state
+        final = choice.sweep == self.num_iterations - 1
+        labels_are_final_state = final and not choice.consensus
         trace_names = best.extras["trace"].keys()
         segmentation = Segmentation(
             labels=labels,
@@ -862,6 +863,6 @@ class BPARHMM(SegmenterBase):
                 "wall_seconds": wall,
             },
         )
-        # an earlier sweep's F was not kept: its labelled columns are known only through use
-        segmentation.diagnostics["feature_matrix"] = best.extras["features"][:, originals] if final else segmentation.usage_matrix()
+        # an earlier sweep's F was not kept, and a majority is no chain's state: its columns are known only through use
+        segmentation.diagnostics["feature_matrix"] = best.extras["features"][:, originals] if labels_are_final_state else segmentation.usage_matrix()
         return segmentation
