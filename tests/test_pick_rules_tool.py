@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -69,3 +70,43 @@ def test_combine_takes_the_sets_every_model_was_scored_on_and_refuses_other_prot
         tool.combined([first, other], ["bparhmm", "arhmm"], "cmd")
     with pytest.raises(SystemExit, match="no set"):
         tool.combined([first], ["bparhmm", "bparhmm_mocap6"], "cmd")
+
+
+def test_the_other_losses_against_hand_computed_values(load_tool):
+    """VI and Binder to a pool by hand on 4 steps; the VI merges join two labels every sample of the pool keeps together."""
+    tool = load_tool("bench_pick_rules")
+    a, b = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
+    assert tool.mean_variation_of_information(a, [a]) == pytest.approx(0.0)
+    # H(a) = H(b) = log 2, H(a, b) = log 4: VI = 2 log 4 - 2 log 2 = 2 log 2
+    assert tool.mean_variation_of_information(a, [b]) == pytest.approx(2 * np.log(2))
+    assert tool.mean_variation_of_information(a, [a, b]) == pytest.approx(np.log(2))
+    # Binder: a pairs (0,1), (2,3) together, b pairs (0,2), (1,3): 8 ordered pairs of 16 differ
+    assert tool.mean_binder_loss(a, [b]) == pytest.approx(8 / 16)
+    assert tool.mean_binder_loss(a, [a]) == pytest.approx(0.0)
+    one = np.zeros(4, dtype=np.int64)  # against one label: a's 8 ordered cross pairs are apart in a, together in one
+    assert tool.mean_binder_loss(a, [one]) == pytest.approx(8 / 16)
+    split = np.array([0, 1, 2, 2, 3, 3])
+    pool = [np.array([0, 0, 1, 1, 2, 2]), np.array([0, 0, 1, 1, 2, 2]), np.array([0, 1, 2, 2, 3, 3])]
+    merged = tool.merged_by_variation_of_information(split, pool)
+    assert np.array_equal(merged, [0, 0, 1, 1, 2, 2])
+    assert tool.mean_variation_of_information(merged, pool) < tool.mean_variation_of_information(split, pool)
+    assert np.array_equal(tool.merged_by_variation_of_information(pool[0], pool), pool[0])  # no merge lowers it
+
+
+def test_other_losses_join_a_tiny_run(tmp_path):
+    tag = f"_pytest_{tmp_path.name}"
+    out = REPO / "tools" / "results" / f"pick_rules{tag}"
+    command = [sys.executable, str(TOOL), "--sets", "synthar", "--models", "bparhmm", "arhmm", "--seeds", "1", "--chains", "2", "--iterations", "8",
+               "--n-jobs", "1", "--cache", str(tmp_path), "--other-losses", "--tag", tag]
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        record = json.loads(out.with_suffix(".json").read_text())
+        text = out.with_suffix(".md").read_text()
+    finally:
+        for suffix in (".json", ".md"):
+            out.with_suffix(suffix).unlink(missing_ok=True)
+    (row,) = record["sets"]["synthar"]["bparhmm"]
+    assert {"VI medoid", "Binder medoid", "majority from VI medoid", "majority, VI merges", "majority 0.5/10"} <= set(row)
+    assert "| majority, VI merges |" in text
+    assert row["majority, VI merges"]["num_labels"] <= row["majority 0.5/10"]["num_labels"]

@@ -15,6 +15,16 @@ the choice of samples (``selection_burn_in``, ``selection_samples_per_chain``) o
   vote and each new matching can only lower the count): a closer approach to the minimum-risk estimate under
   Hamming loss. No label is used.
 
+With ``--other-losses``, four point estimates of the partition under other losses join them, from the ``0.5/10``
+pool (Wade and Ghahramani 2018 on summarising a clustering posterior; none is a segmenter's rule):
+
+* ``VI medoid`` / ``Binder medoid``: the kept sample with the smallest mean variation of information
+  (``2 H(A, B) - H(A) - H(B)``, nats) / Binder loss (the fraction of ordered step pairs whose co-labelling differs)
+  to the pool;
+* ``majority from VI medoid``: the aligned majority started from the VI medoid instead;
+* ``majority, VI merges``: the aligned majority, then greedily the merge of two of its labels that lowers the mean
+  variation of information to the pool most, until none does (VI estimates are coarser than Hamming ones).
+
 Per panel set (:mod:`bench_segmentation_panel`'s sets and scoring), config and seed, the chains run once with
 every sweep's labels kept from ``--first-kept`` on (cached as ``.npz`` under ``--cache``), and every variant
 picks from them. The summary has each variant's median Hamming over seeds against the truth, its median
@@ -65,6 +75,61 @@ VARIANTS = {
     "majority 0.5/10": ("majority", 0.5, 10),
     "majority 0.5/25": ("majority", 0.5, 25),
 }
+#: the estimates under other losses (``--other-losses``), all from the 0.5/10 pool
+OTHER_LOSSES = {
+    "VI medoid": ("vi_medoid", 0.5, 10),
+    "Binder medoid": ("binder_medoid", 0.5, 10),
+    "majority from VI medoid": ("majority_from_vi", 0.5, 10),
+    "majority, VI merges": ("majority_vi_merges", 0.5, 10),
+}
+
+
+def _entropy(counts: np.ndarray) -> float:
+    p = counts[counts > 0] / counts.sum()
+    return float(-np.sum(p * np.log(p)))
+
+
+def mean_variation_of_information(estimate: np.ndarray, pool: list[np.ndarray]) -> float:
+    """Mean over ``pool`` of the variation of information ``2 H(E, Z) - H(E) - H(Z)`` (nats) between ``estimate`` and
+    each labelling ``Z``; all ``(T,)`` int ``0..K-1``."""
+    k = int(estimate.max()) + 1
+    own = _entropy(np.bincount(estimate))
+    total = 0.0
+    for z in pool:
+        size = int(z.max()) + 1
+        total += 2 * _entropy(np.bincount(estimate * size + z, minlength=k * size)) - own - _entropy(np.bincount(z))
+    return total / len(pool)
+
+
+def mean_binder_loss(estimate: np.ndarray, pool: list[np.ndarray]) -> float:
+    """Mean over ``pool`` of Binder's loss: the fraction of the ``T^2`` ordered step pairs labelled together by one of
+    ``estimate`` and the labelling but apart by the other; all ``(T,)`` int ``0..K-1``."""
+    k, steps = int(estimate.max()) + 1, estimate.size
+    own = float(np.sum(np.bincount(estimate).astype(float) ** 2))
+    total = 0.0
+    for z in pool:
+        size = int(z.max()) + 1
+        joint = np.bincount(estimate * size + z, minlength=k * size).astype(float)
+        total += own + float(np.sum(np.bincount(z).astype(float) ** 2)) - 2 * float(np.sum(joint ** 2))
+    return total / len(pool) / steps ** 2
+
+
+def merged_by_variation_of_information(estimate: np.ndarray, pool: list[np.ndarray]) -> np.ndarray:
+    """``estimate`` ``(T,)`` with, repeatedly, the two labels merged whose merge lowers
+    :func:`mean_variation_of_information` to ``pool`` most, until no merge lowers it; labels ``0..K'-1``."""
+    estimate, loss = compact(estimate), mean_variation_of_information(compact(estimate), pool)
+    while estimate.max() > 0:
+        k, best = int(estimate.max()) + 1, None
+        for a in range(k):
+            for b in range(a + 1, k):
+                merged = compact(np.where(estimate == b, a, estimate))
+                value = mean_variation_of_information(merged, pool)
+                if value < loss - 1e-12 and (best is None or value < best[0]):
+                    best = value, merged
+        if best is None:
+            break
+        loss, estimate = best
+    return estimate
 
 
 def compact(labels: np.ndarray) -> np.ndarray:
@@ -121,13 +186,25 @@ def scored(panel, modelled: np.ndarray, order: int) -> list[np.ndarray]:
     return [panel.to_scored(z, i)[panel.drop_first:] for i, z in enumerate(full)]
 
 
-def pick_scores(panel, samples: dict, iterations: int) -> dict:
+def consensus(estimator: str, pool: list[np.ndarray], medoid: np.ndarray) -> np.ndarray:
+    """The ``(T,)`` estimate of ``estimator`` (a non-medoid variant's) from ``pool`` and its Hamming ``medoid``."""
+    if estimator == "majority":
+        return aligned_majority(pool, medoid)
+    if estimator == "majority_vi_merges":
+        return merged_by_variation_of_information(aligned_majority(pool, medoid), pool)
+    if estimator == "binder_medoid":
+        return pool[int(np.argmin([mean_binder_loss(z, pool) for z in pool]))]
+    vi_medoid = pool[int(np.argmin([mean_variation_of_information(z, pool) for z in pool]))]
+    return vi_medoid if estimator == "vi_medoid" else aligned_majority(pool, vi_medoid)
+
+
+def pick_scores(panel, samples: dict, iterations: int, variants: dict = VARIANTS) -> dict:
     """Every variant's (Hamming to the truth, mean Hamming to its pool, number of labels) from one seed's chains."""
     sweeps, order = list(samples["sweeps"]), int(samples["order"])
     truth = [z[panel.drop_first:] for z in panel.truth]
     medoids: dict = {}  # (burn-in, samples per chain) -> (pool, medoid, its risk): the pairwise distances once per pool
     out = {}
-    for variant, (estimator, burn_in, per_chain) in VARIANTS.items():
+    for variant, (estimator, burn_in, per_chain) in variants.items():
         if (burn_in, per_chain) not in medoids:
             rows = [sweeps.index(s) for s in kept_sweeps("min_expected_hamming", iterations, burn_in, per_chain)]
             pool = [compact(chain[r].astype(np.int64)) for chain in samples["labels"] for r in rows]
@@ -138,23 +215,25 @@ def pick_scores(panel, samples: dict, iterations: int) -> dict:
         if estimator == "medoid":
             estimate = medoid
         else:
-            estimate = aligned_majority(pool, medoid)
+            estimate = consensus(estimator, pool, medoid)
             risk = float(np.mean([hamming_distance([estimate], [z]) for z in pool]))
         out[variant] = {"hamming": hamming_distance(truth, scored(panel, estimate, order)), "risk": risk, "num_labels": int(estimate.max() + 1)}
     return out
 
 
 def summarize(record: dict, models: list[str]) -> list[str]:
+    rows_of = [row for entry in record["sets"].values() for rows in entry.values() for row in rows]
+    variants = [v for v in {**VARIANTS, **OTHER_LOSSES} if all(v in row for row in rows_of)]  # those every row has
     median = {(s, m, v, key): float(np.median([row[v][key] for row in rows]))
-              for s, entry in record["sets"].items() for m, rows in entry.items() for v in VARIANTS for key in ("hamming", "risk")}
+              for s, entry in record["sets"].items() for m, rows in entry.items() for v in variants for key in ("hamming", "risk")}
     lines = ["| set | " + " | ".join(f"{m}: Hamming (risk)" for m in models) + " |", "|---|" + "---|" * len(models)]
     for s in record["sets"]:
-        cells = [" / ".join(f"{median[s, m, v, 'hamming']:.3f} ({median[s, m, v, 'risk']:.3f})" for v in VARIANTS) for m in models]
+        cells = [" / ".join(f"{median[s, m, v, 'hamming']:.3f} ({median[s, m, v, 'risk']:.3f})" for v in variants) for m in models]
         lines.append(f"| {s} | " + " | ".join(cells) + " |")
-    lines += ["", "Cells: " + " / ".join(VARIANTS) + "; median over seeds of the Hamming distance to the truth (of the mean distance to the pool).", ""]
+    lines += ["", "Cells: " + " / ".join(variants) + "; median over seeds of the Hamming distance to the truth (of the mean distance to the pool).", ""]
     if len(models) > 1:
         lines += [f"| variant | {models[0]}: worst ratio to the best other (set) | median ratio | sets at or below |", "|---|---|---|---|"]
-        for v in VARIANTS:
+        for v in variants:
             ratios = {s: median[s, models[0], v, "hamming"] / min(median[s, m, v, "hamming"] for m in models[1:]) for s in record["sets"]}
             worst = max(ratios, key=ratios.get)
             lines.append(f"| {v} | {ratios[worst]:.2f} ({worst}) | {np.median(list(ratios.values())):.2f} | "
@@ -197,6 +276,7 @@ def main() -> None:
     parser.add_argument("--metaworld-tasks", nargs="+", default=list(panel_tool.METAWORLD_TASKS))
     parser.add_argument("--metaworld-demos", type=int, default=5)
     parser.add_argument("--cache", type=Path, default=Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lfud" / "segmentation_panel")
+    parser.add_argument("--other-losses", action="store_true", help="also the VI and Binder estimates (module docstring)")
     parser.add_argument("--tag", default="")
     parser.add_argument("--combine", nargs="+", type=Path, default=None, metavar="PICK_RULES.json",
                         help="run nothing: summarise earlier runs' jsons together (their sets scored by every one of --models, "
@@ -226,7 +306,7 @@ def main() -> None:
             entry[name] = []
             for seed in range(args.seeds):
                 start = time.perf_counter()
-                row = pick_scores(panel, chain_samples(panel, name, seed, args), args.iterations)
+                row = pick_scores(panel, chain_samples(panel, name, seed, args), args.iterations, {**VARIANTS, **(OTHER_LOSSES if args.other_losses else {})})
                 entry[name].append(row)
                 print(f"{panel.name} {name} seed {seed}: " + ", ".join(f"{v} {r['hamming']:.3f}" for v, r in row.items())
                       + f" ({time.perf_counter() - start:.0f} s)", flush=True)
