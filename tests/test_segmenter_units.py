@@ -184,3 +184,67 @@ def test_with_all_junction_pairs_the_order_of_the_sequences_does_not_change_what
                 np.testing.assert_allclose(data_b.targets[data_b.rows(k)], data_a.targets[data_a.rows(i)], rtol=1e-12)
     with pytest.raises(ValueError, match="junction_pairs must be one of"):
         BPARHMM(num_chains=1, num_iterations=1, junction_pairs="some").segment(seqs)
+
+
+# ------------------------------------------------- the noise prior's shrinkage towards its diagonal (sigma_shrinkage)
+
+
+@pytest.mark.parametrize(("n", "d"), [(20, 3), (200, 8), (2000, 4), (50, 10)])
+def test_ledoit_wolf_shrinkage_is_scikit_learns_on_the_scaled_samples(n, d):
+    from sklearn.covariance import ledoit_wolf_shrinkage as sklearn_shrinkage
+
+    from lfud.plugins.segmenters.ar_emissions import ledoit_wolf_shrinkage
+
+    rng = np.random.default_rng(n + d)
+    x = rng.standard_normal((n, d)) @ rng.standard_normal((d, d)) * rng.uniform(0.1, 10.0, d) + rng.standard_normal(d)
+    expected = sklearn_shrinkage((x - x.mean(axis=0)) / x.std(axis=0))
+    assert ledoit_wolf_shrinkage(x) == pytest.approx(expected, rel=1e-10)
+    assert ledoit_wolf_shrinkage(x, np.full(n, 3.0)) == pytest.approx(expected, rel=1e-10)  # equal weights: the same
+    assert ledoit_wolf_shrinkage(x * np.array([1e-6] + [1.0] * (d - 1))) == pytest.approx(expected, rel=1e-8)  # units-free
+    # one column, or the others constant: nothing to shrink
+    assert ledoit_wolf_shrinkage(x[:, :1]) == 0.0
+    assert ledoit_wolf_shrinkage(np.column_stack([x[:, 0], np.ones(n)])) == 0.0
+
+
+def test_the_shrinkage_grows_as_the_samples_become_fewer():
+    from lfud.plugins.segmenters.ar_emissions import ledoit_wolf_shrinkage
+
+    rng = np.random.default_rng(0)
+    mixing = np.array([[1.0, 0.6, 0.0], [0.0, 1.0, 0.3], [0.0, 0.0, 1.0]])
+    x = rng.standard_normal((4000, 3)) @ mixing
+    few, many = ledoit_wolf_shrinkage(x[:30]), ledoit_wolf_shrinkage(x)
+    assert 0.0 < many < few <= 1.0 and many < 0.01
+
+
+def test_sigma_shrinkage_scales_the_priors_off_diagonals_only():
+    from lfud.plugins.segmenters.ar_emissions import first_differences, ledoit_wolf_shrinkage
+    from lfud.plugins.segmenters.chains import build_mniw_prior
+
+    rng = np.random.default_rng(1)
+    mixing = np.array([[1.0, 0.8, 0.0], [0.0, 1.0, 0.5], [0.0, 0.0, 1.0]])
+    seqs = [(rng.standard_normal((int(rng.integers(20, 40)), 3)) @ mixing).cumsum(axis=0) for _ in range(6)]
+    full = build_mniw_prior(seqs, 1, 2.0, 0.5, 2.0, False, True, 0).scale
+    shrunk = build_mniw_prior(seqs, 1, 2.0, 0.5, 2.0, False, True, 0, sigma_shrinkage="ledoit_wolf").scale
+    intensity = ledoit_wolf_shrinkage(*first_differences(seqs, True, "adjacent"))
+    assert 0.0 < intensity < 1.0
+    np.testing.assert_allclose(np.diag(shrunk), np.diag(full), rtol=1e-12)
+    off = ~np.eye(3, dtype=bool)
+    np.testing.assert_allclose(shrunk[off], (1.0 - intensity) * full[off], rtol=1e-12)
+    diagonal = build_mniw_prior(seqs, 1, 2.0, 0.5, 2.0, True, True, 0, sigma_shrinkage="ledoit_wolf").scale
+    np.testing.assert_allclose(diagonal, np.diag(np.diag(full)), rtol=1e-12)  # the diagonal option wins
+    # with junction_pairs="all" the intensity comes from the weighted differences, so the order does not matter
+    forward = build_mniw_prior(seqs, 1, 2.0, 0.5, 2.0, False, True, 0, junction_pairs="all", sigma_shrinkage="ledoit_wolf").scale
+    backward = build_mniw_prior(seqs[::-1], 1, 2.0, 0.5, 2.0, False, True, 0, junction_pairs="all", sigma_shrinkage="ledoit_wolf").scale
+    np.testing.assert_allclose(forward, backward, rtol=1e-10)
+
+
+@pytest.mark.parametrize("name", sorted(SEGMENTERS))
+def test_sigma_shrinkage_is_checked_and_keeps_the_labels_units_free(data, name):
+    from lfud.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="sigma_shrinkage"):
+        SEGMENTERS[name](sigma_shrinkage="oas").segment(data.sequences)
+    base = SEGMENTERS[name](sigma_shrinkage="ledoit_wolf").segment(data.sequences)
+    assert hamming_distance(data.labels, base.labels) < 0.1
+    scaled = [y * np.array([1e6, 1.0]) for y in data.sequences]
+    assert _same(SEGMENTERS[name](sigma_shrinkage="ledoit_wolf").segment(scaled).labels, base.labels)

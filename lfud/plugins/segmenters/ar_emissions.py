@@ -69,6 +69,27 @@ def lagged_regressors(sequence: np.ndarray, order: int) -> tuple[np.ndarray, np.
 
 #: the choices of :func:`first_difference_covariance`'s ``junction_pairs``
 JUNCTION_PAIRS = ("adjacent", "all")
+#: the choices of the prior's ``sigma_shrinkage`` (:func:`shrink_to_diagonal`)
+SIGMA_SHRINKAGES = ("none", "ledoit_wolf")
+
+
+def first_differences(sequences: Sequence[np.ndarray], include_junctions: bool = False, junction_pairs: str = "adjacent") -> tuple[np.ndarray, np.ndarray]:
+    """The first differences ``y_t - y_{t-1}`` :func:`first_difference_covariance` is computed from, ``(n, d)``,
+    and their weights ``(n,)`` (1, or ``1 / N`` for the jumps of ``junction_pairs="all"``)."""
+    if junction_pairs not in JUNCTION_PAIRS:
+        raise ValueError(f"junction_pairs must be one of {JUNCTION_PAIRS}, got {junction_pairs!r}")
+    arrays = [np.asarray(s, dtype=np.float64) for s in sequences]
+    if include_junctions and junction_pairs == "adjacent":
+        diffs = np.diff(np.concatenate(arrays, axis=0), axis=0)
+    else:
+        diffs = np.concatenate([np.diff(y, axis=0) for y in arrays], axis=0)
+    weights = np.ones(diffs.shape[0])
+    if include_junctions and junction_pairs == "all" and len(arrays) > 1:
+        starts, ends = np.stack([y[0] for y in arrays]), np.stack([y[-1] for y in arrays])
+        jumps = (starts[None, :, :] - ends[:, None, :])[~np.eye(len(arrays), dtype=bool)]  # end of i -> start of j, i != j
+        diffs = np.concatenate([diffs, jumps], axis=0)
+        weights = np.concatenate([weights, np.full(jumps.shape[0], 1.0 / len(arrays))])
+    return diffs, weights
 
 
 def first_difference_covariance(sequences: Sequence[np.ndarray], include_junctions: bool = False, ddof: int = 0, junction_pairs: str = "adjacent") -> np.ndarray:
@@ -86,24 +107,42 @@ def first_difference_covariance(sequences: Sequence[np.ndarray], include_junctio
             the average over all orders of the concatenation's sums (the same total weight, ``N - 1``
             jumps' worth), so that the order of the sequences does not matter.
     """
-    if junction_pairs not in JUNCTION_PAIRS:
-        raise ValueError(f"junction_pairs must be one of {JUNCTION_PAIRS}, got {junction_pairs!r}")
-    arrays = [np.asarray(s, dtype=np.float64) for s in sequences]
-    if include_junctions and junction_pairs == "adjacent":
-        diffs = np.diff(np.concatenate(arrays, axis=0), axis=0)
-    else:
-        diffs = np.concatenate([np.diff(y, axis=0) for y in arrays], axis=0)
-    weights = np.ones(diffs.shape[0])
-    if include_junctions and junction_pairs == "all" and len(arrays) > 1:
-        starts, ends = np.stack([y[0] for y in arrays]), np.stack([y[-1] for y in arrays])
-        jumps = (starts[None, :, :] - ends[:, None, :])[~np.eye(len(arrays), dtype=bool)]  # end of i -> start of j, i != j
-        diffs = np.concatenate([diffs, jumps], axis=0)
-        weights = np.concatenate([weights, np.full(jumps.shape[0], 1.0 / len(arrays))])
+    diffs, weights = first_differences(sequences, include_junctions, junction_pairs)
     total = weights.sum()
     if total <= ddof:
         raise ValueError("not enough time steps to compute the covariance of first differences")
     centred = diffs - (weights @ diffs) / total
     return np.atleast_2d((centred.T * weights) @ centred / (total - ddof))
+
+
+def ledoit_wolf_shrinkage(samples: np.ndarray, weights: np.ndarray | None = None) -> float:
+    """Ledoit and Wolf's (2004) shrinkage intensity in ``[0, 1]`` of the covariance of ``samples`` ``(n, d)`` towards
+    its own diagonal: their estimate of the ``lambda`` minimising the expected squared (Frobenius) error of
+    ``(1 - lambda) S + lambda diag(S)``, computed on the samples scaled to unit variance per column (so the target
+    is ``diag(S)``; scikit-learn's ``ledoit_wolf_shrinkage`` of the scaled samples without weights). ``weights``
+    ``(n,)`` (default equal): ``S`` is the weighted mean of the centred samples' outer products, and the variance of
+    that mean is estimated with the same weights (``sum_k p_k^2 ||x_k x_k' - S||^2``, ``p`` the normalised weights).
+    Few samples or weak correlations give a large ``lambda``; 0 for fewer than two non-constant columns."""
+    x = np.atleast_2d(np.asarray(samples, dtype=np.float64))
+    w = np.ones(x.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
+    p = w / w.sum()
+    x = x[:, np.ptp(x, axis=0) > 0]  # constant columns: nothing to correlate (and no exact zero after centring)
+    x = x - p @ x
+    x = x / np.sqrt(p @ x**2)
+    d = x.shape[1]
+    if d < 2:
+        return 0.0
+    cov = (x.T * p) @ x  # unit diagonal
+    distance = (np.sum(cov**2) - d) / d  # ||S - I||^2 / d: how far the target is
+    # the estimated variance of S around its mean: sum_k p_k^2 ||x_k x_k' - S||^2 / d
+    norms = np.sum(x**2, axis=1)
+    spread = (np.sum(p**2 * norms**2) - 2 * np.sum(p**2 * np.einsum("ki,ij,kj->k", x, cov, x)) + np.sum(p**2) * np.sum(cov**2)) / d
+    return 0.0 if distance <= 0 else float(min(spread, distance) / distance)
+
+
+def shrink_to_diagonal(cov: np.ndarray, intensity: float) -> np.ndarray:
+    """``(1 - intensity) * cov + intensity * diag(cov)``: the off-diagonals scaled by ``1 - intensity``."""
+    return (1.0 - intensity) * cov + intensity * np.diag(np.diag(cov))
 
 
 # --------------------------------------------------------------------------------- linear algebra

@@ -150,7 +150,7 @@ class ARHMM(SegmenterBase):
         sample_transition_hyperparameters: resample (alpha, kappa) by MH (Gamma hyperpriors below).
         alpha_prior_shape, alpha_prior_rate, kappa_prior_shape, kappa_prior_rate, alpha_proposal_variance,
             kappa_proposal_variance, hyperparameter_mh_iterations: that MH's settings.
-        sigma_scale, standardize, diagonal_sigma_scale, precision_scale, dof_offset, include_junction_differences,
+        sigma_scale, standardize, diagonal_sigma_scale, sigma_shrinkage, precision_scale, dof_offset, include_junction_differences,
             junction_pairs, difference_ddof: the standardisation and the MNIW prior scaling, exactly as for the BP-AR-HMM
             (and its defaults: ``sigma_scale = 1``, standardised).
         affine: add an intercept to every state's VAR, ``y_t = A_k [x_t; 1] + e_t`` (the last
@@ -189,6 +189,7 @@ class ARHMM(SegmenterBase):
         sigma_scale: float = 1.0,
         standardize: bool = True,
         diagonal_sigma_scale: bool = False,
+        sigma_shrinkage: str = "none",
         precision_scale: float = 0.5,
         dof_offset: float = 2.0,
         include_junction_differences: bool = False,

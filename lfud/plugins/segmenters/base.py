@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from lfud.errors import Rule, check_rules
-from lfud.plugins.segmenters.ar_emissions import JUNCTION_PAIRS
+from lfud.plugins.segmenters.ar_emissions import JUNCTION_PAIRS, SIGMA_SHRINKAGES
 
 #: the rules of :func:`lfud.plugins.segmenters.chains.select_chain` (``chain_selection``)
 #: (the last two pick from kept samples, :func:`~lfud.plugins.segmenters.chains.kept_sweeps`)
@@ -50,6 +50,7 @@ class SegmenterBase:
         "precision_scale": (lambda v: v > 0, "must be > 0"),
         "chain_selection": (lambda v: v in CHAIN_SELECTIONS, f"must be one of {CHAIN_SELECTIONS}"),
         "junction_pairs": (lambda v: v in JUNCTION_PAIRS, f"must be one of {JUNCTION_PAIRS}"),
+        "sigma_shrinkage": (lambda v: v in SIGMA_SHRINKAGES, f"must be one of {SIGMA_SHRINKAGES}"),
         "selection_burn_in": (lambda v: 0.0 <= v < 1.0, "must be in [0, 1)"),
         "selection_samples_per_chain": (lambda v: v >= 1, "must be >= 1"),
     }

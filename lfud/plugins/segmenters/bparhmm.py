@@ -659,6 +659,10 @@ class BPARHMM(SegmenterBase):
             pulls every ``A_k`` to 0 and the states merge. Dimensions that never move in any
             sequence are dropped with a warning either way.
         diagonal_sigma_scale: zero the off-diagonals of that covariance (Niekum).
+        sigma_shrinkage: ``"none"`` or ``"ledoit_wolf"``: scale its off-diagonals by ``1 - lambda``, Ledoit and
+            Wolf's estimate from the same differences of the best shrinkage towards the diagonal (few or weakly
+            correlated differences: near the diagonal; many, strongly correlated ones: near the full covariance;
+            :func:`~lfud.plugins.segmenters.ar_emissions.ledoit_wolf_shrinkage`). Ignored with ``diagonal_sigma_scale``.
         precision_scale: column precision ``K = precision_scale * I`` of the matrix-normal prior on
             ``A_k``, in standardised units (in the data's when ``standardize`` is off).
         dof_offset: inverse-Wishart degrees of freedom ``d + dof_offset``.
@@ -778,6 +782,7 @@ class BPARHMM(SegmenterBase):
         sigma_scale_prior_shape: float = 1.0,
         standardize: bool = True,
         diagonal_sigma_scale: bool = False,
+        sigma_shrinkage: str = "none",
         precision_scale: float = 0.5,
         dof_offset: float = 2.0,
         include_junction_differences: bool = True,

@@ -30,7 +30,11 @@ from lfud.errors import check_rules
 from lfud.metrics import pairwise_hamming_distances
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
+    SIGMA_SHRINKAGES,
     first_difference_covariance,
+    first_differences,
+    ledoit_wolf_shrinkage,
+    shrink_to_diagonal,
     lagged_regressors,
 )
 from lfud.plugins.segmenters.base import SegmenterBase
@@ -201,7 +205,7 @@ def model_inputs(sequences: Sequence[np.ndarray], options: Any) -> tuple[Standar
     prior = build_mniw_prior(
         arrays, options.ar_order, options.sigma_scale, options.precision_scale, options.dof_offset,
         options.diagonal_sigma_scale, options.include_junction_differences, options.difference_ddof, options.affine,
-        options.junction_pairs,
+        options.junction_pairs, options.sigma_shrinkage,
     )
     return standardization, data, prior
 
@@ -222,9 +226,12 @@ def build_mniw_prior(
     difference_ddof: int,
     affine: bool = False,
     junction_pairs: str = "adjacent",
+    sigma_shrinkage: str = "none",
 ) -> MNIW:
     """MNIW prior with ``M = 0``, ``K = precision_scale * I``, ``dof = d + dof_offset`` and
-    ``E[Sigma] = sigma_scale * cov(first differences)`` (off-diagonals zeroed if ``diagonal_sigma``).
+    ``E[Sigma] = sigma_scale * cov(first differences)`` (off-diagonals zeroed if ``diagonal_sigma``;
+    with ``sigma_shrinkage="ledoit_wolf"`` scaled by ``1 - lambda``, Ledoit and Wolf's estimate of the shrinkage
+    towards the diagonal from the same differences: :func:`~lfud.plugins.segmenters.ar_emissions.ledoit_wolf_shrinkage`).
     ``affine``: ``A`` has one more column, the intercept, with the same prior precision.
     ``junction_pairs``: which jumps between sequences count (:func:`~lfud.plugins.segmenters.ar_emissions.first_difference_covariance`).
 
@@ -236,6 +243,10 @@ def build_mniw_prior(
     cov = first_difference_covariance(sequences, include_junctions=include_junction_differences, ddof=difference_ddof, junction_pairs=junction_pairs)
     if diagonal_sigma:
         cov = np.diag(np.diag(cov))
+    elif sigma_shrinkage == "ledoit_wolf":
+        cov = shrink_to_diagonal(cov, ledoit_wolf_shrinkage(*first_differences(sequences, include_junction_differences, junction_pairs)))
+    elif sigma_shrinkage != "none":
+        raise ValueError(f"sigma_shrinkage must be one of {SIGMA_SHRINKAGES}, got {sigma_shrinkage!r}")
     # A dimension that never moves would give a singular scale: floor its variance (relative to the others).
     diag = np.diag(cov).copy()
     floor = 1e-6 * max(float(diag.max()), 1e-12)
