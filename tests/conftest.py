@@ -34,3 +34,27 @@ def load_tool():
         return sys.modules[name]
 
     return load
+
+
+@pytest.fixture
+def run_report_tool(tmp_path):
+    """``run_report_tool("bench_x.py", "report_name", *args)``: runs ``tools/bench_x.py *args --tag _pytest_...``, which
+    writes ``tools/results/<report_name><tag>.json`` and ``.md``; returns ``(record, markdown text, the completed
+    process)`` and removes both files."""
+    import json
+    import subprocess
+
+    repo = Path(__file__).resolve().parents[1]
+
+    def run(tool: str, report: str, *args: str):
+        tag = f"_pytest_{tmp_path.name}"
+        out = repo / "tools" / "results" / f"{report}{tag}"
+        try:
+            done = subprocess.run([sys.executable, str(repo / "tools" / tool), *args, "--tag", tag], capture_output=True, text=True, timeout=300)
+            assert done.returncode == 0, done.stderr
+            return json.loads(out.with_suffix(".json").read_text()), out.with_suffix(".md").read_text(), done
+        finally:
+            for suffix in (".json", ".md"):
+                out.with_suffix(suffix).unlink(missing_ok=True)
+
+    return run

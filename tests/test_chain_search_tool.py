@@ -2,16 +2,8 @@
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-REPO = Path(__file__).resolve().parents[1]
-TOOL = REPO / "tools" / "bench_chain_search.py"
 
 
 def test_variant_parsing_and_its_error(load_tool):
@@ -21,20 +13,10 @@ def test_variant_parsing_and_its_error(load_tool):
         tool.parse_variant("split_merge=False")
 
 
-def test_a_tiny_run_keeps_every_chain_and_picks_by_each_rule(tmp_path):
+def test_a_tiny_run_keeps_every_chain_and_picks_by_each_rule(run_report_tool):
     """End to end on Hughes' synthetic set: 2 chains x 3 sweeps, the default and one sampler variant."""
-    tag = f"_pytest_{tmp_path.name}"
-    out = REPO / "tools" / "results" / f"chain_search{tag}"
-    try:
-        done = subprocess.run([sys.executable, str(TOOL), "--sets", "synthar", "--seeds", "1", "--chains", "2", "--iterations", "3",
-                               "--n-jobs", "1", "--variant", "nosm:split_merge=False", "--score-picks-of", "arhmm", "--tag", tag],
-                              capture_output=True, text=True, timeout=300)
-        assert done.returncode == 0, done.stderr
-        record = json.loads(out.with_suffix(".json").read_text())
-        text = out.with_suffix(".md").read_text()
-    finally:
-        for suffix in (".json", ".md"):
-            out.with_suffix(suffix).unlink(missing_ok=True)
+    record, text, _ = run_report_tool("bench_chain_search.py", "chain_search", "--sets", "synthar", "--seeds", "1", "--chains", "2", "--iterations", "3",
+                                      "--n-jobs", "1", "--variant", "nosm:split_merge=False", "--score-picks-of", "arhmm")
     assert list(record["variants"]) == ["default", "nosm"] and record["variants"]["nosm"] == {"split_merge": False}
     for name in ("default", "nosm"):
         (row,) = record["sets"]["synthar"][name]

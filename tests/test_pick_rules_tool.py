@@ -93,19 +93,9 @@ def test_the_other_losses_against_hand_computed_values(load_tool):
     assert np.array_equal(tool.merged_by_variation_of_information(pool[0], pool), pool[0])  # no merge lowers it
 
 
-def test_other_losses_join_a_tiny_run(tmp_path):
-    tag = f"_pytest_{tmp_path.name}"
-    out = REPO / "tools" / "results" / f"pick_rules{tag}"
-    command = [sys.executable, str(TOOL), "--sets", "synthar", "--models", "bparhmm", "arhmm", "--seeds", "1", "--chains", "2", "--iterations", "8",
-               "--n-jobs", "1", "--cache", str(tmp_path), "--other-losses", "--tag", tag]
-    try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=300)
-        assert done.returncode == 0, done.stderr
-        record = json.loads(out.with_suffix(".json").read_text())
-        text = out.with_suffix(".md").read_text()
-    finally:
-        for suffix in (".json", ".md"):
-            out.with_suffix(suffix).unlink(missing_ok=True)
+def test_other_losses_join_a_tiny_run(tmp_path, run_report_tool):
+    record, text, _ = run_report_tool("bench_pick_rules.py", "pick_rules", "--sets", "synthar", "--models", "bparhmm", "arhmm", "--seeds", "1",
+                                      "--chains", "2", "--iterations", "8", "--n-jobs", "1", "--cache", str(tmp_path), "--other-losses")
     (row,) = record["sets"]["synthar"]["bparhmm"]
     assert {"VI medoid", "Binder medoid", "majority from VI medoid", "majority, VI merges", "majority 0.5/10"} <= set(row)
     assert "| majority, VI merges |" in text
