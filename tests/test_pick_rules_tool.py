@@ -93,9 +93,13 @@ def test_the_other_losses_against_hand_computed_values(load_tool):
     assert np.array_equal(tool.merged_by_variation_of_information(pool[0], pool), pool[0])  # no merge lowers it
 
 
-def test_other_losses_join_a_tiny_run(tmp_path, run_report_tool):
+def test_other_losses_and_a_candidate_join_a_tiny_run(tmp_path, run_report_tool):
+    """--other-losses adds the VI and Binder estimates; --set runs the first config as a candidate, its chains cached apart."""
     record, text, _ = run_report_tool("bench_pick_rules.py", "pick_rules", "--sets", "synthar", "--models", "bparhmm", "arhmm", "--seeds", "1",
-                                      "--chains", "2", "--iterations", "8", "--n-jobs", "1", "--cache", str(tmp_path), "--other-losses")
+                                      "--chains", "2", "--iterations", "8", "--n-jobs", "1", "--cache", str(tmp_path), "--other-losses",
+                                      "--set", "split_merge=False")
+    assert record["protocol"]["overrides_of_first_model"] == {"split_merge": False} and "bparhmm with split_merge=False" in text
+    assert sorted(p.name for p in (tmp_path / "pick_rules").iterdir() if p.name.endswith(("f2", "False"))) == ["arhmm_c2_i8_f2", "bparhmm_c2_i8_f2_split_merge=False"]
     (row,) = record["sets"]["synthar"]["bparhmm"]
     assert {"VI medoid", "Binder medoid", "majority from VI medoid", "majority, VI merges", "majority 0.5/10"} <= set(row)
     assert "| majority, VI merges |" in text

@@ -121,6 +121,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "segmenter.junction_pairs=all": ("test_readme_lfud_learn[segmenter.junction_pairs=all]",),
     "segmenter.chain_selection=log_joint": ("test_readme_lfud_learn[segmenter.chain_selection=log_joint]",),
     "segmenter.chain_selection=aligned_majority": ("test_readme_lfud_learn[segmenter.chain_selection=aligned_majority]",),
+    "segmenter.sigma_shrinkage=ledoit_wolf": ("test_readme_lfud_learn[segmenter.sigma_shrinkage=ledoit_wolf]",),
     "segmenter.chain_selection=min_expected_hamming": ("test_readme_lfud_learn[segmenter.chain_selection=min_expected_hamming]",),
     ".venv/bin/python tools/bench_pick_rules.py --combine tools/results/pick_rules_deciding.json tools/results/pick_rules_rest_nosynthetic.json "
     "tools/results/pick_rules_synthar.json tools/results/pick_rules_feat_creation.json --tag _panel": (
@@ -357,6 +358,7 @@ LEARN_CASES = {
                                                      lambda learn: learn["segmenter"]["include_junction_differences"] is False),
     "segmenter.sample_sigma_scale=true": (["segmenter.sample_sigma_scale=true"], lambda learn: learn["segmenter"]["sample_sigma_scale"] is True),
     "segmenter.junction_pairs=all": (["segmenter.junction_pairs=all"], lambda learn: learn["segmenter"]["junction_pairs"] == "all"),
+    "segmenter.sigma_shrinkage=ledoit_wolf": (["segmenter.sigma_shrinkage=ledoit_wolf"], lambda learn: learn["segmenter"]["sigma_shrinkage"] == "ledoit_wolf"),
     "segmenter.chain_selection=log_joint": (["segmenter.chain_selection=log_joint"], lambda learn: learn["segmenter"]["chain_selection"] == "log_joint"),
     "segmenter.chain_selection=aligned_majority": (["segmenter.chain_selection=aligned_majority"],
                                                    lambda learn: learn["segmenter"]["chain_selection"] == "aligned_majority"),

@@ -154,10 +154,13 @@ def capturing_chains(store: dict):
         bparhmm.select_chain, arhmm.select_chain = saved
 
 
-def chain_samples(panel, name: str, seed: int, args: argparse.Namespace) -> dict:
-    """Every sweep's labels from ``args.first_kept`` on, of every chain of config ``name`` with ``seed``: ``labels``
-    ``(chains, sweeps, sum_i (T_i - r))`` int16, ``sweeps``, ``order`` (cached)."""
-    path = args.cache / f"{name}_c{args.chains}_i{args.iterations}_f{args.first_kept}" / f"{panel.name.replace('/', '__')}_n{sum(map(len, panel.sequences))}_s{seed}.npz"
+def chain_samples(panel, name: str, seed: int, args: argparse.Namespace, overrides: dict | None = None) -> dict:
+    """Every sweep's labels from ``args.first_kept`` on, of every chain of config ``name`` with ``seed`` and constructor
+    ``overrides``: ``labels`` ``(chains, sweeps, sum_i (T_i - r))`` int16, ``sweeps``, ``order`` (cached, per overrides)."""
+    overrides = overrides or {}
+    variant = "".join(f"_{k}={overrides[k]}" for k in sorted(overrides))
+    path = (args.cache / f"{name}_c{args.chains}_i{args.iterations}_f{args.first_kept}{variant}"
+            / f"{panel.name.replace('/', '__')}_n{sum(map(len, panel.sequences))}_s{seed}.npz")
     if path.exists():
         with np.load(path) as saved:
             return {k: saved[k] for k in saved.files}
@@ -165,7 +168,7 @@ def chain_samples(panel, name: str, seed: int, args: argparse.Namespace) -> dict
     store: dict = {}
     segmenter = instantiate(cfg, seed=seed, num_chains=args.chains, num_iterations=args.iterations, n_jobs=args.n_jobs, progress=False,
                             chain_selection="min_expected_hamming", selection_burn_in=args.first_kept / args.iterations,
-                            selection_samples_per_chain=args.iterations - args.first_kept)
+                            selection_samples_per_chain=args.iterations - args.first_kept, **overrides)
     with capturing_chains(store):
         segmenter.segment(panel.sequences)
     order = int(segmenter.ar_order)
@@ -276,6 +279,7 @@ def main() -> None:
     parser.add_argument("--metaworld-tasks", nargs="+", default=list(panel_tool.METAWORLD_TASKS))
     parser.add_argument("--metaworld-demos", type=int, default=5)
     parser.add_argument("--cache", type=Path, default=Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lfud" / "segmentation_panel")
+    parser.add_argument("--set", nargs="*", default=[], help="constructor overrides key=value for the first model only (a candidate default)")
     parser.add_argument("--other-losses", action="store_true", help="also the VI and Binder estimates (module docstring)")
     parser.add_argument("--tag", default="")
     parser.add_argument("--combine", nargs="+", type=Path, default=None, metavar="PICK_RULES.json",
@@ -298,7 +302,9 @@ def main() -> None:
         print(text)
         write_report(REPO / "tools" / "results" / f"pick_rules{args.tag}", text, record)
         return
-    record = {"command": command, "protocol": {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations}, "sets": {}}
+    overrides = panel_tool.parse_overrides(args.set)
+    protocol = {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations, **({"overrides_of_first_model": overrides} if overrides else {})}
+    record = {"command": command, "protocol": protocol, "sets": {}}
     args.cache = args.cache / "pick_rules"
     for panel in panel_tool.build_sets(args):
         entry = record["sets"][panel.name] = {}
@@ -306,11 +312,13 @@ def main() -> None:
             entry[name] = []
             for seed in range(args.seeds):
                 start = time.perf_counter()
-                row = pick_scores(panel, chain_samples(panel, name, seed, args), args.iterations, {**VARIANTS, **(OTHER_LOSSES if args.other_losses else {})})
+                samples = chain_samples(panel, name, seed, args, overrides if name == args.models[0] else None)
+                row = pick_scores(panel, samples, args.iterations, {**VARIANTS, **(OTHER_LOSSES if args.other_losses else {})})
                 entry[name].append(row)
                 print(f"{panel.name} {name} seed {seed}: " + ", ".join(f"{v} {r['hamming']:.3f}" for v, r in row.items())
                       + f" ({time.perf_counter() - start:.0f} s)", flush=True)
-    text = "\n".join([f"Pick rules from the same chains: {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations per set and config.",
+    text = "\n".join([f"Pick rules from the same chains: {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations per set and config"
+                      + (f"; {args.models[0]} with {' '.join(args.set)}." if overrides else "."),
                       "", *summarize(record, args.models), "", f"Command: `{command}`"])
     print(text)
     write_report(REPO / "tools" / "results" / f"pick_rules{args.tag}", text, record)
