@@ -131,6 +131,8 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     ".venv/bin/python tools/bench_segmentation_panel.py --seeds 4 --chains 4 --iterations 500 --tag _joint_4seeds": (
         "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
         "test_segmentation_panel_tool.py::test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains"),
+    ".venv/bin/python tools/bench_pick_rules.py --set sigma_shrinkage=ledoit_wolf --tag _ledoit_wolf": (
+        "test_readme_commands.py::test_readme_tool_help[bench_pick_rules.py]", "test_pick_rules_tool.py::test_other_losses_and_a_candidate_join_a_tiny_run"),
     ".venv/bin/python tools/bench_pick_rules.py --other-losses --tag _other_losses": (
         "test_readme_commands.py::test_readme_tool_help[bench_pick_rules.py]", "test_pick_rules_tool.py::test_other_losses_and_a_candidate_join_a_tiny_run"),
     ".venv/bin/python tools/bench_pick_rules.py --sets mocap6 metaworld metaworld_raw --metaworld-tasks hammer-v3 box-close-v3 stick-push-v3 --tag _deciding": (
