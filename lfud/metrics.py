@@ -107,7 +107,8 @@ def relabel_to_truth(true_labels: Sequence[np.ndarray], est_labels: Sequence[np.
     return [np.array([mapping.get(int(v), unmatched) for v in e], dtype=np.int64) for e in est_labels]
 
 
-def _entropy(counts: np.ndarray) -> float:
+def entropy(counts: np.ndarray) -> float:
+    """Entropy (nats) of the distribution given by ``counts`` (any shape; zeros ignored)."""
     p = counts[counts > 0] / counts.sum()
     return float(-np.sum(p * np.log(p)))
 
@@ -116,7 +117,7 @@ def nmi(true_labels: Sequence[np.ndarray], est_labels: Sequence[np.ndarray]) -> 
     """Normalised mutual information ``I(T; E) / ((H(T) + H(E)) / 2)`` in [0, 1] (1 if both have one label)."""
     counts, _, _ = contingency_table(true_labels, est_labels)
     n = counts.sum()
-    h_true, h_est = _entropy(counts.sum(axis=0)), _entropy(counts.sum(axis=1))
+    h_true, h_est = entropy(counts.sum(axis=0)), entropy(counts.sum(axis=1))
     if h_true == 0.0 and h_est == 0.0:
         return 1.0
     joint = counts / n

@@ -39,8 +39,7 @@ def load_tool():
 @pytest.fixture
 def run_report_tool(tmp_path):
     """``run_report_tool("bench_x.py", "report_name", *args)``: runs ``tools/bench_x.py *args --tag _pytest_...``, which
-    writes ``tools/results/<report_name><tag>.json`` and ``.md``; returns ``(record, markdown text, the completed
-    process)`` and removes both files."""
+    writes ``tools/results/<report_name><tag>.json`` and ``.md``; returns ``(record, markdown text)`` and removes both files."""
     import json
     import subprocess
 
@@ -52,7 +51,7 @@ def run_report_tool(tmp_path):
         try:
             done = subprocess.run([sys.executable, str(repo / "tools" / tool), *args, "--tag", tag], capture_output=True, text=True, timeout=300)
             assert done.returncode == 0, done.stderr
-            return json.loads(out.with_suffix(".json").read_text()), out.with_suffix(".md").read_text(), done
+            return json.loads(out.with_suffix(".json").read_text()), out.with_suffix(".md").read_text()
         finally:
             for suffix in (".json", ".md"):
                 out.with_suffix(suffix).unlink(missing_ok=True)

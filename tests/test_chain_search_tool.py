@@ -15,7 +15,7 @@ def test_variant_parsing_and_its_error(load_tool):
 
 def test_a_tiny_run_keeps_every_chain_and_picks_by_each_rule(run_report_tool):
     """End to end on Hughes' synthetic set: 2 chains x 3 sweeps, the default and one sampler variant."""
-    record, text, _ = run_report_tool("bench_chain_search.py", "chain_search", "--sets", "synthar", "--seeds", "1", "--chains", "2", "--iterations", "3",
+    record, text = run_report_tool("bench_chain_search.py", "chain_search", "--sets", "synthar", "--seeds", "1", "--chains", "2", "--iterations", "3",
                                       "--n-jobs", "1", "--variant", "nosm:split_merge=False", "--score-picks-of", "arhmm")
     assert list(record["variants"]) == ["default", "nosm"] and record["variants"]["nosm"] == {"split_merge": False}
     for name in ("default", "nosm"):

@@ -3,36 +3,23 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-TOOL = REPO / "tools" / "bench_pick_rules.py"
 
 
-def test_a_tiny_run_reproduces_the_segmenters_own_pick(tmp_path, load_tool):
+def test_a_tiny_run_reproduces_the_segmenters_own_pick(tmp_path, load_tool, run_report_tool):
     """Hughes' synthetic set, 2 chains x 8 sweeps, the default alone: its 'medoid 0.5/10' and 'majority 0.5/10' are
     BPARHMM.segment's picks by the min-expected-Hamming and aligned-majority rules."""
-    tag = f"_pytest_{tmp_path.name}"
-    out = REPO / "tools" / "results" / f"pick_rules{tag}"
-    command = [sys.executable, str(TOOL), "--sets", "synthar", "--models", "bparhmm", "--seeds", "1", "--chains", "2", "--iterations", "8",
-               "--n-jobs", "1", "--cache", str(tmp_path), "--tag", tag]
-    try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=300)
-        assert done.returncode == 0, done.stderr
-        record = json.loads(out.with_suffix(".json").read_text())
-        assert "| synthar |" in out.with_suffix(".md").read_text()
-        assert len(list(tmp_path.rglob("*.npz"))) == 1  # cached: a second run reads the chains back
-        again = subprocess.run(command, capture_output=True, text=True, timeout=300)
-        assert again.returncode == 0, again.stderr
-        assert json.loads(out.with_suffix(".json").read_text())["sets"] == record["sets"]
-    finally:
-        for suffix in (".json", ".md"):
-            out.with_suffix(suffix).unlink(missing_ok=True)
+    arguments = ["--sets", "synthar", "--models", "bparhmm", "--seeds", "1", "--chains", "2", "--iterations", "8", "--n-jobs", "1", "--cache", str(tmp_path)]
+    record, text = run_report_tool("bench_pick_rules.py", "pick_rules", *arguments)
+    assert "| synthar |" in text
+    assert len(list(tmp_path.rglob("*.npz"))) == 1  # cached: a second run reads the chains back
+    again, _ = run_report_tool("bench_pick_rules.py", "pick_rules", *arguments)
+    assert again["sets"] == record["sets"]
     (row,) = record["sets"]["synthar"]["bparhmm"]
     assert set(row) == set(load_tool("bench_pick_rules").VARIANTS)
     panel_tool = load_tool("bench_segmentation_panel")
@@ -95,7 +82,7 @@ def test_the_other_losses_against_hand_computed_values(load_tool):
 
 def test_other_losses_and_a_candidate_join_a_tiny_run(tmp_path, run_report_tool):
     """--other-losses adds the VI and Binder estimates; --set runs the first config as a candidate, its chains cached apart."""
-    record, text, _ = run_report_tool("bench_pick_rules.py", "pick_rules", "--sets", "synthar", "--models", "bparhmm", "arhmm", "--seeds", "1",
+    record, text = run_report_tool("bench_pick_rules.py", "pick_rules", "--sets", "synthar", "--models", "bparhmm", "arhmm", "--seeds", "1",
                                       "--chains", "2", "--iterations", "8", "--n-jobs", "1", "--cache", str(tmp_path), "--other-losses",
                                       "--set", "split_merge=False")
     assert record["protocol"]["overrides_of_first_model"] == {"split_merge": False} and "bparhmm with split_merge=False" in text

@@ -61,7 +61,7 @@ import bench_segmentation_panel as panel_tool  # noqa: E402
 from hydra.utils import instantiate  # noqa: E402
 
 from lfud.files import write_report  # noqa: E402
-from lfud.metrics import hamming_distance, pairwise_hamming_distances  # noqa: E402
+from lfud.metrics import entropy, hamming_distance, pairwise_hamming_distances  # noqa: E402
 from lfud.plugins import load_plugin_yaml  # noqa: E402
 from lfud.plugins.segmenters import arhmm, bparhmm  # noqa: E402
 from lfud.plugins.segmenters.chains import aligned_majority, kept_sweeps, select_chain  # noqa: E402
@@ -84,20 +84,15 @@ OTHER_LOSSES = {
 }
 
 
-def _entropy(counts: np.ndarray) -> float:
-    p = counts[counts > 0] / counts.sum()
-    return float(-np.sum(p * np.log(p)))
-
-
 def mean_variation_of_information(estimate: np.ndarray, pool: list[np.ndarray]) -> float:
     """Mean over ``pool`` of the variation of information ``2 H(E, Z) - H(E) - H(Z)`` (nats) between ``estimate`` and
     each labelling ``Z``; all ``(T,)`` int ``0..K-1``."""
     k = int(estimate.max()) + 1
-    own = _entropy(np.bincount(estimate))
+    own = entropy(np.bincount(estimate))
     total = 0.0
     for z in pool:
         size = int(z.max()) + 1
-        total += 2 * _entropy(np.bincount(estimate * size + z, minlength=k * size)) - own - _entropy(np.bincount(z))
+        total += 2 * entropy(np.bincount(estimate * size + z, minlength=k * size)) - own - entropy(np.bincount(z))
     return total / len(pool)
 
 
@@ -117,7 +112,8 @@ def mean_binder_loss(estimate: np.ndarray, pool: list[np.ndarray]) -> float:
 def merged_by_variation_of_information(estimate: np.ndarray, pool: list[np.ndarray]) -> np.ndarray:
     """``estimate`` ``(T,)`` with, repeatedly, the two labels merged whose merge lowers
     :func:`mean_variation_of_information` to ``pool`` most, until no merge lowers it; labels ``0..K'-1``."""
-    estimate, loss = compact(estimate), mean_variation_of_information(compact(estimate), pool)
+    estimate = compact(estimate)
+    loss = mean_variation_of_information(estimate, pool)
     while estimate.max() > 0:
         k, best = int(estimate.max()) + 1, None
         for a in range(k):
@@ -189,16 +185,20 @@ def scored(panel, modelled: np.ndarray, order: int) -> list[np.ndarray]:
     return [panel.to_scored(z, i)[panel.drop_first:] for i, z in enumerate(full)]
 
 
-def consensus(estimator: str, pool: list[np.ndarray], medoid: np.ndarray) -> np.ndarray:
-    """The ``(T,)`` estimate of ``estimator`` (a non-medoid variant's) from ``pool`` and its Hamming ``medoid``."""
-    if estimator == "majority":
-        return aligned_majority(pool, medoid)
+def consensus(estimator: str, pool: list[np.ndarray], medoid: np.ndarray, done: dict) -> np.ndarray:
+    """The ``(T,)`` estimate of ``estimator`` (a non-medoid variant's) from ``pool`` and its Hamming ``medoid``;
+    ``done`` keeps what two variants share (the majority, the VI medoid), made once per pool."""
+    if estimator in ("majority", "majority_vi_merges") and "majority" not in done:
+        done["majority"] = aligned_majority(pool, medoid)
+    if estimator in ("vi_medoid", "majority_from_vi") and "vi_medoid" not in done:
+        done["vi_medoid"] = pool[int(np.argmin([mean_variation_of_information(z, pool) for z in pool]))]
     if estimator == "majority_vi_merges":
-        return merged_by_variation_of_information(aligned_majority(pool, medoid), pool)
+        return merged_by_variation_of_information(done["majority"], pool)
+    if estimator == "majority_from_vi":
+        return aligned_majority(pool, done["vi_medoid"])
     if estimator == "binder_medoid":
         return pool[int(np.argmin([mean_binder_loss(z, pool) for z in pool]))]
-    vi_medoid = pool[int(np.argmin([mean_variation_of_information(z, pool) for z in pool]))]
-    return vi_medoid if estimator == "vi_medoid" else aligned_majority(pool, vi_medoid)
+    return done[estimator]
 
 
 def pick_scores(panel, samples: dict, iterations: int, variants: dict = VARIANTS) -> dict:
@@ -206,6 +206,7 @@ def pick_scores(panel, samples: dict, iterations: int, variants: dict = VARIANTS
     sweeps, order = list(samples["sweeps"]), int(samples["order"])
     truth = [z[panel.drop_first:] for z in panel.truth]
     medoids: dict = {}  # (burn-in, samples per chain) -> (pool, medoid, its risk): the pairwise distances once per pool
+    estimates: dict = {}  # (burn-in, samples per chain) -> the consensus estimates made from that pool
     out = {}
     for variant, (estimator, burn_in, per_chain) in variants.items():
         if (burn_in, per_chain) not in medoids:
@@ -218,7 +219,7 @@ def pick_scores(panel, samples: dict, iterations: int, variants: dict = VARIANTS
         if estimator == "medoid":
             estimate = medoid
         else:
-            estimate = consensus(estimator, pool, medoid)
+            estimate = consensus(estimator, pool, medoid, estimates.setdefault((burn_in, per_chain), {}))
             risk = float(np.mean([hamming_distance([estimate], [z]) for z in pool]))
         out[variant] = {"hamming": hamming_distance(truth, scored(panel, estimate, order)), "risk": risk, "num_labels": int(estimate.max() + 1)}
     return out
@@ -305,6 +306,7 @@ def main() -> None:
     overrides = panel_tool.parse_overrides(args.set)
     protocol = {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations, **({"overrides_of_first_model": overrides} if overrides else {})}
     record = {"command": command, "protocol": protocol, "sets": {}}
+    variants = {**VARIANTS, **(OTHER_LOSSES if args.other_losses else {})}
     args.cache = args.cache / "pick_rules"
     for panel in panel_tool.build_sets(args):
         entry = record["sets"][panel.name] = {}
@@ -313,7 +315,7 @@ def main() -> None:
             for seed in range(args.seeds):
                 start = time.perf_counter()
                 samples = chain_samples(panel, name, seed, args, overrides if name == args.models[0] else None)
-                row = pick_scores(panel, samples, args.iterations, {**VARIANTS, **(OTHER_LOSSES if args.other_losses else {})})
+                row = pick_scores(panel, samples, args.iterations, variants)
                 entry[name].append(row)
                 print(f"{panel.name} {name} seed {seed}: " + ", ".join(f"{v} {r['hamming']:.3f}" for v, r in row.items())
                       + f" ({time.perf_counter() - start:.0f} s)", flush=True)

@@ -107,7 +107,11 @@ def first_difference_covariance(sequences: Sequence[np.ndarray], include_junctio
             the average over all orders of the concatenation's sums (the same total weight, ``N - 1``
             jumps' worth), so that the order of the sequences does not matter.
     """
-    diffs, weights = first_differences(sequences, include_junctions, junction_pairs)
+    return weighted_covariance(*first_differences(sequences, include_junctions, junction_pairs), ddof=ddof)
+
+
+def weighted_covariance(diffs: np.ndarray, weights: np.ndarray, ddof: int = 0) -> np.ndarray:
+    """``(d, d)`` covariance of ``(n, d)`` first differences with weights ``(n,)`` (their sum the sample size)."""
     total = weights.sum()
     if total <= ddof:
         raise ValueError("not enough time steps to compute the covariance of first differences")

@@ -30,12 +30,12 @@ from lfud.errors import check_rules
 from lfud.metrics import pairwise_hamming_distances
 from lfud.plugins.segmenters.ar_emissions import (
     MNIW,
-    SIGMA_SHRINKAGES,
     first_difference_covariance,
     first_differences,
+    lagged_regressors,
     ledoit_wolf_shrinkage,
     shrink_to_diagonal,
-    lagged_regressors,
+    weighted_covariance,
 )
 from lfud.plugins.segmenters.base import SegmenterBase
 from lfud.segmentation import SequenceError
@@ -210,9 +210,9 @@ def model_inputs(sequences: Sequence[np.ndarray], options: Any) -> tuple[Standar
     return standardization, data, prior
 
 
-def check_prior_scaling(sigma_scale: float, precision_scale: float, dof_offset: float) -> None:
+def check_prior_scaling(sigma_scale: float, precision_scale: float, dof_offset: float, sigma_shrinkage: str = "none") -> None:
     """The options of :func:`build_mniw_prior` that need no data (their rules: :attr:`SegmenterBase.constraints`)."""
-    check_rules(SegmenterBase.constraints, dof_offset=dof_offset, sigma_scale=sigma_scale, precision_scale=precision_scale)
+    check_rules(SegmenterBase.constraints, dof_offset=dof_offset, sigma_scale=sigma_scale, precision_scale=precision_scale, sigma_shrinkage=sigma_shrinkage)
 
 
 def build_mniw_prior(
@@ -239,14 +239,13 @@ def build_mniw_prior(
     ``Scoef * cov`` at ``dof_offset = 2``). Needs ``dof_offset > 1`` so the mean exists.
     """
     d = np.asarray(sequences[0]).shape[1]
-    check_prior_scaling(sigma_scale, precision_scale, dof_offset)
-    cov = first_difference_covariance(sequences, include_junctions=include_junction_differences, ddof=difference_ddof, junction_pairs=junction_pairs)
+    check_prior_scaling(sigma_scale, precision_scale, dof_offset, sigma_shrinkage)
+    diffs, weights = first_differences(sequences, include_junction_differences, junction_pairs)
+    cov = weighted_covariance(diffs, weights, ddof=difference_ddof)
     if diagonal_sigma:
         cov = np.diag(np.diag(cov))
     elif sigma_shrinkage == "ledoit_wolf":
-        cov = shrink_to_diagonal(cov, ledoit_wolf_shrinkage(*first_differences(sequences, include_junction_differences, junction_pairs)))
-    elif sigma_shrinkage != "none":
-        raise ValueError(f"sigma_shrinkage must be one of {SIGMA_SHRINKAGES}, got {sigma_shrinkage!r}")
+        cov = shrink_to_diagonal(cov, ledoit_wolf_shrinkage(diffs, weights))
     # A dimension that never moves would give a singular scale: floor its variance (relative to the others).
     diag = np.diag(cov).copy()
     floor = 1e-6 * max(float(diag.max()), 1e-12)
