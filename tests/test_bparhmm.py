@@ -20,7 +20,9 @@ from lfud.plugins.segmenters.hyperparameters import (
     TransitionRowStats,
     log_ibp_prior,
     log_transition_target,
+    NOISE_SHRINKAGE_GRID,
     sample_noise_scale,
+    sample_noise_shrinkage,
     sample_transition_hyperparameters,
 )
 from lfud.plugins.segmenters.split_merge import normalized_log_weights
@@ -240,6 +242,81 @@ def test_sampled_sigma_scale_keeps_its_prior_with_the_likelihood_switched_off():
     assert np.mean(sigma_over_scale) == pytest.approx(log(0.5) - digamma(1.5), abs=0.1)
 
 
+def _shrunk(scale, lam):
+    return (1.0 - lam) * scale + lam * np.diag(np.diag(scale))
+
+
+def test_noise_shrinkage_draws_match_the_posterior_computed_with_the_inverse_wishart_density():
+    """p(lambda | Sigma_1..K) ∝ prod_k IW(Sigma_k; n, S(lambda)) on the uniform grid, S(lambda) the scale's
+    off-diagonals times 1 - lambda, evaluated with the IW density itself; no states: the uniform prior."""
+    rng = np.random.default_rng(7)
+    d, dof = 3, 6.0
+    scale = np.array([[1.0, 0.6, -0.3], [0.6, 0.8, 0.2], [-0.3, 0.2, 0.6]])
+    sigmas = np.stack([MNIW(np.zeros((d, d)), np.eye(d), _shrunk(scale, 0.4), dof).sample(rng)[1] for _ in range(4)])
+    log_post = np.array([sum(log_inverse_wishart_density(sig, dof, _shrunk(scale, lam)) for sig in sigmas) for lam in NOISE_SHRINKAGE_GRID])
+    exact = np.exp(log_post - log_post.max())
+    exact /= exact.sum()
+    assert exact.max() < 0.5  # a spread posterior, so the frequencies test every grid value
+    draws = np.array([sample_noise_shrinkage(rng, sigmas, scale, dof) for _ in range(40000)])
+    frequencies = np.array([np.mean(draws == lam) for lam in NOISE_SHRINKAGE_GRID])
+    assert np.isin(draws, NOISE_SHRINKAGE_GRID).all()
+    np.testing.assert_allclose(frequencies, exact, atol=0.008)
+    empty = np.array([sample_noise_shrinkage(rng, np.zeros((0, d, d)), scale, dof) for _ in range(21000)])
+    np.testing.assert_allclose([np.mean(empty == lam) for lam in NOISE_SHRINKAGE_GRID], 1 / 21, atol=0.006)
+
+
+def test_noise_shrinkage_concentrates_on_the_shrinkage_the_states_were_drawn_with():
+    rng = np.random.default_rng(8)
+    d, dof = 3, 8.0
+    scale = np.array([[1.0, 0.7, 0.5], [0.7, 1.0, 0.6], [0.5, 0.6, 1.0]])
+    for truth in (0.0, 0.3, 0.8):
+        sigmas = np.stack([MNIW(np.zeros((d, d)), np.eye(d), _shrunk(scale, truth), dof).sample(rng)[1] for _ in range(400)])
+        draws = [sample_noise_shrinkage(rng, sigmas, scale, dof) for _ in range(200)]
+        assert np.median(draws) == pytest.approx(truth, abs=0.1)
+
+
+def test_sampled_sigma_shrinkage_keeps_its_prior_with_the_likelihood_switched_off():
+    """Flat likelihood: the joint chain over (F, theta, lambda) must leave lambda's uniform prior on the grid
+    invariant, and every state's Sigma its IW prior given lambda (here E[Sigma]'s correlation 0.6 (1 - lambda))."""
+    rng = np.random.default_rng(9)
+    sequences = [rng.standard_normal((40, 2)) for _ in range(3)]
+    unit = np.array([[1.0, 0.6], [0.6, 1.0]])
+    prior = MNIW(np.zeros((2, 2)), np.eye(2), unit, 5.0)  # dof - d - 1 = 2: E[Sigma] = unit / 2
+    data = ARSequences.from_sequences(sequences, 1)
+    settings = BPARHMM.Settings(gamma=2.0, sample_ibp_mass=False, sample_transition_hyperparameters=False, sigma_scale=1.0,
+                                sample_sigma_shrinkage=True, birth_window_min=15, birth_window_max=30, **FOX_START_AND_MOVES)
+    chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
+    shrinkages, gaps = [], []
+    for sweep in range(8000):
+        chain.sample_features()
+        chain.sample_emission_parameters()
+        chain.sample_hyperparameters()
+        assert chain.emissions.prior is chain.prior
+        np.testing.assert_allclose(chain.prior.scale, _shrunk(unit, chain.sigma_shrinkage))
+        if sweep >= 200:
+            shrinkages.append(chain.sigma_shrinkage)
+            # E[Sigma_01 | lambda] = 0.6 (1 - lambda) / 2 under the joint prior
+            gaps.extend(chain.emissions.sigma[:, 0, 1] - 0.3 * (1.0 - chain.sigma_shrinkage))
+    assert chain.trace["sigma_shrinkage"][-1] == chain.sigma_shrinkage
+    shrinkages = np.array(shrinkages)
+    assert shrinkages.mean() == pytest.approx(0.5, abs=0.04)
+    assert shrinkages.std() == pytest.approx(NOISE_SHRINKAGE_GRID.std(), rel=0.06)
+    assert np.mean(gaps) == pytest.approx(0.0, abs=0.03)
+
+
+def test_sampled_sigma_shrinkage_is_traced_and_reproducible():
+    data = _small_synthetic()
+    kwargs = {"seed": 2, "num_chains": 2, "num_iterations": 6, "sample_sigma_shrinkage": True}
+    a, b = BPARHMM(**kwargs).segment(data.sequences), BPARHMM(**kwargs).segment(data.sequences)
+    trace = a.diagnostics["hyperparameter_traces"]["sigma_shrinkage"]
+    assert trace.shape == (2, 6) and np.isin(trace, NOISE_SHRINKAGE_GRID).all() and trace.any()
+    np.testing.assert_array_equal(trace, b.diagnostics["hyperparameter_traces"]["sigma_shrinkage"])
+    for x, y in zip(a.labels, b.labels):
+        np.testing.assert_array_equal(x, y)
+    default = BPARHMM(seed=2, num_chains=1, num_iterations=3).segment(data.sequences)
+    np.testing.assert_array_equal(default.diagnostics["hyperparameter_traces"]["sigma_shrinkage"], 0.0)  # not sampled by default
+
+
 # ---------------------------------------------------------------------- recovery and contract
 
 
@@ -280,7 +357,7 @@ def test_same_seed_same_result_and_contract():
     assert by_likelihood.log_likelihood == by_likelihood.diagnostics["final_log_likelihoods"].max()
     assert [lab.shape for lab in a.labels] == [s.shape[:1] for s in data.sequences]
     assert set(a.label_set) == set(range(a.num_labels))
-    for name in ("alpha", "kappa", "gamma", "sigma_scale", "num_features"):
+    for name in ("alpha", "kappa", "gamma", "sigma_scale", "sigma_shrinkage", "num_features"):
         assert a.diagnostics["hyperparameter_traces"][name].shape == (2, 8)
     np.testing.assert_array_equal(a.diagnostics["hyperparameter_traces"]["sigma_scale"], 2.0)  # not sampled by default
     c = BPARHMM(seed=6, num_chains=2, num_iterations=8).segment(data.sequences)

@@ -39,6 +39,7 @@ from lfud.plugins.segmenters.ar_emissions import (
     log_likelihood_matrix,
     restricted_transition_matrix,
     sample_state_sequence,
+    shrink_to_diagonal,
     stats_by_label,
     transition_counts,
 )
@@ -59,6 +60,7 @@ from lfud.plugins.segmenters.hyperparameters import (
     sample_ibp_concentration,
     sample_ibp_mass,
     sample_noise_scale,
+    sample_noise_shrinkage,
     sample_transition_hyperparameters,
 )
 from lfud.plugins.segmenters.split_merge import (
@@ -96,8 +98,9 @@ class BPARHMMChain:
     State: ``features`` ``(N, K)`` bool; ``emissions`` (``K`` VAR parameter pairs); ``eta``
     ``(N, K, K)`` unnormalised transition weights (entries outside ``f_i`` are prior draws, the
     Gamma representation of Fox's sampler); ``z`` per sequence ``(T_i - r,)`` feature ids;
-    hyperparameters ``alpha``, ``kappa``, ``gamma``, ``c`` and the noise prior's ``sigma_scale``
-    (``prior.scale = sigma_scale * unit scale``). ``log_lik`` ``(T_total, K)`` caches
+    hyperparameters ``alpha``, ``kappa``, ``gamma``, ``c`` and the noise prior's ``sigma_scale`` and
+    ``sigma_shrinkage`` (``prior.scale = sigma_scale * unit scale``, the unit scale the given prior's at
+    ``sigma_scale = 1`` with its off-diagonals scaled by ``1 - sigma_shrinkage``). ``log_lik`` ``(T_total, K)`` caches
     the emission log-likelihoods under the current parameters.
 
     ``emissions`` may be replaced (tests use a flat likelihood to check that the feature moves leave
@@ -115,8 +118,10 @@ class BPARHMMChain:
         self.gamma = float(settings.gamma)
         self.c = float(settings.ibp_concentration)
         self.sigma_scale = float(settings.sigma_scale)
-        self._unit_noise_scale = prior.scale / self.sigma_scale  # the IW scale at sigma_scale = 1
-        self.trace: dict[str, list[float]] = {"alpha": [], "kappa": [], "gamma": [], "ibp_concentration": [], "sigma_scale": [], "num_features": []}
+        self.sigma_shrinkage = 0.0
+        self._unshrunk_noise_scale = prior.scale / self.sigma_scale  # the IW scale at sigma_scale = 1, sigma_shrinkage = 0
+        self._unit_noise_scale = self._unshrunk_noise_scale  # the IW scale at sigma_scale = 1
+        self.trace: dict[str, list[float]] = {name: [] for name in ("alpha", "kappa", "gamma", "ibp_concentration", "sigma_scale", "sigma_shrinkage", "num_features")}
         self.moves = {"flips_proposed": 0, "flips_accepted": 0, "births_proposed": 0, "births_accepted": 0, "deaths_proposed": 0, "deaths_accepted": 0,
                       "z_births_proposed": 0, "z_births_accepted": 0, "z_deaths_proposed": 0, "z_deaths_accepted": 0}
         self.split_merge = SplitMerge(self, settings.split_merge_selection) if settings.split_merge else None
@@ -539,7 +544,7 @@ class BPARHMMChain:
 
     def sample_hyperparameters(self) -> None:
         """IBP mass (Gibbs), optionally IBP concentration (MH), then (alpha, kappa) by MH given pi, then
-        optionally the noise prior's ``sigma_scale`` (Gibbs given every feature's ``Sigma_k``)."""
+        optionally the noise prior's ``sigma_scale`` and ``sigma_shrinkage`` (Gibbs given every feature's ``Sigma_k``)."""
         s = self.settings
         n_seq = self.data.num_sequences
         if s.sample_ibp_concentration:
@@ -558,8 +563,10 @@ class BPARHMMChain:
         if s.sample_sigma_scale:
             prior = (s.sigma_scale_prior_shape, s.sigma_scale_prior_shape / s.sigma_scale)  # mean: the configured sigma_scale
             self.set_sigma_scale(sample_noise_scale(self.rng, self.emissions.sigma, self._unit_noise_scale, self.prior.dof, prior))
+        if s.sample_sigma_shrinkage:
+            self.set_sigma_shrinkage(sample_noise_shrinkage(self.rng, self.emissions.sigma, self.sigma_scale * self._unshrunk_noise_scale, self.prior.dof))
         for name, value in (("alpha", self.alpha), ("kappa", self.kappa), ("gamma", self.gamma), ("ibp_concentration", self.c),
-                            ("sigma_scale", self.sigma_scale), ("num_features", self.num_features)):
+                            ("sigma_scale", self.sigma_scale), ("sigma_shrinkage", self.sigma_shrinkage), ("num_features", self.num_features)):
             self.trace[name].append(float(value))
 
     def set_sigma_scale(self, value: float) -> None:
@@ -568,6 +575,12 @@ class BPARHMMChain:
         self.sigma_scale = float(value)
         self.prior = dataclasses.replace(self.prior, scale=self.sigma_scale * self._unit_noise_scale)
         self.emissions.prior = self.prior
+
+    def set_sigma_shrinkage(self, value: float) -> None:
+        """Scale the off-diagonals of the noise prior's unit scale (the given prior's) by ``1 - value``, for every move that uses it."""
+        self.sigma_shrinkage = float(value)
+        self._unit_noise_scale = shrink_to_diagonal(self._unshrunk_noise_scale, self.sigma_shrinkage)
+        self.set_sigma_scale(self.sigma_scale)
 
     def _rescale_eta(self, owned: list[np.ndarray], pis: list[np.ndarray]) -> None:
         """Redraw ``eta`` given ``pi`` under the new (alpha, kappa): row sums ``~ Gamma(K_i alpha + kappa)``, other slots from the prior.
@@ -652,6 +665,12 @@ class BPARHMM(SegmenterBase):
             segmentations are finer (better on the whiteboard sets, far worse on the short
             MetaWorld demonstrations; ``tools/results/segmentation_panel_screening.md``).
         sigma_scale_prior_shape: that Gamma prior's shape (1: exponential).
+        sample_sigma_shrinkage: treat the shrinkage of that covariance's off-diagonals towards its diagonal as
+            unknown: ``E[Sigma_k]``'s off-diagonals (those ``sigma_shrinkage`` gives) scaled by ``1 - lambda``,
+            ``lambda`` uniform on ``0, 0.05, ..., 1``, starting at 0, and Gibbs-sampled every sweep given the
+            features' noise covariances (:func:`~lfud.plugins.segmenters.hyperparameters.sample_noise_shrinkage`), so
+            that the states' own covariances, not the pooled differences', say how correlated the prior's noise is.
+            Its trace is ``hyperparameter_traces["sigma_shrinkage"]``. Off by default. Has no effect with ``diagonal_sigma_scale``.
         standardize: model each dimension centred and divided by the standard deviation of its
             first differences (the scale the noise prior uses, Fox's and Niekum's preprocessing), so
             that the labels do not depend on the data's units (:func:`~lfud.plugins.segmenters.chains.standardize_sequences`).
@@ -744,7 +763,7 @@ class BPARHMM(SegmenterBase):
     * ``num_features``: features in the chosen chain's F (may exceed ``num_labels``: owned but unused;
       None for a sample before the last sweep; for a majority, its medoid's chain and sweep);
     * ``hyperparameter_traces``: dict name -> ``(num_chains, num_iterations)`` for ``alpha``,
-      ``kappa``, ``gamma``, ``ibp_concentration``, ``sigma_scale``, ``num_features``;
+      ``kappa``, ``gamma``, ``ibp_concentration``, ``sigma_scale``, ``sigma_shrinkage``, ``num_features``;
     * ``move_counts``: per chain, proposed/accepted flips, births, deaths, zDD births/deaths (and splits, merges);
     * ``iterations_per_second``: ``(num_chains,)`` sweeps per second per chain; ``wall_seconds``: total;
     * ``standardization``: the :class:`~lfud.plugins.segmenters.chains.Standardization` applied (kept
@@ -780,6 +799,7 @@ class BPARHMM(SegmenterBase):
         sigma_scale: float = 2.0,
         sample_sigma_scale: bool = False,
         sigma_scale_prior_shape: float = 1.0,
+        sample_sigma_shrinkage: bool = False,
         standardize: bool = True,
         diagonal_sigma_scale: bool = False,
         sigma_shrinkage: str = "none",

@@ -9,7 +9,9 @@
 * :func:`sample_ibp_mass`: Gibbs draw of the IBP mass ``gamma``; :func:`sample_ibp_concentration`:
   MH on the IBP concentration ``c`` (Hughes ``sampleIBPhypers.m``).
 * :func:`sample_noise_scale`: Gibbs draw of the multiplier ``s`` of the inverse-Wishart scale shared
-  by every state's noise covariance (the BP-AR-HMM's optional ``sample_sigma_scale``).
+  by every state's noise covariance (the BP-AR-HMM's optional ``sample_sigma_scale``);
+  :func:`sample_noise_shrinkage`: Gibbs draw of how far that scale's off-diagonals are shrunk towards
+  its diagonal (the BP-AR-HMM's optional ``sample_sigma_shrinkage``).
 
 Every Gamma prior is given as ``(shape, rate)``.
 """
@@ -144,6 +146,45 @@ def sample_noise_scale(rng: np.random.Generator, sigmas: np.ndarray, unit_scale:
     k, d = sigmas.shape[0], unit_scale.shape[0]
     traces = np.trace(np.linalg.solve(sigmas, np.broadcast_to(unit_scale, sigmas.shape)), axis1=1, axis2=2) if k else np.zeros(0)
     return float(rng.gamma(prior[0] + 0.5 * k * dof * d, 1.0 / (prior[1] + 0.5 * float(np.sum(traces)))))
+
+
+#: the values the shrinkage of :func:`sample_noise_shrinkage` can take, under a uniform prior: 0, 0.05, ..., 1
+NOISE_SHRINKAGE_GRID = np.linspace(0.0, 1.0, 21)
+
+
+def noise_shrinkage_log_conditional(sigmas: np.ndarray, scale: np.ndarray, dof: float, grid: np.ndarray = NOISE_SHRINKAGE_GRID) -> np.ndarray:
+    """``log p(lambda | Sigma_1..K)`` up to a constant, ``(len(grid),)``, for ``Sigma_k ~ IW(dof, S(lambda))`` i.i.d. and
+    a uniform prior on ``grid``, where ``S(lambda) = (1 - lambda) scale + lambda diag(scale)`` (the off-diagonals
+    of the ``(d, d)`` inverse-Wishart scale ``scale`` shrunk by ``1 - lambda``).
+
+    ``IW(Sigma | n, S) ∝ |S|^{n / 2} exp(-tr(S Sigma^{-1}) / 2)`` in ``S``, so the log conditional is
+    ``K n / 2 log|S(lambda)| - tr(S(lambda) sum_k Sigma_k^{-1}) / 2``. The matrix-normal prior of ``A_k`` given
+    ``Sigma_k`` does not involve ``S``. ``S(lambda)`` is a convex combination of two positive definite matrices,
+    so it is positive definite on all of ``[0, 1]``.
+    """
+    k = sigmas.shape[0]
+    if k == 0:
+        return np.zeros(len(grid))
+    precision_sum = np.linalg.inv(sigmas).sum(axis=0)
+    diagonal = np.diag(np.diag(scale))
+    out = np.empty(len(grid))
+    for j, lam in enumerate(grid):
+        s = (1.0 - lam) * scale + lam * diagonal
+        out[j] = 0.5 * k * dof * np.linalg.slogdet(s)[1] - 0.5 * float(np.sum(s * precision_sum))  # tr(S P), S and P symmetric
+    return out
+
+
+def sample_noise_shrinkage(rng: np.random.Generator, sigmas: np.ndarray, scale: np.ndarray, dof: float, grid: np.ndarray = NOISE_SHRINKAGE_GRID) -> float:
+    """Gibbs draw of ``lambda`` from :func:`noise_shrinkage_log_conditional` (an exact draw on the grid).
+
+    Args:
+        sigmas: ``(K, d, d)`` the states' noise covariances (K >= 0; K = 0 draws from the uniform prior).
+        scale: ``(d, d)`` the inverse-Wishart scale at ``lambda = 0``.
+        dof: the inverse-Wishart degrees of freedom ``n``.
+    """
+    log_p = noise_shrinkage_log_conditional(sigmas, scale, dof, grid)
+    p = np.exp(log_p - log_p.max())
+    return float(grid[rng.choice(len(grid), p=p / p.sum())])
 
 
 # --------------------------------------------------------------------------------------- IBP
