@@ -91,3 +91,22 @@ def test_other_losses_and_a_candidate_join_a_tiny_run(tmp_path, run_report_tool)
     assert {"VI medoid", "Binder medoid", "majority from VI medoid", "majority, VI merges", "majority 0.5/10"} <= set(row)
     assert "| majority, VI merges |" in text
     assert row["majority, VI merges"]["num_labels"] <= row["majority 0.5/10"]["num_labels"]
+
+
+def test_a_baseline_json_stands_in_for_the_other_configs(tmp_path, run_report_tool):
+    """--baseline: the configs after the first come from the json (not run: no chains cached for them) where it has
+    enough seeds of the set; the first config always runs; another protocol is refused."""
+    row = {"majority 0.5/10": {"hamming": 0.25, "risk": 0.1, "num_labels": 3}}
+    baseline = tmp_path / "baseline.json"
+    protocol = {"seeds": 4, "chains": 2, "iterations": 8}
+    baseline.write_text(json.dumps({"protocol": protocol, "sets": {"synthar": {"bparhmm": [row], "arhmm": [row, row]}}}))
+    arguments = ["--sets", "synthar", "--models", "bparhmm", "arhmm", "--seeds", "2", "--chains", "2", "--iterations", "8", "--n-jobs", "1",
+                 "--cache", str(tmp_path / "cache")]
+    record, text = run_report_tool("bench_pick_rules.py", "pick_rules", *arguments, "--baseline", str(baseline))
+    assert record["sets"]["synthar"]["arhmm"] == [row, row] and record["baseline"] == str(baseline)
+    assert len(record["sets"]["synthar"]["bparhmm"]) == 2 and record["sets"]["synthar"]["bparhmm"][0] != row
+    assert sorted(p.name for p in (tmp_path / "cache" / "pick_rules").iterdir()) == ["bparhmm_c2_i8_f2"]
+    assert "arhmm from" in text and "| majority 0.5/10 |" in text
+    baseline.write_text(json.dumps({"protocol": {**protocol, "chains": 10}, "sets": {}}))
+    with pytest.raises(AssertionError, match="differs from this run"):
+        run_report_tool("bench_pick_rules.py", "pick_rules", *arguments, "--baseline", str(baseline))

@@ -32,7 +32,11 @@ posterior risk (mean Hamming distance to its pool) and, per variant, the first c
 ratio to the best other config under the same variant.
 
     .venv/bin/python tools/bench_pick_rules.py [--sets ...] [--models bparhmm arhmm bparhmm_niekum2013]
-        [--seeds 4] [--chains 10] [--iterations 500] [--tag NAME]
+        [--seeds 4] [--chains 10] [--iterations 500] [--set key=value ...] [--baseline PICK_RULES.json] [--tag NAME]
+
+A candidate default: ``--set`` overrides the first config's options (its chains cached apart); ``--baseline``
+takes the other configs' rows from an earlier run's json of the same chains and iterations (e.g. the 18-set
+``tools/results/pick_rules_panel.json``) instead of running them again.
 
 Writes ``tools/results/pick_rules<tag>.md`` and ``.json``.
 """
@@ -265,6 +269,19 @@ def combined(paths: list[Path], models: list[str], command: str) -> dict:
     return record
 
 
+def baseline_rows(path: Path, protocol: dict, first_model: str) -> dict:
+    """(set, config) -> rows of an earlier run's json (``--combine``'s too) for every config but ``first_model``
+    (whose rows there may be another candidate's), where it ran the same chains and iterations."""
+    try:
+        earlier = json.loads(Path(path).read_text())
+        theirs, sets = earlier["protocol"], earlier["sets"]
+    except (OSError, ValueError, KeyError) as error:
+        raise SystemExit(f"--baseline {path}: not a bench_pick_rules json ({error})") from None
+    if any(theirs.get(k) != protocol[k] for k in ("chains", "iterations")):
+        raise SystemExit(f"--baseline {path}: protocol {theirs} differs from this run's {protocol} in chains or iterations")
+    return {(name, model): rows for name, entry in sets.items() for model, rows in entry.items() if model != first_model}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     all_sets = ["mocap6", "synthar", "feat_creation", "whiteboard", "whiteboard_reseeded", "metaworld", "metaworld_raw"]
@@ -283,6 +300,9 @@ def main() -> None:
     parser.add_argument("--set", nargs="*", default=[], help="constructor overrides key=value for the first model only (a candidate default)")
     parser.add_argument("--other-losses", action="store_true", help="also the VI and Binder estimates (module docstring)")
     parser.add_argument("--tag", default="")
+    parser.add_argument("--baseline", type=Path, default=None, metavar="PICK_RULES.json",
+                        help="take the configs after the first from an earlier run's json (the same chains and iterations, "
+                             "at least --seeds seeds of the set) instead of running them; the first config always runs")
     parser.add_argument("--combine", nargs="+", type=Path, default=None, metavar="PICK_RULES.json",
                         help="run nothing: summarise earlier runs' jsons together (their sets scored by every one of --models, "
                              "the same chains and iterations; a set in several: the last one's)")
@@ -305,12 +325,17 @@ def main() -> None:
         return
     overrides = panel_tool.parse_overrides(args.set)
     protocol = {"seeds": args.seeds, "chains": args.chains, "iterations": args.iterations, **({"overrides_of_first_model": overrides} if overrides else {})}
-    record = {"command": command, "protocol": protocol, "sets": {}}
+    record = {"command": command, "protocol": protocol, "sets": {}, **({"baseline": str(args.baseline)} if args.baseline else {})}
+    baseline = baseline_rows(args.baseline, protocol, args.models[0]) if args.baseline else {}
     variants = {**VARIANTS, **(OTHER_LOSSES if args.other_losses else {})}
     args.cache = args.cache / "pick_rules"
     for panel in panel_tool.build_sets(args):
         entry = record["sets"][panel.name] = {}
         for name in args.models:
+            if len(earlier := baseline.get((panel.name, name), [])) >= args.seeds:
+                entry[name] = earlier[: args.seeds]
+                print(f"{panel.name} {name}: {args.seeds} seeds from {args.baseline}", flush=True)
+                continue
             entry[name] = []
             for seed in range(args.seeds):
                 start = time.perf_counter()
@@ -320,7 +345,8 @@ def main() -> None:
                 print(f"{panel.name} {name} seed {seed}: " + ", ".join(f"{v} {r['hamming']:.3f}" for v, r in row.items())
                       + f" ({time.perf_counter() - start:.0f} s)", flush=True)
     text = "\n".join([f"Pick rules from the same chains: {args.seeds} seeds x {args.chains} chains x {args.iterations} iterations per set and config"
-                      + (f"; {args.models[0]} with {' '.join(args.set)}." if overrides else "."),
+                      + (f"; {args.models[0]} with {' '.join(args.set)}" if overrides else "")
+                      + (f"; {', '.join(args.models[1:])} from {args.baseline} where it has them." if args.baseline else "."),
                       "", *summarize(record, args.models), "", f"Command: `{command}`"])
     print(text)
     write_report(REPO / "tools" / "results" / f"pick_rules{args.tag}", text, record)

@@ -1,4 +1,5 @@
-# Fixed-K sticky AR-HMM, Gibbs sampled, same emissions and prior scaling as bparhmm.
+# Fixed-K sticky AR-HMM, Gibbs sampled, with the emission code and prior-scaling options of bparhmm at the
+# ARHMM constructor's own defaults (sigma_scale 1, no junction differences, likelihood rule): the panel's arhmm rows.
 # Every option of the constructor (lfud.plugins.segmenters.arhmm.ARHMM: its docstring) at its
 # default, then only what this config changes:
 defaults:
