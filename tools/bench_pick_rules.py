@@ -26,7 +26,8 @@ pool (Wade and Ghahramani 2018 on summarising a clustering posterior; none is a 
   variation of information to the pool most, until none does (VI estimates are coarser than Hamming ones).
 
 Per panel set (:mod:`bench_segmentation_panel`'s sets and scoring), config and seed, the chains run once with
-every sweep's labels kept from ``--first-kept`` on (cached as ``.npz`` under ``--cache``), and every variant
+every sweep's labels kept from ``--first-kept`` on (cached as ``.npz`` under ``--cache``'s ``pick_rules/``; the
+recorded sets under ``--cache`` itself, shared with the panel tool), and every variant
 picks from them. The summary has each variant's median Hamming over seeds against the truth, its median
 posterior risk (mean Hamming distance to its pool) and, per variant, the first config's worst and median
 ratio to the best other config under the same variant.
@@ -159,7 +160,7 @@ def chain_samples(panel, name: str, seed: int, args: argparse.Namespace, overrid
     ``overrides``: ``labels`` ``(chains, sweeps, sum_i (T_i - r))`` int16, ``sweeps``, ``order`` (cached, per overrides)."""
     overrides = overrides or {}
     variant = "".join(f"_{k}={overrides[k]}" for k in sorted(overrides))
-    path = (args.cache / f"{name}_c{args.chains}_i{args.iterations}_f{args.first_kept}{variant}"
+    path = (args.cache / "pick_rules" / f"{name}_c{args.chains}_i{args.iterations}_f{args.first_kept}{variant}"
             / f"{panel.name.replace('/', '__')}_n{sum(map(len, panel.sequences))}_s{seed}.npz")
     if path.exists():
         with np.load(path) as saved:
@@ -328,7 +329,6 @@ def main() -> None:
     record = {"command": command, "protocol": protocol, "sets": {}, **({"baseline": str(args.baseline)} if args.baseline else {})}
     baseline = baseline_rows(args.baseline, protocol, args.models[0]) if args.baseline else {}
     variants = {**VARIANTS, **(OTHER_LOSSES if args.other_losses else {})}
-    args.cache = args.cache / "pick_rules"
     for panel in panel_tool.build_sets(args):
         entry = record["sets"][panel.name] = {}
         for name in args.models:
