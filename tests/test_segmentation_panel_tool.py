@@ -84,3 +84,22 @@ def test_summary_scores_every_rule_the_rows_have(panel):
 def test_a_missing_mocap6_folder_is_one_clear_line(load_tool, tmp_path):
     with pytest.raises(SystemExit, match=r"Mocap6 not found: .* has no SeqNames.txt"):
         load_tool("bench_mocap6").load_mocap6(tmp_path / "mocap6")
+
+
+def test_a_row_keeps_the_sampled_hyperparameters_at_the_last_sweep(panel):
+    """``final_hyperparameters``: the median over chains of every trace's last value, the noise prior's shrinkage on its grid."""
+    import argparse
+
+    import numpy as np
+
+    from lfud.plugins.segmenters.hyperparameters import NOISE_SHRINKAGE_GRID
+    from lfud.synthetic import generate_synthetic_ar
+
+    data = generate_synthetic_ar(seed=0, num_sequences=2, length=60, num_states=3)
+    tiny = panel.PanelSet("tiny", list(data.sequences), list(data.labels), panel._unchanged, 1, "tiny")
+    args = argparse.Namespace(chains=3, iterations=4, n_jobs=1)
+    row = panel.run_model(tiny, "bparhmm", 0, args, {"sample_sigma_shrinkage": True})
+    final = row["final_hyperparameters"]
+    assert {"alpha", "kappa", "gamma", "sigma_shrinkage", "num_features"} <= set(final)
+    assert np.isclose(final["sigma_shrinkage"], NOISE_SHRINKAGE_GRID).any()  # three chains: the median is one of them
+    assert json.loads(json.dumps(row)) == row  # plain floats, as the json keeps them

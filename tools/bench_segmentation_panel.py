@@ -34,7 +34,8 @@ config's ``--set``; the others have none); the samplers are seeded, so a seed's 
 give (on the same code). Only the seeds that are missing run: screening a candidate default against the
 others costs one config's time, and ``--seeds 4`` after a 2-seed panel runs seeds 2 and 3.
 
-Writes ``tools/results/segmentation_panel<tag>.md`` and ``.json`` (every number, per seed).
+Writes ``tools/results/segmentation_panel<tag>.md`` and ``.json`` (every number, per seed; a row's
+``final_hyperparameters`` are the sampled hyperparameters at the last sweep, median over chains).
 """
 
 from __future__ import annotations
@@ -191,8 +192,12 @@ def run_model(panel: PanelSet, name: str, seed: int, args: argparse.Namespace, o
     wall = time.perf_counter() - start
     picks, _ = picks_by_rule(segmentation)
     scores = {rule: panel.score(labels) for rule, labels in picks.items()}
+    # the hyperparameters at the last sweep, median over chains: what the data chose where they are sampled
+    traces = segmentation.diagnostics.get("hyperparameter_traces", {})
+    final = {name: float(np.median(trace[:, -1])) for name, trace in traces.items()}
     return {"seed": seed, "hamming": {r: s[0] for r, s in scores.items()}, "nmi": {r: s[1] for r, s in scores.items()},
-            "num_labels": {r: int(np.unique(np.concatenate(lab)).size) for r, lab in picks.items()}, "wall_seconds": wall}
+            "num_labels": {r: int(np.unique(np.concatenate(lab)).size) for r, lab in picks.items()}, "wall_seconds": wall,
+            "final_hyperparameters": final}
 
 
 def overrides_key(overrides: dict) -> str:
