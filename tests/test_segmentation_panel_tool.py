@@ -67,8 +67,19 @@ def test_summary_gives_the_defaults_median_ratio_and_range_over_seeds(panel):
     lines = panel.summarize(record, record["models"])
     # set a: default medians 0.4 / 0.3, best other 0.2 / 0.5 -> ratios 2.00 / 0.60; seeds span 0.3-0.5 / 0.3-0.3
     row = next(line for line in lines if line.startswith("| a |"))
-    assert row.endswith("| 0.200 / 0.500 | 2.00 / 0.60 | 0.300-0.500 / 0.300-0.300 |")
-    assert any("worst set a (ratio 2.00)" in line for line in lines)
+    # the ratio's bootstrap medians: the default's 0.3 / 0.4 / 0.5 (1/4, 1/2, 1/4) over the best other 0.2 -> [1.5, 2.5]
+    assert row.endswith("| 0.200 / 0.500 | 2.00 [1.50, 2.50] / 0.60 [0.60, 0.60] | 0.300-0.500 / 0.300-0.300 |")
+    assert any("worst set a (ratio 2.00)" in line and line.endswith("interval above 1) on 1 (a)") for line in lines)
+    assert any(line.startswith("- min_expected_hamming rule") and line.endswith("interval above 1) on 0") for line in lines)
+
+
+def test_the_ratio_interval_resamples_each_configs_seeds_and_caps_by_the_known_value(panel):
+    assert panel.ratio_interval([0.3, 0.3], [[0.5, 0.5], [0.6]]) == pytest.approx((0.6, 0.6))
+    assert panel.ratio_interval([0.3, 0.3], [[0.5, 0.5]], known=0.25) == pytest.approx((1.2, 1.2))
+    # default 0.2 or 0.4 (one seed each: bootstrap medians 0.2, 0.3, 0.4 w.p. 1/4, 1/2, 1/4), other fixed at 0.2
+    low, high = panel.ratio_interval([0.2, 0.4], [[0.2]], level=0.9)
+    assert (low, high) == pytest.approx((1.0, 2.0))
+    assert panel.ratio_interval([0.2, 0.4, 0.3], [[0.3, 0.25]]) == panel.ratio_interval([0.2, 0.4, 0.3], [[0.3, 0.25]])  # seeded
 
 
 def test_summary_scores_every_rule_the_rows_have(panel):
@@ -77,7 +88,7 @@ def test_summary_scores_every_rule_the_rows_have(panel):
     # set a by the joint rule: default median 0.2, best other min(0.4, 0.3) = 0.3 -> ratio 0.67
     assert lines[0].startswith("| set | bparhmm: Hamming LL / joint / minEH (NMI LL) |")
     row = next(line for line in lines if line.startswith("| a |"))
-    assert row.endswith("| 0.200 / 0.300 / 0.500 | 2.00 / 0.67 / 0.60 | 0.300-0.500 / 0.200-0.200 / 0.300-0.300 |")
+    assert row.endswith("| 0.200 / 0.300 / 0.500 | 2.00 [1.50, 2.50] / 0.67 [0.67, 0.67] / 0.60 [0.60, 0.60] | 0.300-0.500 / 0.200-0.200 / 0.300-0.300 |")
     assert any(line.startswith("- log_joint rule: `bparhmm` at or below the best other on 2 of 2 sets") for line in lines)
 
 

@@ -218,6 +218,27 @@ def reusable_rows(path: Path, protocol: dict) -> dict:
             for name, e in earlier["sets"].items() for model, rows in e["models"].items()}
 
 
+def ratio_interval(default: list[float], others: list[list[float]], known: float | None = None, level: float = 0.9,
+                   draws: int = 4000, seed: int = 0) -> tuple[float, float]:
+    """Percentile-bootstrap interval of ``median(default) / min(median(other) for other in others, known)``.
+
+    Each config's seeds are independent runs, so each is resampled on its own (with replacement, as many
+    values as it has); ``known`` (Fox's toolbox) is a fixed number. With a handful of seeds the interval is
+    rough, but it says whether a ratio above 1 is more than the seeds' spread. Returns ``(low, high)``.
+    """
+    rng = np.random.default_rng(seed)
+
+    def medians(values: list[float]) -> np.ndarray:
+        v = np.asarray(values, dtype=float)
+        return np.median(v[rng.integers(len(v), size=(draws, len(v)))], axis=1)
+
+    best = np.min([medians(o) for o in others], axis=0)
+    if known is not None:
+        best = np.minimum(best, known)
+    ratio = medians(default) / best
+    return float(np.quantile(ratio, (1 - level) / 2)), float(np.quantile(ratio, (1 + level) / 2))
+
+
 def scored_rules(entries: list[dict]) -> list[str]:
     """The rules every row of these set entries was scored by (a panel json from before the
     ``log_joint`` or ``aligned_majority`` rule lacks it)."""
@@ -242,7 +263,9 @@ def set_scores(entry: dict, set_name: str, models: list[str]) -> dict:
     labels = max(s["num_labels"]["log_likelihood"] for s in entry["models"][default])
     hamming = {r: [s["hamming"][r] for s in entry["models"][default]] for r in rules}
     spread = {r: f"{min(hamming[r]):.3f}-{max(hamming[r]):.3f}" for r in rules}
-    return {"median": med, "nmi": nmi_ll, "best_other": best_other, "ratio": ratio, "known": known is not None, "max_labels": labels, "spread": spread}
+    interval = {r: ratio_interval(hamming[r], [[s["hamming"][r] for s in entry["models"][m]] for m in others], known and known[1]) for r in rules}
+    return {"median": med, "nmi": nmi_ll, "best_other": best_other, "ratio": ratio, "known": known is not None, "max_labels": labels, "spread": spread,
+            "interval": interval}
 
 
 def summarize(record: dict, models: list[str]) -> list[str]:
@@ -253,20 +276,25 @@ def summarize(record: dict, models: list[str]) -> list[str]:
     lines = ["| set | " + " | ".join(f"{m}: Hamming {names} (NMI LL)" for m in models) + f" | best other ({names}) | default / best other ({names}) | default's range over seeds ({names}) |",
              "|---|" + "---|" * (len(models) + 3)]
     ratios = {r: [] for r in rules}
+    above = {r: [] for r in rules}  # sets whose whole 90 % interval of the ratio lies above 1
     for set_name, entry in record["sets"].items():
         sc = set_scores(entry, set_name, models)
         med, best_other, ratio = sc["median"], sc["best_other"], sc["ratio"]
         for r in rules:
             ratios[r].append((ratio[r], set_name))
+            if sc["interval"][r][0] > 1.0:
+                above[r].append(set_name)
         cells = [f"{pair(med[m], rules)} ({sc['nmi'][m]:.2f})" for m in models]
+        ratio_cells = " / ".join(f"{ratio[r]:.2f} [{sc['interval'][r][0]:.2f}, {sc['interval'][r][1]:.2f}]" for r in rules)
         lines.append(f"| {set_name} | " + " | ".join(cells) + f" | {pair(best_other, rules)}"
-                     f"{' (incl. Fox)' if sc['known'] else ''} | {pair(ratio, rules, '.2f')} | {pair(sc['spread'], rules, '')} |")
-    lines.append("")
+                     f"{' (incl. Fox)' if sc['known'] else ''} | {ratio_cells} | {pair(sc['spread'], rules, '')} |")
+    lines += ["", "Ratio cells: the ratio of medians [its 90 % bootstrap interval over seeds, each config's seeds resampled on their own].", ""]
     for r in rules:
         worst = max(ratios[r])
         at_or_below = sum(v <= 1.0 for v, _ in ratios[r])
         lines.append(f"- {r} rule: `{default}` at or below the best other on {at_or_below} of {len(ratios[r])} sets; "
-                     f"worst set {worst[1]} (ratio {worst[0]:.2f}); median ratio {np.median([v for v, _ in ratios[r]]):.2f}")
+                     f"worst set {worst[1]} (ratio {worst[0]:.2f}); median ratio {np.median([v for v, _ in ratios[r]]):.2f}; "
+                     f"above it beyond the seeds' spread (interval above 1) on {len(above[r])}" + (f" ({', '.join(above[r])})" if above[r] else ""))
     return lines
 
 
