@@ -122,6 +122,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "segmenter.chain_selection=log_joint": ("test_readme_lfud_learn[segmenter.chain_selection=log_joint]",),
     "segmenter.chain_selection=aligned_majority": ("test_readme_lfud_learn[segmenter.chain_selection=aligned_majority]",),
     "segmenter.sigma_shrinkage=ledoit_wolf": ("test_readme_lfud_learn[segmenter.sigma_shrinkage=ledoit_wolf]",),
+    "segmenter.sample_sigma_shrinkage=true": ("test_readme_lfud_learn[segmenter.sample_sigma_shrinkage=true]",),
     "segmenter.chain_selection=min_expected_hamming": ("test_readme_lfud_learn[segmenter.chain_selection=min_expected_hamming]",),
     ".venv/bin/python tools/bench_pick_rules.py --combine tools/results/pick_rules_deciding.json tools/results/pick_rules_rest_nosynthetic.json "
     "tools/results/pick_rules_synthar.json tools/results/pick_rules_feat_creation.json --tag _panel": (
@@ -133,6 +134,10 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
         "test_segmentation_panel_tool.py::test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains"),
     ".venv/bin/python tools/bench_pick_rules.py --set sigma_shrinkage=ledoit_wolf --tag _ledoit_wolf": (
         "test_readme_commands.py::test_readme_tool_help[bench_pick_rules.py]", "test_pick_rules_tool.py::test_other_losses_and_a_candidate_join_a_tiny_run"),
+    ".venv/bin/python tools/bench_segmentation_panel.py --sets mocap6 metaworld metaworld_raw --metaworld-tasks hammer-v3 --seeds 8 --chains 10 "
+    "--iterations 500 --set sample_sigma_shrinkage=true --reuse tools/results/segmentation_panel_misses_hyperpriors.json --tag _misses_sampled_shrinkage": (
+        "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
+        "test_segmentation_panel_tool.py::test_a_row_keeps_the_sampled_hyperparameters_at_the_last_sweep"),
     ".venv/bin/python tools/bench_pick_rules.py --other-losses --tag _other_losses": (
         "test_readme_commands.py::test_readme_tool_help[bench_pick_rules.py]", "test_pick_rules_tool.py::test_other_losses_and_a_candidate_join_a_tiny_run"),
     ".venv/bin/python tools/bench_pick_rules.py --sets mocap6 metaworld metaworld_raw --metaworld-tasks hammer-v3 box-close-v3 stick-push-v3 --tag _deciding": (
@@ -363,6 +368,7 @@ LEARN_CASES = {
     "segmenter.sample_sigma_scale=true": (["segmenter.sample_sigma_scale=true"], lambda learn: learn["segmenter"]["sample_sigma_scale"] is True),
     "segmenter.junction_pairs=all": (["segmenter.junction_pairs=all"], lambda learn: learn["segmenter"]["junction_pairs"] == "all"),
     "segmenter.sigma_shrinkage=ledoit_wolf": (["segmenter.sigma_shrinkage=ledoit_wolf"], lambda learn: learn["segmenter"]["sigma_shrinkage"] == "ledoit_wolf"),
+    "segmenter.sample_sigma_shrinkage=true": (["segmenter.sample_sigma_shrinkage=true"], lambda learn: learn["segmenter"]["sample_sigma_shrinkage"] is True),
     "segmenter.chain_selection=log_joint": (["segmenter.chain_selection=log_joint"], lambda learn: learn["segmenter"]["chain_selection"] == "log_joint"),
     "segmenter.chain_selection=aligned_majority": (["segmenter.chain_selection=aligned_majority"],
                                                    lambda learn: learn["segmenter"]["chain_selection"] == "aligned_majority"),

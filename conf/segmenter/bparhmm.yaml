@@ -5,8 +5,9 @@
 # segmentation panel") at its default, then only what this config changes. Options screened without
 # gain (split_merge_selection, anneal*, unique_z_moves; on the panel also affine and the chain rules
 # log_joint, log_likelihood and min_expected_hamming) stay off; the benchmarks' --set and overrides such as
-# segmenter.chain_selection=log_likelihood turn them on; so does sigma_shrinkage: ledoit_wolf (the noise prior's
-# covariance shrunk towards its diagonal), screened on the panel and not adopted (README).
+# segmenter.chain_selection=log_likelihood turn them on; so do sigma_shrinkage: ledoit_wolf (the noise prior's
+# covariance shrunk towards its diagonal) and sample_sigma_shrinkage: true (that shrinkage sampled), screened on
+# the panel and not adopted (README).
 defaults:
   - /constructor/segmenter/bparhmm@_here_
   - _self_
