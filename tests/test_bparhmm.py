@@ -275,15 +275,17 @@ def test_noise_shrinkage_concentrates_on_the_shrinkage_the_states_were_drawn_wit
         assert np.median(draws) == pytest.approx(truth, abs=0.1)
 
 
-def test_sampled_sigma_shrinkage_keeps_its_prior_with_the_likelihood_switched_off():
+@pytest.mark.parametrize("sigma_scale", [1.0, 2.0])
+def test_sampled_sigma_shrinkage_keeps_its_prior_with_the_likelihood_switched_off(sigma_scale):
     """Flat likelihood: the joint chain over (F, theta, lambda) must leave lambda's uniform prior on the grid
-    invariant, and every state's Sigma its IW prior given lambda (here E[Sigma]'s correlation 0.6 (1 - lambda))."""
+    invariant, and every state's Sigma its IW prior given lambda (here E[Sigma]'s correlation 0.6 (1 - lambda)).
+    With ``sigma_scale`` 2 the prior's scale is twice the unit one, and lambda's conditional must use that scale."""
     rng = np.random.default_rng(9)
     sequences = [rng.standard_normal((40, 2)) for _ in range(3)]
     unit = np.array([[1.0, 0.6], [0.6, 1.0]])
-    prior = MNIW(np.zeros((2, 2)), np.eye(2), unit, 5.0)  # dof - d - 1 = 2: E[Sigma] = unit / 2
+    prior = MNIW(np.zeros((2, 2)), np.eye(2), sigma_scale * unit, 5.0)  # dof - d - 1 = 2: E[Sigma] = sigma_scale * unit / 2
     data = ARSequences.from_sequences(sequences, 1)
-    settings = BPARHMM.Settings(gamma=2.0, sample_ibp_mass=False, sample_transition_hyperparameters=False, sigma_scale=1.0,
+    settings = BPARHMM.Settings(gamma=2.0, sample_ibp_mass=False, sample_transition_hyperparameters=False, sigma_scale=sigma_scale,
                                 sample_sigma_shrinkage=True, birth_window_min=15, birth_window_max=30, **FOX_START_AND_MOVES)
     chain = BPARHMMChain(rng, data, prior, settings, emissions=FlatEmissions(prior, data.targets, data.regressors))
     shrinkages, gaps = [], []
@@ -292,11 +294,11 @@ def test_sampled_sigma_shrinkage_keeps_its_prior_with_the_likelihood_switched_of
         chain.sample_emission_parameters()
         chain.sample_hyperparameters()
         assert chain.emissions.prior is chain.prior
-        np.testing.assert_allclose(chain.prior.scale, _shrunk(unit, chain.sigma_shrinkage))
+        np.testing.assert_allclose(chain.prior.scale, sigma_scale * _shrunk(unit, chain.sigma_shrinkage))
         if sweep >= 200:
             shrinkages.append(chain.sigma_shrinkage)
-            # E[Sigma_01 | lambda] = 0.6 (1 - lambda) / 2 under the joint prior
-            gaps.extend(chain.emissions.sigma[:, 0, 1] - 0.3 * (1.0 - chain.sigma_shrinkage))
+            # E[Sigma_01 | lambda] = sigma_scale 0.6 (1 - lambda) / 2 under the joint prior
+            gaps.extend(chain.emissions.sigma[:, 0, 1] / sigma_scale - 0.3 * (1.0 - chain.sigma_shrinkage))
     assert chain.trace["sigma_shrinkage"][-1] == chain.sigma_shrinkage
     shrinkages = np.array(shrinkages)
     assert shrinkages.mean() == pytest.approx(0.5, abs=0.04)
@@ -315,6 +317,9 @@ def test_sampled_sigma_shrinkage_is_traced_and_reproducible():
         np.testing.assert_array_equal(x, y)
     default = BPARHMM(seed=2, num_chains=1, num_iterations=3).segment(data.sequences)
     np.testing.assert_array_equal(default.diagnostics["hyperparameter_traces"]["sigma_shrinkage"], 0.0)  # not sampled by default
+    diagonal = BPARHMM(**kwargs, diagonal_sigma_scale=True).segment(data.sequences)
+    np.testing.assert_array_equal(diagonal.diagnostics["hyperparameter_traces"]["sigma_shrinkage"], 0.0)  # nothing to shrink: not drawn
+
 
 
 # ---------------------------------------------------------------------- recovery and contract

@@ -54,7 +54,7 @@ def test_combine_takes_the_sets_every_model_was_scored_on_and_refuses_other_prot
     assert list(record["sets"]) == ["x", "z"] and set(record["sets"]["z"]) == {"bparhmm", "arhmm"}  # y lacks arhmm
     assert "| majority 0.5/10 | 1.00 (x) [1.00, 1.00] | 1.00 | 2 of 2 | 0 |" in tool.summarize(record, ["bparhmm", "arhmm"])
     worse = {**row, "majority 0.5/10": {"hamming": 0.3, "risk": 0.1, "num_labels": 3}}
-    record["sets"]["x"]["bparhmm"] = [worse, worse]  # 0.3 on both seeds against 0.2: above beyond the spread
+    record["sets"]["x"]["bparhmm"] = [worse, worse]  # 0.3 on both seeds against 0.2: the interval wholly above 1
     assert "| majority 0.5/10 | 1.50 (x) [1.50, 1.50] | 1.25 | 1 of 2 | 1 (x) |" in tool.summarize(record, ["bparhmm", "arhmm"])
     with pytest.raises(SystemExit, match="protocol"):
         tool.combined([first, other], ["bparhmm", "arhmm"], "cmd")

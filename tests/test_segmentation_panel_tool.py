@@ -69,8 +69,8 @@ def test_summary_gives_the_defaults_median_ratio_and_range_over_seeds(panel):
     row = next(line for line in lines if line.startswith("| a |"))
     # the ratio's bootstrap medians: the default's 0.3 / 0.4 / 0.5 (1/4, 1/2, 1/4) over the best other 0.2 -> [1.5, 2.5]
     assert row.endswith("| 0.200 / 0.500 | 2.00 [1.50, 2.50] / 0.60 [0.60, 0.60] | 0.300-0.500 / 0.300-0.300 |")
-    assert any("worst set a (ratio 2.00)" in line and line.endswith("interval above 1) on 1 (a)") for line in lines)
-    assert any(line.startswith("- min_expected_hamming rule") and line.endswith("interval above 1) on 0") for line in lines)
+    assert any("worst set a (ratio 2.00)" in line and line.endswith("its 90 % interval wholly above 1 on 1 (a)") for line in lines)
+    assert any(line.startswith("- min_expected_hamming rule") and line.endswith("its 90 % interval wholly above 1 on 0") for line in lines)
 
 
 def test_the_ratio_interval_resamples_each_configs_seeds_and_caps_by_the_known_value(panel):
@@ -79,7 +79,7 @@ def test_the_ratio_interval_resamples_each_configs_seeds_and_caps_by_the_known_v
     # default 0.2 or 0.4 (one seed each: bootstrap medians 0.2, 0.3, 0.4 w.p. 1/4, 1/2, 1/4), other fixed at 0.2
     low, high = panel.ratio_interval([0.2, 0.4], [[0.2]], level=0.9)
     assert (low, high) == pytest.approx((1.0, 2.0))
-    assert panel.ratio_interval([0.2, 0.4, 0.3], [[0.3, 0.25]]) == panel.ratio_interval([0.2, 0.4, 0.3], [[0.3, 0.25]])  # seeded
+    assert panel.ratio_interval([0.1, 0.2], [[0.0, 0.0]]) == (float("inf"), float("inf"))  # a best of 0, as the point ratio
 
 
 def test_summary_scores_every_rule_the_rows_have(panel):

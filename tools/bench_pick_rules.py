@@ -241,7 +241,7 @@ def summarize(record: dict, models: list[str]) -> list[str]:
         lines.append(f"| {s} | " + " | ".join(cells) + " |")
     lines += ["", "Cells: " + " / ".join(variants) + "; median over seeds of the Hamming distance to the truth (of the mean distance to the pool).", ""]
     if len(models) > 1:
-        lines += [f"| variant | {models[0]}: worst ratio to the best other (set) [90 % interval] | median ratio | sets at or below | sets above beyond the seeds' spread |",
+        lines += [f"| variant | {models[0]}: worst ratio to the best other (set) [90 % interval] | median ratio | sets at or below | sets with the interval wholly above 1 |",
                   "|---|---|---|---|---|"]
         for v in variants:
             ratios = {s: median[s, models[0], v, "hamming"] / min(median[s, m, v, "hamming"] for m in models[1:]) for s in record["sets"]}
@@ -252,7 +252,7 @@ def summarize(record: dict, models: list[str]) -> list[str]:
             lines.append(f"| {v} | {ratios[worst]:.2f} ({worst}) [{interval[worst][0]:.2f}, {interval[worst][1]:.2f}] | {np.median(list(ratios.values())):.2f} | "
                          f"{sum(r <= 1.0 for r in ratios.values())} of {len(ratios)} | {len(above)}{' (' + ', '.join(above) + ')' if above else ''} |")
         lines += ["", "Intervals: 90 % percentile bootstrap of the ratio of medians, each config's seeds resampled on their own "
-                  "(`bench_segmentation_panel.ratio_interval`); a set counts as above when its whole interval is above 1.", ""]
+                  "(`bench_segmentation_panel.ratio_interval`; rough, and too narrow with few seeds: a guide, not a test).", ""]
     return lines
 
 

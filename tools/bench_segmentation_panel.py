@@ -223,8 +223,9 @@ def ratio_interval(default: list[float], others: list[list[float]], known: float
     """Percentile-bootstrap interval of ``median(default) / min(median(other) for other in others, known)``.
 
     Each config's seeds are independent runs, so each is resampled on its own (with replacement, as many
-    values as it has); ``known`` (Fox's toolbox) is a fixed number. With a handful of seeds the interval is
-    rough, but it says whether a ratio above 1 is more than the seeds' spread. Returns ``(low, high)``.
+    values as it has); ``known`` (Fox's toolbox) is a fixed number. With a handful of seeds it is rough
+    and too narrow (a bootstrap median cannot leave the observed values; nothing corrects for many sets and
+    rules): a guide to which ratios are far from 1, not a test. Returns ``(low, high)``.
     """
     rng = np.random.default_rng(seed)
 
@@ -235,8 +236,10 @@ def ratio_interval(default: list[float], others: list[list[float]], known: float
     best = np.min([medians(o) for o in others], axis=0)
     if known is not None:
         best = np.minimum(best, known)
-    ratio = medians(default) / best
-    return float(np.quantile(ratio, (1 - level) / 2)), float(np.quantile(ratio, (1 + level) / 2))
+    default_medians = medians(default)
+    ratio = np.divide(default_medians, best, out=np.full(draws, np.inf), where=best > 0)  # as set_scores: a best of 0 is inf
+    low, high = np.quantile(ratio, [(1 - level) / 2, (1 + level) / 2], method="inverted_cdf")  # drawn values: no inf - inf
+    return float(low), float(high)
 
 
 def scored_rules(entries: list[dict]) -> list[str]:
@@ -288,13 +291,13 @@ def summarize(record: dict, models: list[str]) -> list[str]:
         ratio_cells = " / ".join(f"{ratio[r]:.2f} [{sc['interval'][r][0]:.2f}, {sc['interval'][r][1]:.2f}]" for r in rules)
         lines.append(f"| {set_name} | " + " | ".join(cells) + f" | {pair(best_other, rules)}"
                      f"{' (incl. Fox)' if sc['known'] else ''} | {ratio_cells} | {pair(sc['spread'], rules, '')} |")
-    lines += ["", "Ratio cells: the ratio of medians [its 90 % bootstrap interval over seeds, each config's seeds resampled on their own].", ""]
+    lines += ["", "Ratio cells: the ratio of medians [its 90 % bootstrap interval over seeds, each config's seeds resampled on their own; rough, and too narrow with few seeds].", ""]
     for r in rules:
         worst = max(ratios[r])
         at_or_below = sum(v <= 1.0 for v, _ in ratios[r])
         lines.append(f"- {r} rule: `{default}` at or below the best other on {at_or_below} of {len(ratios[r])} sets; "
                      f"worst set {worst[1]} (ratio {worst[0]:.2f}); median ratio {np.median([v for v, _ in ratios[r]]):.2f}; "
-                     f"above it beyond the seeds' spread (interval above 1) on {len(above[r])}" + (f" ({', '.join(above[r])})" if above[r] else ""))
+                     f"its 90 % interval wholly above 1 on {len(above[r])}" + (f" ({', '.join(above[r])})" if above[r] else ""))
     return lines
 
 

@@ -563,7 +563,8 @@ class BPARHMMChain:
         if s.sample_sigma_scale:
             prior = (s.sigma_scale_prior_shape, s.sigma_scale_prior_shape / s.sigma_scale)  # mean: the configured sigma_scale
             self.set_sigma_scale(sample_noise_scale(self.rng, self.emissions.sigma, self._unit_noise_scale, self.prior.dof, prior))
-        if s.sample_sigma_shrinkage:
+        if s.sample_sigma_shrinkage and np.count_nonzero(self._unshrunk_noise_scale - np.diag(np.diag(self._unshrunk_noise_scale))):
+            # (a diagonal scale, e.g. diagonal_sigma_scale, has nothing to shrink: lambda would only wander over its flat prior)
             self.set_sigma_shrinkage(sample_noise_shrinkage(self.rng, self.emissions.sigma, self.sigma_scale * self._unshrunk_noise_scale, self.prior.dof))
         for name, value in (("alpha", self.alpha), ("kappa", self.kappa), ("gamma", self.gamma), ("ibp_concentration", self.c),
                             ("sigma_scale", self.sigma_scale), ("sigma_shrinkage", self.sigma_shrinkage), ("num_features", self.num_features)):
@@ -670,7 +671,8 @@ class BPARHMM(SegmenterBase):
             ``lambda`` uniform on ``0, 0.05, ..., 1``, starting at 0, and Gibbs-sampled every sweep given the
             features' noise covariances (:func:`~lfud.plugins.segmenters.hyperparameters.sample_noise_shrinkage`), so
             that the states' own covariances, not the pooled differences', say how correlated the prior's noise is.
-            Its trace is ``hyperparameter_traces["sigma_shrinkage"]``. Off by default. Has no effect with ``diagonal_sigma_scale``.
+            Its trace is ``hyperparameter_traces["sigma_shrinkage"]``. Off by default. With ``diagonal_sigma_scale`` there is
+            nothing to shrink: lambda is not drawn and stays 0.
         standardize: model each dimension centred and divided by the standard deviation of its
             first differences (the scale the noise prior uses, Fox's and Niekum's preprocessing), so
             that the labels do not depend on the data's units (:func:`~lfud.plugins.segmenters.chains.standardize_sequences`).
