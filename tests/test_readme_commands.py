@@ -108,6 +108,7 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "camera.fps=null": ("test_generate.py::test_the_dataset_opens_with_lerobot_and_holds_every_documented_feature",),
     "fps=": ("test_generate.py::test_the_dataset_opens_with_lerobot_and_holds_every_documented_feature",),
     ".venv/bin/python tools/bench_generate.py --episodes 1000 --n-jobs 2 --output /tmp/gen1000/dataset --name generate_benchmark_1000": ("test_readme_commands.py::test_readme_tool_help[bench_generate.py]",),
+    ".venv/bin/python tools/bench_generate.py --episodes 100 --n-jobs 2 --output /tmp/gen100/dataset --name generate_benchmark_100": ("test_readme_commands.py::test_readme_tool_help[bench_generate.py]",),
     "tools/bench_segmentation_panel.py": ("test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",),
     ".venv/bin/python tools/bench_segmentation_panel.py --seeds 2 --chains 4 --iterations 500": ("test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",),
     "preprocess.examples_rate_hz=null": ("test_readme_lfud_learn[preprocess.examples_rate_hz=null]", "test_examples_rate.py::test_examples_at_the_segmentation_rate_are_the_segmentation_steps"),
