@@ -139,6 +139,10 @@ README_COVERAGE: dict[str, tuple[str, ...] | str] = {
     "--iterations 500 --set sample_sigma_shrinkage=true --reuse tools/results/segmentation_panel_misses_hyperpriors.json --tag _misses_sampled_shrinkage": (
         "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
         "test_segmentation_panel_tool.py::test_a_row_keeps_the_sampled_hyperparameters_at_the_last_sweep"),
+    ".venv/bin/python tools/bench_segmentation_panel.py --sets metaworld metaworld_raw --metaworld-tasks hammer-v3 --seeds 16 --chains 10 --iterations 500 "
+    "--reuse tools/results/segmentation_panel_misses_hyperpriors.json --tag _hammer_16seeds": (
+        "test_readme_commands.py::test_readme_tool_help[bench_segmentation_panel.py]",
+        "test_segmentation_panel_tool.py::test_reuse_keys_rows_by_set_steps_config_and_overrides_seed_by_seed_and_refuses_other_chains"),
     ".venv/bin/python tools/bench_pick_rules.py --other-losses --tag _other_losses": (
         "test_readme_commands.py::test_readme_tool_help[bench_pick_rules.py]", "test_pick_rules_tool.py::test_other_losses_and_a_candidate_join_a_tiny_run"),
     ".venv/bin/python tools/bench_pick_rules.py --sets mocap6 metaworld metaworld_raw --metaworld-tasks hammer-v3 box-close-v3 stick-push-v3 --tag _deciding": (
