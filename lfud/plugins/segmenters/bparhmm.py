@@ -121,6 +121,8 @@ class BPARHMMChain:
         self.sigma_shrinkage = 0.0
         self._unshrunk_noise_scale = prior.scale / self.sigma_scale  # the IW scale at sigma_scale = 1, sigma_shrinkage = 0
         self._unit_noise_scale = self._unshrunk_noise_scale  # the IW scale at sigma_scale = 1
+        # a diagonal scale (e.g. diagonal_sigma_scale) has nothing to shrink: lambda would only wander over its flat prior
+        self._shrinkable = bool(np.count_nonzero(self._unshrunk_noise_scale - np.diag(np.diag(self._unshrunk_noise_scale))))
         self.trace: dict[str, list[float]] = {name: [] for name in ("alpha", "kappa", "gamma", "ibp_concentration", "sigma_scale", "sigma_shrinkage", "num_features")}
         self.moves = {"flips_proposed": 0, "flips_accepted": 0, "births_proposed": 0, "births_accepted": 0, "deaths_proposed": 0, "deaths_accepted": 0,
                       "z_births_proposed": 0, "z_births_accepted": 0, "z_deaths_proposed": 0, "z_deaths_accepted": 0}
@@ -563,8 +565,7 @@ class BPARHMMChain:
         if s.sample_sigma_scale:
             prior = (s.sigma_scale_prior_shape, s.sigma_scale_prior_shape / s.sigma_scale)  # mean: the configured sigma_scale
             self.set_sigma_scale(sample_noise_scale(self.rng, self.emissions.sigma, self._unit_noise_scale, self.prior.dof, prior))
-        if s.sample_sigma_shrinkage and np.count_nonzero(self._unshrunk_noise_scale - np.diag(np.diag(self._unshrunk_noise_scale))):
-            # (a diagonal scale, e.g. diagonal_sigma_scale, has nothing to shrink: lambda would only wander over its flat prior)
+        if s.sample_sigma_shrinkage and self._shrinkable:
             self.set_sigma_shrinkage(sample_noise_shrinkage(self.rng, self.emissions.sigma, self.sigma_scale * self._unshrunk_noise_scale, self.prior.dof))
         for name, value in (("alpha", self.alpha), ("kappa", self.kappa), ("gamma", self.gamma), ("ibp_concentration", self.c),
                             ("sigma_scale", self.sigma_scale), ("sigma_shrinkage", self.sigma_shrinkage), ("num_features", self.num_features)):

@@ -26,6 +26,8 @@ import numba
 import numpy as np
 from scipy.special import gammaln
 
+from lfud.plugins.segmenters.ar_emissions import shrink_to_diagonal
+
 
 @dataclass(frozen=True)
 class TransitionRowStats:
@@ -166,10 +168,9 @@ def noise_shrinkage_log_conditional(sigmas: np.ndarray, scale: np.ndarray, dof: 
     if k == 0:
         return np.zeros(len(grid))
     precision_sum = np.linalg.inv(sigmas).sum(axis=0)
-    diagonal = np.diag(np.diag(scale))
     out = np.empty(len(grid))
     for j, lam in enumerate(grid):
-        s = (1.0 - lam) * scale + lam * diagonal
+        s = shrink_to_diagonal(scale, lam)
         out[j] = 0.5 * k * dof * np.linalg.slogdet(s)[1] - 0.5 * float(np.sum(s * precision_sum))  # tr(S P), S and P symmetric
     return out
 
