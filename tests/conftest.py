@@ -3,15 +3,19 @@
 These must be set before mujoco / lerobot / numpy are first imported, hence at the top.
 """
 
+import atexit
 import importlib.util
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ["HF_HUB_OFFLINE"] = "1"
-os.environ.setdefault("HF_LEROBOT_HOME", tempfile.mkdtemp(prefix="lfud-hf-home-"))
+if "HF_LEROBOT_HOME" not in os.environ:  # a fresh, empty lerobot home for this run, removed when it ends
+    os.environ["HF_LEROBOT_HOME"] = tempfile.mkdtemp(prefix="lfud-hf-home-")
+    atexit.register(shutil.rmtree, os.environ["HF_LEROBOT_HOME"], ignore_errors=True)
 os.environ.setdefault("RERUN", "off")
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
